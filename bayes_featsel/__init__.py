@@ -1,0 +1,1 @@
+"""bayes_featsel: feature selection for action priors (placeholder during set-up)."""
