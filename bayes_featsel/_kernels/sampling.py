@@ -1,0 +1,168 @@
+"""Posterior draws of conditional entropies (floor 0: numba and numpy on plain arrays).
+
+Per-context model: each context row θ_i ~ Dir(α_i) is drawn through Gamma variates and
+contributes w_i H(θ_i).  Draw ``d`` reseeds numba's per-thread generator with ``seeds[d]``
+before it starts, so a draw's value does not depend on which thread ran it nor on how many
+threads there are.  Rows holding an α below :data:`LOG_SPACE_BELOW` are drawn in log space,
+log G = log Gamma(α+1) + log(U)/α, since plain Gamma(α) underflows to exactly 0 for α ≈ 1e-3.
+All entropies here are in nats.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+#: Rows with some 0 < α < this are drawn in log space.
+LOG_SPACE_BELOW = 0.1
+
+
+@njit(cache=True)
+def _gamma_big(a: float) -> float:
+    """Gamma(a) for a >= 1 (Marsaglia & Tsang 2000, squeeze and exact log test)."""
+    d = a - 1.0 / 3.0
+    c = 1.0 / np.sqrt(9.0 * d)
+    while True:
+        x = np.random.standard_normal()
+        v = 1.0 + c * x
+        if v <= 0.0:
+            continue
+        v = v * v * v
+        u = np.random.random()
+        if u < 1.0 - 0.0331 * (x * x) * (x * x):
+            return d * v
+        if np.log(u) < 0.5 * x * x + d * (1.0 - v + np.log(v)):
+            return d * v
+
+
+@njit(cache=True)
+def _gamma(a: float) -> float:
+    """Gamma(a) for a > 0: Z²/2 for a = 1/2, Marsaglia–Tsang, boosted by U^(1/a) below 1."""
+    if a == 0.5:  # the default α⁰ in an empty cell; Gamma(1/2) = χ²₁ / 2
+        z = np.random.standard_normal()
+        return 0.5 * z * z
+    if a >= 1.0:
+        return _gamma_big(a)
+    return _gamma_big(a + 1.0) * (1.0 - np.random.random()) ** (1.0 / a)
+
+
+@njit(cache=True)
+def _row_entropy(alpha: np.ndarray, buf: np.ndarray) -> float:
+    n = alpha.shape[0]
+    small = False
+    for k in range(n):
+        if alpha[k] > 0.0 and alpha[k] < LOG_SPACE_BELOW:
+            small = True
+    if not small:
+        total = 0.0
+        for k in range(n):
+            g = _gamma(alpha[k]) if alpha[k] > 0.0 else 0.0
+            buf[k] = g
+            total += g
+        if total > 0.0:
+            s = 0.0
+            for k in range(n):
+                if buf[k] > 0.0:
+                    s += buf[k] * np.log(buf[k])
+            return np.log(total) - s / total
+    # log space: the row is rescaled by its largest variate before exponentiating
+    top = -np.inf
+    for k in range(n):
+        if alpha[k] > 0.0:
+            u = 1.0 - np.random.random()  # in (0, 1]
+            lg = np.log(_gamma_big(alpha[k] + 1.0)) + np.log(u) / alpha[k]
+            buf[k] = lg
+            if lg > top:
+                top = lg
+        else:
+            buf[k] = -np.inf
+    total = 0.0
+    s = 0.0
+    for k in range(n):
+        if buf[k] > -np.inf:
+            e = np.exp(buf[k] - top)
+            total += e
+            s += e * (buf[k] - top)
+    return np.log(total) - s / total
+
+
+@njit(parallel=True, cache=True)
+def context_draws(
+    alpha: np.ndarray, weights: np.ndarray, group: np.ndarray, n_groups: int, seeds: np.ndarray
+) -> np.ndarray:
+    """Draws of Σ_i w_i H(θ_i), θ_i ~ Dir(alpha[i]), summed per group of rows.
+
+    Parameters
+    ----------
+    alpha : (R, A) float64
+        Dirichlet parameters of every row (all groups concatenated).
+    weights : (R,) float64
+        w_i of each row within its group.
+    group : (R,) int64
+        Group of each row (e.g. 0 = fine table, 1 + f = table without feature f).
+    n_groups : int
+        Number of groups.
+    seeds : (D,) uint32
+        One seed per draw.
+
+    Returns
+    -------
+    (D, n_groups) float64
+    """
+    n_draws = seeds.shape[0]
+    n_rows, n_actions = alpha.shape
+    out = np.zeros((n_draws, n_groups))
+    for d in prange(n_draws):
+        np.random.seed(seeds[d])
+        buf = np.empty(n_actions)
+        acc = np.zeros(n_groups)
+        for r in range(n_rows):
+            acc[group[r]] += weights[r] * _row_entropy(alpha[r], buf)
+        out[d, :] = acc
+    return out
+
+
+def _dense_conditional_entropy(g: np.ndarray) -> float:
+    """H(A|Φ) (nats) of an unnormalised joint table g (..., A); scale-invariant."""
+    from scipy.special import xlogy
+
+    mass = g.sum(axis=-1)
+    return float((xlogy(mass, mass).sum() - xlogy(g, g).sum()) / mass.sum())
+
+
+def joint_draws(beta: np.ndarray, n_draws: int, rng: np.random.Generator) -> np.ndarray:
+    """Draws of H(A|Φ) and of H(A|Φ−f) for each feature f under p(φ, a) ~ Dir(β).
+
+    Every cell of the dense table is drawn (the coarse tables are sums of the same draw, so
+    each Δ_f draw is ≥ 0).  Cost is O(cells) per draw.
+
+    Parameters
+    ----------
+    beta : (K_1, …, K_F, A) float64
+        Posterior parameters n + α⁰ of every cell.
+    n_draws : int
+        Number of draws.
+    rng : np.random.Generator
+        Source of randomness.
+
+    Returns
+    -------
+    (n_draws, 1 + F) float64
+        Column 0: H(A|Φ); column 1 + f: H(A|Φ−f).
+    """
+    n_features = beta.ndim - 1
+    positive = beta > 0
+    log_space = bool(((beta > 0) & (beta < LOG_SPACE_BELOW)).any())
+    safe = np.where(positive, beta, 1.0)
+    out = np.empty((n_draws, 1 + n_features))
+    for d in range(n_draws):
+        if log_space:
+            lg = np.log(rng.standard_gamma(safe + 1.0)) + np.log1p(-rng.random(beta.shape)) / safe
+            lg = np.where(positive, lg, -np.inf)
+            g = np.exp(lg - lg.max())
+        else:
+            g = np.where(positive, rng.standard_gamma(safe), 0.0)
+        out[d, 0] = _dense_conditional_entropy(g)
+        for f in range(n_features):
+            out[d, 1 + f] = _dense_conditional_entropy(g.sum(axis=f))
+    return out

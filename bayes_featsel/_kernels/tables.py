@@ -1,0 +1,202 @@
+"""Plain-numpy kernels on the observed contexts of a count tensor (floor 0, no xarray).
+
+A dense count tensor of shape ``(K_1, …, K_F, |A|)`` is reduced once to its observed contexts
+(rows with mass); every entropy below is a sum over contexts, so the work scales with the
+observed contexts (≈ 20 000 for the paper's φ4) rather than the dense cells (≈ 4.7 M).
+Entropies here are in nats.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import digamma, gammaln, xlogy
+
+from bayes_featsel._kernels.special import trigamma
+
+
+@dataclass(frozen=True)
+class Table:
+    """Observed contexts of a count tensor.
+
+    Attributes
+    ----------
+    keys : np.ndarray
+        int64 ``(m,)``: an identifier per observed context (its flat index in ``shape``, or a
+        coarse key after :func:`leave_out`), sorted ascending.
+    rows : np.ndarray
+        float64 ``(m, n_actions)``: the counts n_i· of each observed context.
+    n_contexts : int
+        Number of contexts K_Φ = ∏ K_f, observed or not.
+    """
+
+    keys: np.ndarray
+    rows: np.ndarray
+    n_contexts: int
+
+
+def observed(dense: np.ndarray) -> Table:
+    """Reduce a dense ``(K_1, …, K_F, |A|)`` array to its observed contexts."""
+    n_actions = dense.shape[-1]
+    flat = dense.reshape(-1, n_actions)
+    # a matrix-vector product finds the rows with mass ~10x faster than a short-axis sum;
+    # entries are >= 0, so a row's product is > 0 exactly when one of its entries is
+    mass = flat @ np.ones(n_actions)
+    keys = np.flatnonzero(mass)
+    return Table(keys=keys, rows=flat[keys], n_contexts=flat.shape[0])
+
+
+def leave_out(table: Table, shape: tuple[int, ...], axis: int) -> Table:
+    """Sum out feature ``axis`` of a table whose keys are flat indices into ``shape``.
+
+    The coarse key of a context is its flat index with the digit of ``axis`` set to 0, so
+    contexts that differ only in that feature share a key.
+    """
+    stride = int(np.prod(shape[axis + 1 :], dtype=np.int64))
+    digit = (table.keys // stride) % shape[axis]
+    coarse = table.keys - digit * stride
+    order = np.argsort(coarse, kind="stable")
+    sorted_keys = coarse[order]
+    if sorted_keys.size:
+        starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
+        rows = np.add.reduceat(table.rows[order], starts, axis=0)
+        keys = sorted_keys[starts]
+    else:
+        rows = table.rows[:0]
+        keys = sorted_keys
+    return Table(keys=keys, rows=rows, n_contexts=table.n_contexts // shape[axis])
+
+
+def plugin_conditional_entropy(rows: np.ndarray) -> float:
+    r"""Plug-in H(A|Φ) of Eq. 5 in nats.
+
+    :math:`(\sum_i n_i\ln n_i - \sum_{ia} n_{ia}\ln n_{ia})/N`.
+    """
+    mass = rows.sum(axis=1)
+    total = mass.sum()
+    return float((xlogy(mass, mass).sum() - xlogy(rows, rows).sum()) / total)
+
+
+def entropy_mean(alpha: np.ndarray) -> np.ndarray:
+    r"""E[H(p)] in nats for p ~ Dir(α) along the last axis.
+
+    :math:`E[H] = \psi(A+1) - \sum_k (\alpha_k/A)\,\psi(\alpha_k+1)`, A = Σα_k; zero entries
+    drop out; rows with no mass give 0.
+    """
+    total = alpha.sum(axis=-1)
+    safe = np.where(total > 0, total, 1.0)
+    mean = digamma(safe + 1.0) - (alpha * digamma(alpha + 1.0)).sum(axis=-1) / safe
+    return np.where(total > 0, mean, 0.0)
+
+
+def entropy_moments(alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""E[H(p)] and Var[H(p)] in nats for p ~ Dir(α) along the last axis.
+
+    With A = Σα_k, :math:`u_k = \psi(\alpha_k+1) - \psi(A+2)` and :math:`J = \psi'(A+2)`,
+
+    .. math::
+        E[H^2] = \frac{(\sum_k \alpha_k u_k)^2 - \sum_k \alpha_k^2 u_k^2 - J(A^2 - \sum_k
+        \alpha_k^2) + \sum_k \alpha_k(\alpha_k+1)\,[(u_k + \tfrac{1}{\alpha_k+1})^2 +
+        \psi'(\alpha_k+2) - J]}{A(A+1)}
+
+    (Wolpert & Wolf 1995; Hutter 2002), Var = E[H²] − E[H]².  A row with at most one
+    non-zero entry gives exactly 0 and 0.
+    """
+    alpha = np.asarray(alpha, dtype=np.float64)
+    total = alpha.sum(axis=-1)
+    safe = np.where(total > 0, total, 1.0)
+    psi1 = digamma(alpha + 1.0)
+    psi_t1 = digamma(safe + 1.0)
+    mean = psi_t1 - (alpha * psi1).sum(axis=-1) / safe
+    psi_t2 = psi_t1 + 1.0 / (safe + 1.0)
+    u = psi1 - psi_t2[..., None]
+    jac = trigamma(safe + 2.0)
+    a2 = alpha * alpha
+    s = (alpha * u).sum(axis=-1)
+    cross = s * s - (a2 * u * u).sum(axis=-1) - jac * (safe * safe - a2.sum(axis=-1))
+    u2 = u + 1.0 / (alpha + 1.0)  # ψ(α_k+2) − ψ(A+2)
+    diag = (alpha * (alpha + 1.0) * (u2 * u2 + trigamma(alpha + 2.0) - jac[..., None])).sum(
+        axis=-1
+    )
+    second = (cross + diag) / (safe * (safe + 1.0))
+    var = np.maximum(second - mean * mean, 0.0)
+    trivial = (alpha > 0).sum(axis=-1) <= 1
+    mean = np.where(trivial, 0.0, mean)
+    var = np.where(trivial, 0.0, var)
+    return mean, var
+
+
+def context_posterior(rows: np.ndarray, a0: np.ndarray) -> tuple[float, float]:
+    r"""Mean and variance (nats) of H(A|Φ) under the per-context model.
+
+    θ_i ~ Dir(n_i· + α⁰) independently, weights w_i = n_i/N from the data:
+    E = Σ w_i E[H(θ_i)], Var = Σ w_i² Var[H(θ_i)].
+    """
+    mass = rows.sum(axis=1)
+    w = mass / mass.sum()
+    mean, var = entropy_moments(rows + a0)
+    return float(w @ mean), float((w * w) @ var)
+
+
+def joint_posterior(table: Table, a0: np.ndarray, *, variance: bool = True) -> tuple[float, float]:
+    r"""Mean and variance (nats) of H(A|Φ) under the joint model p(φ, a) ~ Dir(n + α⁰).
+
+    By neutrality p(φ) ~ Dir(β_φ) is independent of the conditionals p(·|φ) ~ Dir(β_φ·), so
+    with m_φ, v_φ the per-context moments and B = Σβ:
+    E = Σ β_φ m_φ / B and
+    E[H²] = [(Σ β_φ m_φ)² + Σ β_φ m_φ² + Σ β_φ(β_φ+1) v_φ] / (B(B+1)).
+    Unobserved contexts all have β_φ· = α⁰ and enter through their number.
+    """
+    beta = table.rows + a0
+    bphi = beta.sum(axis=1)
+    if variance:
+        m, v = entropy_moments(beta)
+    else:
+        m, v = entropy_mean(beta), np.zeros(len(beta))
+    n_empty = table.n_contexts - len(beta)
+    b0 = float(a0.sum())
+    if n_empty and b0 > 0:
+        m0, v0 = entropy_moments(a0[None, :])
+        m0, v0 = float(m0[0]), float(v0[0])
+    else:
+        m0 = v0 = 0.0
+    total = bphi.sum() + n_empty * b0
+    s1 = bphi @ m + n_empty * b0 * m0
+    mean = s1 / total
+    if not variance:
+        return float(mean), 0.0
+    s2 = bphi @ (m * m) + n_empty * b0 * m0 * m0
+    s3 = (bphi * (bphi + 1.0)) @ v + n_empty * b0 * (b0 + 1.0) * v0
+    second = (s1 * s1 + s2 + s3) / (total * (total + 1.0))
+    return float(mean), float(max(second - mean * mean, 0.0))
+
+
+def log_evidence(rows: np.ndarray, a0: np.ndarray) -> float:
+    r"""Dirichlet–multinomial log marginal likelihood (nats) of the actions given contexts.
+
+    :math:`\sum_i [\ln\Gamma(A^0) - \ln\Gamma(n_i + A^0) + \sum_a (\ln\Gamma(n_{ia} +
+    \alpha^0_a) - \ln\Gamma(\alpha^0_a))]`, A⁰ = Σ_a α⁰_a; unobserved contexts add 0.
+    """
+    big = a0.sum()
+    mass = rows.sum(axis=1)
+    per_context = (
+        (gammaln(rows + a0) - gammaln(a0)).sum(axis=1) + gammaln(big) - gammaln(mass + big)
+    )
+    return float(per_context.sum())
+
+
+def hdi(samples: np.ndarray, prob: float) -> np.ndarray:
+    """Highest-density interval along axis 0 (the algorithm of arviz 0.23's ``hdi``).
+
+    Returns an array of shape ``(*samples.shape[1:], 2)``: lower, higher.
+    """
+    ordered = np.sort(samples, axis=0)
+    n = ordered.shape[0]
+    inc = int(np.floor(prob * n))
+    n_int = n - inc
+    width = ordered[inc:] - ordered[:n_int]
+    lo = np.argmin(width, axis=0)
+    lower = np.take_along_axis(ordered, lo[None], axis=0)[0]
+    higher = np.take_along_axis(ordered, (lo + inc)[None], axis=0)[0]
+    return np.stack([lower, higher], axis=-1)

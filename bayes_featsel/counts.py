@@ -1,0 +1,402 @@
+"""Action-prior counts α (paper Eq. 1–2) as labelled ``xarray.DataArray``.
+
+A count tensor has dims ``(*features, "action")``: one dim per observation feature, whose
+coordinate holds that feature's value labels, and ``action``.  An optional ``task`` dim holds
+one slice per task's policy.  Marginalising a feature is a named sum.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel._validate import (
+    action_last,
+    check_counts,
+    check_features,
+    check_observations,
+    check_prior,
+    feature_dims,
+    feature_names,
+)
+
+__all__ = [
+    "action_prior",
+    "count_actions",
+    "empty_counts",
+    "keep",
+    "marginalise",
+    "prior_table",
+]
+
+
+def empty_counts(values: Mapping[Hashable, Sequence], actions: Sequence) -> xr.DataArray:
+    """Return a zero count tensor α with labelled dims.
+
+    Parameters
+    ----------
+    values : Mapping[str, Sequence]
+        Feature name → its value labels, in dim order.
+    actions : Sequence
+        Action labels.
+
+    Returns
+    -------
+    xr.DataArray
+        Zeros, dims ``(*values, "action")``, float64, with every label as a coordinate.
+
+    Examples
+    --------
+    >>> import bayes_featsel as bfs
+    >>> bfs.empty_counts({"PosMM": ["free", "wall"]}, ["N", "S"]).shape
+    (2, 2)
+    """
+    if not isinstance(values, Mapping):
+        raise TypeError(f"values must map feature -> labels, got {type(values).__name__}")
+    coords: dict[Hashable, list] = {}
+    for f, labels in values.items():
+        labels = list(labels)
+        if not labels:
+            raise ValueError(f"values[{f!r}] is empty; a feature needs at least one value")
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"values[{f!r}] has repeated labels: {labels}")
+        coords[f] = labels
+    actions = list(actions)
+    if not actions:
+        raise ValueError("actions is empty")
+    if len(set(actions)) != len(actions):
+        raise ValueError(f"actions has repeated labels: {actions}")
+    coords["action"] = actions
+    shape = tuple(len(v) for v in coords.values())
+    out = xr.DataArray(np.zeros(shape), dims=list(coords), coords=coords)
+    check_counts(out)  # reserved names
+    out.attrs["n_policies"] = 0
+    return out
+
+
+def _optimal_array(optimal: Any, n_states: int, obs: xr.DataArray) -> tuple[np.ndarray, list]:
+    """Return the (state, action) boolean matrix and the action labels it carries (or [])."""
+    labels: list = []
+    if isinstance(optimal, xr.DataArray):
+        if set(optimal.dims) != {"state", "action"}:
+            raise ValueError(f"optimal must have dims ('state', 'action'), got {optimal.dims}")
+        optimal = optimal.transpose("state", "action")
+        if "state" in optimal.coords and "state" in obs.coords:
+            if optimal.sizes["state"] != n_states or not np.array_equal(
+                optimal.state.values, obs.state.values
+            ):
+                raise ValueError(
+                    "optimal and observations have mismatched 'state' coords "
+                    f"({optimal.sizes['state']} vs {n_states} states)"
+                )
+        if "action" in optimal.coords:
+            labels = optimal.action.values.tolist()
+        optimal = optimal.values
+    arr = np.asarray(optimal)
+    if arr.ndim != 2:
+        raise ValueError(f"optimal must be 2-d (n_states, n_actions), got shape {arr.shape}")
+    if arr.shape[0] != n_states:
+        raise ValueError(
+            f"optimal has {arr.shape[0]} states but observations has {n_states}; "
+            "they must describe the same states"
+        )
+    if arr.dtype != np.bool_:
+        if arr.dtype.kind not in "biu" or not np.isin(arr, (0, 1)).all():
+            raise TypeError(f"optimal must be boolean (or 0/1), got dtype {arr.dtype}")
+        arr = arr.astype(bool)
+    return arr, labels
+
+
+def _labels_for(
+    f: Hashable, obs_codes: np.ndarray, values: Mapping | None, attrs_values: Mapping | None
+) -> list:
+    if values is not None and f in values:
+        return list(values[f])
+    if attrs_values is not None and f in attrs_values:
+        return list(attrs_values[f])
+    top = int(obs_codes.max()) if obs_codes.size else 0
+    return list(range(top + 1))
+
+
+def _codes_to_positions(
+    f: Hashable, codes: np.ndarray, obs_labels: list | None, target_labels: list
+) -> np.ndarray:
+    """Map observation codes of feature ``f`` to positions along the counts' dim ``f``.
+
+    When the observations carry labels, codes go through them, so a counts tensor whose
+    value labels are in another order (or a superset) still receives each count in its place.
+    """
+    if obs_labels is None:
+        n = len(target_labels)
+        if codes.size and codes.max() >= n:
+            bad = int(np.flatnonzero(codes >= n)[0])
+            raise ValueError(
+                f"observations: code {int(codes[bad])} of feature {f!r} at state index {bad} "
+                f"is out of range for its {n} values"
+            )
+        return codes
+    n = len(obs_labels)
+    if codes.size and codes.max() >= n:
+        bad = int(np.flatnonzero(codes >= n)[0])
+        raise ValueError(
+            f"observations: code {int(codes[bad])} of feature {f!r} at state index {bad} is "
+            f"out of range for its {n} labels {obs_labels}"
+        )
+    index = {label: i for i, label in enumerate(target_labels)}
+    missing = [lab for lab in obs_labels if lab not in index]
+    if missing:
+        raise ValueError(
+            f"feature {f!r}: labels {missing} of the observations are not values of the counts "
+            f"({target_labels})"
+        )
+    lookup = np.array([index[lab] for lab in obs_labels], dtype=np.int64)
+    return lookup[codes]
+
+
+def count_actions(
+    observations: xr.DataArray,
+    optimal: xr.DataArray | np.ndarray,
+    *,
+    values: Mapping[Hashable, Sequence] | None = None,
+    counts: xr.DataArray | None = None,
+    task: Hashable | None = None,
+) -> xr.DataArray:
+    r"""Count the optimal actions of one policy at each observation configuration (Eq. 1–2).
+
+    Every action in the (tie-aware) optimal set of every state adds +1 to
+    :math:`\alpha_{\phi(s)}(a)`; states whose row of ``optimal`` is all False (terminal
+    states) add nothing.  Done at once over all states (Eq. 2), with no Python loop.
+
+    Parameters
+    ----------
+    observations : xr.DataArray
+        Dims (``state``, ``feature``): integer code of each feature's value φ(s) at each state.
+        Value labels may travel in ``observations.attrs["values"]`` (feature → labels).
+    optimal : xr.DataArray or np.ndarray
+        Boolean (``state``, ``action``): the arg-max set of π(s, ·) per state.
+    values : Mapping, optional
+        Feature → value labels, used where ``counts`` is not given.
+    counts : xr.DataArray, optional
+        Counts to add into (not modified in place); fixes features, labels and actions.  Its
+        features must be exactly those of ``observations``.
+    task : hashable, optional
+        Label of this policy's task: the result carries a ``task`` dim and the counts go into
+        that slice (appended when new).
+
+    Returns
+    -------
+    xr.DataArray
+        Dims ``(*features, "action")`` (``("task", *features, "action")`` with ``task``),
+        float64, with coords.  Each feature's labels come from ``counts``, else ``values``,
+        else ``observations.attrs["values"]``, else the codes ``0..max``.
+        ``attrs["n_policies"]`` counts the policies added.
+    """
+    obs = check_observations(observations)
+    n_states = obs.sizes["state"]
+    names = feature_names(obs)
+    codes = obs.values.astype(np.int64, copy=False)
+    opt, opt_actions = _optimal_array(optimal, n_states, obs)
+    attrs_values = obs.attrs.get("values")
+    obs_label_map: dict = {}
+    for f in names:
+        if values is not None and f in values:
+            obs_label_map[f] = list(values[f])
+        elif attrs_values is not None and f in attrs_values:
+            obs_label_map[f] = list(attrs_values[f])
+
+    if counts is not None:
+        counts = check_counts(counts)
+        fdims = feature_dims(counts)
+        if set(fdims) != set(names):
+            raise ValueError(
+                f"counts has features {fdims} but observations has {names}; "
+                "select the observation features first"
+            )
+        if "task" in counts.dims and task is None:
+            raise ValueError("counts has a 'task' dim: pass task= to say which slice to add to")
+        if "task" not in counts.dims and task is not None:
+            raise ValueError("task= was given but counts has no 'task' dim")
+        actions = counts.action.values.tolist()
+        if opt.shape[1] != len(actions):
+            raise ValueError(
+                f"optimal has {opt.shape[1]} actions but counts has {len(actions)}: {actions}"
+            )
+        if opt_actions and opt_actions != actions:
+            if sorted(map(str, opt_actions)) != sorted(map(str, actions)):
+                raise ValueError(f"optimal's actions {opt_actions} differ from counts' {actions}")
+            order = [opt_actions.index(a) for a in actions]
+            opt = opt[:, order]
+        target = {f: counts[f].values.tolist() for f in fdims}
+    else:
+        fdims = names
+        target = {
+            f: _labels_for(f, codes[:, j], values, attrs_values) for j, f in enumerate(names)
+        }
+        actions = opt_actions or list(range(opt.shape[1]))
+
+    shape = tuple(len(target[f]) for f in fdims)
+    columns = {f: codes[:, j] for j, f in enumerate(names)}
+    positions = [
+        _codes_to_positions(f, columns[f], obs_label_map.get(f), target[f]) for f in fdims
+    ]
+    n_actions = len(actions)
+    flat = np.ravel_multi_index(positions, shape) if fdims else np.zeros(n_states, np.int64)
+    rows, acts = np.nonzero(opt)
+    n_cells = int(np.prod(shape, dtype=np.int64)) * n_actions
+    new = np.bincount(flat[rows] * n_actions + acts, minlength=n_cells).astype(np.float64)
+    new = new.reshape(*shape, n_actions)
+
+    coords = {f: target[f] for f in fdims}
+    coords["action"] = actions
+    delta = xr.DataArray(new, dims=[*fdims, "action"], coords=coords)
+    if counts is None:
+        out = delta
+        out.attrs["n_policies"] = 1
+        if task is not None:
+            out = out.expand_dims(task=[task])
+            out.attrs["n_policies"] = 1
+        return out
+    attrs = dict(counts.attrs)
+    attrs["n_policies"] = int(attrs.get("n_policies", 0)) + 1
+    if task is None:
+        out = counts + delta.transpose(*counts.dims)
+    elif task in counts.task.values.tolist():
+        out = counts.copy()
+        out.loc[{"task": task}] = out.sel(task=task) + delta.transpose(
+            *[d for d in counts.dims if d != "task"]
+        )
+    else:
+        out = xr.concat(
+            [counts, delta.expand_dims(task=[task]).transpose(*counts.dims)], dim="task"
+        )
+    out.attrs = attrs
+    return out
+
+
+def marginalise(counts: xr.DataArray, features: Hashable | Iterable[Hashable]) -> xr.DataArray:
+    r"""Sum out the named features: :math:`\alpha_{\phi\setminus f} = \sum_f \alpha_\phi`.
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α.
+    features : str or list of str
+        Feature dims to remove.
+
+    Returns
+    -------
+    xr.DataArray
+        ``counts`` without the dims ``features``; other dims (``task`` included) stay.
+    """
+    counts = check_counts(counts)
+    features = check_features(counts, features)
+    out = counts.sum(features, skipna=False) if features else counts.copy()
+    out.attrs = dict(counts.attrs)
+    return out
+
+
+def keep(counts: xr.DataArray, features: Hashable | Iterable[Hashable]) -> xr.DataArray:
+    """Keep only the named features, summing out all others (Algorithm 3, line 8).
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α.
+    features : str or list of str
+        Feature dims to keep; the order of the result's dims follows ``counts``.
+
+    Returns
+    -------
+    xr.DataArray
+        ``counts`` with every other feature dim summed out.
+    """
+    counts = check_counts(counts)
+    kept = check_features(counts, features)
+    drop = [f for f in feature_dims(counts) if f not in kept]
+    return marginalise(counts, drop)
+
+
+def action_prior(counts: xr.DataArray, *, prior: Any = 0.0) -> xr.DataArray:
+    r"""Action priors θ_φ(A): the posterior mean of Dir(α_φ + α⁰) per context.
+
+    :math:`\theta_\phi(a) = (\alpha_\phi(a) + \alpha^0(a)) / \sum_{a'} (\alpha_\phi(a') +
+    \alpha^0(a'))`.  Sampling θ ~ Dir then a ~ θ (paper Section III-A) has the same law as
+    one draw from this mean (Dirichlet–categorical).
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α (a ``task`` dim is summed out).
+    prior : float or array_like, default 0.0
+        Hyperprior α⁰: a scalar per cell or pseudo-counts over ``action``.  A context with no
+        mass gets the normalised prior (uniform for a scalar).
+
+    Returns
+    -------
+    xr.DataArray
+        θ, same dims as ``counts`` without ``task``; each context sums to 1 over ``action``.
+    """
+    counts = action_last(check_counts(counts))
+    a0 = check_prior(prior, counts)
+    theta = _theta(counts.values, a0)
+    out = counts.copy(data=theta)
+    out.attrs = {"prior": a0.tolist(), "description": "action prior theta (posterior mean)"}
+    return out
+
+
+def _theta(alpha: np.ndarray, a0: np.ndarray) -> np.ndarray:
+    post = alpha + a0
+    mass = post.sum(-1, keepdims=True)
+    fallback = a0 / a0.sum() if a0.sum() > 0 else np.full_like(a0, 1.0 / a0.size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        theta = np.where(mass > 0, post / np.where(mass > 0, mass, 1.0), fallback)
+    return theta
+
+
+def prior_table(
+    counts: xr.DataArray, observations: xr.DataArray, *, prior: Any = 0.0
+) -> np.ndarray:
+    """Look up the action prior θ_φ(s) of every state, for the RL kernels (Algorithm 1).
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α over some features (a marginalised prior works as it is).
+    observations : xr.DataArray
+        Dims (``state``, ``feature``) of integer codes; features that ``counts`` lacks are
+        ignored.  Codes go through ``observations.attrs["values"]`` labels when present.
+    prior : float or array_like, default 0.0
+        Hyperprior α⁰, as in :func:`action_prior`.
+
+    Returns
+    -------
+    np.ndarray
+        Shape ``(n_states, n_actions)``, float64, rows summing to 1, actions in the order of
+        ``counts.action``.
+    """
+    theta = action_prior(counts, prior=prior)
+    obs = check_observations(observations)
+    names = feature_names(obs)
+    fdims = feature_dims(theta)
+    missing = [f for f in fdims if f not in names]
+    if missing:
+        raise ValueError(
+            f"observations lack feature(s) {missing} of counts; observations has {names}"
+        )
+    attrs_values = obs.attrs.get("values") or {}
+    codes = obs.values.astype(np.int64, copy=False)
+    positions = tuple(
+        _codes_to_positions(
+            f,
+            codes[:, names.index(f)],
+            list(attrs_values[f]) if f in attrs_values else None,
+            theta[f].values.tolist(),
+        )
+        for f in fdims
+    )
+    if not fdims:  # a prior over no features: the same row everywhere
+        return np.tile(theta.values, (obs.sizes["state"], 1))
+    return np.ascontiguousarray(theta.values[positions])

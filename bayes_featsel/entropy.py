@@ -1,0 +1,258 @@
+r"""Entropies of action priors (paper Eq. 3–5), plug-in and under Dirichlet posteriors.
+
+All results are in bits unless ``base=`` says otherwise.  Notation (DESIGN §3): n_ia counts,
+n_i = Σ_a n_ia, N = Σ_i n_i, α⁰ the hyperprior.
+
+Two posterior models:
+
+``"context"``
+    the paper's action priors: θ_i ~ Dir(n_i· + α⁰) independently per context, weighted by
+    n_i/N from the data alone (contexts with no mass weigh nothing).
+``"joint"``
+    p(φ, a) ~ Dir(n + α⁰) over every cell; H(A|Φ) = H(A, Φ) − H(Φ).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel._kernels import sampling, tables
+from bayes_featsel._validate import (
+    action_last,
+    check_base,
+    check_choice,
+    check_counts,
+    check_prior,
+    feature_dims,
+)
+
+__all__ = ["conditional_entropy", "entropy_moments", "posterior_entropy"]
+
+METHODS = ("plugin", "posterior")
+MODELS = ("context", "joint")
+DEFAULT_PRIOR = 0.5
+
+
+def resolve_prior(prior: Any, counts: xr.DataArray, method: str) -> np.ndarray | None:
+    """Apply DESIGN §4's defaults: plug-in takes no prior, the others α⁰ = 0.5 per cell."""
+    if method == "plugin":
+        if prior is not None:
+            raise ValueError(
+                "prior: the plug-in method uses no prior (Eq. 5 with α⁰ = 0); pass prior=None "
+                "or choose method='posterior'"
+            )
+        return None
+    if prior is None:
+        prior = DEFAULT_PRIOR
+    return check_prior(prior, counts, positive=method == "evidence")
+
+
+def prior_attr(a0: np.ndarray | None) -> Any:
+    """A netCDF-friendly record of α⁰ for attrs: a float when uniform, else a list."""
+    if a0 is None:
+        return "none"
+    if np.all(a0 == a0[0]):
+        return float(a0[0])
+    return a0.tolist()
+
+
+def prepare(counts: xr.DataArray) -> tuple[xr.DataArray, list[Hashable], tables.Table]:
+    """Validate counts, sum out ``task``, put ``action`` last and extract observed contexts."""
+    counts = action_last(check_counts(counts))
+    return counts, feature_dims(counts), tables.observed(counts.values)
+
+
+def require_mass(table: tables.Table, what: str) -> None:
+    """Raise when the counts have no mass (weights n_i/N are then undefined)."""
+    if table.rows.size == 0 or table.rows.sum() <= 0:
+        raise ValueError(f"counts: total mass is zero, so {what} is undefined")
+
+
+def make_seeds(seed: Any, n: int) -> tuple[np.random.Generator, np.ndarray]:
+    """A Generator from ``seed`` (int, Generator or None) and ``n`` uint32 per-draw seeds."""
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    return rng, rng.integers(0, 2**32, size=n, dtype=np.uint32)
+
+
+def check_draws(draws: Any) -> int:
+    """Check a number of posterior draws (an int >= 0)."""
+    if isinstance(draws, bool) or not isinstance(draws, int | np.integer):
+        raise TypeError(f"draws must be an int >= 0, got {draws!r}")
+    if draws < 0:
+        raise ValueError(f"draws must be >= 0, got {draws}")
+    return int(draws)
+
+
+def conditional_entropy(
+    counts: xr.DataArray,
+    *,
+    method: str = "plugin",
+    model: str = "context",
+    prior: Any = None,
+    base: float = 2,
+) -> xr.DataArray:
+    r"""Entropy of the action set given the features, H_φ = H(A|Φ) (Eq. 3–5).
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α, dims ``(*features, "action")`` (a ``task`` dim is summed out).
+    method : {"plugin", "posterior"}
+        ``"plugin"``: Eq. 5 with θ = α/Σα, i.e. :math:`\sum_i (n_i/N) H(n_{i\cdot}/n_i)`;
+        ``"posterior"``: the posterior mean E[H(A|Φ)] under ``model``.
+    model : {"context", "joint"}
+        Posterior model (see the module docstring); only ``"context"`` for the plug-in.
+    prior : float or array_like, optional
+        Hyperprior α⁰ (posterior only; default 0.5 per cell).
+    base : float, default 2
+        Logarithm base (2: bits, e: nats).
+
+    Returns
+    -------
+    xr.DataArray
+        A scalar; every feature dim and ``action`` disappear.
+    """
+    check_choice(method, "method", METHODS)
+    check_choice(model, "model", MODELS)
+    if method == "plugin" and model != "context":
+        raise ValueError("model: the plug-in entropy has no posterior model; use model='context'")
+    ln_base = check_base(base)
+    counts, _, table = prepare(counts)
+    a0 = resolve_prior(prior, counts, method)
+    if method == "plugin":
+        require_mass(table, "the plug-in H(A|Φ)")
+        value = tables.plugin_conditional_entropy(table.rows)
+    elif model == "context":
+        require_mass(table, "the per-context weights n_i/N")
+        value, _ = tables.context_posterior(table.rows, a0)
+    else:
+        require_joint_mass(table, a0)
+        value, _ = tables.joint_posterior(table, a0, variance=False)
+    attrs = {"method": method, "model": model, "prior": prior_attr(a0), "units": units(base)}
+    return xr.DataArray(value / ln_base, attrs=attrs, name="H")
+
+
+def require_joint_mass(table: tables.Table, a0: np.ndarray) -> None:
+    """The joint model needs data or a positive prior."""
+    if table.rows.sum() <= 0 and a0.sum() <= 0:
+        raise ValueError("counts: total mass is zero and prior is 0, so H(A|Φ) is undefined")
+
+
+def units(base: float) -> str:
+    """Name the units of an entropy in ``base``."""
+    if base == 2:
+        return "bits"
+    if np.isclose(base, np.e):
+        return "nats"
+    return f"log base {base:g}"
+
+
+def entropy_moments(
+    alpha: xr.DataArray, dim: Hashable = "action", *, base: float = 2
+) -> xr.Dataset:
+    r"""Closed-form E[H(p)] and Var[H(p)] of p ~ Dir(α) along ``dim``, per context.
+
+    :math:`E[H] = \psi(A+1) - \sum_k (\alpha_k/A)\psi(\alpha_k+1)`, A = Σα_k; Var[H] in ψ and
+    ψ′ (Wolpert & Wolf 1995; Hutter 2002).  A zero entry drops out; a context with at most
+    one non-zero entry (or no mass) gives 0 and 0.
+
+    Parameters
+    ----------
+    alpha : xr.DataArray
+        Dirichlet parameters, finite and ≥ 0.
+    dim : str, default "action"
+        The categorical dim.
+    base : float, default 2
+        Logarithm base.
+
+    Returns
+    -------
+    xr.Dataset
+        ``mean`` and ``var`` (in base-``base`` units and their square); ``dim`` disappears,
+        every other dim stays.
+    """
+    if not isinstance(alpha, xr.DataArray):
+        raise TypeError(f"alpha must be an xarray.DataArray, got {type(alpha).__name__}")
+    if dim not in alpha.dims:
+        raise ValueError(f"dim: {dim!r} is not a dim of alpha; its dims are {list(alpha.dims)}")
+    ln_base = check_base(base)
+    alpha = check_counts(alpha.rename({dim: "action"}) if dim != "action" else alpha, "alpha")
+    other = [d for d in alpha.dims if d != "action"]
+    arr = alpha.transpose(*other, "action").values
+    mean, var = tables.entropy_moments(arr)
+    coords = {k: v for k, v in alpha.coords.items() if "action" not in v.dims}
+    out = xr.Dataset(
+        {"mean": (other, mean / ln_base), "var": (other, var / ln_base**2)}, coords=coords
+    )
+    out.attrs = {"units": units(base), "description": "moments of H(p), p ~ Dir(alpha)"}
+    return out
+
+
+def posterior_entropy(
+    counts: xr.DataArray,
+    *,
+    model: str = "context",
+    prior: Any = None,
+    draws: int = 0,
+    seed: int | np.random.Generator | None = None,
+    base: float = 2,
+) -> xr.Dataset:
+    """Posterior of H(A|Φ): closed-form mean and variance, and draws on request.
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α.
+    model : {"context", "joint"}
+        Posterior model (module docstring).
+    prior : float or array_like, optional
+        Hyperprior α⁰ (default 0.5 per cell).
+    draws : int, default 0
+        Number of posterior draws of H(A|Φ); Gamma variates are drawn in log space where
+        α < 0.1.
+    seed : int or np.random.Generator, optional
+        Randomness for the draws.
+    base : float, default 2
+        Logarithm base.
+
+    Returns
+    -------
+    xr.Dataset
+        Scalars ``mean`` and ``var`` (closed form); ``draws`` with dims (``chain``, ``draw``)
+        when ``draws > 0``.
+    """
+    check_choice(model, "model", MODELS)
+    ln_base = check_base(base)
+    n_draws = check_draws(draws)
+    counts, _, table = prepare(counts)
+    a0 = resolve_prior(prior, counts, "posterior")
+    if model == "context":
+        require_mass(table, "the per-context weights n_i/N")
+        mean, var = tables.context_posterior(table.rows, a0)
+    else:
+        require_joint_mass(table, a0)
+        mean, var = tables.joint_posterior(table, a0)
+    data: dict[str, Any] = {"mean": mean / ln_base, "var": var / ln_base**2}
+    if n_draws:
+        rng, seeds = make_seeds(seed, n_draws)
+        if model == "context":
+            mass = table.rows.sum(axis=1)
+            h = sampling.context_draws(
+                table.rows + a0,
+                mass / mass.sum(),
+                np.zeros(len(mass), dtype=np.int64),
+                1,
+                seeds,
+            )[:, 0]
+        else:
+            h = sampling.joint_draws(counts.values + a0, n_draws, rng)[:, 0]
+        data["draws"] = (("chain", "draw"), (h / ln_base)[None, :])
+    out = xr.Dataset(data)
+    if n_draws:
+        out = out.assign_coords(chain=[0], draw=np.arange(n_draws))
+    out.attrs = {"model": model, "prior": prior_attr(a0), "units": units(base)}
+    return out

@@ -1,0 +1,264 @@
+r"""Feature importance Δ_f and feature selection (paper Algorithm 2, and Bayesian rules).
+
+Δ_f = H(A|Φ−f) − H(A|Φ): how much the action set's entropy grows when feature f is
+marginalised out.  Three methods:
+
+``"plugin"``
+    Eq. 5 as the paper computes it; Δ_f is then the plug-in conditional mutual information
+    I(A; F | Φ−f) ≥ 0.
+``"posterior"``
+    the posterior mean of Δ_f (model ``"context"``: fine and coarse tables are independent
+    per-context models with the same α⁰ per cell, so Var[Δ_f] = Var_coarse + Var_fine in
+    closed form; model ``"joint"``: the coarse table is the sum of the fine one, sd from draws).
+``"evidence"``
+    the natural-log Bayes factor of the fine contexts Dir(α⁰·1) against the coarse contexts
+    Dir(K_f·α⁰·1) (BDeu-consistent); log BF_f > 0 favours keeping f.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from numbers import Real
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel._kernels import sampling, tables
+from bayes_featsel._validate import check_base, check_choice
+from bayes_featsel.entropy import (
+    MODELS,
+    check_draws,
+    make_seeds,
+    prepare,
+    prior_attr,
+    require_joint_mass,
+    require_mass,
+    resolve_prior,
+    units,
+)
+
+__all__ = ["feature_importance", "select_features", "to_inference_data"]
+
+IMPORTANCE_METHODS = ("plugin", "posterior", "evidence")
+
+
+def feature_importance(
+    counts: xr.DataArray,
+    *,
+    method: str = "plugin",
+    model: str = "context",
+    prior: Any = None,
+    draws: int = 0,
+    hdi_prob: float = 0.94,
+    seed: int | np.random.Generator | None = None,
+    base: float = 2,
+) -> xr.Dataset:
+    r"""Leave-one-out importance Δ_f of every feature (Algorithm 2, lines 1–6).
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α, dims ``(*features, "action")`` (a ``task`` dim is summed out).
+    method : {"plugin", "posterior", "evidence"}
+        See the module docstring.
+    model : {"context", "joint"}
+        Posterior model for ``method="posterior"``.
+    prior : float or array_like, optional
+        Hyperprior α⁰: none for the plug-in (passing one is an error), 0.5 per cell by default
+        otherwise; it must be > 0 for the evidence.
+    draws : int, default 0
+        Posterior draws of every Δ_f (``method="posterior"`` only).
+    hdi_prob : float, default 0.94
+        Probability of the highest-density interval (arviz 0.23's default).
+    seed : int or np.random.Generator, optional
+        Randomness for the draws.
+    base : float, default 2
+        Logarithm base of the entropies (the evidence is always in nats).
+
+    Returns
+    -------
+    xr.Dataset
+        Dim ``feature`` (one entry per feature dim, in order) and variables
+
+        - ``delta``: Δ_f (plug-in value, posterior mean, or log BF for ``"evidence"``);
+        - ``delta_sd``: posterior sd (closed form for the per-context model, from the draws for
+          the joint model; absent where neither is available);
+        - ``delta_hdi`` (``feature``, ``hdi``) and ``delta_draws`` (``chain``, ``draw``,
+          ``feature``), when ``draws > 0``.
+
+        attrs: ``H_full`` (H(A|Φ) of the full set; the fine log evidence for ``"evidence"``),
+        ``method``, ``model``, ``prior``, ``units``.
+    """
+    check_choice(method, "method", IMPORTANCE_METHODS)
+    check_choice(model, "model", MODELS)
+    if method != "posterior" and model != "context":
+        raise ValueError(f"model: method={method!r} has no posterior model; use model='context'")
+    n_draws = check_draws(draws)
+    if n_draws and method != "posterior":
+        raise ValueError(f"draws: only method='posterior' has posterior draws, not {method!r}")
+    if not isinstance(hdi_prob, Real) or not 0 < hdi_prob < 1:
+        raise ValueError(f"hdi_prob must be in (0, 1), got {hdi_prob!r}")
+    ln_base = 1.0 if method == "evidence" else check_base(base)
+    counts, fdims, table = prepare(counts)
+    a0 = resolve_prior(prior, counts, method)
+    shape = counts.shape[:-1]
+    coarse = [tables.leave_out(table, shape, j) for j in range(len(fdims))]
+
+    sd = None
+    if method == "plugin":
+        require_mass(table, "the plug-in H(A|Φ)")
+        full = tables.plugin_conditional_entropy(table.rows)
+        delta = np.array([tables.plugin_conditional_entropy(c.rows) for c in coarse]) - full
+        # Δ_f is a conditional mutual information: clip rounding below zero
+        delta = np.maximum(delta, 0.0)
+    elif method == "evidence":
+        full = tables.log_evidence(table.rows, a0)
+        delta = full - np.array(
+            [tables.log_evidence(c.rows, k * a0) for c, k in zip(coarse, shape, strict=True)]
+        )
+    elif model == "context":
+        require_mass(table, "the per-context weights n_i/N")
+        full, var_full = tables.context_posterior(table.rows, a0)
+        moments = np.array([tables.context_posterior(c.rows, a0) for c in coarse]).reshape(-1, 2)
+        delta = moments[:, 0] - full
+        sd = np.sqrt(moments[:, 1] + var_full)
+    else:
+        require_joint_mass(table, a0)
+        full, _ = tables.joint_posterior(table, a0, variance=False)
+        delta = (
+            np.array(
+                [
+                    tables.joint_posterior(c, k * a0, variance=False)[0]
+                    for c, k in zip(coarse, shape, strict=True)
+                ]
+            )
+            - full
+        )
+
+    data: dict[str, Any] = {"delta": ("feature", delta / ln_base)}
+    if sd is not None:
+        data["delta_sd"] = ("feature", sd / ln_base)
+    if n_draws:
+        rng, seeds = make_seeds(seed, n_draws)
+        if model == "context":
+            h = _context_delta_draws(table, coarse, a0, seeds)
+        else:
+            h = sampling.joint_draws(counts.values + a0, n_draws, rng)
+        draws_delta = (h[:, 1:] - h[:, :1]) / ln_base
+        if model == "joint":
+            data["delta_sd"] = ("feature", draws_delta.std(axis=0, ddof=1))
+        data["delta_draws"] = (("chain", "draw", "feature"), draws_delta[None])
+        data["delta_hdi"] = (("feature", "hdi"), tables.hdi(draws_delta, hdi_prob))
+    out = xr.Dataset(data, coords={"feature": list(fdims)})
+    if n_draws:
+        out = out.assign_coords(chain=[0], draw=np.arange(n_draws), hdi=["lower", "higher"])
+        out["delta_hdi"].attrs["hdi_prob"] = float(hdi_prob)
+    out.attrs = {
+        "H_full": float(full / ln_base),
+        "method": method,
+        "model": model,
+        "prior": prior_attr(a0),
+        "units": "nats (log Bayes factor)" if method == "evidence" else units(base),
+    }
+    return out
+
+
+def _context_delta_draws(
+    table: tables.Table, coarse: list[tables.Table], a0: np.ndarray, seeds: np.ndarray
+) -> np.ndarray:
+    """Draws (D, 1 + F) of H(A|Φ) and each H(A|Φ−f) under independent per-context models."""
+    require_mass(table, "the per-context weights n_i/N")
+    parts = [table, *coarse]
+    alpha = np.concatenate([p.rows for p in parts]) + a0
+    mass = [p.rows.sum(axis=1) for p in parts]
+    weights = np.concatenate([m / m.sum() for m in mass])
+    group = np.concatenate([np.full(len(m), g, dtype=np.int64) for g, m in enumerate(mass)])
+    return sampling.context_draws(alpha, weights, group, len(parts), seeds)
+
+
+def select_features(
+    counts: xr.DataArray,
+    *,
+    rule: str | float = "mean",
+    method: str | None = None,
+    **kwargs: Any,
+) -> list[Hashable]:
+    r"""Select features by their importance Δ_f (Algorithm 2, line 7).
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α.
+    rule : {"mean", "evidence"} or float
+        ``"mean"``: the paper's automatic threshold ω = mean Δ_f, keep Δ_f ≥ ω;
+        a float: that ω; ``"evidence"``: keep log BF_f > 0 (forces ``method="evidence"``).
+    method : str, optional
+        Importance method (default ``"plugin"``, or ``"evidence"`` for that rule).
+    **kwargs
+        Passed to :func:`feature_importance` (``prior``, ``model``, ...).
+
+    Returns
+    -------
+    list
+        The kept features φ̃*, in the order of the counts' dims.
+    """
+    if isinstance(rule, bool) or not isinstance(rule, str | Real):
+        raise TypeError(f"rule must be 'mean', 'evidence' or a float ω, got {rule!r}")
+    if isinstance(rule, str):
+        check_choice(rule, "rule", ("mean", "evidence"))
+    if rule == "evidence":
+        if method not in (None, "evidence"):
+            raise ValueError(
+                f"rule='evidence' keeps log Bayes factors > 0 and needs method='evidence', "
+                f"not method={method!r}"
+            )
+        method = "evidence"
+    elif method is None:
+        method = "plugin"
+    if isinstance(rule, Real) and not np.isfinite(rule):
+        raise ValueError(f"rule: the threshold ω must be finite, got {rule}")
+    imp = feature_importance(counts, method=method, **kwargs)
+    delta = imp["delta"].values
+    features = imp["feature"].values.tolist()
+    if not features:
+        return []
+    if rule == "evidence":
+        keep = delta > 0
+    else:
+        omega = float(delta.mean()) if rule == "mean" else float(rule)
+        keep = delta >= omega
+    return [f for f, k in zip(features, keep, strict=True) if k]
+
+
+def to_inference_data(importance: xr.Dataset):
+    """Wrap the posterior draws of Δ_f as ``arviz.InferenceData``.
+
+    The posterior group holds ``delta`` with dims (``chain``, ``draw``, ``feature``), so
+    ``arviz.summary`` and ``arviz.plot_forest`` work unchanged.  The draws are independent
+    Monte Carlo (one chain): arviz's r_hat is NaN there by nature.
+
+    Parameters
+    ----------
+    importance : xr.Dataset
+        A result of :func:`feature_importance` with ``draws > 0``.
+
+    Returns
+    -------
+    arviz.InferenceData
+    """
+    if not isinstance(importance, xr.Dataset):
+        raise TypeError(
+            "importance must be the Dataset of feature_importance, "
+            f"got {type(importance).__name__}"
+        )
+    if "delta_draws" not in importance:
+        raise ValueError(
+            "importance has no 'delta_draws'; call feature_importance(..., method='posterior', "
+            "draws=N) with N > 0"
+        )
+    import arviz as az
+
+    posterior = xr.Dataset({"delta": importance["delta_draws"]})
+    posterior.attrs = dict(importance.attrs)
+    return az.InferenceData(posterior=posterior)
