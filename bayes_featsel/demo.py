@@ -1,0 +1,61 @@
+"""A short demonstration: rank features with uncertainty on synthetic counts."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bayes_featsel.datasets import synthetic_counts
+from bayes_featsel.selection import feature_importance, select_features
+
+#: Features of the demo: two decide the action; "noise" has many values and decides nothing.
+DEMO_FEATURES = {"north": 4, "east": 4, "here": 4, "items": 3, "noise": 12}
+
+
+def run_demo(n_states: int = 1500, draws: int = 500, seed: int = 0) -> str:
+    """Rank the demo features by Δ_f (plug-in, posterior mean ± sd with HDI, log BF).
+
+    Parameters
+    ----------
+    n_states : int
+        Number of synthetic states counted.
+    draws : int
+        Posterior draws behind the 94 % HDI.
+    seed : int
+        Seed of the data and the draws.
+
+    Returns
+    -------
+    str
+        The report, also printed by ``python -m bayes_featsel demo``.
+    """
+    rng = np.random.default_rng(seed)
+    counts = synthetic_counts(
+        n_states, DEMO_FEATURES, ["north", "east"], n_actions=6, noise=0.15, ties=0.1, seed=rng
+    )
+    plug = feature_importance(counts)
+    post = feature_importance(counts, method="posterior", draws=draws, seed=rng)
+    ev = feature_importance(counts, method="evidence")
+    lines = [
+        f"Synthetic counts: {n_states} states, features {dict(DEMO_FEATURES)}; "
+        "the optimal action depends on 'north' and 'east' only.",
+        "",
+        f"{'feature':>8} {'plug-in Δ':>10} {'posterior Δ':>12} {'sd':>7} "
+        f"{'94% HDI':>17} {'log BF':>9}",
+    ]
+    order = np.argsort(-post["delta"].values)
+    for j in order:
+        f = post.feature.values[j]
+        lo, hi = post["delta_hdi"].values[j]
+        lines.append(
+            f"{f:>8} {plug['delta'].values[j]:10.4f} {post['delta'].values[j]:12.4f} "
+            f"{post['delta_sd'].values[j]:7.4f} [{lo:7.4f}, {hi:7.4f}] "
+            f"{ev['delta'].values[j]:9.1f}"
+        )
+    lines += [
+        "",
+        "(Δ_f in bits; log BF in nats.)",
+        f"Algorithm 2, ω = mean plug-in Δ_f:  {select_features(counts)}",
+        f"ω = mean posterior Δ_f:             {select_features(counts, method='posterior')}",
+        f"Bayes factor rule (log BF > 0):     {select_features(counts, rule='evidence')}",
+    ]
+    return "\n".join(lines)
