@@ -11,6 +11,7 @@ from scipy.special import digamma, polygamma
 
 import bayes_featsel as bfs
 from bayes_featsel._kernels import sampling
+from bayes_featsel._kernels.special import digamma as kernel_digamma
 from bayes_featsel._kernels.special import trigamma
 from bayes_featsel.datasets import synthetic_counts
 
@@ -80,10 +81,14 @@ def test_entropy_moments_keeps_other_dims_and_base():
         bfs.entropy_moments(counts, base=1)
 
 
-def test_trigamma_matches_scipy():
+def test_digamma_and_trigamma_kernels_match_scipy():
     x = np.concatenate([np.geomspace(1e-4, 1e7, 5000), np.arange(1, 60) + 0.5])
     np.testing.assert_allclose(trigamma(x), polygamma(1, x), rtol=1e-14)
+    # ψ has a root near 1.4616: compare absolutely there, relatively elsewhere
+    err = np.abs(kernel_digamma(x) - digamma(x)) / np.maximum(1.0, np.abs(digamma(x)))
+    assert err.max() < 1e-14
     assert np.isnan(trigamma(np.array([0.0, -1.0]))).all()
+    assert np.isnan(kernel_digamma(np.array([0.0, -1.0]))).all()
 
 
 def eq5_loop(alpha: np.ndarray) -> float:

@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import digamma, gammaln, xlogy
+from scipy.special import gammaln, xlogy
 
-from bayes_featsel._kernels.special import trigamma
+from bayes_featsel._kernels.special import dirichlet_entropy_moments
 
 
 @dataclass(frozen=True)
@@ -78,53 +78,38 @@ def plugin_conditional_entropy(rows: np.ndarray) -> float:
     return float((xlogy(mass, mass).sum() - xlogy(rows, rows).sum()) / total)
 
 
-def entropy_mean(alpha: np.ndarray) -> np.ndarray:
-    r"""E[H(p)] in nats for p ~ Dir(α) along the last axis.
+def entropy_moments(
+    alpha: np.ndarray, a0: np.ndarray | None = None, *, variance: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""E[H(p)] and Var[H(p)] in nats for p ~ Dir(α + α⁰) along the last axis.
 
-    :math:`E[H] = \psi(A+1) - \sum_k (\alpha_k/A)\,\psi(\alpha_k+1)`, A = Σα_k; zero entries
-    drop out; rows with no mass give 0.
-    """
-    total = alpha.sum(axis=-1)
-    safe = np.where(total > 0, total, 1.0)
-    mean = digamma(safe + 1.0) - (alpha * digamma(alpha + 1.0)).sum(axis=-1) / safe
-    return np.where(total > 0, mean, 0.0)
-
-
-def entropy_moments(alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    r"""E[H(p)] and Var[H(p)] in nats for p ~ Dir(α) along the last axis.
-
-    With A = Σα_k, :math:`u_k = \psi(\alpha_k+1) - \psi(A+2)` and :math:`J = \psi'(A+2)`,
+    With A = Σα_k, :math:`E[H] = \psi(A+1) - \sum_k (\alpha_k/A)\,\psi(\alpha_k+1)` and, with
+    :math:`u_k = \psi(\alpha_k+1) - \psi(A+2)` and :math:`J = \psi'(A+2)`,
 
     .. math::
         E[H^2] = \frac{(\sum_k \alpha_k u_k)^2 - \sum_k \alpha_k^2 u_k^2 - J(A^2 - \sum_k
         \alpha_k^2) + \sum_k \alpha_k(\alpha_k+1)\,[(u_k + \tfrac{1}{\alpha_k+1})^2 +
         \psi'(\alpha_k+2) - J]}{A(A+1)}
 
-    (Wolpert & Wolf 1995; Hutter 2002), Var = E[H²] − E[H]².  A row with at most one
-    non-zero entry gives exactly 0 and 0.
+    (Wolpert & Wolf 1995; Hutter 2002), Var = E[H²] − E[H]².  Zero entries drop out; a row
+    with at most one non-zero entry gives exactly 0 and 0.  One fused numba pass
+    (:func:`bayes_featsel._kernels.special.dirichlet_entropy_moments`).
+
+    Parameters
+    ----------
+    alpha : np.ndarray
+        ``(..., K)`` counts or Dirichlet parameters, ≥ 0.
+    a0 : np.ndarray, optional
+        ``(K,)`` pseudo-counts added to every row (default 0).
+    variance : bool
+        Compute Var[H] too (else zeros).
     """
     alpha = np.asarray(alpha, dtype=np.float64)
-    total = alpha.sum(axis=-1)
-    safe = np.where(total > 0, total, 1.0)
-    psi1 = digamma(alpha + 1.0)
-    psi_t1 = digamma(safe + 1.0)
-    mean = psi_t1 - (alpha * psi1).sum(axis=-1) / safe
-    psi_t2 = psi_t1 + 1.0 / (safe + 1.0)
-    u = psi1 - psi_t2[..., None]
-    jac = trigamma(safe + 2.0)
-    a2 = alpha * alpha
-    s = (alpha * u).sum(axis=-1)
-    cross = s * s - (a2 * u * u).sum(axis=-1) - jac * (safe * safe - a2.sum(axis=-1))
-    u2 = u + 1.0 / (alpha + 1.0)  # ψ(α_k+2) − ψ(A+2)
-    diag = (alpha * (alpha + 1.0) * (u2 * u2 + trigamma(alpha + 2.0) - jac[..., None])).sum(
-        axis=-1
-    )
-    second = (cross + diag) / (safe * (safe + 1.0))
-    var = np.maximum(second - mean * mean, 0.0)
-    trivial = (alpha > 0).sum(axis=-1) <= 1
-    mean = np.where(trivial, 0.0, mean)
-    var = np.where(trivial, 0.0, var)
-    return mean, var
+    lead, n_act = alpha.shape[:-1], alpha.shape[-1]
+    a0 = np.zeros(n_act) if a0 is None else np.asarray(a0, dtype=np.float64)
+    rows = np.ascontiguousarray(alpha.reshape(-1, n_act))
+    mean, var = dirichlet_entropy_moments(rows, a0, variance)
+    return mean.reshape(lead), var.reshape(lead)
 
 
 def context_posterior(rows: np.ndarray, a0: np.ndarray) -> tuple[float, float]:
@@ -135,7 +120,7 @@ def context_posterior(rows: np.ndarray, a0: np.ndarray) -> tuple[float, float]:
     """
     mass = rows.sum(axis=1)
     w = mass / mass.sum()
-    mean, var = entropy_moments(rows + a0)
+    mean, var = entropy_moments(rows, a0)
     return float(w @ mean), float((w * w) @ var)
 
 
@@ -148,16 +133,12 @@ def joint_posterior(table: Table, a0: np.ndarray, *, variance: bool = True) -> t
     E[H²] = [(Σ β_φ m_φ)² + Σ β_φ m_φ² + Σ β_φ(β_φ+1) v_φ] / (B(B+1)).
     Unobserved contexts all have β_φ· = α⁰ and enter through their number.
     """
-    beta = table.rows + a0
-    bphi = beta.sum(axis=1)
-    if variance:
-        m, v = entropy_moments(beta)
-    else:
-        m, v = entropy_mean(beta), np.zeros(len(beta))
-    n_empty = table.n_contexts - len(beta)
+    bphi = table.rows.sum(axis=1) + a0.sum()
+    m, v = entropy_moments(table.rows, a0, variance=variance)
+    n_empty = table.n_contexts - len(bphi)
     b0 = float(a0.sum())
     if n_empty and b0 > 0:
-        m0, v0 = entropy_moments(a0[None, :])
+        m0, v0 = entropy_moments(a0[None, :], variance=variance)
         m0, v0 = float(m0[0]), float(v0[0])
     else:
         m0 = v0 = 0.0
