@@ -1,0 +1,402 @@
+r"""The factory domain of the paper (Section V-A) as vectorised MDP tables.
+
+A task is a list of distinct component types to build on a :class:`Layout`.  The state is the
+robot's cell and the status of each required component (``needed`` → ``procured`` →
+``assembled``).  Actions and rewards (paper Section V-A):
+
+- ``N``, ``S``, ``E``, ``W``: move one cell, reward −1; moving into a wall (or off the grid)
+  is a collision: reward −100 and the robot stays.  ``N`` is row − 1.
+- ``Procure`` at the procurement point of a required component still ``needed``: +10 and it
+  becomes ``procured``; any other ``Procure``: −10, nothing changes.
+- ``Assemble`` at the assembly point of a ``procured`` component: +10 and it becomes
+  ``assembled``; any other ``Assemble``: −10.  Assembling the last component completes the
+  task: +100 more (so +110) and the episode ends in a terminal state.
+
+The whole MDP is built once, with numpy and no Python loop over states, as the arrays
+``next_state[s, a]``, ``reward[s, a]`` and ``terminal[s]``; terminal states are absorbing with
+reward 0.  Observations φ(s) are the terrain of the 3×3 cells around the robot and the
+ternary ``Items`` flag (see :data:`ITEMS`).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel.domains._rng import SeedLike, as_generator
+from bayes_featsel.domains.layout import (
+    TERRAIN,
+    WALL,
+    Layout,
+    random_layout,
+)
+
+__all__ = [
+    "ACTIONS",
+    "FEATURES",
+    "FEATURE_SETS",
+    "ITEMS",
+    "REWARDS",
+    "STATUS",
+    "FactoryDomain",
+    "sample_task",
+    "sample_tasks",
+]
+
+#: Action labels, in the column order of every (state, action) table.
+ACTIONS: tuple[str, ...] = ("N", "S", "E", "W", "Procure", "Assemble")
+_MOVES = ((-1, 0), (1, 0), (0, 1), (0, -1))  # N, S, E, W as (d_row, d_col)
+_PROCURE_ACTION, _ASSEMBLE_ACTION = 4, 5
+
+#: Rewards of the paper, Section V-A.
+REWARDS: dict[str, float] = {
+    "move": -1.0,
+    "collision": -100.0,
+    "success": 10.0,  # a Procure or Assemble that advances a required component
+    "failure": -10.0,  # any other Procure or Assemble
+    "completion": 100.0,  # added to the last successful Assemble
+}
+
+#: Status of a required component.
+STATUS: tuple[str, ...] = ("needed", "procured", "assembled")
+
+#: The ten features of φ4: PosYX is the terrain of the cell at row offset Y ∈ {U(p), M(iddle),
+#: D(own)} and column offset X ∈ {L(eft), M(iddle), R(ight)} from the robot; PosMM is its own
+#: cell.  Then the ternary Items flag.
+FEATURES: tuple[str, ...] = (
+    "PosUL", "PosUM", "PosUR",
+    "PosML", "PosMM", "PosMR",
+    "PosDL", "PosDM", "PosDR",
+    "Items",
+)  # fmt: skip
+_OFFSETS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
+
+#: The paper's feature sets (Section V-B), in the order of :data:`FEATURES`.
+FEATURE_SETS: dict[str, list[str]] = {
+    "phi1": ["PosMM", "Items"],
+    "phi2": ["PosUM", "PosML", "PosMR", "PosDM"],
+    "phi3": ["PosUM", "PosML", "PosMM", "PosMR", "PosDM", "Items"],
+    "phi4": list(FEATURES),
+}
+
+#: Definitions of the ternary ``Items`` flag → its value labels.  The paper calls it "a ternary
+#: flag indicating whether any items need to be procured or assembled", which admits several
+#: readings; n_needed counts required components still ``needed``, n_held those ``procured``
+#: but not yet assembled:
+#:
+#: ``"stage"`` (default): ``procure`` when n_held = 0 (only a procurement can make progress),
+#:     ``assemble`` when n_needed = 0 (only assemblies remain), ``both`` otherwise.  All three
+#:     values occur in non-terminal states whenever a task has ≥ 2 components.  Terminal
+#:     states (nothing left) read ``assemble``; they are never counted.
+#: ``"next"``: ``assemble`` when something is held (an assembly can be done next), else
+#:     ``procure``; ``done`` at terminal states only, so just two values occur where counts
+#:     are taken.  The most literal reading ("either a procurement or an assembly is required
+#:     next", Section V-B).
+#: ``"holding"``: how many components are held: ``none``, ``one``, ``several`` (≥ 2).
+ITEMS: dict[str, tuple[str, ...]] = {
+    "stage": ("procure", "assemble", "both"),
+    "next": ("procure", "assemble", "done"),
+    "holding": ("none", "one", "several"),
+}
+
+
+def _items_codes(status: np.ndarray, items: str) -> np.ndarray:
+    """Items code of every status combination (rows of ``status``)."""
+    n_needed = (status == 0).sum(1)
+    n_held = (status == 1).sum(1)
+    if items == "stage":
+        return np.where(n_needed == 0, 1, np.where(n_held == 0, 0, 2))
+    if items == "next":
+        done = (n_needed == 0) & (n_held == 0)
+        return np.where(done, 2, np.where(n_held > 0, 1, 0))
+    return np.minimum(n_held, 2)  # "holding"
+
+
+class FactoryDomain:
+    """One factory task: a layout and the components to build, as MDP tables.
+
+    Parameters
+    ----------
+    layout : Layout
+        The factory floor.
+    components : sequence of int
+        Distinct component types (indices into the layout's types) the task requires.
+    items : {"stage", "next", "holding"}, default "stage"
+        Definition of the ``Items`` observation feature; see :data:`ITEMS`.
+
+    Attributes
+    ----------
+    cells : np.ndarray
+        int64 ``(n_cells, 2)``: the (row, col) of every non-wall cell, row-major.
+    status : np.ndarray
+        int8 ``(n_status, n_components)``: the status (index into :data:`STATUS`) of each
+        required component, for each of the ``3**n_components`` status codes.  Code 0 is
+        "nothing procured"; the last code is "all assembled".
+    next_state, reward : np.ndarray
+        int64 / float64 ``(n_states, n_actions)``: the deterministic transition and reward.
+    terminal : np.ndarray
+        bool ``(n_states,)``: task complete (absorbing, reward 0).
+    start_states : np.ndarray
+        int64: every non-wall cell with nothing procured.
+    observation_codes : np.ndarray
+        int8 ``(n_states, 10)``: the codes of :data:`FEATURES` (plain array for kernels).
+
+    Notes
+    -----
+    State ``s = cell * n_status + code``: wall cells are not states.  Status code
+    ``code = Σ_j status_j · 3**j`` over the task's components in the order of
+    ``components``.
+    """
+
+    actions: tuple[str, ...] = ACTIONS
+    features: tuple[str, ...] = FEATURES
+
+    def __init__(self, layout: Layout, components: Sequence[int], *, items: str = "stage"):
+        if not isinstance(layout, Layout):
+            raise TypeError(f"layout must be a Layout, got {type(layout).__name__}")
+        if isinstance(components, str | bytes) or not isinstance(
+            components, Sequence | np.ndarray
+        ):
+            raise TypeError(f"components must be a sequence of ints, got {components!r}")
+        comps = np.asarray(components)
+        if comps.ndim != 1 or comps.size == 0:
+            raise ValueError(f"components must be a non-empty list of types, got {components!r}")
+        if comps.dtype.kind not in "iu":
+            raise TypeError(f"components must be ints, got {components!r}")
+        if comps.min() < 0 or comps.max() >= layout.n_types:
+            raise ValueError(
+                f"components must be types 0..{layout.n_types - 1} of the layout, "
+                f"got {comps.tolist()}"
+            )
+        if len(np.unique(comps)) != comps.size:
+            raise ValueError(f"components must be distinct, got {comps.tolist()}")
+        if not isinstance(items, str) or items not in ITEMS:
+            raise ValueError(f"items must be one of {list(ITEMS)}, got {items!r}")
+        self.layout = layout
+        self.components: tuple[int, ...] = tuple(int(c) for c in comps)
+        self.items = items
+        self._build()
+
+    # ------------------------------------------------------------------ tables
+    def _build(self) -> None:
+        grid = self.layout.grid
+        rows, cols = grid.shape
+        walk = grid != WALL
+        cells = np.argwhere(walk).astype(np.int64)
+        n_cells = len(cells)
+        cell_id = np.full(grid.shape, -1, dtype=np.int64)
+        cell_id[walk] = np.arange(n_cells)
+        m = len(self.components)
+        n_status = 3**m
+        powers = 3 ** np.arange(m, dtype=np.int64)
+        codes = np.arange(n_status, dtype=np.int64)
+        status = ((codes[:, None] // powers) % 3).astype(np.int8)
+        done_code = n_status - 1  # every component assembled
+        n_states = n_cells * n_status
+        n_actions = len(ACTIONS)
+
+        nxt = np.empty((n_cells, n_status, n_actions), dtype=np.int64)
+        rew = np.empty((n_cells, n_status, n_actions), dtype=np.float64)
+        r, c = cells[:, 0], cells[:, 1]
+        for a, (dr, dc) in enumerate(_MOVES):
+            tr, tc = r + dr, c + dc
+            inside = (tr >= 0) & (tr < rows) & (tc >= 0) & (tc < cols)
+            ok = inside.copy()
+            ok[inside] = walk[tr[inside], tc[inside]]
+            target = np.where(ok, cell_id[np.clip(tr, 0, rows - 1), np.clip(tc, 0, cols - 1)],
+                              np.arange(n_cells))  # fmt: skip
+            nxt[:, :, a] = target[:, None] * n_status + codes[None, :]
+            rew[:, :, a] = np.where(ok, REWARDS["move"], REWARDS["collision"])[:, None]
+
+        # Which required component (position j in the task, or -1) each cell serves.
+        slot = np.full(self.layout.n_types, -1, dtype=np.int64)
+        slot[list(self.components)] = np.arange(m)
+        here = np.arange(n_cells) * n_status
+        for a, points, before in (
+            (_PROCURE_ACTION, self.layout.procure, 0),
+            (_ASSEMBLE_ACTION, self.layout.assemble, 1),
+        ):
+            j = np.full(n_cells, -1, dtype=np.int64)
+            j[cell_id[points[:, 0], points[:, 1]]] = slot
+            st = status[:, np.maximum(j, 0)].T  # (n_cells, n_status): status of component j
+            ok = (j >= 0)[:, None] & (st == before)
+            new_code = codes[None, :] + np.where(ok, powers[np.maximum(j, 0)][:, None], 0)
+            nxt[:, :, a] = here[:, None] + new_code
+            rew[:, :, a] = np.where(ok, REWARDS["success"], REWARDS["failure"])
+            if before == 1:
+                rew[:, :, a] += np.where(ok & (new_code == done_code), REWARDS["completion"], 0.0)
+
+        terminal = np.zeros((n_cells, n_status), dtype=bool)
+        terminal[:, done_code] = True
+        nxt[:, done_code, :] = (here + done_code)[:, None]  # absorbing
+        rew[:, done_code, :] = 0.0
+
+        obs = np.empty((n_cells, n_status, len(FEATURES)), dtype=np.int8)
+        padded = np.pad(grid, 1, constant_values=WALL)
+        for k, (dr, dc) in enumerate(_OFFSETS):
+            obs[:, :, k] = padded[r + 1 + dr, c + 1 + dc][:, None]
+        obs[:, :, -1] = _items_codes(status, self.items)[None, :]
+
+        self.cells = cells
+        self.status = status
+        self.n_cells = n_cells
+        self.n_status = n_status
+        self.n_states = n_states
+        self.n_actions = n_actions
+        self.next_state = nxt.reshape(n_states, n_actions)
+        self.reward = rew.reshape(n_states, n_actions)
+        self.terminal = terminal.reshape(n_states)
+        self.start_states = here.copy()
+        self.observation_codes = obs.reshape(n_states, len(FEATURES))
+        self._cell_id = cell_id
+        for arr in (self.cells, self.status, self.next_state, self.reward, self.terminal,
+                    self.start_states, self.observation_codes, self._cell_id):  # fmt: skip
+            arr.setflags(write=False)
+
+    # ------------------------------------------------------------- accessors
+    @property
+    def n_components(self) -> int:
+        """Number of components the task requires."""
+        return len(self.components)
+
+    @property
+    def values(self) -> dict[str, list[str]]:
+        """Feature → value labels of :attr:`observations`."""
+        out = {f: list(TERRAIN) for f in FEATURES[:-1]}
+        out["Items"] = list(ITEMS[self.items])
+        return out
+
+    @functools.cached_property
+    def observations(self) -> xr.DataArray:
+        """φ(s) of every state: ``xr.DataArray`` (``state``, ``feature``) of int8 codes.
+
+        ``feature`` has the coords :data:`FEATURES`; ``attrs["values"]`` maps each feature to
+        its labels (terrain :data:`TERRAIN`, Items :data:`ITEMS` ``[items]``).  Select a
+        feature set with ``observations.sel(feature=FEATURE_SETS["phi2"])``.
+        """
+        return xr.DataArray(
+            self.observation_codes,
+            dims=("state", "feature"),
+            coords={"feature": list(FEATURES)},
+            attrs={"values": self.values, "items": self.items},
+        )
+
+    def state_index(self, row: int, col: int, status: Sequence[int] | int = 0) -> int:
+        """The state of the robot at (row, col) with the given component status.
+
+        Parameters
+        ----------
+        row, col : int
+            A non-wall cell.
+        status : sequence of int or int, default 0
+            Status of each required component (indices into :data:`STATUS`, in the order of
+            ``components``), or the status code itself.
+
+        Returns
+        -------
+        int
+        """
+        rows, cols = self.layout.shape
+        if not (0 <= row < rows and 0 <= col < cols) or self._cell_id[row, col] < 0:
+            raise ValueError(f"(row, col) = ({row}, {col}) is not a non-wall cell of the layout")
+        if isinstance(status, int | np.integer):
+            code = int(status)
+            if not 0 <= code < self.n_status:
+                raise ValueError(f"status code must be in [0, {self.n_status}), got {code}")
+        else:
+            st = np.asarray(status, dtype=np.int64)
+            if st.shape != (self.n_components,) or st.min() < 0 or st.max() > 2:
+                raise ValueError(
+                    f"status must give {self.n_components} values in 0..2, got {list(status)}"
+                )
+            code = int((st * 3 ** np.arange(self.n_components)).sum())
+        return int(self._cell_id[row, col]) * self.n_status + code
+
+    def decode(self, state: int) -> tuple[int, int, tuple[int, ...]]:
+        """(row, col, status per component) of a state index."""
+        if not 0 <= state < self.n_states:
+            raise ValueError(f"state must be in [0, {self.n_states}), got {state}")
+        cell, code = divmod(int(state), self.n_status)
+        r, c = self.cells[cell]
+        return int(r), int(c), tuple(int(v) for v in self.status[code])
+
+    def render(self, state: int | None = None) -> str:
+        """The layout as text (:func:`parse_layout` legend), the robot shown as ``@``."""
+        lines = [list(line) for line in self.layout.to_text().splitlines()]
+        if state is not None:
+            r, c, st = self.decode(state)
+            lines[r][c] = "@"
+            names = ", ".join(f"{k}:{STATUS[v]}" for k, v in zip(self.components, st, strict=True))
+            return "\n".join("".join(line) for line in lines) + f"\n[{names}]\n"
+        return "\n".join("".join(line) for line in lines) + "\n"
+
+    def __repr__(self) -> str:
+        return (
+            f"<FactoryDomain {self.layout.shape[0]}x{self.layout.shape[1]} "
+            f"components={list(self.components)} items={self.items!r} "
+            f"n_states={self.n_states}>"
+        )
+
+
+def sample_task(
+    rng: SeedLike = None,
+    *,
+    layout: Layout | None = None,
+    n_components: int = 4,
+    items: str = "stage",
+    shape: tuple[int, int] | None = None,
+    wall_density: float | None = None,
+    n_types: int | None = None,
+    segment_length: tuple[int, int] | None = None,
+) -> FactoryDomain:
+    """Draw a task: a layout (new and random unless given) and distinct components.
+
+    Parameters
+    ----------
+    rng : int, np.random.Generator or None
+        Seed or generator; the same seed gives the same task.
+    layout : Layout, optional
+        Keep this floor; by default a new :func:`random_layout` is drawn (the paper's layout
+        changes between tasks).
+    n_components : int, default 4
+        Number of distinct components to build (paper: 4).
+    items : {"stage", "next", "holding"}, default "stage"
+        Definition of the Items feature, see :data:`ITEMS`.
+    shape, wall_density, n_types, segment_length : optional
+        Options of :func:`random_layout` (defaults there: 15×15, 0.2, 8 types, segments of
+        2–6 cells); an error when ``layout`` is given.
+
+    Returns
+    -------
+    FactoryDomain
+    """
+    rng = as_generator(rng, "rng")
+    options = {"shape": shape, "wall_density": wall_density, "n_types": n_types,
+               "segment_length": segment_length}  # fmt: skip
+    options = {k: v for k, v in options.items() if v is not None}
+    if layout is None:
+        layout = random_layout(rng, **options)
+    elif not isinstance(layout, Layout):
+        raise TypeError(f"layout must be a Layout or None, got {type(layout).__name__}")
+    elif options:
+        raise ValueError(f"layout is given, so {sorted(options)} cannot also be given")
+    if isinstance(n_components, bool) or not isinstance(n_components, int | np.integer):
+        raise TypeError(f"n_components must be an int, got {type(n_components).__name__}")
+    if not 1 <= n_components <= layout.n_types:
+        raise ValueError(
+            f"n_components must be in [1, {layout.n_types}] (the layout's types), "
+            f"got {n_components}"
+        )
+    comps = np.sort(rng.choice(layout.n_types, size=int(n_components), replace=False))
+    return FactoryDomain(layout, comps.tolist(), items=items)
+
+
+def sample_tasks(n: int, rng: SeedLike = None, **kwargs) -> list[FactoryDomain]:
+    """Draw ``n`` tasks with :func:`sample_task` from one generator (``kwargs`` passed on)."""
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+        raise ValueError(f"n must be a non-negative int, got {n!r}")
+    rng = as_generator(rng, "rng")
+    return [sample_task(rng, **kwargs) for _ in range(int(n))]

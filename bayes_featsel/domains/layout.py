@@ -1,0 +1,438 @@
+"""Factory floor layouts (paper Section V-A, Figure 1): walls, procurement and assembly points.
+
+A layout is a rectangular grid of terrain codes (``TERRAIN``): free floor, walls through which
+the robot cannot move, and one procurement point and one assembly point per component type.
+Layouts come from a seeded random generator (:func:`random_layout`: a wall border and interior
+walls laid as straight segments, every non-wall cell reachable from every other) or from
+plain-text maps (:func:`parse_layout`, :func:`load_layout`; the legend is in
+``data/layouts/README.md`` and in :data:`LEGEND`).
+"""
+
+from __future__ import annotations
+
+import string
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from bayes_featsel.domains._rng import SeedLike, as_generator
+
+__all__ = [
+    "LAYOUT_DIR",
+    "LEGEND",
+    "TERRAIN",
+    "Layout",
+    "LayoutError",
+    "list_layouts",
+    "load_layout",
+    "parse_layout",
+    "random_layout",
+]
+
+#: Terrain labels; a grid cell holds the index of its label.
+TERRAIN: tuple[str, ...] = ("free", "wall", "procure", "assemble")
+FREE, WALL, PROCURE, ASSEMBLE = range(4)
+
+#: Symbols of the text maps.  Type k (0-based) uses the k-th lower-case letter for its
+#: procurement point and the k-th upper-case letter for its assembly point.
+LEGEND: dict[str, str] = {
+    "#": "wall",
+    ".": "free floor",
+    "a-z": "procurement point of component type 0-25 ('a' is type 0)",
+    "A-Z": "assembly point of the same type ('A' assembles what 'a' procures)",
+}
+_MAX_TYPES = 26
+
+#: Where the shipped hand-made maps live (``data/layouts/`` of the source tree).
+LAYOUT_DIR: Path = Path(__file__).resolve().parents[2] / "data" / "layouts"
+
+_FOUR = ndimage.generate_binary_structure(2, 1)  # 4-connectivity: N, S, E, W moves
+
+
+class LayoutError(ValueError):
+    """A malformed text map; ``line`` and ``column`` (1-based) locate the fault."""
+
+    def __init__(
+        self,
+        message: str,
+        line: int | None = None,
+        column: int | None = None,
+        *,
+        source: str | None = None,
+    ):
+        self.message = message
+        self.line = line
+        self.column = column
+        self.source = source
+        where = f"line {line}, column {column}: " if line is not None else ""
+        prefix = f"{source}: " if source else ""
+        super().__init__(prefix + where + message)
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """A factory floor.
+
+    Parameters
+    ----------
+    grid : array_like of int
+        Shape ``(rows, cols)``, terrain codes indexing :data:`TERRAIN`.  Row 0 is north.
+    procure, assemble : array_like of int
+        Shape ``(n_types, 2)``: the (row, col) of each type's procurement / assembly point.
+        The grid must hold ``procure`` / ``assemble`` terrain at exactly these cells.
+    name : str, optional
+        Where the layout came from (a file name, ``"random"``).
+
+    Notes
+    -----
+    Cells outside the grid count as walls (moving there is a collision; observations see a
+    wall), so a map without a wall border is still well defined.  The arrays are read-only.
+    """
+
+    grid: np.ndarray
+    procure: np.ndarray
+    assemble: np.ndarray
+    name: str | None = None
+
+    def __post_init__(self) -> None:
+        grid = np.array(self.grid, dtype=np.int8)
+        if grid.ndim != 2 or grid.size == 0:
+            raise ValueError(f"grid must be a non-empty 2-d array, got shape {grid.shape}")
+        if grid.min() < 0 or grid.max() >= len(TERRAIN):
+            raise ValueError(f"grid codes must index TERRAIN {TERRAIN}")
+        points = {}
+        for key, code in (("procure", PROCURE), ("assemble", ASSEMBLE)):
+            arr = np.array(getattr(self, key), dtype=np.int64).reshape(-1, 2)
+            inside = (arr >= 0).all(1) & (arr[:, 0] < grid.shape[0]) & (arr[:, 1] < grid.shape[1])
+            if not inside.all():
+                raise ValueError(f"{key} has points outside the {grid.shape} grid")
+            if len({tuple(p) for p in arr}) != len(arr):
+                raise ValueError(f"{key} places two types on one cell")
+            if (grid[arr[:, 0], arr[:, 1]] != code).any() or (grid == code).sum() != len(arr):
+                raise ValueError(f"grid's {TERRAIN[code]!r} cells must be exactly {key}'s points")
+            arr.setflags(write=False)
+            points[key] = arr
+        if len(points["procure"]) != len(points["assemble"]):
+            raise ValueError("procure and assemble must list the same number of types")
+        grid.setflags(write=False)
+        object.__setattr__(self, "grid", grid)
+        object.__setattr__(self, "procure", points["procure"])
+        object.__setattr__(self, "assemble", points["assemble"])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols) of the grid."""
+        return self.grid.shape  # type: ignore[return-value]
+
+    @property
+    def n_types(self) -> int:
+        """Number of component types (each with one procurement and one assembly point)."""
+        return len(self.procure)
+
+    @property
+    def walkable(self) -> np.ndarray:
+        """Boolean ``(rows, cols)``: the cells the robot can occupy (not walls)."""
+        return self.grid != WALL
+
+    def is_connected(self) -> bool:
+        """Whether every non-wall cell can reach every other by N/S/E/W moves."""
+        _, n = ndimage.label(self.walkable, structure=_FOUR)
+        return n == 1
+
+    def to_text(self) -> str:
+        """The map in the text format of :func:`parse_layout` (one line per row)."""
+        chars = np.array(["."] * self.grid.size, dtype="<U1").reshape(self.shape)
+        chars[self.grid == WALL] = "#"
+        for k, (r, c) in enumerate(self.procure):
+            chars[r, c] = string.ascii_lowercase[k]
+        for k, (r, c) in enumerate(self.assemble):
+            chars[r, c] = string.ascii_uppercase[k]
+        return "\n".join("".join(row) for row in chars) + "\n"
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Layout):
+            return NotImplemented
+        return (
+            np.array_equal(self.grid, other.grid)
+            and np.array_equal(self.procure, other.procure)
+            and np.array_equal(self.assemble, other.assemble)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.grid.tobytes(), self.shape, self.procure.tobytes()))
+
+    def __repr__(self) -> str:
+        name = f" {self.name!r}" if self.name else ""
+        rows, cols = self.shape
+        walls = int((self.grid == WALL).sum())
+        return f"<Layout{name} {rows}x{cols}, {self.n_types} types, {walls} wall cells>"
+
+
+def _check_int(value: object, name: str, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
+    if value < low:
+        raise ValueError(f"{name} must be >= {low}, got {value}")
+    return int(value)
+
+
+def random_layout(
+    rng: SeedLike = None,
+    *,
+    shape: tuple[int, int] = (15, 15),
+    wall_density: float = 0.2,
+    n_types: int = 8,
+    segment_length: tuple[int, int] = (2, 6),
+    max_tries: int = 2000,
+) -> Layout:
+    """Draw a random factory layout like the paper's Figure 1.
+
+    The grid gets a wall border; interior walls are straight horizontal or vertical segments
+    of random length, each kept only if all non-wall cells stay connected (4-neighbour moves),
+    until ``wall_density`` of the interior is wall.  Then one procurement and one assembly
+    point per component type go on distinct free cells.
+
+    Parameters
+    ----------
+    rng : int, np.random.Generator or None
+        Seed or generator; the same seed gives the same layout.
+    shape : (int, int), default (15, 15)
+        Grid size (rows, cols), border included; each at least 3.
+    wall_density : float, default 0.2
+        Fraction of interior (non-border) cells that become wall, in ``[0, 1)``.
+    n_types : int, default 8
+        Number of component types (paper: one procurement and one assembly point each).
+    segment_length : (int, int), default (2, 6)
+        Smallest and largest length of a wall segment.  ``(1, 1)`` gives single-cell walls.
+    max_tries : int, default 2000
+        Segments tried before giving up.
+
+    Returns
+    -------
+    Layout
+
+    Raises
+    ------
+    ValueError
+        When the interior is too small for the points, or the walls cannot reach
+        ``wall_density`` with the free cells connected.
+    """
+    rng = as_generator(rng, "rng")
+    if not isinstance(shape, Sequence) or len(shape) != 2:
+        raise TypeError(f"shape must be a pair (rows, cols), got {shape!r}")
+    rows, cols = (_check_int(v, "shape", 3) for v in shape)
+    n_types = _check_int(n_types, "n_types", 1)
+    if n_types > _MAX_TYPES:
+        raise ValueError(f"n_types must be <= {_MAX_TYPES} (one letter per type), got {n_types}")
+    if not isinstance(wall_density, int | float) or isinstance(wall_density, bool):
+        raise TypeError(f"wall_density must be a number, got {type(wall_density).__name__}")
+    if not 0.0 <= wall_density < 1.0:
+        raise ValueError(f"wall_density must be in [0, 1), got {wall_density}")
+    if not isinstance(segment_length, Sequence) or len(segment_length) != 2:
+        raise TypeError(f"segment_length must be a pair (min, max), got {segment_length!r}")
+    seg_lo, seg_hi = (_check_int(v, "segment_length", 1) for v in segment_length)
+    if seg_lo > seg_hi:
+        raise ValueError(f"segment_length must have min <= max, got {segment_length}")
+    max_tries = _check_int(max_tries, "max_tries", 1)
+
+    interior = (rows - 2) * (cols - 2)
+    target = int(round(wall_density * interior))
+    if interior - target < 2 * n_types:
+        raise ValueError(
+            f"a {rows}x{cols} grid with wall_density={wall_density} leaves "
+            f"{interior - target} free cells, fewer than the {2 * n_types} points of "
+            f"n_types={n_types}"
+        )
+    walls = np.zeros((rows, cols), dtype=bool)
+    walls[[0, -1], :] = True
+    walls[:, [0, -1]] = True
+    placed = 0
+    tries = 0
+    while placed < target and tries < max_tries:
+        tries += 1
+        length = int(rng.integers(seg_lo, seg_hi + 1))
+        vertical = bool(rng.integers(2))
+        r0 = int(rng.integers(1, rows - 1))
+        c0 = int(rng.integers(1, cols - 1))
+        if vertical:
+            rr = np.arange(r0, min(r0 + length, rows - 1))
+            cc = np.full(rr.size, c0)
+        else:
+            cc = np.arange(c0, min(c0 + length, cols - 1))
+            rr = np.full(cc.size, r0)
+        new = ~walls[rr, cc]
+        rr, cc = rr[new], cc[new]
+        rr, cc = rr[: target - placed], cc[: target - placed]
+        if rr.size == 0:
+            continue
+        walls[rr, cc] = True
+        _, n = ndimage.label(~walls, structure=_FOUR)
+        if n == 1:
+            placed += rr.size
+        else:
+            walls[rr, cc] = False
+    if placed < target:
+        raise ValueError(
+            f"could not place {target} wall cells (wall_density={wall_density}) on a "
+            f"{rows}x{cols} grid with all free cells connected in {max_tries} tries"
+        )
+    grid = np.where(walls, WALL, FREE).astype(np.int8)
+    free = np.flatnonzero(~walls)
+    cells = rng.choice(free, size=2 * n_types, replace=False)
+    pts = np.stack(np.unravel_index(cells, (rows, cols)), axis=1)
+    procure, assemble = pts[:n_types], pts[n_types:]
+    grid[procure[:, 0], procure[:, 1]] = PROCURE
+    grid[assemble[:, 0], assemble[:, 1]] = ASSEMBLE
+    return Layout(grid, procure, assemble, name="random")
+
+
+def parse_layout(text: str, *, name: str | None = None) -> Layout:
+    """Parse a plain-text map (legend: :data:`LEGEND`, ``data/layouts/README.md``).
+
+    One line per grid row, one character per cell, all rows the same length.  Blank lines at
+    the end are ignored.  Types must run from ``a``/``A`` without gaps, each with exactly one
+    procurement point (lower case) and one assembly point (upper case), and every non-wall
+    cell must be reachable from every other.
+
+    Parameters
+    ----------
+    text : str
+        The map.
+    name : str, optional
+        Stored as ``Layout.name``.
+
+    Returns
+    -------
+    Layout
+
+    Raises
+    ------
+    LayoutError
+        A ``ValueError`` whose message (and ``line``, ``column`` attributes, 1-based) locates
+        the first fault: a ragged row, an unknown symbol, a type given twice or without its
+        partner, a gap in the types, or a cell cut off from the others.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"text must be a str, got {type(text).__name__}")
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if not lines:
+        raise LayoutError("the map is empty")
+    width = len(lines[0])
+    if width == 0:
+        raise LayoutError("empty row", 1, 1)
+    grid = np.full((len(lines), width), FREE, dtype=np.int8)
+    found: dict[str, tuple[int, int]] = {}
+    for i, line in enumerate(lines):
+        if len(line) != width:
+            col = min(len(line), width) + 1
+            what = "ends early" if len(line) < width else "is too long"
+            raise LayoutError(
+                f"row {what}: {len(line)} cells where the first row has {width}", i + 1, col
+            )
+        for j, ch in enumerate(line):
+            if ch == "#":
+                grid[i, j] = WALL
+            elif ch == ".":
+                continue
+            elif ch in string.ascii_letters:
+                if ch in found:
+                    r0, c0 = found[ch]
+                    kind = "procurement" if ch.islower() else "assembly"
+                    raise LayoutError(
+                        f"second {kind} point {ch!r} (the first is at line {r0 + 1}, "
+                        f"column {c0 + 1})",
+                        i + 1,
+                        j + 1,
+                    )
+                found[ch] = (i, j)
+                grid[i, j] = PROCURE if ch.islower() else ASSEMBLE
+            else:
+                raise LayoutError(
+                    f"unknown symbol {ch!r}; the legend is '#' wall, '.' free, a-z "
+                    "procurement points, A-Z assembly points",
+                    i + 1,
+                    j + 1,
+                )
+    letters = sorted({ch.lower() for ch in found}, key=string.ascii_lowercase.index)
+    for ch in letters:
+        low, up = ch, ch.upper()
+        if low not in found or up not in found:
+            have, miss = (low, up) if low in found else (up, low)
+            r, c = found[have]
+            raise LayoutError(f"{have!r} has no partner {miss!r}", r + 1, c + 1)
+    for k, ch in enumerate(letters):
+        if ch != string.ascii_lowercase[k]:
+            r, c = found[ch]
+            raise LayoutError(
+                f"type {ch!r} is used but {string.ascii_lowercase[k]!r} is not; types must "
+                "run from 'a' without gaps",
+                r + 1,
+                c + 1,
+            )
+    if not found:
+        raise LayoutError("the map has no procurement or assembly points")
+    labels, n = ndimage.label(grid != WALL, structure=_FOUR)
+    if n == 0:
+        raise LayoutError("the map has no free cells")
+    if n > 1:
+        sizes = np.bincount(labels.ravel())[1:]
+        main = int(np.argmax(sizes)) + 1
+        r, c = np.argwhere((labels != main) & (labels > 0))[0]
+        r1, c1 = np.argwhere(labels == main)[0]
+        raise LayoutError(
+            f"cell cannot be reached from the cell at line {r1 + 1}, column {c1 + 1}; all "
+            "non-wall cells must be connected",
+            int(r) + 1,
+            int(c) + 1,
+        )
+    procure = np.array([found[ch] for ch in letters], dtype=np.int64).reshape(-1, 2)
+    assemble = np.array([found[ch.upper()] for ch in letters], dtype=np.int64).reshape(-1, 2)
+    return Layout(grid, procure, assemble, name=name)
+
+
+def list_layouts() -> list[str]:
+    """Names of the hand-made maps shipped in :data:`LAYOUT_DIR`."""
+    if not LAYOUT_DIR.is_dir():
+        return []
+    return sorted(p.stem for p in LAYOUT_DIR.glob("*.txt"))
+
+
+def load_layout(name: str | Path) -> Layout:
+    """Load a shipped map by name (see :func:`list_layouts`) or any map file by path.
+
+    Parameters
+    ----------
+    name : str or Path
+        A name such as ``"rooms"`` (looked up as ``LAYOUT_DIR / "rooms.txt"``), or a path.
+
+    Returns
+    -------
+    Layout
+
+    Raises
+    ------
+    FileNotFoundError
+        When neither a file nor a shipped map of that name exists.
+    LayoutError
+        When the map is malformed; the message starts with the file's path.
+    """
+    if not isinstance(name, str | Path):
+        raise TypeError(f"name must be a str or Path, got {type(name).__name__}")
+    path = Path(name)
+    if not path.is_file():
+        shipped = LAYOUT_DIR / f"{name}.txt"
+        if not shipped.is_file():
+            raise FileNotFoundError(
+                f"no layout file {str(name)!r} and no shipped map of that name; shipped maps: "
+                f"{list_layouts()}"
+            )
+        path = shipped
+    try:
+        return parse_layout(path.read_text(encoding="utf-8"), name=path.stem)
+    except LayoutError as err:
+        raise LayoutError(err.message, err.line, err.column, source=str(path)) from None

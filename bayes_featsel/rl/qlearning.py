@@ -1,0 +1,206 @@
+r"""Q-learning: plain ε-greedy, and ε-QPAP with an action prior (paper Algorithm 1).
+
+The learning rate is α^Q (argument ``learning_rate``); α is kept for the Dirichlet counts.
+The loop runs in a numba kernel on the domain's precomputed tables.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel._kernels.rl import cumulative_prior, q_learning_kernel
+from bayes_featsel.domains._rng import SeedLike, as_generator, kernel_seed
+from bayes_featsel.rl.planning import _actions_of, _check_gamma, tables
+
+__all__ = ["QLearningResult", "q_learning"]
+
+
+@dataclass(frozen=True)
+class QLearningResult:
+    """What :func:`q_learning` learned.
+
+    Attributes
+    ----------
+    Q : xr.DataArray
+        Learned action values, dims (``state``, ``action``), with the ``terminal`` coord and
+        the settings in ``attrs`` (built on first access from ``q_values``).
+    q_values : np.ndarray
+        The same values as a plain float64 ``(n_states, n_actions)`` array.
+    returns : np.ndarray
+        Undiscounted sum of rewards of each episode, ``(episodes,)`` (the paper's curves).
+    steps : np.ndarray
+        int64, steps of each episode.
+    updated : np.ndarray
+        bool ``(n_states,)``: the state's Q-values were updated at least once.
+    settings : dict
+        The arguments of the run (method, ε, α^Q, γ, decays, step cap).
+    """
+
+    q_values: np.ndarray
+    returns: np.ndarray
+    steps: np.ndarray
+    updated: np.ndarray
+    terminal: np.ndarray = field(repr=False)
+    actions: tuple = field(repr=False)
+    settings: dict = field(default_factory=dict)
+
+    @functools.cached_property
+    def Q(self) -> xr.DataArray:
+        """Learned Q as ``xr.DataArray`` (``state``, ``action``)."""
+        return xr.DataArray(
+            self.q_values,
+            dims=("state", "action"),
+            coords={"action": list(self.actions), "terminal": ("state", self.terminal)},
+            attrs=dict(self.settings),
+        )
+
+
+def _number(value: Any, name: str, low: float, high: float, *, open_high: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    ok = low <= value < high if open_high else low <= value <= high
+    if not ok:
+        bracket = ")" if open_high else "]"
+        raise ValueError(f"{name} must be in [{low}, {high}{bracket}, got {value}")
+    return float(value)
+
+
+def _count(value: Any, name: str, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
+    if value < low:
+        raise ValueError(f"{name} must be >= {low}, got {value}")
+    return int(value)
+
+
+def _cumulative_prior(prior: Any, shape: tuple[int, int]) -> np.ndarray:
+    """Validate θ rows and return their row-wise cumulative sums for the kernel."""
+    theta = prior.values if isinstance(prior, xr.DataArray) else prior
+    theta = np.asarray(theta)
+    if theta.shape != shape:
+        raise ValueError(
+            f"prior must have shape (n_states, n_actions) = {shape}, got {theta.shape}"
+        )
+    if theta.dtype.kind not in "fiu":
+        raise TypeError(f"prior must hold real numbers, got dtype {theta.dtype}")
+    theta = np.ascontiguousarray(theta, dtype=np.float64)
+    cum, bad = cumulative_prior(theta, 1e-6)
+    if bad >= 0:
+        raise ValueError(
+            f"prior rows must be θ per state: finite, >= 0 and summing to 1; row {bad} is "
+            f"{theta[bad].tolist()}"
+        )
+    return cum
+
+
+def q_learning(
+    domain: Any,
+    episodes: int,
+    *,
+    prior: np.ndarray | None = None,
+    epsilon: float = 0.9,
+    learning_rate: float = 0.5,
+    gamma: float = 0.99,
+    epsilon_decay: float = 0.99,
+    learning_rate_decay: float = 0.99,
+    max_steps: int = 5000,
+    q_init: float | np.ndarray = 0.0,
+    seed: SeedLike = None,
+) -> QLearningResult:
+    r"""Learn Q by ε-greedy Q-learning, or by ε-QPAP (Algorithm 1) when ``prior`` is given.
+
+    Each episode starts at a state drawn uniformly from ``domain.start_states`` and runs
+    until a terminal state or ``max_steps`` steps.  At each step, with probability ε the
+    action is explored — uniformly over A, or :math:`a \sim \theta_{\phi(s)}` (ε-QPAP, the
+    same law as θ ~ Dir(α) then a ~ θ, DESIGN.md §2) — else it is
+    :math:`\arg\max_a Q(s, a)` (the first of tied maxima, as ``np.argmax``).  Then
+    (Algorithm 1, line 8)
+
+    .. math:: Q(s,a) \leftarrow Q(s,a) + \alpha^Q [r + \gamma \max_{a'} Q(s',a') - Q(s,a)],
+
+    with :math:`\max_{a'} Q(s', a') = 0` at terminal s'.  ε and α^Q are multiplied by
+    ``epsilon_decay`` and ``learning_rate_decay`` after each episode.
+
+    Parameters
+    ----------
+    domain : FactoryDomain
+        The task (``next_state``, ``reward``, ``terminal``, ``start_states``).
+    episodes : int
+        Number of episodes K.
+    prior : np.ndarray, optional
+        θ_φ(s) per state, float ``(n_states, n_actions)``, rows summing to 1, as returned by
+        ``bayes_featsel.prior_table(counts, domain.observations)``.  None: uniform
+        exploration (plain ε-greedy).
+    epsilon : float, default 0.9
+        Initial exploration probability ε (paper: 0.9).
+    learning_rate : float, default 0.5
+        Initial learning rate α^Q (paper: 0.5).
+    gamma : float, default 0.99
+        Discount factor γ (paper: 0.99).
+    epsilon_decay, learning_rate_decay : float, default 0.99
+        Per-episode annealing factors of ε and α^Q (1 keeps them fixed).
+    max_steps : int, default 5000
+        Step cap per episode.
+    q_init : float or np.ndarray, default 0.0
+        Initial Q: a constant, or an ``(n_states, n_actions)`` array (e.g. to continue).
+    seed : int, np.random.Generator or None
+        Seed or generator; the same seed gives the same run.
+
+    Returns
+    -------
+    QLearningResult
+        ``Q`` (``state``, ``action``; ``q_values`` as a plain array), ``returns`` and
+        ``steps`` per episode, ``updated``.
+    """
+    nxt, rew, term = tables(domain)
+    episodes = _count(episodes, "episodes", 0)
+    epsilon = _number(epsilon, "epsilon", 0.0, 1.0)
+    learning_rate = _number(learning_rate, "learning_rate", 0.0, 1.0)
+    gamma = _check_gamma(gamma)
+    epsilon_decay = _number(epsilon_decay, "epsilon_decay", 0.0, 1.0)
+    learning_rate_decay = _number(learning_rate_decay, "learning_rate_decay", 0.0, 1.0)
+    max_steps = _count(max_steps, "max_steps", 1)
+    starts = np.ascontiguousarray(getattr(domain, "start_states", None), dtype=np.int64)
+    if starts.ndim != 1 or starts.size == 0:
+        raise ValueError("domain.start_states must be a non-empty 1-d array of states")
+    rng = as_generator(seed, "seed")
+    if isinstance(q_init, int | float | np.floating) and not isinstance(q_init, bool):
+        Q = np.full(nxt.shape, float(q_init))
+    else:
+        Q = np.array(
+            q_init.values if isinstance(q_init, xr.DataArray) else q_init, dtype=np.float64
+        )
+        if Q.shape != nxt.shape:
+            raise ValueError(f"q_init must be a number or of shape {nxt.shape}, got {Q.shape}")
+    if not np.isfinite(Q).all():
+        raise ValueError("q_init must be finite")
+    Q[term] = 0.0
+    if prior is None:
+        cum = np.ones((1, 1))
+    else:
+        cum = _cumulative_prior(prior, nxt.shape)
+    updated = np.zeros(len(term), dtype=np.bool_)
+    returns, steps = q_learning_kernel(
+        nxt, rew, term, starts, cum, prior is not None, Q, updated, episodes, epsilon,
+        learning_rate, gamma, epsilon_decay, learning_rate_decay, max_steps, kernel_seed(rng),
+    )  # fmt: skip
+    settings = {
+        "method": "epsilon-QPAP" if prior is not None else "epsilon-greedy",
+        "episodes": episodes, "epsilon": epsilon, "learning_rate": learning_rate,
+        "gamma": gamma, "epsilon_decay": epsilon_decay,
+        "learning_rate_decay": learning_rate_decay, "max_steps": max_steps,
+    }  # fmt: skip
+    return QLearningResult(
+        q_values=Q,
+        returns=returns,
+        steps=steps,
+        updated=updated,
+        terminal=term,
+        actions=tuple(_actions_of(domain, Q.shape[1])),
+        settings=settings,
+    )

@@ -1,0 +1,371 @@
+"""The factory domain: layouts, the parser, MDP tables against the reward rules, observations."""
+
+from __future__ import annotations
+
+import itertools
+from collections import deque
+
+import numpy as np
+import pytest
+
+from bayes_featsel.domains import (
+    ACTIONS,
+    FEATURE_SETS,
+    FEATURES,
+    ITEMS,
+    LAYOUT_DIR,
+    TERRAIN,
+    FactoryDomain,
+    Layout,
+    LayoutError,
+    list_layouts,
+    load_layout,
+    parse_layout,
+    random_layout,
+    sample_task,
+    sample_tasks,
+)
+
+SMALL = """\
+#######
+#a.#.B#
+#..b..#
+#A...c#
+#.#C.##
+#######
+"""
+
+WALL = TERRAIN.index("wall")
+
+
+# --------------------------------------------------------------------- a plain-Python model
+def plain_step(grid_text: str, components, status, row, col, action):
+    """The paper's rules (Section V-A), written directly: → (row, col, status, reward, done)."""
+    grid = grid_text.splitlines()
+    rows, cols = len(grid), len(grid[0])
+    status = list(status)
+    name = ACTIONS[action]
+    if name in ("N", "S", "E", "W"):
+        dr, dc = {"N": (-1, 0), "S": (1, 0), "E": (0, 1), "W": (0, -1)}[name]
+        r, c = row + dr, col + dc
+        if not (0 <= r < rows and 0 <= c < cols) or grid[r][c] == "#":
+            return row, col, tuple(status), -100.0, False
+        return r, c, tuple(status), -1.0, False
+    ch = grid[row][col]
+    if name == "Procure":
+        if ch.islower() and (ord(ch) - ord("a")) in components:
+            j = components.index(ord(ch) - ord("a"))
+            if status[j] == 0:
+                status[j] = 1
+                return row, col, tuple(status), 10.0, False
+        return row, col, tuple(status), -10.0, False
+    if ch.isupper() and (ord(ch) - ord("A")) in components:
+        j = components.index(ord(ch) - ord("A"))
+        if status[j] == 1:
+            status[j] = 2
+            done = all(v == 2 for v in status)
+            return row, col, tuple(status), 10.0 + (100.0 if done else 0.0), done
+    return row, col, tuple(status), -10.0, False
+
+
+def documented_states(grid_text: str, m: int):
+    """The documented encoding: s = cell * 3**m + Σ status_j 3**j, cells row-major non-wall."""
+    cells = [
+        (r, c)
+        for r, line in enumerate(grid_text.splitlines())
+        for c, ch in enumerate(line)
+        if ch != "#"
+    ]
+    out = {}
+    for k, (r, c) in enumerate(cells):
+        for code in range(3**m):
+            st = tuple((code // 3**j) % 3 for j in range(m))
+            out[(r, c, st)] = k * 3**m + code
+    return out
+
+
+def bfs_connected(walkable: np.ndarray) -> bool:
+    cells = list(zip(*np.nonzero(walkable), strict=True))
+    if not cells:
+        return False
+    seen = {cells[0]}
+    queue = deque([cells[0]])
+    while queue:
+        r, c = queue.popleft()
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            n = (r + dr, c + dc)
+            inside = 0 <= n[0] < walkable.shape[0] and 0 <= n[1] < walkable.shape[1]
+            if inside and walkable[n] and n not in seen:
+                seen.add(n)
+                queue.append(n)
+    return len(seen) == len(cells)
+
+
+# --------------------------------------------------------------------------- MDP tables
+@pytest.mark.parametrize(
+    ("text", "components"),
+    [(SMALL, [0, 1, 2]), (SMALL, [2, 0]), ("a.A\n.Bb\n", [1, 0])],
+    ids=["three", "unsorted-two", "borderless"],
+)
+def test_tables_match_plain_python_step_on_every_state_action(text, components):
+    domain = FactoryDomain(parse_layout(text), components)
+    states = documented_states(text, len(components))
+    assert domain.n_states == len(states)
+    seen_rewards = set()
+    for (r, c, st), s in states.items():
+        done_here = all(v == 2 for v in st)
+        assert domain.terminal[s] == done_here
+        for a in range(len(ACTIONS)):
+            if done_here:  # absorbing, reward 0
+                assert domain.next_state[s, a] == s and domain.reward[s, a] == 0.0
+                continue
+            r2, c2, st2, rew, done = plain_step(text, components, st, r, c, a)
+            assert domain.next_state[s, a] == states[(r2, c2, st2)], (r, c, st, ACTIONS[a])
+            assert domain.reward[s, a] == rew, (r, c, st, ACTIONS[a])
+            assert domain.terminal[domain.next_state[s, a]] == done
+            seen_rewards.add(rew)
+    assert seen_rewards == {-100.0, -1.0, 10.0, -10.0, 110.0}
+
+
+def test_start_states_are_every_walkable_cell_with_nothing_procured():
+    domain = FactoryDomain(parse_layout(SMALL), [0, 1])
+    states = documented_states(SMALL, 2)
+    expected = sorted(s for (r, c, st), s in states.items() if st == (0, 0))
+    assert domain.start_states.tolist() == expected
+    assert len(expected) == (np.array([list(x) for x in SMALL.split()]) != "#").sum()
+    assert domain.terminal.sum() == domain.n_cells
+
+
+def test_state_index_and_decode_round_trip():
+    domain = FactoryDomain(parse_layout(SMALL), [2, 0, 1])
+    for s in range(domain.n_states):
+        r, c, st = domain.decode(s)
+        assert domain.state_index(r, c, st) == s
+    assert domain.state_index(1, 1, 0) == domain.start_states[0]
+    with pytest.raises(ValueError, match="not a non-wall cell"):
+        domain.state_index(0, 0)
+    with pytest.raises(ValueError, match="status"):
+        domain.state_index(1, 1, [0, 3, 0])
+    with pytest.raises(ValueError, match="state"):
+        domain.decode(domain.n_states)
+
+
+def test_tables_are_read_only():
+    domain = FactoryDomain(parse_layout(SMALL), [0])
+    with pytest.raises(ValueError, match="read-only"):
+        domain.reward[0, 0] = 5.0
+
+
+# ------------------------------------------------------------------------- observations
+def plain_items(status, items):
+    needed = sum(v == 0 for v in status)
+    held = sum(v == 1 for v in status)
+    if items == "stage":
+        return "assemble" if needed == 0 else ("procure" if held == 0 else "both")
+    if items == "next":
+        return "done" if needed == held == 0 else ("assemble" if held else "procure")
+    return ["none", "one", "several"][min(held, 2)]
+
+
+@pytest.mark.parametrize("items", list(ITEMS))
+def test_observations_are_the_3x3_terrain_and_items(items):
+    text = "a.A\n.Bb\n"  # no border: off-grid cells must read as walls
+    domain = FactoryDomain(parse_layout(text), [0, 1], items=items)
+    obs = domain.observations
+    assert obs.dims == ("state", "feature")
+    assert obs["feature"].values.tolist() == list(FEATURES)
+    assert obs.attrs["values"]["Items"] == list(ITEMS[items])
+    assert all(obs.attrs["values"][f] == list(TERRAIN) for f in FEATURES[:-1])
+    grid = text.splitlines()
+    kind = {"#": "wall", ".": "free"}
+    for (r, c, st), s in documented_states(text, 2).items():
+        for k, (dr, dc) in enumerate(itertools.product((-1, 0, 1), (-1, 0, 1))):
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < len(grid) and 0 <= cc < len(grid[0]):
+                ch = grid[rr][cc]
+                label = kind.get(ch, "procure" if ch.islower() else "assemble")
+            else:
+                label = "wall"
+            assert TERRAIN[obs.values[s, k]] == label, (r, c, FEATURES[k])
+        assert ITEMS[items][obs.values[s, -1]] == plain_items(st, items)
+
+
+def test_default_items_takes_all_three_values_in_non_terminal_states():
+    domain = sample_task(0)
+    items = domain.observations.sel(feature="Items").values[~domain.terminal]
+    assert set(items.tolist()) == {0, 1, 2}
+    holding = FactoryDomain(domain.layout, domain.components, items="holding")
+    assert set(holding.observation_codes[~holding.terminal, -1].tolist()) == {0, 1, 2}
+    nxt = FactoryDomain(domain.layout, domain.components, items="next")
+    assert set(nxt.observation_codes[~nxt.terminal, -1].tolist()) == {0, 1}
+    assert set(nxt.observation_codes[nxt.terminal, -1].tolist()) == {2}
+
+
+def test_feature_sets_are_the_papers():
+    assert FEATURE_SETS["phi1"] == ["PosMM", "Items"]
+    assert FEATURE_SETS["phi2"] == ["PosUM", "PosML", "PosMR", "PosDM"]
+    assert set(FEATURE_SETS["phi3"]) == set(FEATURE_SETS["phi1"]) | set(FEATURE_SETS["phi2"])
+    assert FEATURE_SETS["phi4"] == list(FEATURES) and len(FEATURES) == 10
+    for names in FEATURE_SETS.values():  # the order of the ten-list inside each set
+        assert names == sorted(names, key=FEATURES.index)
+
+
+def test_observation_subset_keeps_labels():
+    sub = sample_task(1).observations.sel(feature=FEATURE_SETS["phi2"])
+    assert sub.shape[1] == 4 and "values" in sub.attrs
+
+
+# ------------------------------------------------------------------------ random layouts
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"shape": (20, 20), "wall_density": 0.3},
+        {"shape": (9, 12), "n_types": 4, "segment_length": (1, 1)},
+        {"wall_density": 0.0},
+    ],
+)
+def test_random_layouts_are_connected_with_one_point_per_type(options):
+    for seed in range(25):
+        lay = random_layout(seed, **options)
+        rows, cols = options.get("shape", (15, 15))
+        n_types = options.get("n_types", 8)
+        assert lay.shape == (rows, cols) and lay.n_types == n_types
+        g = lay.grid
+        assert (g[[0, -1], :] == WALL).all() and (g[:, [0, -1]] == WALL).all()
+        interior_walls = (g[1:-1, 1:-1] == WALL).sum()
+        assert interior_walls == round(options.get("wall_density", 0.2) * (rows - 2) * (cols - 2))
+        assert (g == TERRAIN.index("procure")).sum() == n_types
+        assert (g == TERRAIN.index("assemble")).sum() == n_types
+        assert len({tuple(p) for p in np.vstack([lay.procure, lay.assemble])}) == 2 * n_types
+        assert bfs_connected(g != WALL), seed
+        assert lay.is_connected()
+
+
+def test_random_layout_walls_come_in_segments():
+    lay = random_layout(3, shape=(30, 30), wall_density=0.15, segment_length=(4, 4))
+    inner = lay.grid[1:-1, 1:-1] == WALL
+    # every interior wall cell has a wall neighbour (a run of >= 2 cells; isolated singles
+    # would mean single-cell walls)
+    padded = np.pad(inner, 1)
+    neighbours = padded[:-2, 1:-1] | padded[2:, 1:-1] | padded[1:-1, :-2] | padded[1:-1, 2:]
+    assert (neighbours[inner]).mean() > 0.9
+
+
+def test_random_layout_is_seeded():
+    assert random_layout(5) == random_layout(5)
+    assert random_layout(5) != random_layout(6)
+    assert random_layout(np.random.default_rng(5)) == random_layout(5)
+
+
+def test_random_layout_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="wall_density"):
+        random_layout(0, wall_density=1.0)
+    with pytest.raises(ValueError, match="n_types"):
+        random_layout(0, shape=(5, 5), n_types=6)
+    with pytest.raises(ValueError, match="n_types"):
+        random_layout(0, n_types=27)
+    with pytest.raises(TypeError, match="shape"):
+        random_layout(0, shape=15)
+    with pytest.raises(ValueError, match="shape"):
+        random_layout(0, shape=(2, 15))
+    with pytest.raises(TypeError, match="rng"):
+        random_layout("seed")
+    with pytest.raises(ValueError, match="segment_length"):
+        random_layout(0, segment_length=(3, 2))
+    with pytest.raises(ValueError, match="connected"):  # 85 wall cells cannot fit in 3 segments
+        random_layout(0, wall_density=0.5, max_tries=3)
+
+
+# ----------------------------------------------------------------------------- parser
+def test_parse_round_trips_and_reads_the_legend():
+    lay = parse_layout(SMALL, name="small")
+    assert lay.to_text() == SMALL
+    assert lay.n_types == 3 and lay.name == "small"
+    assert lay.procure.tolist() == [[1, 1], [2, 3], [3, 5]]
+    assert lay.assemble.tolist() == [[3, 1], [1, 5], [4, 3]]
+    rand = random_layout(2)
+    assert parse_layout(rand.to_text()) == rand
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "column", "match"),
+    [
+        ("####\n#aA#\n#..\n####\n", 3, 4, "ends early"),
+        ("####\n#aA#\n#...#\n####\n", 3, 5, "too long"),
+        ("####\n#aA#\n#.?#\n####\n", 3, 3, r"unknown symbol '\?'"),
+        ("#####\n#aA.#\n#.a.#\n#####\n", 3, 3, "second procurement point 'a'"),
+        ("#####\n#aA.#\n#..b#\n#####\n", 3, 4, "'b' has no partner 'B'"),
+        ("#####\n#aA.#\n#cC.#\n#####\n", 3, 2, "types must run from 'a'"),
+        ("#####\n#aA.#\n#####\n#..##\n#####\n", 4, 2, "cannot be reached"),
+        ("#####\n#...#\n#####\n", None, None, "no procurement"),
+        ("\n\n", None, None, "empty"),
+    ],
+)
+def test_parser_rejects_malformed_maps_with_line_and_column(text, line, column, match):
+    with pytest.raises(LayoutError, match=match) as info:
+        parse_layout(text)
+    assert isinstance(info.value, ValueError)
+    assert (info.value.line, info.value.column) == (line, column)
+    if line is not None:
+        assert f"line {line}, column {column}" in str(info.value)
+
+
+def test_shipped_layouts_parse_and_are_documented(tmp_path):
+    names = list_layouts()
+    assert len(names) >= 3
+    legend = (LAYOUT_DIR / "README.md").read_text()
+    for name in names:
+        lay = load_layout(name)
+        assert lay.is_connected() and lay.n_types == 8 and lay.name == name
+        assert name in legend
+        assert load_layout(LAYOUT_DIR / f"{name}.txt") == lay
+        FactoryDomain(lay, list(range(4)))
+    bad = tmp_path / "bad.txt"
+    bad.write_text("####\n#aA#\n#?.#\n####\n")
+    with pytest.raises(LayoutError, match=r"bad\.txt: line 3, column 2"):
+        load_layout(bad)
+    with pytest.raises(FileNotFoundError, match="no-such-map"):
+        load_layout("no-such-map")
+
+
+def test_layout_validates_its_arrays():
+    g = np.array([[0, 2], [3, 0]])
+    Layout(g, [[0, 1]], [[1, 0]])
+    with pytest.raises(ValueError, match="procure"):
+        Layout(g, [[0, 0]], [[1, 0]])
+    with pytest.raises(ValueError, match="same number"):
+        Layout(np.array([[0, 2], [0, 0]]), [[0, 1]], np.zeros((0, 2)))
+
+
+# ------------------------------------------------------------------------------ tasks
+def test_sample_task_is_seeded_and_draws_distinct_components():
+    a, b = sample_task(11), sample_task(np.random.default_rng(11))
+    assert a.layout == b.layout and a.components == b.components
+    np.testing.assert_array_equal(a.next_state, b.next_state)
+    np.testing.assert_array_equal(a.reward, b.reward)
+    assert sample_task(12).layout != a.layout
+    assert len(set(a.components)) == 4 and a.n_states == a.n_cells * 81
+    fixed = sample_task(3, layout=a.layout, n_components=8)
+    assert fixed.layout is a.layout and fixed.components == tuple(range(8))
+    tasks = sample_tasks(3, 4, shape=(10, 12), n_components=2)
+    assert [t.layout.shape for t in tasks] == [(10, 12)] * 3
+    assert len({t.layout for t in tasks}) == 3
+
+
+def test_sample_task_and_domain_reject_bad_arguments():
+    lay = parse_layout(SMALL)
+    with pytest.raises(ValueError, match="n_components"):
+        sample_task(0, layout=lay, n_components=4)
+    with pytest.raises(ValueError, match="layout is given"):
+        sample_task(0, layout=lay, n_types=3)
+    with pytest.raises(TypeError, match="rng"):
+        sample_task(1.5)
+    with pytest.raises(ValueError, match="distinct"):
+        FactoryDomain(lay, [0, 0])
+    with pytest.raises(ValueError, match="components"):
+        FactoryDomain(lay, [3])
+    with pytest.raises(ValueError, match="items"):
+        FactoryDomain(lay, [0], items="ternary")
+    with pytest.raises(TypeError, match="layout"):
+        FactoryDomain(SMALL, [0])

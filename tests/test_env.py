@@ -1,0 +1,88 @@
+"""The gymnasium environment: the checker, agreement with the MDP tables, seeding, new tasks."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from bayes_featsel.domains import ENV_ID, FactoryEnv, load_layout
+
+
+@pytest.mark.parametrize("observation", ["state", "features"])
+def test_env_passes_the_gymnasium_checker(observation):
+    env = gym.make(ENV_ID, seed=0, observation=observation)
+    check_env(env.unwrapped)
+    assert env.spec.max_episode_steps == 5000
+    env.close()
+
+
+def test_env_steps_follow_the_domain_tables():
+    env = gym.make(ENV_ID, seed=3, shape=(10, 10), n_components=3).unwrapped
+    domain = env.domain
+    rng = np.random.default_rng(0)
+    obs, info = env.reset(seed=1)
+    assert info == {}
+    rows, cols = domain.layout.shape
+    assert env.observation_space.n == rows * cols * 27
+    for _ in range(2000):
+        s = env.state
+        r, c, _ = domain.decode(s)
+        assert obs == (r * cols + c) * domain.n_status + s % domain.n_status
+        a = int(rng.integers(6))
+        obs, reward, terminated, truncated, info = env.step(a)
+        assert env.state == domain.next_state[s, a]
+        assert reward == domain.reward[s, a] and not truncated and info == {}
+        assert terminated == domain.terminal[env.state]
+        if terminated:
+            obs, _ = env.reset()
+
+
+def test_feature_observations_are_the_domain_observations():
+    env = FactoryEnv(seed=5, observation="features")
+    obs, _ = env.reset(seed=0)
+    for a in [0, 2, 1, 3, 4, 5] * 20:
+        np.testing.assert_array_equal(obs, env.domain.observation_codes[env.state])
+        assert env.observation_space.contains(obs)
+        obs, *_ = env.step(a)
+
+
+def test_reset_is_seeded_and_new_tasks_keep_the_spaces():
+    env = gym.make(ENV_ID, seed=2).unwrapped
+    first = env.domain
+    starts = [env.reset(seed=9)[0] for _ in range(2)]
+    assert starts[0] == starts[1]
+    env.reset(seed=4, options={"new_task": True})
+    layout_a = env.domain.layout
+    assert layout_a != first.layout and layout_a.shape == first.layout.shape
+    space = env.observation_space
+    env2 = gym.make(ENV_ID, seed=2).unwrapped
+    env2.reset(seed=4, options={"new_task": True})
+    assert env2.domain.layout == layout_a and env2.domain.components == env.domain.components
+    assert env2.observation_space == space
+    fixed = FactoryEnv(seed=1, layout=load_layout("rooms"), n_components=2)
+    fixed.reset(seed=0, options={"new_task": True})
+    assert fixed.domain.layout == load_layout("rooms")
+
+
+def test_same_construction_seed_same_task():
+    a, b = FactoryEnv(seed=8), FactoryEnv(seed=8)
+    assert a.domain.layout == b.domain.layout and a.domain.components == b.domain.components
+    assert FactoryEnv(seed=9).domain.layout != a.domain.layout
+
+
+def test_render_and_bad_arguments():
+    env = FactoryEnv(seed=0, render_mode="ansi")
+    env.reset(seed=0)
+    text = env.render()
+    assert text.count("@") == 1 and "needed" in text
+    assert FactoryEnv(seed=0).render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        FactoryEnv(render_mode="human")
+    with pytest.raises(ValueError, match="observation"):
+        FactoryEnv(observation="pixels")
+    with pytest.raises(ValueError, match="options"):
+        env.reset(options={"layout": 1})
+    with pytest.raises(ValueError, match="action"):
+        env.step(6)
