@@ -1,0 +1,345 @@
+r"""Where policies meet counts: many tasks' policies → the count tensor α (paper Eq. 1–2).
+
+The RL layer (:mod:`bayes_featsel.rl`) knows nothing of counts, and :mod:`bayes_featsel.counts`
+nothing of RL; this module joins them:
+
+- :func:`solve_task` — a task's policy: exact (value iteration, standing in for a learner that
+  converged) or Q-learned (ε-greedy or ε-QPAP), with the states where it may be counted;
+- :func:`policy_counts` — one call from a set of tasks to α over any feature set φ1–φ4;
+- :func:`task_prior` — the per-state table θ_φ(s) of a new task, for ε-QPAP (Algorithm 1);
+- :func:`learn_task` — Algorithm 1 on a new task with the prior of some counts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel.counts import count_actions, prior_table
+from bayes_featsel.domains import FEATURE_SETS, FEATURES, FactoryDomain
+from bayes_featsel.domains._rng import SeedLike, as_generator
+from bayes_featsel.rl import (
+    QLearningResult,
+    evaluate_greedy,
+    optimal_actions,
+    q_learning,
+    value_iteration,
+)
+
+__all__ = ["SolvedTask", "learn_task", "policy_counts", "solve_task", "task_prior"]
+
+_POLICIES = ("optimal", "qlearning")
+_STATES = ("all", "visited")
+_TIES = ("all", "first")
+
+
+@dataclass(frozen=True)
+class SolvedTask:
+    """A task with a policy to count.
+
+    Attributes
+    ----------
+    domain : FactoryDomain
+        The task.
+    Q : xr.DataArray
+        Action values (``state``, ``action``); the policy is their tie-aware arg-max set.
+    counted : np.ndarray or None
+        bool ``(n_states,)``: the states at which the policy may be counted — for a Q-learned
+        policy, the states whose Q-values were updated; None means every state.
+    policy : str
+        ``"optimal"`` (value iteration) or ``"qlearning"``.
+    learning : QLearningResult or None
+        The learning run, for a Q-learned policy.
+    """
+
+    domain: FactoryDomain
+    Q: xr.DataArray
+    counted: np.ndarray | None = None
+    policy: str = "optimal"
+    learning: QLearningResult | None = None
+
+    @classmethod
+    def from_qlearning(cls, domain: FactoryDomain, result: QLearningResult) -> SolvedTask:
+        """Wrap a :func:`~bayes_featsel.rl.q_learning` run (counted where ``.updated``)."""
+        return cls(domain, result.Q, result.updated, "qlearning", result)
+
+    def optimal(
+        self, *, states: str = "all", ties: str = "all", atol: float = 1e-6
+    ) -> xr.DataArray:
+        """The (``state``, ``action``) mask that gets counted: Eq. 1's arg-max sets.
+
+        Rows are all False at terminal states, at states outside ``counted`` and, with
+        ``states="visited"``, at states no greedy rollout from a start state passes through.
+        With ``ties="first"`` only the first action of a tied arg-max set is kept (one count
+        per state, as a deterministic policy would give); ``"all"`` counts each tied action
+        (Eq. 1 as written).
+        """
+        if states not in _STATES:
+            raise ValueError(f"states must be one of {list(_STATES)}, got {states!r}")
+        if ties not in _TIES:
+            raise ValueError(f"ties must be one of {list(_TIES)}, got {ties!r}")
+        opt = optimal_actions(self.Q, terminal=self.domain.terminal, atol=atol)
+        if ties == "first":
+            opt = opt & (opt.cumsum("action") == 1)
+        keep = np.ones(self.domain.n_states, dtype=bool)
+        if self.counted is not None:
+            keep &= self.counted
+        if states == "visited":
+            keep &= evaluate_greedy(self.domain, self.Q).visited
+        return opt & xr.DataArray(keep, dims="state")
+
+
+def solve_task(
+    domain: FactoryDomain,
+    *,
+    policy: str = "optimal",
+    gamma: float = 0.99,
+    episodes: int | None = None,
+    prior: np.ndarray | None = None,
+    seed: SeedLike = None,
+    **q_options: Any,
+) -> SolvedTask:
+    """Compute a task's policy.
+
+    Parameters
+    ----------
+    domain : FactoryDomain
+        The task.
+    policy : {"optimal", "qlearning"}, default "optimal"
+        ``"optimal"``: Q* by :func:`~bayes_featsel.rl.value_iteration`, counted at every
+        state.  ``"qlearning"``: :func:`~bayes_featsel.rl.q_learning` for ``episodes``
+        episodes (ε-QPAP when ``prior`` is given), counted where Q was updated.
+    gamma : float, default 0.99
+        Discount factor γ.
+    episodes : int, optional
+        Episodes of Q-learning; required with ``policy="qlearning"``.
+    prior : np.ndarray, optional
+        θ table for ε-QPAP (see :func:`task_prior`); only with ``policy="qlearning"``.
+    seed : int, np.random.Generator or None
+        For Q-learning.
+    **q_options
+        Further options of :func:`~bayes_featsel.rl.q_learning` (``epsilon``,
+        ``learning_rate``, ``max_steps``, …).
+
+    Returns
+    -------
+    SolvedTask
+    """
+    if not isinstance(domain, FactoryDomain):
+        raise TypeError(f"domain must be a FactoryDomain, got {type(domain).__name__}")
+    if policy not in _POLICIES:
+        raise ValueError(f"policy must be one of {list(_POLICIES)}, got {policy!r}")
+    if policy == "optimal":
+        if episodes is not None or prior is not None or q_options:
+            extra = [k for k, v in (("episodes", episodes), ("prior", prior)) if v is not None]
+            raise ValueError(f"{extra + sorted(q_options)} apply to policy='qlearning' only")
+        return SolvedTask(domain, value_iteration(domain, gamma))
+    if episodes is None:
+        raise ValueError("episodes is required with policy='qlearning'")
+    result = q_learning(domain, episodes, prior=prior, gamma=gamma, seed=seed, **q_options)
+    return SolvedTask.from_qlearning(domain, result)
+
+
+def _feature_list(feature_set: str | Sequence[str]) -> list[str]:
+    if isinstance(feature_set, str):
+        if feature_set not in FEATURE_SETS:
+            raise ValueError(
+                f"feature_set must be one of {list(FEATURE_SETS)} or a list of features, "
+                f"got {feature_set!r}"
+            )
+        return list(FEATURE_SETS[feature_set])
+    names = list(feature_set)
+    unknown = [f for f in names if f not in FEATURES]
+    if unknown or not names or len(set(names)) != len(names):
+        raise ValueError(
+            f"feature_set must list distinct features of {list(FEATURES)}, got {names}"
+        )
+    return names
+
+
+def policy_counts(
+    tasks: FactoryDomain | SolvedTask | Sequence[FactoryDomain | SolvedTask],
+    feature_set: str | Sequence[str] = "phi4",
+    *,
+    policy: str = "optimal",
+    states: str = "all",
+    ties: str = "all",
+    counts: xr.DataArray | None = None,
+    task: Sequence[Hashable] | None = None,
+    gamma: float = 0.99,
+    atol: float = 1e-6,
+    episodes: int | None = None,
+    seed: SeedLike = None,
+    **q_options: Any,
+) -> xr.DataArray:
+    r"""Count the policies of a set of tasks into α over a feature set (Eq. 1–2).
+
+    For each task, every action of the tie-aware arg-max set at every counted state adds +1
+    to :math:`\alpha_{\phi(s)}(a)`.  Terminal states are never counted.
+
+    Parameters
+    ----------
+    tasks : FactoryDomain, SolvedTask, or a sequence of them
+        Tasks; a bare :class:`FactoryDomain` is solved here with ``policy``; a
+        :class:`SolvedTask` (e.g. ``SolvedTask.from_qlearning(domain, result)``) is counted
+        as it is.
+    feature_set : str or list of str, default "phi4"
+        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``) or feature names.
+    policy : {"optimal", "qlearning"}, default "optimal"
+        How bare domains are solved (see :func:`solve_task`).
+    states : {"all", "visited"}, default "all"
+        ``"all"``: every non-terminal state (Eq. 2's sum over each equivalence class
+        :math:`[s]_\phi`).  ``"visited"``: only the states that greedy rollouts from every
+        start state pass through.
+    ties : {"all", "first"}, default "all"
+        Count every action of a tied arg-max set (Eq. 1), or only the first.
+    counts : xr.DataArray, optional
+        Counts to add into (same features, e.g. from an earlier call).
+    task : sequence of hashable, optional
+        One label per task: the result gets a ``task`` dim with one slice per task.
+    gamma, atol : float
+        Discount of the solver; tie tolerance of the arg-max sets.
+    episodes : int, optional
+        Q-learning episodes per task (``policy="qlearning"``).
+    seed : int, np.random.Generator or None
+        One generator for all tasks' Q-learning runs.
+    **q_options
+        Further options of :func:`~bayes_featsel.rl.q_learning`.
+
+    Returns
+    -------
+    xr.DataArray
+        α, dims ``(*feature_set, "action")`` (``("task", …)`` with ``task``), as
+        :func:`bayes_featsel.count_actions` returns; ``attrs["n_policies"]`` counts the
+        policies added.
+    """
+    if isinstance(tasks, FactoryDomain | SolvedTask):
+        tasks = [tasks]
+    tasks = list(tasks)
+    if not tasks:
+        raise ValueError("tasks is empty")
+    features = _feature_list(feature_set)
+    if states not in _STATES:
+        raise ValueError(f"states must be one of {list(_STATES)}, got {states!r}")
+    if policy not in _POLICIES:
+        raise ValueError(f"policy must be one of {list(_POLICIES)}, got {policy!r}")
+    if task is not None:
+        task = list(task)
+        if len(task) != len(tasks):
+            raise ValueError(f"task has {len(task)} labels for {len(tasks)} tasks")
+    rng = as_generator(seed, "seed")
+    observations, masks = [], []
+    for i, item in enumerate(tasks):
+        if isinstance(item, FactoryDomain):
+            if policy == "optimal":
+                solved = solve_task(item, gamma=gamma)
+            else:
+                solved = solve_task(
+                    item, policy=policy, gamma=gamma, episodes=episodes, seed=rng, **q_options
+                )
+        elif isinstance(item, SolvedTask):
+            solved = item
+        else:
+            raise TypeError(
+                f"tasks[{i}] must be a FactoryDomain or SolvedTask, got {type(item).__name__}"
+            )
+        observations.append(solved.domain.observations.sel(feature=features))
+        masks.append(solved.optimal(states=states, ties=ties, atol=atol))
+    if task is not None:
+        for label, obs, mask in zip(task, observations, masks, strict=True):
+            counts = count_actions(obs, mask, counts=counts, task=label)
+    elif all(
+        all(o.attrs["values"][f] == observations[0].attrs["values"][f] for f in features)
+        for o in observations
+    ):
+        # Eq. 2 sums over states and policies alike: one count over all tasks' states at once
+        before = 0 if counts is None else int(counts.attrs.get("n_policies", 0))
+        stacked = xr.DataArray(
+            np.concatenate([o.values for o in observations]),
+            dims=("state", "feature"),
+            coords={"feature": features},
+            attrs={"values": {f: observations[0].attrs["values"][f] for f in features}},
+        )
+        optimal = xr.DataArray(
+            np.concatenate([m.values for m in masks]),
+            dims=("state", "action"),
+            coords={"action": masks[0]["action"].values},
+        )
+        counts = count_actions(stacked, optimal, counts=counts)
+        counts.attrs["n_policies"] = before + len(tasks)
+    else:  # tasks with different Items definitions: labels map task by task
+        for obs, mask in zip(observations, masks, strict=True):
+            counts = count_actions(obs, mask, counts=counts)
+    counts.attrs["feature_set"] = feature_set if isinstance(feature_set, str) else "custom"
+    counts.attrs["states"] = states
+    return counts
+
+
+def task_prior(
+    counts: xr.DataArray | None, domain: FactoryDomain, *, prior: Any = 0.0
+) -> np.ndarray | None:
+    """θ_φ(s) of every state of a task, from counts α: the ``prior`` of ε-QPAP.
+
+    Parameters
+    ----------
+    counts : xr.DataArray or None
+        α over any subset of the ten features (a ``task`` dim is summed out).  None gives
+        None (uniform exploration).
+    domain : FactoryDomain
+        The new task.
+    prior : float or array_like, default 0.0
+        Hyperprior α⁰ (see :func:`bayes_featsel.prior_table`); contexts without mass get
+        the normalised α⁰ (uniform for a scalar).
+
+    Returns
+    -------
+    np.ndarray or None
+        float ``(n_states, n_actions)``, rows summing to 1, actions in ``domain.actions``
+        order.
+    """
+    if counts is None:
+        return None
+    if not isinstance(domain, FactoryDomain):
+        raise TypeError(f"domain must be a FactoryDomain, got {type(domain).__name__}")
+    if list(counts["action"].values) != list(domain.actions):
+        counts = counts.sel(action=list(domain.actions))
+    return prior_table(counts, domain.observations, prior=prior)
+
+
+def learn_task(
+    domain: FactoryDomain,
+    episodes: int,
+    *,
+    counts: xr.DataArray | None = None,
+    prior: Any = 0.0,
+    seed: SeedLike = None,
+    **q_options: Any,
+) -> QLearningResult:
+    """Learn a new task with ε-QPAP on the action prior of ``counts`` (Algorithm 1).
+
+    Parameters
+    ----------
+    domain : FactoryDomain
+        The new task.
+    episodes : int
+        Episodes of Q-learning.
+    counts : xr.DataArray, optional
+        α from earlier tasks; None learns with uniform exploration (plain ε-greedy).
+    prior : float or array_like, default 0.0
+        Hyperprior α⁰ of :func:`task_prior`.
+    seed : int, np.random.Generator or None
+        Seed of the run.
+    **q_options
+        Options of :func:`~bayes_featsel.rl.q_learning` (``epsilon``, ``learning_rate``,
+        ``gamma``, ``max_steps``, …).
+
+    Returns
+    -------
+    QLearningResult
+    """
+    theta = task_prior(counts, domain, prior=prior)
+    return q_learning(domain, episodes, prior=theta, seed=seed, **q_options)
