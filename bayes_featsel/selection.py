@@ -38,7 +38,12 @@ from bayes_featsel.entropy import (
     units,
 )
 
-__all__ = ["feature_importance", "select_features", "to_inference_data"]
+__all__ = [
+    "feature_importance",
+    "select_features",
+    "select_from_importance",
+    "to_inference_data",
+]
 
 IMPORTANCE_METHODS = ("plugin", "posterior", "evidence")
 
@@ -218,9 +223,33 @@ def select_features(
         method = "plugin"
     if isinstance(rule, Real) and not np.isfinite(rule):
         raise ValueError(f"rule: the threshold ω must be finite, got {rule}")
-    imp = feature_importance(counts, method=method, **kwargs)
-    delta = imp["delta"].values
-    features = imp["feature"].values.tolist()
+    return select_from_importance(feature_importance(counts, method=method, **kwargs), rule)
+
+
+def select_from_importance(importance: xr.Dataset, rule: str | float = "mean") -> list[Hashable]:
+    """Apply a selection rule to Δ_f already computed by :func:`feature_importance`.
+
+    Parameters
+    ----------
+    importance : xr.Dataset
+        A result of :func:`feature_importance`.
+    rule : {"mean", "evidence"} or float
+        As in :func:`select_features`; ``"evidence"`` needs an evidence result.
+
+    Returns
+    -------
+    list
+        The kept features, in the order of ``importance.feature``.
+    """
+    if not isinstance(importance, xr.Dataset) or "delta" not in importance:
+        raise TypeError("importance must be the Dataset of feature_importance")
+    if rule == "evidence" and importance.attrs.get("method") != "evidence":
+        raise ValueError(
+            "rule='evidence' keeps log Bayes factors > 0 and needs method='evidence', not "
+            f"method={importance.attrs.get('method')!r}"
+        )
+    delta = importance["delta"].values
+    features = importance["feature"].values.tolist()
     if not features:
         return []
     if rule == "evidence":

@@ -1,0 +1,619 @@
+r"""Online feature selection (paper Algorithm 3, lines 6–8) as a scikit-learn-shaped selector.
+
+:class:`OnlineFeatureSelector` holds the full count tensor θ_full (the Dirichlet counts α over
+every feature of φ_full), adds one task's optimal-action mask per :meth:`partial_fit` call
+(Eq. 1–2), re-selects the features φ^t by any rule of
+:func:`~bayes_featsel.selection.select_features` (default: Algorithm 2 with the paper's
+ω = mean Δ_f on the plug-in entropy), and gives the marginalised prior θ^t of the next task
+(:meth:`~OnlineFeatureSelector.prior_table`).  It knows nothing of RL: it takes observations
+and optimal masks, whatever produced them.  The loop that learns each task with the prior
+of the one before (Algorithm 3, line 5) is :func:`bayes_featsel.online_loop.run_online`.
+
+The selector's whole state (counts, history, parameters and random state) saves to one
+netCDF file (:meth:`~OnlineFeatureSelector.save`), written atomically through
+:mod:`bayes_featsel.io`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Hashable, Iterable, Mapping, Sequence
+from numbers import Real
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel import io
+from bayes_featsel._validate import check_choice, feature_dims
+from bayes_featsel.counts import count_actions, empty_counts, keep, prior_table
+from bayes_featsel.entropy import MODELS
+from bayes_featsel.selection import (
+    IMPORTANCE_METHODS,
+    feature_importance,
+    select_from_importance,
+)
+
+__all__ = ["NotFittedError", "OnlineFeatureSelector", "n_configurations"]
+
+#: ``format`` attribute of a saved selector's group.
+FORMAT = "bayes_featsel.OnlineFeatureSelector"
+FORMAT_VERSION = 1
+#: Group of a netCDF file that holds a selector (its counts and history below it).
+GROUP = "selector"
+
+_PARAMS = ("rule", "method", "model", "prior", "draws", "hdi_prob", "base", "table_prior", "seed")
+
+
+class NotFittedError(ValueError, AttributeError):
+    """The selector has seen no task yet (as scikit-learn's ``NotFittedError``)."""
+
+
+def n_configurations(
+    counts: xr.DataArray, features: Hashable | Iterable[Hashable] | None = None
+) -> int:
+    r"""Number of observation configurations ∏_f K_f of a feature set (the paper's storage).
+
+    Parameters
+    ----------
+    counts : xr.DataArray
+        Count tensor α; K_f is the length of its dim ``f``.
+    features : str or list of str, optional
+        The kept features (default: every feature dim of ``counts``).  No feature gives 1
+        (one context).
+
+    Returns
+    -------
+    int
+        :math:`\prod_{f} K_f`, e.g. 4⁹·3 = 786432 for the ten factory features and 4⁴ = 256
+        for the four N/S/E/W neighbours (0.033 % of it, paper Section V-C).
+    """
+    if not isinstance(counts, xr.DataArray):
+        raise TypeError(f"counts must be an xarray.DataArray, got {type(counts).__name__}")
+    present = feature_dims(counts)
+    if features is None:
+        features = present
+    elif isinstance(features, str) or not isinstance(features, Iterable):
+        features = [features]
+    features = list(features)
+    unknown = [f for f in features if f not in present]
+    if unknown:
+        raise ValueError(f"features: unknown feature(s) {unknown}; counts has {present}")
+    return math.prod(int(counts.sizes[f]) for f in features)
+
+
+def _params_json(params: Mapping[str, Any]) -> str:
+    """The constructor parameters as JSON (a Generator seed as its state, a DataArray tagged)."""
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        if isinstance(value, np.random.Generator):
+            value = {"__generator__": io.generator_state(value)}
+        elif isinstance(value, xr.DataArray):
+            value = {"__dataarray__": io.to_json(value.to_dict(data="list"))}
+        out[key] = io.to_json(value)
+    try:
+        return json.dumps(out)
+    except TypeError as err:
+        raise TypeError(f"selector parameters are not serialisable: {err}") from err
+
+
+def _params_from_json(text: str) -> dict[str, Any]:
+    out = json.loads(text)
+    for key, value in out.items():
+        if isinstance(value, dict) and "__generator__" in value:
+            out[key] = io.generator_from_state(value["__generator__"])
+        elif isinstance(value, dict) and "__dataarray__" in value:
+            out[key] = xr.DataArray.from_dict(value["__dataarray__"])
+    return out
+
+
+class OnlineFeatureSelector:
+    r"""Select observation features online from many tasks' policies (Algorithm 3).
+
+    Parameters are stored as given and validated in :meth:`partial_fit` (scikit-learn
+    convention); everything learned ends in ``_``.
+
+    Parameters
+    ----------
+    rule : {"mean", "evidence"} or float, default "mean"
+        Selection rule of :func:`~bayes_featsel.selection.select_features` (Algorithm 2,
+        line 7): ``"mean"`` keeps Δ_f ≥ ω with the paper's ω = mean of the Δ_f; a float is
+        ω itself; ``"evidence"`` keeps log BF_f > 0.
+    method : {"plugin", "posterior", "evidence"}, optional
+        How Δ_f is computed (default: plug-in Eq. 5, or the evidence for that rule).
+    model : {"context", "joint"}, default "context"
+        Posterior model for ``method="posterior"``.
+    prior : float or array_like, optional
+        Hyperprior α⁰ of the importance (none for the plug-in, 0.5 per cell otherwise).
+    draws : int, default 0
+        Posterior draws of Δ_f per task (``method="posterior"``): they give ``delta_sd``
+        for the joint model; the selection itself never depends on them.
+    hdi_prob : float, default 0.94
+        Passed to :func:`~bayes_featsel.selection.feature_importance`.
+    base : float, default 2
+        Logarithm base of Δ_f (bits by default).
+    table_prior : float or array_like, default 0.0
+        Hyperprior α⁰ added to the counts in the action prior θ of :meth:`prior_table`
+        (θ_φ(a) ∝ α_φ(a) + α⁰(a); contexts with no mass get the normalised α⁰, uniform for
+        a scalar).
+    seed : int, np.random.Generator or None
+        Randomness of the posterior draws; the generator ``rng_`` is made from it on the
+        first :meth:`partial_fit` and saved with the selector.
+
+    Attributes
+    ----------
+    counts_ : xr.DataArray
+        θ_full: the counts α over every feature, dims ``(*features, "action")`` (Eq. 2
+        summed over the tasks seen).
+    selected_ : list
+        φ^t, the features kept after the last task, in the order of the counts' dims.
+    support_ : np.ndarray
+        bool mask of ``selected_`` over ``feature_names_in_``.
+    scores_ : np.ndarray
+        Δ_f of every feature after the last task.
+    feature_names_in_ : np.ndarray
+        The features of φ_full, in order.
+    n_tasks_ : int
+        Tasks seen (t).
+    history_ : xr.Dataset
+        One row per task (dim ``task``, coords 1…t as in the paper) over ``feature``:
+        ``selected`` (bool), ``delta`` (Δ_f), ``delta_sd`` (where the method gives one,
+        NaN for tasks where it did not); per task ``omega`` (the threshold ω; 0 for the
+        evidence rule), ``H_full`` (H(A|Φ_full), the fine log evidence for the evidence),
+        ``n_configurations`` (∏ K_f over the kept features) and ``storage_fraction``
+        (that over ∏ K_f of all features: 256 / 4⁹·3 ≈ 0.033 % in the paper).
+    rng_ : np.random.Generator
+        The generator of the posterior draws.
+
+    Examples
+    --------
+    >>> import bayes_featsel as bfs
+    >>> from bayes_featsel.datasets import synthetic_policy
+    >>> sel = OnlineFeatureSelector()
+    >>> for t in range(3):
+    ...     obs, opt = synthetic_policy(500, relevant=["f0", "f1"], seed=t)
+    ...     sel = sel.partial_fit(obs, opt)
+    >>> sel.selected_
+    ['f0', 'f1']
+    """
+
+    def __init__(
+        self,
+        rule: str | float = "mean",
+        *,
+        method: str | None = None,
+        model: str = "context",
+        prior: Any = None,
+        draws: int = 0,
+        hdi_prob: float = 0.94,
+        base: float = 2,
+        table_prior: Any = 0.0,
+        seed: int | np.random.Generator | None = None,
+    ):
+        self.rule = rule
+        self.method = method
+        self.model = model
+        self.prior = prior
+        self.draws = draws
+        self.hdi_prob = hdi_prob
+        self.base = base
+        self.table_prior = table_prior
+        self.seed = seed
+
+    # ----------------------------------------------------------------- parameters
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor parameters (scikit-learn convention)."""
+        return {name: getattr(self, name) for name in _PARAMS}
+
+    def set_params(self, **params: Any) -> OnlineFeatureSelector:
+        """Set constructor parameters; they are validated at the next :meth:`partial_fit`."""
+        unknown = sorted(set(params) - set(_PARAMS))
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {unknown}; parameters are {list(_PARAMS)}")
+        for name, value in params.items():
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        defaults = OnlineFeatureSelector().get_params()
+        changed = []
+        for k, v in self.get_params().items():
+            d = defaults[k]
+            same = v is d or (
+                type(v) is type(d) and not isinstance(v, np.ndarray | xr.DataArray) and v == d
+            )
+            if not same:
+                changed.append(f"{k}={v!r}")
+        return f"OnlineFeatureSelector({', '.join(changed)})"
+
+    def _resolved_method(self) -> str:
+        rule, method = self.rule, self.method
+        if isinstance(rule, bool) or not isinstance(rule, str | Real):
+            raise TypeError(f"rule must be 'mean', 'evidence' or a float ω, got {rule!r}")
+        if isinstance(rule, str):
+            check_choice(rule, "rule", ("mean", "evidence"))
+        elif not np.isfinite(rule):
+            raise ValueError(f"rule: the threshold ω must be finite, got {rule}")
+        if method is not None:
+            check_choice(method, "method", IMPORTANCE_METHODS)
+        if rule == "evidence":
+            if method not in (None, "evidence"):
+                raise ValueError(
+                    f"method: rule='evidence' needs method='evidence', not {method!r}"
+                )
+            return "evidence"
+        return "plugin" if method is None else method
+
+    def _importance_options(self) -> dict[str, Any]:
+        check_choice(self.model, "model", MODELS)
+        return {"model": self.model, "prior": self.prior, "base": self.base}
+
+    def _check_seed(self) -> None:
+        seed = self.seed
+        if seed is None or isinstance(seed, np.random.Generator):
+            return
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+            raise TypeError(
+                f"seed must be an int, a numpy.random.Generator or None, got {type(seed).__name__}"
+            )
+        if seed < 0:
+            raise ValueError(f"seed must be a non-negative int, got {seed}")
+
+    # ----------------------------------------------------------------- learning
+    @property
+    def is_fitted(self) -> bool:
+        """Whether at least one task has been seen."""
+        return hasattr(self, "counts_")
+
+    def _require_fitted(self, what: str) -> None:
+        if not self.is_fitted:
+            raise NotFittedError(
+                f"{what}: this OnlineFeatureSelector has seen no task yet; call partial_fit first"
+            )
+
+    def partial_fit(
+        self,
+        observations: xr.DataArray,
+        optimal: xr.DataArray | np.ndarray,
+        *,
+        values: Mapping[Hashable, Sequence] | None = None,
+    ) -> OnlineFeatureSelector:
+        r"""Add one task's policy to θ_full and re-select the features (Algorithm 3, 6–8).
+
+        Line 6: every action of the optimal set of every state adds +1 to
+        :math:`\alpha_{\phi(s)}(a)` (Eq. 1, by :func:`~bayes_featsel.counts.count_actions`);
+        line 7: φ^t by :func:`~bayes_featsel.selection.select_features` on θ_full^t; line 8
+        (the marginalised θ^t) is :meth:`prior_table`.  The first call creates the state.
+        Nothing changes when the call fails.
+
+        Parameters
+        ----------
+        observations : xr.DataArray
+            (``state``, ``feature``) integer codes φ(s) of the task's states, with value
+            labels in ``attrs["values"]``; the same features on every call.
+        optimal : xr.DataArray or np.ndarray
+            bool (``state``, ``action``): the arg-max set of π^t per state (all False at
+            terminal or uncounted states).
+        values : Mapping, optional
+            Feature → value labels, as in ``count_actions`` (used on the first call; later
+            calls use the labels of ``counts_``).
+
+        Returns
+        -------
+        OnlineFeatureSelector
+            ``self``.
+        """
+        method = self._resolved_method()
+        options = self._importance_options()
+        self._check_seed()
+        fitted = self.is_fitted
+        if fitted:
+            counts = count_actions(observations, optimal, values=values, counts=self.counts_)
+        else:
+            counts = count_actions(observations, optimal, values=values)
+        if not counts.sum() > 0:
+            raise ValueError(
+                "optimal: no action is optimal at any counted state, so there is nothing to "
+                "select from (are all rows all False?)"
+            )
+        if fitted:
+            rng = self.rng_
+        else:
+            seed = self.seed
+            rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        state = rng.bit_generator.state
+        try:
+            imp = feature_importance(
+                counts,
+                method=method,
+                draws=self.draws,
+                hdi_prob=self.hdi_prob,
+                seed=rng,
+                **options,
+            )
+            selected = select_from_importance(imp, self.rule)  # Δ_f computed once
+        except BaseException:
+            rng.bit_generator.state = state  # leave the stream where it was
+            raise
+        t = self.n_tasks_ + 1 if fitted else 1
+        row = self._history_row(counts, imp, selected, t)
+        history = _append_row(self.history_, row) if fitted else row
+
+        self.counts_ = counts
+        self.rng_ = rng
+        self._set_from_history(history)
+        return self
+
+    def _history_row(
+        self, counts: xr.DataArray, imp: xr.Dataset, selected: list, t: int
+    ) -> xr.Dataset:
+        features = imp["feature"].values.tolist()
+        delta = imp["delta"].values
+        if self.rule == "mean":
+            omega = float(delta.mean())
+        elif self.rule == "evidence":
+            omega = 0.0
+        else:
+            omega = float(self.rule)
+        full = n_configurations(counts)
+        kept = n_configurations(counts, selected)
+        data: dict[str, Any] = {
+            "selected": ("feature", np.array([f in selected for f in features], dtype=bool)),
+            "delta": ("feature", delta.astype(np.float64)),
+        }
+        if "delta_sd" in imp:
+            data["delta_sd"] = ("feature", imp["delta_sd"].values.astype(np.float64))
+        data |= {
+            "omega": ((), omega),
+            "H_full": ((), float(imp.attrs["H_full"])),
+            "n_configurations": ((), np.int64(kept)),
+            "storage_fraction": ((), kept / full),
+        }
+        row = xr.Dataset(data, coords={"feature": features}).expand_dims(task=[t])
+        for name in ("selected", "delta", "delta_sd", "omega", "H_full"):
+            if name in row:
+                row[name].attrs = dict(_VAR_ATTRS[name])
+        row["delta"].attrs["units"] = imp.attrs["units"]
+        row["n_configurations"].attrs = {
+            "description": "observation configurations prod K_f over the kept features",
+            "full": np.int64(full),
+        }
+        row["storage_fraction"].attrs = {
+            "description": "n_configurations / prod K_f over all features"
+        }
+        row["task"].attrs = {"description": "task t = 1, 2, ... (Algorithm 3, line 4)"}
+        row.attrs = {
+            "rule": self.rule if isinstance(self.rule, str) else float(self.rule),
+            "method": imp.attrs["method"],
+            "model": imp.attrs["model"],
+            "prior": imp.attrs["prior"],
+            "units": imp.attrs["units"],
+            "n_configurations_full": np.int64(full),
+        }
+        return row
+
+    def _set_from_history(self, history: xr.Dataset) -> None:
+        last = history.isel(task=-1)
+        names = history["feature"].values.tolist()
+        support = np.asarray(last["selected"].values, dtype=bool)
+        self.history_ = history
+        self.feature_names_in_ = np.array(names, dtype=object)
+        self.support_ = support
+        self.selected_ = [f for f, s in zip(names, support, strict=True) if s]
+        self.scores_ = np.asarray(last["delta"].values, dtype=np.float64)
+        self.n_tasks_ = int(history.sizes["task"])
+
+    # ----------------------------------------------------------------- using
+    def get_support(self, indices: bool = False) -> np.ndarray:
+        """The selected features φ^t as a bool mask over ``feature_names_in_``, or indices.
+
+        Parameters
+        ----------
+        indices : bool, default False
+            Return the int positions of the selected features instead of a mask.
+
+        Returns
+        -------
+        np.ndarray
+        """
+        self._require_fitted("get_support")
+        if not isinstance(indices, bool | np.bool_):
+            raise TypeError(f"indices must be a bool, got {type(indices).__name__}")
+        return np.flatnonzero(self.support_) if indices else self.support_.copy()
+
+    def marginal_counts(self, features: Iterable[Hashable] | None = None) -> xr.DataArray:
+        """θ^t as counts: θ_full summed over the features not kept (Algorithm 3, line 8).
+
+        Parameters
+        ----------
+        features : list of str, optional
+            Features to keep (default ``selected_``).
+
+        Returns
+        -------
+        xr.DataArray
+            ``keep(counts_, features)``.
+        """
+        self._require_fitted("marginal_counts")
+        return keep(self.counts_, self.selected_ if features is None else list(features))
+
+    def prior_table(
+        self,
+        observations: xr.DataArray,
+        *,
+        features: Iterable[Hashable] | None = None,
+        actions: int | Sequence | None = None,
+    ) -> np.ndarray:
+        r"""The action prior θ^t_φ(s) of every state of the next task (Algorithm 3, line 8).
+
+        θ^t is θ_full marginalised over the features not in φ^t, with ``table_prior``
+        added: ``bfs.prior_table(keep(counts_, selected_), observations,
+        prior=table_prior)``.  Before any task (θ^0, Algorithm 3 lines 2–3) every row is
+        the normalised ``table_prior`` (uniform for a scalar), over ``actions``.
+
+        Parameters
+        ----------
+        observations : xr.DataArray
+            (``state``, ``feature``) codes of the next task; it must hold the kept
+            features (others are ignored).
+        features : list of str, optional
+            Keep these features instead of ``selected_`` (e.g. all of
+            ``feature_names_in_`` for the full prior θ_full).
+        actions : int or sequence, optional
+            The actions (their number or labels): required before the first task; after
+            it, checked against the counts.
+
+        Returns
+        -------
+        np.ndarray
+            float ``(n_states, n_actions)``, rows summing to 1, actions in the order of
+            ``counts_.action``.
+        """
+        if not self.is_fitted:
+            if actions is None:
+                raise ValueError(
+                    "actions: before the first task the selector knows no actions; pass "
+                    "actions= (their number or labels) for the uniform prior θ^0"
+                )
+            if features is not None and list(features):
+                raise NotFittedError("features: no counts yet to keep features of")
+            return prior_table(
+                empty_counts({}, _action_labels(actions)), observations, prior=self.table_prior
+            )
+        if actions is not None:
+            labels = self.counts_["action"].values.tolist()
+            given = _action_labels(actions)
+            if len(given) != len(labels) or (
+                not isinstance(actions, int | np.integer) and given != labels
+            ):
+                raise ValueError(f"actions {given} differ from the counts' actions {labels}")
+        return prior_table(self.marginal_counts(features), observations, prior=self.table_prior)
+
+    # ----------------------------------------------------------------- persistence
+    def to_groups(self, group: str = GROUP) -> dict[str, xr.Dataset]:
+        """The whole state as netCDF groups: ``group`` (parameters, rng), its counts, history.
+
+        Parameters
+        ----------
+        group : str, default "selector"
+            Group path of the selector in the file.
+
+        Returns
+        -------
+        dict[str, xr.Dataset]
+            For :func:`bayes_featsel.io.save_groups`.
+        """
+        attrs: dict[str, Any] = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "params": _params_json(self.get_params()),
+            "n_tasks": np.int64(self.n_tasks_ if self.is_fitted else 0),
+        }
+        if self.is_fitted:
+            attrs["rng_state"] = io.generator_state(self.rng_)
+        groups = {group: xr.Dataset(attrs=attrs)}
+        if self.is_fitted:
+            groups[f"{group}/counts"] = self.counts_.to_dataset(name="counts")
+            groups[f"{group}/history"] = self.history_
+        return groups
+
+    @classmethod
+    def from_groups(
+        cls, groups: Mapping[str, xr.Dataset], group: str = GROUP
+    ) -> OnlineFeatureSelector:
+        """Rebuild a selector from :meth:`to_groups` (as read by ``io.load_groups``)."""
+        key = "/" + group.strip("/")
+        if key not in groups:
+            raise ValueError(f"no selector group {key!r} in the file; groups: {sorted(groups)}")
+        attrs = groups[key].attrs
+        if attrs.get("format") != FORMAT:
+            raise ValueError(f"group {key!r} is not a saved OnlineFeatureSelector")
+        if int(attrs.get("format_version", -1)) != FORMAT_VERSION:
+            raise ValueError(
+                f"group {key!r} has format_version {attrs.get('format_version')}, "
+                f"this version reads {FORMAT_VERSION}"
+            )
+        selector = cls(**_params_from_json(attrs["params"]))
+        if int(attrs["n_tasks"]) == 0:
+            return selector
+        counts = groups[f"{key}/counts"]["counts"]
+        counts.name = None
+        selector.counts_ = counts
+        selector.rng_ = io.generator_from_state(attrs["rng_state"])
+        selector._set_from_history(groups[f"{key}/history"])
+        if selector.n_tasks_ != int(attrs["n_tasks"]):
+            raise ValueError(f"group {key!r}: the history disagrees with n_tasks")
+        return selector
+
+    def save(self, path: io.PathLike) -> Any:
+        """Save the whole state to one netCDF file, atomically (temporary name + rename).
+
+        The file holds the counts θ_full (labels as coords), ``history_``, the constructor
+        parameters (JSON) and the state of ``rng_`` (JSON, PCG64's 128-bit integers do not
+        fit netCDF integers): group ``selector`` holds the parameters and the rng state as
+        attributes, ``selector/counts`` the counts, ``selector/history`` the history (e.g.
+        ``xr.open_dataset(path, group="selector/counts", engine="h5netcdf")``).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Destination (replaced as a whole).
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        return io.save_groups(path, self.to_groups())
+
+    @classmethod
+    def load(cls, path: io.PathLike) -> OnlineFeatureSelector:
+        """Load a selector saved by :meth:`save` (or the one in a run checkpoint).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A file written by :meth:`save` or ``run_online(checkpoint=...)``.
+
+        Returns
+        -------
+        OnlineFeatureSelector
+            Equal state: counts, history, parameters, and ``rng_`` continuing the same
+            stream.
+        """
+        return cls.from_groups(io.load_groups(path))
+
+
+_VAR_ATTRS: dict[str, dict[str, str]] = {
+    "selected": {"description": "feature kept in phi^t after task t (Algorithm 3, line 7)"},
+    "delta": {"description": "importance Delta_f = H(A|Phi-f) - H(A|Phi) (Algorithm 2)"},
+    "delta_sd": {"description": "posterior sd of Delta_f"},
+    "omega": {"description": "selection threshold omega"},
+    "H_full": {"description": "H(A|Phi_full) (the fine log evidence for method='evidence')"},
+}
+
+
+def _action_labels(actions: Any) -> list:
+    if isinstance(actions, bool):
+        raise TypeError(f"actions must be a number of actions or labels, got {actions!r}")
+    if isinstance(actions, int | np.integer):
+        if actions < 1:
+            raise ValueError(f"actions must be >= 1, got {actions}")
+        return list(range(int(actions)))
+    if isinstance(actions, str) or not isinstance(actions, Iterable):
+        raise TypeError(f"actions must be a number of actions or labels, got {actions!r}")
+    return list(actions)
+
+
+def _append_row(history: xr.Dataset, row: xr.Dataset) -> xr.Dataset:
+    """Concatenate a task's row to the history; a variable one side lacks is NaN there."""
+    history, row = history.copy(), row.copy()
+    for name in set(history.data_vars) ^ set(row.data_vars):
+        side = row if name in history else history
+        other = history if name in history else row
+        template = other[name].isel(task=0, drop=True)
+        filler = xr.full_like(template, np.nan, dtype=np.float64)
+        side[name] = filler.expand_dims(task=side["task"].values)
+    out = xr.concat([history, row], dim="task", data_vars="all", combine_attrs="override")
+    out.attrs = dict(row.attrs)
+    return out

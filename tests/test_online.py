@@ -1,0 +1,473 @@
+"""Online feature selection (Algorithm 3): the selector against plain calls, persistence,
+atomic writes, and a run killed mid-way that resumes to exactly the uninterrupted result."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import bayes_featsel as bfs
+from bayes_featsel import io
+from bayes_featsel.datasets import synthetic_policy
+from bayes_featsel.domains import FEATURE_SETS, FEATURES, TERRAIN, sample_task
+from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
+from bayes_featsel.online_loop import run_online
+from bayes_featsel.rl import optimal_actions, q_learning, value_iteration
+
+CARD = {"x": 3, "y": 2, "z": 4, "w": 2}
+#: A small, fast online setting: 7×7 floors, 2 of 3 component types, few episodes.
+SMALL = {
+    "features": "phi3",
+    "episodes": 4,
+    "task_options": {"shape": (7, 7), "n_types": 3, "n_components": 2},
+}
+
+
+def tasks(n=3, n_states=400, relevant=("x", "z"), seed=0):
+    rng = np.random.default_rng(seed)
+    return [synthetic_policy(n_states, CARD, list(relevant), ties=0.2, seed=rng) for _ in range(n)]
+
+
+# ------------------------------------------------------------------ against plain calls
+@pytest.mark.parametrize(
+    "params",
+    [
+        {},
+        {"rule": 0.05},
+        {"rule": "evidence"},
+        {"method": "posterior", "prior": 0.25},
+        {"method": "evidence", "rule": "mean", "prior": 1.0},
+    ],
+)
+def test_partial_fit_equals_plain_calls(params):
+    sel = OnlineFeatureSelector(**params, table_prior=0.5)
+    total = None
+    options = {k: v for k, v in params.items() if k in ("method", "prior")}
+    for t, (obs, opt) in enumerate(tasks(), start=1):
+        assert sel.partial_fit(obs, opt) is sel
+        one = bfs.count_actions(obs, opt)
+        total = one if total is None else total + one
+        np.testing.assert_array_equal(sel.counts_.values, total.values)
+        for f in CARD:
+            assert sel.counts_[f].values.tolist() == total[f].values.tolist()
+        expect = bfs.select_features(total, rule=params.get("rule", "mean"), **options)
+        assert sel.selected_ == expect
+        assert sel.n_tasks_ == t
+        method = "evidence" if params.get("rule") == "evidence" else params.get("method", "plugin")
+        imp = bfs.feature_importance(total, method=method, prior=options.get("prior"))
+        np.testing.assert_array_equal(sel.history_["delta"].sel(task=t).values, imp.delta.values)
+        np.testing.assert_array_equal(sel.scores_, imp.delta.values)
+        assert ("delta_sd" in sel.history_) == ("delta_sd" in imp)
+        if "delta_sd" in imp:
+            np.testing.assert_array_equal(
+                sel.history_["delta_sd"].sel(task=t).values, imp.delta_sd.values
+            )
+        # θ^t for the next task: the kept features' marginal counts (Algorithm 3, line 8)
+        expect_theta = bfs.prior_table(bfs.keep(total, expect), obs, prior=0.5)
+        np.testing.assert_array_equal(sel.prior_table(obs), expect_theta)
+        mask = np.array([f in expect for f in CARD])
+        np.testing.assert_array_equal(sel.get_support(), mask)
+        np.testing.assert_array_equal(sel.get_support(indices=True), np.flatnonzero(mask))
+    assert sel.counts_.attrs["n_policies"] == 3
+
+
+def test_selector_finds_the_relevant_features_and_full_prior():
+    sel = OnlineFeatureSelector()
+    for obs, opt in tasks(4, 600):
+        sel.partial_fit(obs, opt)
+    assert sel.selected_ == ["x", "z"]
+    obs = tasks(1, 50, seed=9)[0][0]
+    full = sel.prior_table(obs, features=list(CARD))
+    np.testing.assert_array_equal(full, bfs.prior_table(sel.counts_, obs))
+    np.testing.assert_allclose(full.sum(1), 1.0)
+
+
+def test_prior_table_before_any_task():
+    obs = tasks(1, 30)[0][0]
+    sel = OnlineFeatureSelector()
+    np.testing.assert_array_equal(sel.prior_table(obs, actions=4), np.full((30, 4), 0.25))
+    weighted = OnlineFeatureSelector(table_prior=[1.0, 3.0, 0.0, 0.0])
+    row = np.array([0.25, 0.75, 0.0, 0.0])
+    np.testing.assert_array_equal(weighted.prior_table(obs, actions=list("abcd")), [row] * 30)
+    with pytest.raises(ValueError, match="actions"):
+        sel.prior_table(obs)
+    sel.partial_fit(*tasks(1)[0])
+    with pytest.raises(ValueError, match="actions"):
+        sel.prior_table(obs, actions=["a", "b"])
+
+
+def test_history_dims_and_coords():
+    sel = OnlineFeatureSelector(method="posterior")
+    for obs, opt in tasks(3):
+        sel.partial_fit(obs, opt)
+    h = sel.history_
+    assert isinstance(h, xr.Dataset)
+    assert h["selected"].dims == ("task", "feature")
+    assert h["selected"].dtype == bool
+    assert h["delta"].dims == h["delta_sd"].dims == ("task", "feature")
+    assert h["task"].values.tolist() == [1, 2, 3]
+    assert h["feature"].values.tolist() == list(CARD)
+    for name in ("n_configurations", "storage_fraction", "omega", "H_full"):
+        assert h[name].dims == ("task",)
+    for t in (1, 2, 3):
+        kept = [f for f in CARD if bool(h["selected"].sel(task=t, feature=f))]
+        assert int(h["n_configurations"].sel(task=t)) == int(np.prod([CARD[f] for f in kept]))
+        omega = float(h["delta"].sel(task=t).mean())
+        assert float(h["omega"].sel(task=t)) == pytest.approx(omega)
+    assert h.attrs["n_configurations_full"] == 3 * 2 * 4 * 2
+    assert h.attrs["method"] == "posterior"
+    plug = OnlineFeatureSelector().partial_fit(*tasks(1)[0])
+    assert "delta_sd" not in plug.history_  # absent, not NaN, where the method has none
+
+
+def neighbour_policy(n_states=4000, seed=0):
+    """Ten factory features; the optimal moves depend on the N/S/E/W neighbours only."""
+    rng = np.random.default_rng(seed)
+    codes = np.zeros((n_states, len(FEATURES)), dtype=np.int64)
+    for j, f in enumerate(FEATURES):
+        k = 3 if f == "Items" else 4
+        if f in FEATURE_SETS["phi2"]:
+            codes[:, j] = rng.integers(0, k, n_states)
+        else:  # mostly "free", so that contexts repeat
+            codes[:, j] = np.where(rng.random(n_states) < 0.9, 0, rng.integers(0, k, n_states))
+    # N, S, E, W move onto the neighbours PosUM, PosDM, PosMR, PosML
+    moves = codes[:, [FEATURES.index(f) for f in ("PosUM", "PosDM", "PosMR", "PosML")]]
+    goal = moves == TERRAIN.index("procure")
+    free = moves != TERRAIN.index("wall")
+    optimal = np.zeros((n_states, 6), dtype=bool)
+    optimal[:, :4] = np.where(goal.any(1, keepdims=True), goal, free)
+    values = {f: list(TERRAIN) for f in FEATURES[:-1]} | {"Items": ["a", "b", "c"]}
+    obs = xr.DataArray(
+        codes, dims=("state", "feature"), coords={"feature": list(FEATURES)},
+        attrs={"values": values},
+    )  # fmt: skip
+    return obs, optimal
+
+
+def test_storage_figure_four_of_ten_features():
+    counts = bfs.empty_counts({f: range(3 if f == "Items" else 4) for f in FEATURES}, range(6))
+    assert n_configurations(counts) == 4**9 * 3 == 786432
+    assert n_configurations(counts, FEATURE_SETS["phi2"]) == 256
+    assert n_configurations(counts, []) == 1
+    sel = OnlineFeatureSelector()
+    obs, opt = neighbour_policy()
+    sel.partial_fit(obs, opt)
+    assert sorted(sel.selected_) == sorted(FEATURE_SETS["phi2"])
+    h = sel.history_
+    assert int(h["n_configurations"].sel(task=1)) == 256
+    assert h.attrs["n_configurations_full"] == 786432
+    fraction = float(h["storage_fraction"].sel(task=1))
+    assert fraction == 256 / 786432
+    assert round(100 * fraction, 3) == 0.033  # the paper's "about 0.033 % of the storage"
+
+
+# ------------------------------------------------------------------ persistence
+def test_save_load_round_trip_exact(tmp_path):
+    params = {"method": "posterior", "model": "joint", "draws": 30, "seed": 5, "table_prior": 0.5}
+    sel = OnlineFeatureSelector(**params)
+    data = tasks(4)
+    for obs, opt in data[:2]:
+        sel.partial_fit(obs, opt)
+    path = sel.save(tmp_path / "sel.nc")
+    assert path == tmp_path / "sel.nc"
+    back = OnlineFeatureSelector.load(path)
+    xr.testing.assert_identical(back.counts_, sel.counts_)
+    xr.testing.assert_identical(back.history_, sel.history_)
+    assert back.get_params() == sel.get_params()
+    assert back.selected_ == sel.selected_ and back.n_tasks_ == sel.n_tasks_
+    np.testing.assert_array_equal(back.support_, sel.support_)
+    assert back.rng_.bit_generator.state == sel.rng_.bit_generator.state
+    # the joint model's sd comes from posterior draws: the same rng gives the same numbers
+    for obs, opt in data[2:]:
+        sel.partial_fit(obs, opt)
+        back.partial_fit(obs, opt)
+    xr.testing.assert_identical(back.history_, sel.history_)
+    assert np.isfinite(back.history_["delta_sd"].values).all()
+    np.testing.assert_array_equal(back.rng_.random(5), sel.rng_.random(5))
+
+
+def test_save_load_unfitted_and_unusual_params(tmp_path):
+    prior = xr.DataArray([0.5, 1.0, 2.0, 0.5], dims="action", coords={"action": list("abcd")})
+    sel = OnlineFeatureSelector(
+        rule=0.1, method="posterior", prior=prior, table_prior=[1, 2, 3, 4]
+    )
+    sel.save(tmp_path / "u.nc")
+    back = OnlineFeatureSelector.load(tmp_path / "u.nc")
+    assert not back.is_fitted
+    xr.testing.assert_identical(back.prior, prior)
+    assert back.table_prior == [1, 2, 3, 4] and back.rule == 0.1
+    gen = OnlineFeatureSelector(seed=np.random.default_rng(3))
+    gen.save(tmp_path / "g.nc")
+    again = OnlineFeatureSelector.load(tmp_path / "g.nc").seed
+    assert again.random() == np.random.default_rng(3).random()
+
+
+def test_generator_state_json_round_trip():
+    rng = np.random.default_rng(2**100 + 7)
+    rng.random(11)
+    state = io.generator_state(rng)
+    assert rng.bit_generator.state["state"]["state"] > 2**64  # does not fit netCDF ints
+    copy = io.generator_from_state(state)
+    np.testing.assert_array_equal(copy.integers(0, 2**62, 20), rng.integers(0, 2**62, 20))
+    with pytest.raises(ValueError, match="state"):
+        io.generator_from_state('{"no": 1}')
+    with pytest.raises(TypeError, match="rng"):
+        io.generator_state(np.random.RandomState(0))
+
+
+def test_attrs_are_netcdf_friendly(tmp_path):
+    ds = xr.Dataset(
+        {"v": ("x", [1.0, 2.0], {"flag": True, "none": None, "nested": {"a": [1, 2]}})},
+        attrs={"list": [1, "a"], "n": 3, "name": "counts", "arr": np.arange(3)},
+    )
+    io.save_dataset(ds, tmp_path / "a.nc")
+    back = io.load_dataset(tmp_path / "a.nc")
+    assert back.attrs == {"list": [1, "a"], "n": 3, "name": "counts", "arr": [0, 1, 2]}
+    assert back["v"].attrs == {"flag": True, "none": None, "nested": {"a": [1, 2]}}
+    with pytest.raises(TypeError, match="attrs"):
+        io.save_dataset(xr.Dataset(attrs={"bad": object()}), tmp_path / "b.nc")
+    assert not (tmp_path / "b.nc").exists()
+
+
+def test_failing_write_leaves_previous_file_intact(tmp_path, monkeypatch):
+    path = tmp_path / "sel.nc"
+    first = OnlineFeatureSelector().partial_fit(*tasks(1)[0])
+    first.save(path)
+    before = path.read_bytes()
+    second = OnlineFeatureSelector().partial_fit(*tasks(1, seed=4)[0])
+    real = xr.Dataset.to_netcdf
+    calls = []
+
+    def crash(self, target, *args, **kwargs):
+        calls.append(Path(target))
+        real(self, target, *args, **kwargs)  # part of the file is on disk...
+        if len(calls) == 2:
+            raise OSError("disk full")  # ...then the writer dies
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", crash)
+    with pytest.raises(OSError, match="disk full"):
+        second.save(path)
+    monkeypatch.undo()
+    assert calls and all(c != path and c.parent == tmp_path for c in calls)
+    assert path.read_bytes() == before
+    xr.testing.assert_identical(OnlineFeatureSelector.load(path).counts_, first.counts_)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sel.nc"]  # no temporary left
+    second.save(path)
+    xr.testing.assert_identical(OnlineFeatureSelector.load(path).counts_, second.counts_)
+
+
+# ------------------------------------------------------------------ bad input
+@pytest.mark.parametrize(
+    ("params", "error", "match"),
+    [
+        ({"rule": "median"}, ValueError, "rule"),
+        ({"rule": True}, TypeError, "rule"),
+        ({"rule": float("nan")}, ValueError, "rule"),
+        ({"method": "bogus"}, ValueError, "method"),
+        ({"rule": "evidence", "method": "plugin"}, ValueError, "method"),
+        ({"prior": 0.5}, ValueError, "prior"),
+        ({"model": "mixture"}, ValueError, "model"),
+        ({"seed": "x"}, TypeError, "seed"),
+        ({"draws": -1, "method": "posterior"}, ValueError, "draws"),
+    ],
+)
+def test_bad_parameters_fail_in_partial_fit(params, error, match):
+    sel = OnlineFeatureSelector(**params)  # stored unchanged, validated when fitting
+    assert all(getattr(sel, k) is v for k, v in params.items())
+    with pytest.raises(error, match=match):
+        sel.partial_fit(*tasks(1)[0])
+    assert not sel.is_fitted
+
+
+def test_bad_input_leaves_state_unchanged():
+    sel = OnlineFeatureSelector()
+    with pytest.raises(NotFittedError, match="partial_fit"):
+        sel.get_support()
+    obs, opt = tasks(1)[0]
+    with pytest.raises(TypeError, match="observations"):
+        sel.partial_fit(obs.values, opt)
+    with pytest.raises(ValueError, match="optimal"):
+        sel.partial_fit(obs, opt.values[:10])
+    with pytest.raises(ValueError, match="optimal"):
+        sel.partial_fit(obs, np.zeros(opt.shape, dtype=bool))
+    sel.partial_fit(obs, opt)
+    counts = sel.counts_.copy()
+    sel.set_params(rule="median")
+    with pytest.raises(ValueError, match="rule"):
+        sel.partial_fit(obs, opt)
+    sel.set_params(rule="mean")
+    other = obs.sel(feature=["x", "y"])
+    with pytest.raises(ValueError, match="features"):
+        sel.partial_fit(other, opt)
+    assert sel.n_tasks_ == 1
+    xr.testing.assert_identical(sel.counts_, counts)
+    with pytest.raises(ValueError, match="unknown parameter"):
+        sel.set_params(omega=1)
+    with pytest.raises(TypeError, match="indices"):
+        sel.get_support(indices="yes")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"n_tasks": -1}, ValueError, "n_tasks"),
+        ({"n_tasks": 1.5}, TypeError, "n_tasks"),
+        ({"methods": "bogus"}, ValueError, "methods"),
+        ({"methods": ["full", "full"]}, ValueError, "methods"),
+        ({"policy": "random"}, ValueError, "policy"),
+        ({"states": "some"}, ValueError, "states"),
+        ({"episodes": 0}, ValueError, "episodes"),
+        ({"later_episode": 9}, ValueError, "later_episode"),
+        ({"features": ["PosUM", "Nope"]}, ValueError, "features"),
+        ({"features": "phi9"}, ValueError, "features"),
+        ({"learning_options": {"seed": 1}}, ValueError, "learning_options"),
+        ({"task_options": [1]}, TypeError, "task_options"),
+        ({"selector": {"rule": "mean"}}, TypeError, "selector"),
+        ({"seed": "x"}, TypeError, "seed"),
+        ({"callback": 3}, TypeError, "callback"),
+    ],
+)
+def test_run_online_bad_input(kwargs, error, match):
+    args = {"n_tasks": 1, **SMALL, **kwargs}
+    with pytest.raises(error, match=match):
+        run_online(**args)
+
+
+# ------------------------------------------------------------------ the online loop
+def test_run_online_is_algorithm_3():
+    """run_online against the loop written out with plain calls of the RL and core layers."""
+    run = run_online(4, seed=11, methods=["uniform", "adaptive"], **SMALL)
+    feats = FEATURE_SETS["phi3"]
+    rng = np.random.default_rng(11)
+    rng.integers(2**63)  # the selector's seed
+    counts, selected = None, None
+    for t in range(1, 5):
+        task = sample_task(rng, **SMALL["task_options"])
+        obs = task.observations.sel(feature=feats)
+        q_seed = int(rng.integers(2**63))
+        theta = None if counts is None else bfs.prior_table(bfs.keep(counts, selected), obs)
+        adaptive = q_learning(task, 4, prior=theta, seed=q_seed)
+        uniform = q_learning(task, 4, seed=q_seed)
+        opt = optimal_actions(value_iteration(task), terminal=task.terminal)
+        counts = bfs.count_actions(obs, opt, counts=counts)
+        selected = bfs.select_features(counts)
+        res = run.results.sel(task=t)
+        np.testing.assert_array_equal(
+            res["episode_returns"].sel({"method": "adaptive"}), adaptive.returns
+        )
+        np.testing.assert_array_equal(
+            res["episode_returns"].sel({"method": "uniform"}), uniform.returns
+        )
+        np.testing.assert_array_equal(
+            res["returns"].sel({"method": "adaptive"}), adaptive.returns[[0, -1]]
+        )
+        assert run.history["selected"].sel(task=t).values.tolist() == [
+            f in selected for f in feats
+        ]
+    np.testing.assert_array_equal(run.selector.counts_.values, counts.values)
+    assert run.results["returns"].dims == ("task", "method", "phase")
+    assert run.results["phase"].values.tolist() == ["start", "end"]
+    assert run.results["episode_number"].values.tolist() == [1, 4]
+    merged = run.to_dataset()
+    assert {"returns", "selected", "delta", "n_configurations"} <= set(merged.data_vars)
+
+
+def test_run_online_counts_the_learned_policy_at_updated_states():
+    run = run_online(3, seed=3, policy="qlearning", methods=["full", "uniform"], **SMALL)
+    feats = FEATURE_SETS["phi3"]
+    rng = np.random.default_rng(3)
+    rng.integers(2**63)
+    counts = None
+    for _ in range(3):
+        task = sample_task(rng, **SMALL["task_options"])
+        obs = task.observations.sel(feature=feats)
+        q_seed = int(rng.integers(2**63))
+        theta = None if counts is None else bfs.prior_table(counts, obs)  # θ_full
+        learned = q_learning(task, 4, prior=theta, seed=q_seed)  # the "full" learner
+        opt = optimal_actions(learned.Q, terminal=task.terminal).values
+        opt[~learned.updated] = False  # counted only where its Q-values were updated
+        assert 0 < opt.sum() < optimal_actions(learned.Q, terminal=task.terminal).values.sum()
+        counts = bfs.count_actions(obs, opt, counts=counts)
+    np.testing.assert_array_equal(run.selector.counts_.values, counts.values)
+    assert "'full' learner" in run.results.attrs["counted_policy"]
+
+
+def test_checkpoint_resume_extend_and_mismatch(tmp_path):
+    path = tmp_path / "run.nc"
+    calls = []
+    done = run_online(
+        3, seed=5, checkpoint=path, callback=lambda r: calls.append(r.n_tasks), **SMALL
+    )
+    assert calls == [1, 2, 3]
+    again = run_online(3, seed=5, checkpoint=path, callback=calls.append, **SMALL)
+    assert calls == [1, 2, 3]  # nothing left to do
+    xr.testing.assert_identical(again.results, done.results)
+    longer = run_online(5, seed=5, checkpoint=path, **SMALL)
+    straight = run_online(5, seed=5, **SMALL)
+    xr.testing.assert_identical(longer.results, straight.results)
+    xr.testing.assert_identical(longer.history, straight.history)
+    with pytest.raises(ValueError, match="already holds"):
+        run_online(2, seed=5, checkpoint=path, **SMALL)
+    with pytest.raises(ValueError, match="other settings.*seed"):
+        run_online(5, seed=6, checkpoint=path, **SMALL)
+    with pytest.raises(ValueError, match="other settings.*episodes"):
+        run_online(5, seed=5, checkpoint=path, **{**SMALL, "episodes": 3})
+    # the selector of a checkpoint loads on its own
+    sel = OnlineFeatureSelector.load(path)
+    xr.testing.assert_identical(sel.counts_, straight.selector.counts_)
+
+
+KILLED_RUN = """
+import sys, time
+from bayes_featsel.online_loop import run_online
+run_online({n}, seed={seed}, checkpoint=sys.argv[1], callback=lambda run: time.sleep(0.2),
+           **{small!r})
+"""
+
+
+def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
+    n, seed = 8, 21
+    path = tmp_path / "killed.nc"
+    script = textwrap.dedent(KILLED_RUN.format(n=n, seed=seed, small=SMALL))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    done = 0
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if path.exists():
+                done = int(io.load_groups(path)["/"].attrs["n_tasks_done"])
+                if done >= 1:
+                    break
+            time.sleep(0.02)
+        proc.kill()
+    finally:
+        _, err = proc.communicate(timeout=30)
+    assert proc.returncode == -signal.SIGKILL, f"the run ended by itself: {err.decode()[-2000:]}"
+    done = int(io.load_groups(path)["/"].attrs["n_tasks_done"])
+    assert 1 <= done < n
+    resumed_tasks = []
+    resumed = run_online(
+        n, seed=seed, checkpoint=path, callback=lambda r: resumed_tasks.append(r.n_tasks), **SMALL
+    )
+    assert resumed_tasks == list(range(done + 1, n + 1))  # it resumed, it did not restart
+    straight = run_online(n, seed=seed, **SMALL)
+    xr.testing.assert_identical(resumed.results, straight.results)
+    xr.testing.assert_identical(resumed.history, straight.history)
+    xr.testing.assert_identical(resumed.selector.counts_, straight.selector.counts_)
+    assert resumed.rng.bit_generator.state == straight.rng.bit_generator.state
+    saved = io.load_groups(path)
+    assert int(saved["/"].attrs["n_tasks_done"]) == n
+    assert json.loads(saved["/"].attrs["run_params"])["episodes"] == SMALL["episodes"]
