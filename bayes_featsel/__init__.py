@@ -15,22 +15,89 @@ from bayes_featsel.counts import (
     marginalise,
     prior_table,
 )
+from bayes_featsel.domains import (
+    ACTIONS,
+    ENV_ID,
+    FEATURE_SETS,
+    FEATURES,
+    ITEMS,
+    TERRAIN,
+    FactoryDomain,
+    FactoryEnv,
+    Layout,
+    LayoutError,
+    list_layouts,
+    load_layout,
+    parse_layout,
+    random_layout,
+    sample_task,
+    sample_tasks,
+)
 from bayes_featsel.entropy import conditional_entropy, entropy_moments, posterior_entropy
-from bayes_featsel.selection import feature_importance, select_features, to_inference_data
+from bayes_featsel.multitask import SolvedTask, learn_task, policy_counts, solve_task, task_prior
+from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
+from bayes_featsel.online_loop import OnlineRun, run_online
+from bayes_featsel.rl import (
+    QLearningResult,
+    evaluate_greedy,
+    greedy_rollout,
+    optimal_actions,
+    q_learning,
+    value_iteration,
+)
+from bayes_featsel.selection import (
+    feature_importance,
+    select_features,
+    select_from_importance,
+    to_inference_data,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "ACTIONS",
+    "ENV_ID",
+    "FEATURES",
+    "FEATURE_SETS",
+    "ITEMS",
+    "TERRAIN",
+    "FactoryDomain",
+    "FactoryEnv",
+    "Layout",
+    "LayoutError",
+    "NotFittedError",
+    "OnlineFeatureSelector",
+    "OnlineRun",
+    "QLearningResult",
+    "SolvedTask",
     "action_prior",
     "conditional_entropy",
     "count_actions",
     "empty_counts",
     "entropy_moments",
+    "evaluate_greedy",
     "feature_importance",
+    "greedy_rollout",
     "keep",
+    "learn_task",
+    "list_layouts",
+    "load_layout",
     "marginalise",
+    "n_configurations",
+    "optimal_actions",
+    "parse_layout",
+    "policy_counts",
     "posterior_entropy",
     "prior_table",
+    "q_learning",
+    "random_layout",
+    "run_online",
+    "sample_task",
+    "sample_tasks",
     "select_features",
+    "select_from_importance",
+    "solve_task",
+    "task_prior",
     "to_inference_data",
+    "value_iteration",
 ]

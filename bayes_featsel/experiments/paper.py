@@ -1,0 +1,369 @@
+"""The paper's experiments (Section V, Figures 2–5), each a function returning an xr.Dataset.
+
+Every experiment is a set of independent runs; run ``r`` gets its own integer seed from
+``np.random.SeedSequence(seed).spawn(runs)``, and the runs go through an
+:class:`~bayes_featsel.experiments.runner.Executor` (serial, local processes or dask), so the
+results depend on the seed only.  The policy counted from a solved task is its exact optimal
+policy (value iteration: a learner that converged) at every non-terminal state unless an
+experiment says otherwise (``counted=`` / ``states=``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel.counts import keep
+from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task, sample_tasks
+from bayes_featsel.experiments.runner import Executor, spawn_seeds
+from bayes_featsel.multitask import policy_counts, task_prior
+from bayes_featsel.online_loop import METHODS
+from bayes_featsel.rl import q_learning
+from bayes_featsel.selection import feature_importance
+
+__all__ = [
+    "METHODS",
+    "PRIORS",
+    "SCALES",
+    "fig2",
+    "fig3",
+    "fig4",
+    "fig5",
+    "online",
+    "training_counts",
+]
+
+#: The priors of Figure 2: none (plain ε-greedy) and the four feature sets.
+PRIORS: tuple[str, ...] = ("uniform", "phi1", "phi2", "phi3", "phi4")
+
+#: Sizes of each scale; the paper's are 10 runs, 80 training policies, 30 tasks.
+SCALES: dict[str, dict[str, int]] = {
+    "quick": {"runs": 3, "training_policies": 20, "tasks": 12, "episodes": 60},
+    "paper": {"runs": 10, "training_policies": 80, "tasks": 30, "episodes": 100},
+}
+
+
+def _serial() -> Executor:
+    return Executor("serial")
+
+
+def training_counts(
+    n_policies: int,
+    seed: int | np.random.Generator | None,
+    *,
+    domain: Mapping[str, Any] | None = None,
+    states: str = "all",
+) -> xr.DataArray:
+    """α over all ten features (φ4) from the optimal policies of ``n_policies`` random tasks.
+
+    Every smaller feature set's counts are a named sum of these (``keep``), which equals
+    counting that set directly.
+    """
+    domain = dict(domain or {})
+    tasks = sample_tasks(n_policies, seed, **domain)
+    return policy_counts(tasks, "phi4", states=states)
+
+
+def _fig2_run(
+    *,
+    seed: int,
+    training_policies: int,
+    episodes: int,
+    domain: Mapping[str, Any],
+    q_options: Mapping[str, Any],
+    states: str,
+) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    counts = training_counts(training_policies, rng, domain=domain, states=states)
+    test = sample_task(rng, **domain)
+    q_seed = int(rng.integers(2**63))
+    out = {}
+    for name in PRIORS:
+        theta = None if name == "uniform" else task_prior(keep(counts, FEATURE_SETS[name]), test)
+        # the same seed for every prior: common random numbers sharpen the comparison
+        res = q_learning(test, episodes, prior=theta, seed=q_seed, **q_options)
+        out[name] = np.stack([res.returns, res.steps.astype(float)])
+    return out
+
+
+def fig2(
+    *,
+    runs: int = 10,
+    training_policies: int = 80,
+    episodes: int = 100,
+    seed: int | None = 0,
+    domain: Mapping[str, Any] | None = None,
+    q_options: Mapping[str, Any] | None = None,
+    states: str = "all",
+    executor: Executor | None = None,
+) -> xr.Dataset:
+    """Figure 2: learning curves of ε-greedy Q-learning with uniform and φ1–φ4 priors.
+
+    Each run draws ``training_policies`` random tasks, counts their optimal policies (Eq. 2)
+    into α over φ4, marginalises to φ1–φ3, then learns one new random task (4 components)
+    with ε-QPAP (Algorithm 1) under each prior θ = α/Σα (α⁰ = 0, uniform where unseen), and
+    with plain ε-greedy ("uniform").
+
+    Parameters
+    ----------
+    runs, training_policies, episodes : int
+        Independent runs (paper 10), training policies (paper 80), episodes per task.
+    seed : int, optional
+        Root seed.
+    domain : Mapping, optional
+        Options of :func:`~bayes_featsel.domains.sample_task` (``shape``, ``wall_density``,
+        ``n_types``, ``items``, ...).
+    q_options : Mapping, optional
+        Options of :func:`~bayes_featsel.rl.q_learning` (paper: ε = 0.9, α^Q = 0.5, γ = 0.99).
+    states : {"all", "visited"}
+        Which states of the training policies are counted.
+    executor : Executor, optional
+        Where the runs go (default: serially here).
+
+    Returns
+    -------
+    xr.Dataset
+        ``returns`` and ``steps`` with dims (``prior``, ``run``, ``episode``).
+    """
+    domain = dict(domain or {})
+    q_options = dict(q_options or {})
+    seeds = spawn_seeds(seed, runs)
+    jobs = [
+        {"seed": s, "training_policies": training_policies, "episodes": episodes,
+         "domain": domain, "q_options": q_options, "states": states}
+        for s in seeds
+    ]  # fmt: skip
+    results = (executor or _serial()).map(_fig2_run, jobs, desc="fig2 runs")
+    data = np.stack([np.stack([r[p] for r in results]) for p in PRIORS])  # prior, run, 2, ep
+    ds = xr.Dataset(
+        {
+            "returns": (("prior", "run", "episode"), data[:, :, 0]),
+            "steps": (("prior", "run", "episode"), data[:, :, 1].astype(np.int64)),
+        },
+        coords={
+            "prior": list(PRIORS),
+            "run": np.arange(runs),
+            "episode": np.arange(1, episodes + 1),
+        },
+    )
+    ds["returns"].attrs = {"long_name": "undiscounted return per episode"}
+    ds.attrs = {
+        "figure": "fig2",
+        "training_policies": training_policies,
+        "seed": -1 if seed is None else seed,
+        "counted_policy": "optimal (value iteration)",
+        "counted_states": states,
+        "domain": repr(domain),
+        "q_options": repr(q_options),
+    }
+    return ds
+
+
+def fig3(
+    *,
+    training_policies: int = 80,
+    seed: int | None = 0,
+    domain: Mapping[str, Any] | None = None,
+    states: str = "all",
+    prior: float = 0.5,
+) -> xr.Dataset:
+    """Figure 3: importance Δ_f of each feature within each of φ1–φ4 (Algorithm 2).
+
+    Parameters
+    ----------
+    training_policies : int
+        Optimal policies of random tasks counted into α (paper 80).
+    seed : int, optional
+        Seed of the tasks.
+    domain : Mapping, optional
+        Options of :func:`~bayes_featsel.domains.sample_task`.
+    states : {"all", "visited"}
+        Which states are counted.
+    prior : float
+        α⁰ of the per-context posterior.
+
+    Returns
+    -------
+    xr.Dataset
+        Dims (``feature_set``, ``feature``) over all ten features: ``plugin`` (the paper's
+        Δ_f), ``posterior`` and ``posterior_sd`` (per-context model), ``member`` (bool: the
+        feature is in the set; other cells are NaN), ``selected`` (Algorithm 2, ω = mean).
+    """
+    counts = training_counts(training_policies, seed, domain=domain, states=states)
+    sets = ["phi1", "phi2", "phi3", "phi4"]
+    shape = (len(sets), len(FEATURES))
+    out = {k: np.full(shape, np.nan) for k in ("plugin", "posterior", "posterior_sd")}
+    member = np.zeros(shape, dtype=bool)
+    selected = np.zeros(shape, dtype=bool)
+    for i, name in enumerate(sets):
+        sub = keep(counts, FEATURE_SETS[name])
+        plug = feature_importance(sub)
+        post = feature_importance(sub, method="posterior", prior=prior)
+        omega = float(plug["delta"].mean())
+        for f in FEATURE_SETS[name]:
+            j = FEATURES.index(f)
+            member[i, j] = True
+            out["plugin"][i, j] = float(plug["delta"].sel(feature=f))
+            out["posterior"][i, j] = float(post["delta"].sel(feature=f))
+            out["posterior_sd"][i, j] = float(post["delta_sd"].sel(feature=f))
+            selected[i, j] = out["plugin"][i, j] >= omega
+    dims = ("feature_set", "feature")
+    ds = xr.Dataset(
+        {k: (dims, v) for k, v in out.items()} | {"member": (dims, member),
+                                                 "selected": (dims, selected)},
+        coords={"feature_set": sets, "feature": list(FEATURES)},
+    )  # fmt: skip
+    ds["plugin"].attrs = {"long_name": "plug-in Δ_f (Eq. 5)", "units": "bits"}
+    ds["posterior"].attrs = {"long_name": "posterior mean Δ_f (per-context)", "units": "bits"}
+    ds["posterior_sd"].attrs = {"long_name": "posterior sd of Δ_f", "units": "bits"}
+    ds.attrs = {
+        "figure": "fig3",
+        "training_policies": training_policies,
+        "seed": -1 if seed is None else seed,
+        "prior": prior,
+        "counted_policy": "optimal (value iteration)",
+        "counted_states": states,
+        "domain": repr(dict(domain or {})),
+        "n_observed_contexts": int((counts.sum("action") > 0).sum()),
+    }
+    return ds
+
+
+def _online_run(
+    *,
+    seed: int,
+    tasks: int,
+    episodes: int,
+    domain: Mapping[str, Any],
+    q_options: Mapping[str, Any],
+    selector: Mapping[str, Any],
+    counted: str,
+    states: str,
+) -> dict[str, np.ndarray]:
+    from bayes_featsel.online import OnlineFeatureSelector
+    from bayes_featsel.online_loop import run_online
+
+    run = run_online(
+        tasks, seed=seed, selector=OnlineFeatureSelector(**selector), methods=METHODS,
+        policy=counted, states=states, episodes=episodes, task_options=domain,
+        learning_options=q_options,
+    )  # fmt: skip
+    history = run.selector.history_
+    return {
+        "returns": run.results["returns"].transpose("method", "task", "phase").values,
+        "selected": history["selected"].sel(feature=list(FEATURES)).values,
+        "n_configurations": history["n_configurations"].values,
+    }
+
+
+def online(
+    *,
+    runs: int = 10,
+    tasks: int = 30,
+    episodes: int = 30,
+    seed: int | None = 0,
+    domain: Mapping[str, Any] | None = None,
+    q_options: Mapping[str, Any] | None = None,
+    selector: Mapping[str, Any] | None = None,
+    counted: str = "optimal",
+    states: str = "all",
+    executor: Executor | None = None,
+) -> xr.Dataset:
+    """Figures 4 and 5: online feature selection (Algorithm 3) over successive tasks.
+
+    Each run is one :func:`~bayes_featsel.online_loop.run_online` over ``tasks`` random
+    tasks.  Each task is learned for ``episodes`` episodes three times, with the same seed:
+    plain ε-greedy (``uniform``), ε-QPAP with the prior over all ten features counted from the
+    earlier tasks (``full``), and ε-QPAP with the online-selected, marginalised prior θ^{t-1}
+    (``adaptive``).  Then the task's policy is counted into θ_full (Algorithm 3, line 6) and
+    the features re-selected (line 7).
+
+    Parameters
+    ----------
+    runs, tasks, episodes : int
+        Independent runs (paper 10), successive tasks (paper 30), episodes per task (the
+        paper reports the 1st and the 30th).
+    seed : int, optional
+        Root seed.
+    domain, q_options : Mapping, optional
+        Options of ``sample_task`` and ``q_learning``.
+    selector : Mapping, optional
+        Options of :class:`~bayes_featsel.online.OnlineFeatureSelector` (default: the
+        paper's ω = mean plug-in Δ_f).
+    counted : {"optimal", "qlearning"}
+        Which policy of a solved task is counted: its optimal policy (value iteration), or
+        the adaptive learner's greedy policy at the states whose Q-values it updated.
+    states : {"all", "visited"}
+        Which states are counted.
+    executor : Executor, optional
+        Where the runs go (default: serially here).
+
+    Returns
+    -------
+    xr.Dataset
+        ``returns`` (``method``, ``run``, ``task``, ``phase``) with phase ``start`` (first
+        episode) and ``end`` (last episode); ``selected`` (``run``, ``task``, ``feature``)
+        after each task; ``n_configurations`` (``run``, ``task``): ∏K_f of the kept features.
+    """
+    if counted not in ("optimal", "qlearning"):
+        raise ValueError(f"counted must be 'optimal' or 'qlearning', got {counted!r}")
+    domain = dict(domain or {})
+    q_options = dict(q_options or {})
+    selector = dict(selector or {})
+    jobs = [
+        {"seed": s, "tasks": tasks, "episodes": episodes, "domain": domain,
+         "q_options": q_options, "selector": selector, "counted": counted, "states": states}
+        for s in spawn_seeds(seed, runs)
+    ]  # fmt: skip
+    results = (executor or _serial()).map(_online_run, jobs, desc="online runs")
+    ds = xr.Dataset(
+        {
+            "returns": (
+                ("method", "run", "task", "phase"),
+                np.stack([r["returns"] for r in results], axis=1),
+            ),
+            "selected": (("run", "task", "feature"), np.stack([r["selected"] for r in results])),
+            "n_configurations": (
+                ("run", "task"),
+                np.stack([r["n_configurations"] for r in results]),
+            ),
+        },
+        coords={
+            "method": list(METHODS),
+            "run": np.arange(runs),
+            "task": np.arange(1, tasks + 1),
+            "phase": ["start", "end"],
+            "feature": list(FEATURES),
+        },
+    )
+    ds["returns"].attrs = {"long_name": "undiscounted return", "episodes_per_task": episodes}
+    ds.attrs = {
+        "seed": -1 if seed is None else seed,
+        "episodes_per_task": episodes,
+        "counted_policy": "optimal (value iteration)" if counted == "optimal"
+        else "Q-learned greedy policy at updated states (adaptive learner)",
+        "counted_states": states,
+        "selector": repr(selector or {"rule": "mean", "method": "plugin"}),
+        "domain": repr(domain),
+        "q_options": repr(q_options),
+    }  # fmt: skip
+    return ds
+
+
+def fig4(**kwargs: Any) -> xr.Dataset:
+    """Figure 4: first- and last-episode returns over successive tasks; see :func:`online`."""
+    ds = online(**kwargs)
+    out = ds[["returns"]]
+    out.attrs = dict(ds.attrs, figure="fig4")
+    return out
+
+
+def fig5(**kwargs: Any) -> xr.Dataset:
+    """Figure 5: features selected after each task; see :func:`online`."""
+    ds = online(**kwargs)
+    out = ds[["selected", "n_configurations"]]
+    out.attrs = dict(ds.attrs, figure="fig5")
+    return out

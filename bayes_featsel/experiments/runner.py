@@ -1,0 +1,120 @@
+"""One executor interface for independent runs: serial, local processes, or dask.distributed.
+
+Every run is a top-level function called with keyword arguments that include its own seed
+(a ``np.random.SeedSequence`` child), so the results are the same whichever executor ran
+them and in whatever order.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from typing import Any
+
+__all__ = ["Executor", "make_executor", "spawn_seeds"]
+
+
+def spawn_seeds(seed: int | None, n: int) -> list[int]:
+    """``n`` independent integer seeds derived from ``seed`` (``SeedSequence.spawn``)."""
+    import numpy as np
+
+    children = np.random.SeedSequence(seed).spawn(n)
+    return [int(c.generate_state(1, dtype=np.uint64)[0] >> 1) for c in children]
+
+
+class Executor:
+    """Map a function over keyword-argument sets, in order.
+
+    Parameters
+    ----------
+    kind : {"serial", "processes", "dask"}
+        Where the runs go.
+    workers : int, optional
+        Number of local processes (default: the CPU count) for ``"processes"``.
+    scheduler : str, optional
+        Address of a dask.distributed scheduler for ``"dask"``; a ``distributed.Client`` is
+        accepted too.
+    progress : bool
+        Show a tqdm progress bar over runs.
+    """
+
+    def __init__(
+        self,
+        kind: str = "processes",
+        *,
+        workers: int | None = None,
+        scheduler: Any = None,
+        progress: bool = False,
+    ):
+        if kind not in ("serial", "processes", "dask"):
+            raise ValueError(f"kind must be 'serial', 'processes' or 'dask', got {kind!r}")
+        if workers is not None and (not isinstance(workers, int) or workers < 1):
+            raise ValueError(f"workers must be a positive int, got {workers!r}")
+        if kind == "dask" and scheduler is None:
+            raise ValueError("scheduler: the dask executor needs a scheduler address or Client")
+        self.kind = kind
+        self.workers = workers
+        self.scheduler = scheduler
+        self.progress = progress
+
+    def map(
+        self, fn: Callable[..., Any], kwargs: Iterable[dict], *, desc: str = "runs"
+    ) -> list[Any]:
+        """Call ``fn(**kw)`` for every ``kw``; results come back in the order given."""
+        jobs: Sequence[dict] = list(kwargs)
+        if self.kind == "serial" or (self.kind == "processes" and self._n_workers(jobs) == 1):
+            return [fn(**kw) for kw in self._bar(jobs, desc)]
+        if self.kind == "processes":
+            # spawn, not fork: numba's thread pools do not survive a fork safely
+            ctx = get_context("spawn")
+            with ProcessPoolExecutor(self._n_workers(jobs), mp_context=ctx) as pool:
+                futures = [pool.submit(fn, **kw) for kw in jobs]
+                return [f.result() for f in self._bar(futures, desc)]
+        return self._dask_map(fn, jobs, desc)
+
+    def _n_workers(self, jobs: Sequence) -> int:
+        return max(1, min(self.workers or os.cpu_count() or 1, len(jobs)))
+
+    def _bar(self, items: Sequence, desc: str):
+        if not self.progress:
+            return items
+        from tqdm.auto import tqdm
+
+        return tqdm(items, desc=desc, leave=False)
+
+    def _dask_map(self, fn: Callable, jobs: Sequence[dict], desc: str) -> list:
+        try:
+            from distributed import Client
+        except ImportError as err:  # pragma: no cover - depends on the install
+            raise ImportError(
+                "the dask executor needs dask.distributed: pip install 'bayes_featsel[dask]'"
+            ) from err
+        own = not isinstance(self.scheduler, Client)
+        client = Client(self.scheduler) if own else self.scheduler
+        try:
+            futures = [client.submit(fn, pure=False, **kw) for kw in jobs]
+            return [f.result() for f in self._bar(futures, desc)]
+        finally:
+            if own:
+                client.close()
+
+    def __repr__(self) -> str:
+        return (
+            f"Executor(kind={self.kind!r}, workers={self.workers}, scheduler={self.scheduler!r})"
+        )
+
+
+def make_executor(
+    workers: int | None = None, scheduler: Any = None, *, progress: bool = False
+) -> Executor:
+    """The executor the CLI asks for: dask when ``scheduler`` is given, else local processes.
+
+    ``workers=1`` runs serially in this process.
+    """
+    if scheduler is not None:
+        return Executor("dask", scheduler=scheduler, progress=progress)
+    if workers == 1:
+        return Executor("serial", progress=progress)
+    return Executor("processes", workers=workers, progress=progress)

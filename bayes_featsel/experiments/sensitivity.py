@@ -1,0 +1,138 @@
+"""How much the paper's selection results depend on choices it leaves open.
+
+Online selection (Algorithm 3, counting each task's optimal policy) is rerun under each
+configuration of :data:`CONFIGS` — wall density, grid size, number of component types, the
+Items definition, tie counting, and counting all states against only the visited ones — and
+the final selection and Δ_f are compared with the paper's (N/S/E/W only).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task
+from bayes_featsel.experiments.runner import Executor, spawn_seeds
+
+__all__ = ["CONFIGS", "render_sensitivity", "sensitivity"]
+
+#: name → (domain options of ``sample_task``, counting options).
+CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
+    "default": ({}, {}),
+    "walls 10 %": ({"wall_density": 0.1}, {}),
+    "walls 30 %": ({"wall_density": 0.3}, {}),
+    "grid 20×20": ({"shape": (20, 20)}, {}),
+    "14 component types": ({"n_types": 14}, {}),
+    "Items = next": ({"items": "next"}, {}),
+    "Items = holding": ({"items": "holding"}, {}),
+    "ties: first arg-max only": ({}, {"ties": "first"}),
+    "visited states only": ({}, {"states": "visited"}),
+}
+
+
+def _selection_run(
+    *, seed: int, tasks: int, domain: Mapping[str, Any], counting: Mapping[str, Any]
+) -> dict[str, np.ndarray]:
+    from bayes_featsel.multitask import solve_task
+    from bayes_featsel.online import OnlineFeatureSelector
+
+    rng = np.random.default_rng(seed)
+    sel = OnlineFeatureSelector()
+    for _ in range(tasks):
+        task = sample_task(rng, **domain)
+        mask = solve_task(task).optimal(**counting)
+        sel.partial_fit(task.observations, mask)
+    last = sel.history_.isel(task=-1)
+    return {
+        "delta": last["delta"].sel(feature=list(FEATURES)).values,
+        "omega": float(last["omega"]),
+        "selected": sel.get_support(),
+    }
+
+
+def sensitivity(
+    *,
+    configs: Mapping[str, tuple[dict[str, Any], dict[str, Any]]] | None = None,
+    seeds: int = 5,
+    tasks: int = 30,
+    seed: int | None = 0,
+    executor: Executor | None = None,
+) -> xr.Dataset:
+    """Final online selection and Δ_f under each configuration.
+
+    Parameters
+    ----------
+    configs : Mapping, optional
+        name → (``sample_task`` options, ``SolvedTask.optimal`` options); default
+        :data:`CONFIGS`.
+    seeds, tasks : int
+        Independent runs per configuration and tasks per run.
+    seed : int, optional
+        Root seed; every configuration sees the same run seeds.
+    executor : Executor, optional
+        Where the runs go (default: serially here).
+
+    Returns
+    -------
+    xr.Dataset
+        ``delta`` and ``selected`` (``config``, ``seed``, ``feature``) after the last task,
+        ``omega`` (``config``, ``seed``).
+    """
+    configs = dict(CONFIGS if configs is None else configs)
+    run_seeds = spawn_seeds(seed, seeds)
+    jobs = [
+        {"seed": s, "tasks": tasks, "domain": dom, "counting": cnt}
+        for dom, cnt in configs.values()
+        for s in run_seeds
+    ]
+    res = (executor or Executor("serial")).map(_selection_run, jobs, desc="sensitivity")
+    shape = (len(configs), seeds)
+    delta = np.array([r["delta"] for r in res]).reshape(*shape, len(FEATURES))
+    selected = np.array([r["selected"] for r in res]).reshape(*shape, len(FEATURES))
+    omega = np.array([r["omega"] for r in res]).reshape(shape)
+    ds = xr.Dataset(
+        {
+            "delta": (("config", "seed", "feature"), delta),
+            "selected": (("config", "seed", "feature"), selected),
+            "omega": (("config", "seed"), omega),
+        },
+        coords={"config": list(configs), "seed": np.arange(seeds), "feature": list(FEATURES)},
+    )
+    ds.attrs = {"tasks": tasks, "root_seed": -1 if seed is None else seed,
+                "configs": repr(configs)}  # fmt: skip
+    return ds
+
+
+def render_sensitivity(ds: xr.Dataset) -> str:
+    """The markdown table of ``sensitivity.md``."""
+    nsew = np.isin(FEATURES, FEATURE_SETS["phi2"])
+    n = ds.sizes["seed"]
+    lines = [
+        "# Sensitivity of online feature selection",
+        "",
+        f"Algorithm 3 with the paper's ω = mean plug-in Δ_f, counting each task's optimal "
+        f"policy, after {ds.attrs['tasks']} tasks; {n} seeds per row (the same seeds in every "
+        "row). Δ/ω is the mean over seeds of a feature's Δ_f divided by the threshold ω.",
+        "",
+        "| configuration | exactly N/S/E/W selected | top four Δ_f = N/S/E/W | mean # selected "
+        "| PosMM Δ/ω | Items Δ/ω | max diagonal Δ/ω |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for cfg in ds["config"].values:
+        sub = ds.sel(config=cfg)
+        sel = sub["selected"].values
+        exact = int((sel == nsew).all(axis=1).sum())
+        top4 = 0
+        for d in sub["delta"].values:
+            top4 += set(np.argsort(-d)[:4]) == set(np.flatnonzero(nsew))
+        ratio = (sub["delta"] / sub["omega"]).mean("seed")
+        diag = ratio.sel(feature=["PosUL", "PosUR", "PosDL", "PosDR"]).max()
+        lines.append(
+            f"| {cfg} | {exact}/{n} | {top4}/{n} | {sel.sum(axis=1).mean():.1f} | "
+            f"{float(ratio.sel(feature='PosMM')):.2f} | {float(ratio.sel(feature='Items')):.2f}"
+            f" | {float(diag):.2f} |"
+        )
+    return "\n".join(lines) + "\n"

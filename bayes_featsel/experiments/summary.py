@@ -1,0 +1,163 @@
+"""``summary.md``: each of the paper's claims beside what this run measured."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel.domains import FEATURE_SETS, FEATURES
+
+__all__ = ["claims", "render_summary"]
+
+NSEW = FEATURE_SETS["phi2"]
+DIAGONALS = ["PosUL", "PosUR", "PosDL", "PosDR"]
+FULL_CONFIGURATIONS = 4**9 * 3
+
+
+def _fmt(x: float) -> str:
+    return f"{x:,.1f}"
+
+
+def _fig2_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+    mean = ds["returns"].mean(("run", "episode")).to_series()
+    early = ds["returns"].isel(episode=slice(0, 10)).mean(("run", "episode")).to_series()
+    best = {"phi2", "phi3"}
+    top2 = set(mean.sort_values(ascending=False).index[:2])
+    above = all(mean[p] > mean["uniform"] for p in ("phi1", "phi2", "phi3", "phi4"))
+    phi4_below = mean["phi4"] < min(mean["phi2"], mean["phi3"])
+    measured = ", ".join(f"{p} {_fmt(v)}" for p, v in mean.items())
+    measured_early = ", ".join(f"{p} {_fmt(v)}" for p, v in early.items())
+    return [
+        ("Fig. 2: φ2 and φ3 are the most beneficial priors",
+         f"mean return over all episodes: {measured}", top2 == best),
+        ("Fig. 2: φ4 is below φ2 and φ3 (too many contexts for the data)",
+         f"φ4 {_fmt(mean['phi4'])} vs φ2 {_fmt(mean['phi2'])}, φ3 {_fmt(mean['phi3'])}",
+         bool(phi4_below)),
+        ("Fig. 2: every feature-set prior beats uniform (plain ε-greedy)",
+         f"first 10 episodes: {measured_early}", bool(above)),
+    ]  # fmt: skip
+
+
+def _fig3_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+    phi4 = ds["plugin"].sel(feature_set="phi4").to_series().sort_values(ascending=False)
+    top4 = list(phi4.index[:4])
+    low4 = list(phi4.index[-4:])
+    diag_max = phi4[DIAGONALS].max()
+    nsew_min = phi4[NSEW].min()
+    order = ", ".join(f"{f} {v:.4f}" for f, v in phi4.items())
+    # relative importance is consistent across the feature sets: same order on shared features
+    consistent = True
+    for fs in ("phi2", "phi3"):
+        sub = ds["plugin"].sel(feature_set=fs).to_series().dropna()
+        ref = phi4[sub.index]
+        consistent &= bool(np.all(np.argsort(-sub.values) == np.argsort(-ref.values)))
+    return [
+        ("Fig. 3: N, S, E, W neighbours (PosUM, PosDM, PosML, PosMR) are the most important",
+         f"φ4 plug-in Δ_f (bits), high to low: {order}", set(top4) == set(NSEW)),
+        ("Fig. 3: the diagonal cells are the least important",
+         f"lowest four: {', '.join(low4)}; max diagonal Δ {diag_max:.4f} vs min N/S/E/W "
+         f"{nsew_min:.4f}", set(low4) == set(DIAGONALS)),
+        ("Fig. 3: relative importance is consistent across φ2, φ3, φ4",
+         "rank order of shared features in φ2 and φ3 equals that within φ4"
+         if consistent else "rank order of shared features differs between sets",
+         consistent),
+    ]  # fmt: skip
+
+
+def _fig4_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+    later = ds["returns"].isel(task=slice(1, None))  # task 1 has no prior for anyone
+    start = later.sel(phase="start").mean(("run", "task")).to_series()
+    end = later.sel(phase="end").mean(("run", "task")).to_series()
+    spread_end = float(end.max() - end.min())
+    scale = float(abs(start["uniform"] - start["full"])) or 1.0
+    return [
+        ("Fig. 4: in the first episode, adaptive (selected) prior ≥ full 10-feature prior",
+         f"mean first-episode return, tasks 2…: adaptive {_fmt(start['adaptive'])}, "
+         f"full {_fmt(start['full'])}", bool(start["adaptive"] >= start["full"])),
+        ("Fig. 4: both priors are considerably better than none at the start",
+         f"uniform {_fmt(start['uniform'])}",
+         bool(min(start["adaptive"], start["full"]) > start["uniform"])),
+        ("Fig. 4: at the last episode all three reach about the same return",
+         "last-episode return: " + ", ".join(f"{m} {_fmt(v)}" for m, v in end.items())
+         + f" (spread {_fmt(spread_end)} vs start gap {_fmt(scale)})",
+         spread_end < 0.1 * scale),
+    ]  # fmt: skip
+
+
+def _fig5_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+    final = ds["selected"].isel(task=-1)
+    exact = final.sel(feature=list(FEATURES)).values == np.isin(FEATURES, NSEW)
+    n_exact = int(exact.all(axis=1).sum())
+    share = final.astype(float).mean("run").to_series()
+    shares = ", ".join(f"{f} {v:.0%}" for f, v in share.items())
+    conf = ds["n_configurations"].isel(task=-1)
+    runs = ds.sizes["run"]
+    return [
+        ("Fig. 5: online selection converges to φ2's four features (N/S/E/W)",
+         f"exactly those four after task {int(ds['task'][-1])} in {n_exact} of {runs} runs; "
+         f"share of runs selecting each feature: {shares}", n_exact == runs),
+        ("Storage: 4⁹·3 = 786,432 configurations → 256 (0.033 %)",
+         f"configurations kept after the last task: median {int(np.median(conf)):,} "
+         f"({np.median(conf) / FULL_CONFIGURATIONS:.3%}), range {int(conf.min()):,}–"
+         f"{int(conf.max()):,}", bool(np.all(conf == 256))),
+    ]  # fmt: skip
+
+
+def claims(results: Mapping[str, xr.Dataset]) -> list[tuple[str, str, bool]]:
+    """(claim, measured, holds) for each of the paper's claims whose figure was run."""
+    out: list[tuple[str, str, bool]] = []
+    for key, fn in (("fig2", _fig2_claims), ("fig3", _fig3_claims), ("fig4", _fig4_claims),
+                    ("fig5", _fig5_claims)):  # fmt: skip
+        if key in results:
+            out += fn(results[key])
+    return out
+
+
+def render_summary(
+    results: Mapping[str, xr.Dataset],
+    *,
+    settings: Mapping[str, object],
+    timings: Mapping[str, float],
+    sensitivity: str | None = None,
+) -> str:
+    """The text of ``summary.md``."""
+    lines = [
+        "# Reproduction of Rosman, Figures 2–5",
+        "",
+        "Settings: " + ", ".join(f"{k}={v}" for k, v in settings.items()) + ".",
+        "",
+        "| claim of the paper | measured in this run | holds |",
+        "|---|---|---|",
+    ]
+    rows = claims(results)
+    for claim, measured, holds in rows:
+        lines.append(f"| {claim} | {measured} | {'yes' if holds else '**no**'} |")
+    differ = [c for c, _, h in rows if not h]
+    lines += ["", "## Where this run differs from the paper", ""]
+    if differ:
+        lines += [f"- {c}" for c in differ]
+        lines += [
+            "",
+            "Small scales (`--scale quick`) use fewer runs, training policies and tasks than "
+            "the paper; rerun with `--scale paper` before reading a difference as real.",
+        ]
+    else:
+        lines.append("None: every claim checked holds in this run.")
+    lines += ["", "## What was counted", ""]
+    for key, ds in results.items():
+        lines.append(
+            f"- {key}: policy counted = {ds.attrs.get('counted_policy', 'n/a')}; "
+            f"states counted = {ds.attrs.get('counted_states', 'n/a')}"
+        )
+    lines += [
+        "",
+        "The Items flag follows the `stage` definition of `bayes_featsel.domains.ITEMS` unless "
+        "the domain options above say otherwise.",
+    ]
+    if sensitivity:
+        lines += ["", f"Sensitivity study: see [{sensitivity}]({sensitivity})."]
+    lines += ["", "## Wall time", ""]
+    lines += [f"- {k}: {v:.1f} s" for k, v in timings.items()]
+    return "\n".join(lines) + "\n"
