@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -65,7 +66,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )  # fmt: skip
         target = "sensitivity.md" if args.what == "sensitivity" else "summary.md"
         print(f"wrote {args.out}/{target} in {time.perf_counter() - t0:.1f} s")
-        print(open(f"{args.out}/{target}", encoding="utf-8").read())
+        print(Path(args.out, target).read_text(encoding="utf-8"))
     return 0
 
 

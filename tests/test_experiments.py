@@ -1,0 +1,201 @@
+"""The paper's experiments: Dataset layout, executors, figures, the command and the summary."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import xarray as xr  # noqa: E402
+
+import bayes_featsel as bfs  # noqa: E402
+from bayes_featsel import plots  # noqa: E402
+from bayes_featsel.cli import main  # noqa: E402
+from bayes_featsel.experiments import paper, summary  # noqa: E402
+from bayes_featsel.experiments.reproduce import resolve_settings  # noqa: E402
+from bayes_featsel.experiments.runner import Executor, make_executor, spawn_seeds  # noqa: E402
+from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity  # noqa: E402
+
+SMALL = {"shape": (9, 9), "n_types": 4, "n_components": 2}
+FIG2 = {"runs": 2, "training_policies": 3, "episodes": 8, "seed": 3, "domain": SMALL}
+ONLINE = {"runs": 2, "tasks": 3, "episodes": 4, "seed": 5, "domain": SMALL}
+
+
+@pytest.fixture(scope="module")
+def fig2_serial() -> xr.Dataset:
+    return paper.fig2(**FIG2)
+
+
+@pytest.fixture(scope="module")
+def online_serial() -> xr.Dataset:
+    return paper.online(**ONLINE)
+
+
+def test_fig2_layout(fig2_serial):
+    ds = fig2_serial
+    assert ds["returns"].dims == ("prior", "run", "episode")
+    assert ds["prior"].values.tolist() == ["uniform", "phi1", "phi2", "phi3", "phi4"]
+    assert ds["episode"].values.tolist() == list(range(1, 9))
+    assert ds.sizes["run"] == 2
+    assert (ds["steps"] >= 1).all() and (ds["steps"] <= 5000).all()
+    # a fact of the rewards: an episode's return is at most 10 per Procure/Assemble + 100
+    assert (ds["returns"] <= 2 * 2 * 10 + 100).all()
+
+
+def test_fig2_uses_the_prior_it_names():
+    # every learner runs with the same seed, so only the prior can make the curves differ
+    ds = paper.fig2(**{**FIG2, "runs": 1})
+    assert not np.array_equal(ds["returns"].sel(prior="phi2"), ds["returns"].sel(prior="uniform"))
+
+
+def test_executors_agree(fig2_serial):
+    procs = paper.fig2(**FIG2, executor=Executor("processes", workers=2))
+    xr.testing.assert_identical(procs, fig2_serial)
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        with distributed.Client(cluster) as client:
+            on_dask = paper.fig2(**FIG2, executor=Executor("dask", scheduler=client))
+    xr.testing.assert_identical(on_dask, fig2_serial)
+
+
+def test_seeds_and_executor_arguments():
+    assert spawn_seeds(1, 3) == spawn_seeds(1, 3)
+    assert len(set(spawn_seeds(1, 5))) == 5
+    assert make_executor(1).kind == "serial"
+    assert make_executor(2).kind == "processes"
+    assert make_executor(scheduler="tcp://127.0.0.1:1").kind == "dask"
+    with pytest.raises(ValueError, match="kind must be"):
+        Executor("threads")
+    with pytest.raises(ValueError, match="workers must be a positive int"):
+        Executor("processes", workers=0)
+    with pytest.raises(ValueError, match="needs a scheduler"):
+        Executor("dask")
+
+
+def test_fig3_layout_and_values():
+    ds = paper.fig3(training_policies=3, seed=2, domain=SMALL)
+    assert ds["plugin"].dims == ("feature_set", "feature")
+    assert ds["feature_set"].values.tolist() == ["phi1", "phi2", "phi3", "phi4"]
+    assert ds["feature"].values.tolist() == list(bfs.FEATURES)
+    for fs in ds["feature_set"].values:
+        member = ds["member"].sel(feature_set=fs)
+        assert set(ds["feature"].values[member.values]) == set(bfs.FEATURE_SETS[fs])
+        for var in ("plugin", "posterior", "posterior_sd"):
+            vals = ds[var].sel(feature_set=fs).values
+            assert np.isnan(vals[~member.values]).all()
+            assert np.isfinite(vals[member.values]).all()
+    # the φ4 row is Algorithm 2 on the counts of the same training tasks
+    counts = paper.training_counts(3, 2, domain=SMALL)
+    direct = bfs.feature_importance(counts)
+    np.testing.assert_allclose(
+        ds["plugin"].sel(feature_set="phi4"), direct["delta"].sel(feature=list(bfs.FEATURES))
+    )
+    assert (ds["plugin"].fillna(0) >= 0).all()
+
+
+def test_online_layout_and_storage(online_serial):
+    ds = online_serial
+    assert ds["returns"].dims == ("method", "run", "task", "phase")
+    assert ds["method"].values.tolist() == ["uniform", "full", "adaptive"]
+    assert ds["phase"].values.tolist() == ["start", "end"]
+    assert ds["selected"].dims == ("run", "task", "feature")
+    # ∏ K_f over the kept features: 4 terrain values per cell, 3 for Items
+    k = np.array([4] * 9 + [3])
+    expected = np.where(ds["selected"].values, k, 1).prod(axis=-1)
+    np.testing.assert_array_equal(ds["n_configurations"].values, expected)
+    # before any task every learner explores uniformly with the same seed: same first task
+    first = ds["returns"].sel(task=1)
+    for m in ("full", "adaptive"):
+        np.testing.assert_array_equal(first.sel({"method": m}), first.sel({"method": "uniform"}))
+    f4, f5 = paper.fig4(**ONLINE), paper.fig5(**ONLINE)
+    xr.testing.assert_identical(f4["returns"], ds["returns"])
+    xr.testing.assert_identical(f5["selected"], ds["selected"])
+
+
+def test_plots_render(fig2_serial, online_serial):
+    fig3 = paper.fig3(training_policies=2, seed=1, domain=SMALL)
+    axes = [
+        plots.plot_fig2(fig2_serial),
+        plots.plot_fig3(fig3),
+        plots.plot_fig3(fig3, variable="posterior"),
+        plots.plot_fig4(online_serial),
+        plots.plot_fig5(online_serial),
+    ]
+    for ax in axes:
+        assert isinstance(ax, matplotlib.axes.Axes)
+        assert ax.has_data()
+    _, mine = plt.subplots()
+    assert plots.plot_fig2(fig2_serial, ax=mine) is mine
+    plt.close("all")
+
+
+def test_reproduce_command_writes_results(tmp_path, capsys):
+    code = main(["reproduce", "fig3", "--training-policies", "2", "--out", str(tmp_path),
+                 "--workers", "1", "--no-progress"])  # fmt: skip
+    assert code == 0
+    for name in ("fig3.nc", "fig3.png", "summary.md"):
+        assert (tmp_path / name).stat().st_size > 0
+    saved = xr.load_dataset(tmp_path / "fig3.nc", engine="h5netcdf")
+    assert saved["plugin"].dims == ("feature_set", "feature")
+    text = (tmp_path / "summary.md").read_text()
+    assert "| claim of the paper | measured in this run | holds |" in text
+    assert "Fig. 3: N, S, E, W" in text
+    assert not list(tmp_path.glob(".*tmp"))  # atomic writes leave no temporary files
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_scales_and_overrides():
+    assert resolve_settings("paper") == {
+        "runs": 10, "training_policies": 80, "tasks": 30, "episodes": 100
+    }  # fmt: skip
+    assert resolve_settings("paper", runs=2)["runs"] == 2
+    assert resolve_settings("quick", tasks=None) == paper.SCALES["quick"]
+    with pytest.raises(ValueError, match="scale must be one of"):
+        resolve_settings("huge")
+    with pytest.raises(ValueError, match="runs must be a positive int"):
+        resolve_settings("quick", runs=0)
+
+
+def _fig5(selected: np.ndarray) -> xr.Dataset:
+    k = np.array([4] * 9 + [3])
+    return xr.Dataset(
+        {
+            "selected": (("run", "task", "feature"), selected),
+            "n_configurations": (("run", "task"), np.where(selected, k, 1).prod(axis=-1)),
+        },
+        coords={"run": np.arange(selected.shape[0]), "task": np.arange(1, selected.shape[1] + 1),
+                "feature": list(bfs.FEATURES)},
+    )  # fmt: skip
+
+
+def test_summary_judges_claims():
+    nsew = np.isin(bfs.FEATURES, bfs.FEATURE_SETS["phi2"])
+    exact = _fig5(np.broadcast_to(nsew, (3, 4, 10)).copy())
+    rows = summary.claims({"fig5": exact})
+    assert [holds for *_, holds in rows] == [True, True]
+    assert "256 (0.033%)" in rows[1][1]
+    extra = exact["selected"].values.copy()
+    extra[1, -1, bfs.FEATURES.index("PosMM")] = True
+    rows = summary.claims({"fig5": _fig5(extra)})
+    assert [holds for *_, holds in rows] == [False, False]
+    assert "in 2 of 3 runs" in rows[0][1]
+    text = summary.render_summary({"fig5": _fig5(extra)}, settings={"runs": 3}, timings={})
+    assert "## Where this run differs from the paper" in text and "**no**" in text
+
+
+def test_sensitivity_table():
+    configs = {"small": (SMALL, {}), "small, first tie": (SMALL, {"ties": "first"})}
+    ds = sensitivity(configs=configs, seeds=2, tasks=2, seed=0)
+    assert ds["delta"].dims == ("config", "seed", "feature")
+    assert ds["config"].values.tolist() == list(configs)
+    # the final selection is Algorithm 2's ω = mean rule on the final Δ_f
+    np.testing.assert_array_equal(
+        ds["selected"].values, ds["delta"].values >= ds["omega"].values[..., None]
+    )
+    text = render_sensitivity(ds)
+    assert text.count("\n| small") == 2
