@@ -199,3 +199,29 @@ def test_sensitivity_table():
     )
     text = render_sensitivity(ds)
     assert text.count("\n| small") == 2
+
+
+def _fig3(delta: dict[str, float]) -> xr.Dataset:
+    sets = ["phi1", "phi2", "phi3", "phi4"]
+    plug = np.full((4, 10), np.nan)
+    member = np.zeros((4, 10), dtype=bool)
+    for i, fs in enumerate(sets):
+        for f in bfs.FEATURE_SETS[fs]:
+            j = bfs.FEATURES.index(f)
+            plug[i, j], member[i, j] = delta[f], True
+    omega = np.nanmean(plug, axis=1, keepdims=True)
+    return xr.Dataset(
+        {"plugin": (("feature_set", "feature"), plug),
+         "member": (("feature_set", "feature"), member),
+         "selected": (("feature_set", "feature"), member & (plug >= omega))},
+        coords={"feature_set": sets, "feature": list(bfs.FEATURES)},
+    )  # fmt: skip
+
+
+def test_fig3_claims():
+    paper_like = {f: 0.01 for f in bfs.FEATURES} | {f: 0.1 for f in bfs.FEATURE_SETS["phi2"]}
+    paper_like |= {"PosMM": 0.02, "Items": 0.005}
+    assert [h for *_, h in summary.claims({"fig3": _fig3(paper_like)})] == [True] * 4
+    own_cell = paper_like | {"PosMM": 0.2}
+    holds = [h for *_, h in summary.claims({"fig3": _fig3(own_cell)})]
+    assert holds == [False, True, False, True]

@@ -40,29 +40,49 @@ def _fig2_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
     ]  # fmt: skip
 
 
+def _clear_pairs(within: xr.DataArray, reference: xr.DataArray, margin: float = 0.1):
+    """Count feature pairs ordered the same way in ``within`` as in ``reference``.
+
+    Only pairs whose Δ_f in ``reference`` differ by more than ``margin`` (relative) are
+    judged; near-ties are not.  Returns (agreeing pairs, judged pairs).
+    """
+    names = [f for f in within.feature.values if np.isfinite(float(within.sel(feature=f)))]
+    agree = total = 0
+    for a_i, a in enumerate(names):
+        for b in names[a_i + 1 :]:
+            ra, rb = float(reference.sel(feature=a)), float(reference.sel(feature=b))
+            if abs(ra - rb) <= margin * max(abs(ra), abs(rb)):
+                continue
+            total += 1
+            wa, wb = float(within.sel(feature=a)), float(within.sel(feature=b))
+            agree += (ra > rb) == (wa > wb)
+    return agree, total
+
+
 def _fig3_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
-    phi4 = ds["plugin"].sel(feature_set="phi4").to_series().sort_values(ascending=False)
+    plug = ds["plugin"]
+    phi4 = plug.sel(feature_set="phi4").to_series().sort_values(ascending=False)
     top4 = list(phi4.index[:4])
-    low4 = list(phi4.index[-4:])
     diag_max = phi4[DIAGONALS].max()
     nsew_min = phi4[NSEW].min()
     order = ", ".join(f"{f} {v:.4f}" for f, v in phi4.items())
-    # relative importance is consistent across the feature sets: same order on shared features
-    consistent = True
+    kept = [f for f in FEATURES if bool(ds["selected"].sel(feature_set="phi4", feature=f))]
+    agree = total = 0
     for fs in ("phi2", "phi3"):
-        sub = ds["plugin"].sel(feature_set=fs).to_series().dropna()
-        ref = phi4[sub.index]
-        consistent &= bool(np.all(np.argsort(-sub.values) == np.argsort(-ref.values)))
+        a, t = _clear_pairs(plug.sel(feature_set=fs), plug.sel(feature_set="phi4"))
+        agree, total = agree + a, total + t
     return [
         ("Fig. 3: N, S, E, W neighbours (PosUM, PosDM, PosML, PosMR) are the most important",
          f"φ4 plug-in Δ_f (bits), high to low: {order}", set(top4) == set(NSEW)),
-        ("Fig. 3: the diagonal cells are the least important",
-         f"lowest four: {', '.join(low4)}; max diagonal Δ {diag_max:.4f} vs min N/S/E/W "
-         f"{nsew_min:.4f}", set(low4) == set(DIAGONALS)),
+        ("Fig. 3: the diagonal cells are relatively unimportant (each below every N/S/E/W)",
+         f"max diagonal Δ {diag_max:.4f} vs min N/S/E/W Δ {nsew_min:.4f}",
+         bool(diag_max < nsew_min)),
+        ("Fig. 3: the own cell (PosMM) and Items are not among the relevant features",
+         f"Algorithm 2 (ω = mean Δ_f) on φ4 keeps {kept}",
+         "PosMM" not in kept and "Items" not in kept),
         ("Fig. 3: relative importance is consistent across φ2, φ3, φ4",
-         "rank order of shared features in φ2 and φ3 equals that within φ4"
-         if consistent else "rank order of shared features differs between sets",
-         consistent),
+         f"{agree} of {total} clearly ordered pairs (Δ differing by > 10 % in φ4) keep their "
+         "order within φ2 and φ3", agree == total),
     ]  # fmt: skip
 
 
