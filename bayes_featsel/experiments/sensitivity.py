@@ -16,6 +16,7 @@ import xarray as xr
 
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
+from bayes_featsel.selection import select_features
 
 __all__ = ["CONFIGS", "render_sensitivity", "sensitivity"]
 
@@ -24,6 +25,7 @@ CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     "default": ({}, {}),
     "walls 10 %": ({"wall_density": 0.1}, {}),
     "walls 30 %": ({"wall_density": 0.3}, {}),
+    "single-cell walls 12 %": ({"wall_density": 0.12, "segment_length": (1, 1)}, {}),
     "grid 20×20": ({"shape": (20, 20)}, {}),
     "14 component types": ({"n_types": 14}, {}),
     "Items = next": ({"items": "next"}, {}),
@@ -46,10 +48,12 @@ def _selection_run(
         mask = solve_task(task).optimal(**counting)
         sel.partial_fit(task.observations, mask)
     last = sel.history_.isel(task=-1)
+    bayes = select_features(sel.counts_, rule="mean", method="posterior")
     return {
         "delta": last["delta"].sel(feature=list(FEATURES)).values,
         "omega": float(last["omega"]),
         "selected": sel.get_support(),
+        "selected_posterior": np.isin(FEATURES, bayes),
     }
 
 
@@ -79,7 +83,8 @@ def sensitivity(
     -------
     xr.Dataset
         ``delta`` and ``selected`` (``config``, ``seed``, ``feature``) after the last task,
-        ``omega`` (``config``, ``seed``).
+        ``omega`` (``config``, ``seed``), and ``selected_posterior``: the same ω = mean rule
+        on the per-context posterior mean of Δ_f (α⁰ = 0.5).
     """
     configs = dict(CONFIGS if configs is None else configs)
     run_seeds = spawn_seeds(seed, seeds)
@@ -92,11 +97,13 @@ def sensitivity(
     shape = (len(configs), seeds)
     delta = np.array([r["delta"] for r in res]).reshape(*shape, len(FEATURES))
     selected = np.array([r["selected"] for r in res]).reshape(*shape, len(FEATURES))
+    posterior = np.array([r["selected_posterior"] for r in res]).reshape(*shape, len(FEATURES))
     omega = np.array([r["omega"] for r in res]).reshape(shape)
     ds = xr.Dataset(
         {
             "delta": (("config", "seed", "feature"), delta),
             "selected": (("config", "seed", "feature"), selected),
+            "selected_posterior": (("config", "seed", "feature"), posterior),
             "omega": (("config", "seed"), omega),
         },
         coords={"config": list(configs), "seed": np.arange(seeds), "feature": list(FEATURES)},
@@ -118,13 +125,14 @@ def render_sensitivity(ds: xr.Dataset) -> str:
         "row). Δ/ω is the mean over seeds of a feature's Δ_f divided by the threshold ω.",
         "",
         "| configuration | exactly N/S/E/W selected | top four Δ_f = N/S/E/W | mean # selected "
-        "| PosMM Δ/ω | Items Δ/ω | max diagonal Δ/ω |",
-        "|---|---|---|---|---|---|---|",
+        "| PosMM Δ/ω | Items Δ/ω | max diagonal Δ/ω | exactly N/S/E/W, posterior Δ_f |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for cfg in ds["config"].values:
         sub = ds.sel(config=cfg)
         sel = sub["selected"].values
         exact = int((sel == nsew).all(axis=1).sum())
+        exact_post = int((sub["selected_posterior"].values == nsew).all(axis=1).sum())
         top4 = 0
         for d in sub["delta"].values:
             top4 += set(np.argsort(-d)[:4]) == set(np.flatnonzero(nsew))
@@ -133,6 +141,6 @@ def render_sensitivity(ds: xr.Dataset) -> str:
         lines.append(
             f"| {cfg} | {exact}/{n} | {top4}/{n} | {sel.sum(axis=1).mean():.1f} | "
             f"{float(ratio.sel(feature='PosMM')):.2f} | {float(ratio.sel(feature='Items')):.2f}"
-            f" | {float(diag):.2f} |"
+            f" | {float(diag):.2f} | {exact_post}/{n} |"
         )
     return "\n".join(lines) + "\n"
