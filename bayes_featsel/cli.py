@@ -16,7 +16,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="rank features with uncertainty on synthetic counts")
-    demo.add_argument("--states", type=int, default=1500, help="synthetic states (default 1500)")
+    demo.add_argument("--states", type=int, default=800, help="synthetic states (default 800)")
     demo.add_argument("--draws", type=int, default=500, help="posterior draws (default 500)")
     demo.add_argument("--seed", type=int, default=0)
 

@@ -11,7 +11,7 @@ from bayes_featsel.selection import feature_importance, select_features
 DEMO_FEATURES = {"north": 4, "east": 4, "here": 4, "items": 3, "noise": 12}
 
 
-def run_demo(n_states: int = 1500, draws: int = 500, seed: int = 0) -> str:
+def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
     """Rank the demo features by Δ_f (plug-in, posterior mean ± sd with HDI, log BF).
 
     Parameters

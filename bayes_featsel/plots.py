@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-__all__ = ["plot_fig2", "plot_fig3", "plot_fig4", "plot_fig5", "plot_importance"]
+__all__ = ["plot_fig2", "plot_fig3", "plot_fig4", "plot_fig5", "plot_history", "plot_importance"]
 
 LABELS = {"uniform": "uniform", "phi1": "φ1", "phi2": "φ2", "phi3": "φ3", "phi4": "φ4"}
 
@@ -146,4 +146,32 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None):
     ax.set_xlabel("task")
     ax.set_ylabel("feature")
     ax.set_title("Features selected during online feature selection")
+    return ax
+
+
+def plot_history(history: xr.Dataset, ax: Any = None):
+    """Δ_f of each feature after each task of an online selector, ±1 sd where known.
+
+    Parameters
+    ----------
+    history : xr.Dataset
+        ``OnlineFeatureSelector.history_`` (``delta``, optional ``delta_sd``, ``omega``).
+    ax : matplotlib.axes.Axes, optional
+        Where to draw.
+    """
+    ax = _axes(ax, (7.5, 4.2))
+    tasks = history["task"].values
+    features = history["feature"].values.tolist()
+    for color, f in zip(_palette(len(features)), features, strict=True):
+        d = history["delta"].sel(feature=f).values
+        ax.plot(tasks, d, color=color, label=f)
+        if "delta_sd" in history:
+            s = history["delta_sd"].sel(feature=f).values
+            ax.fill_between(tasks, d - s, d + s, color=color, alpha=0.15, linewidth=0)
+    if "omega" in history:
+        ax.plot(tasks, history["omega"].values, "k--", label="ω")
+    ax.set_xlabel("task")
+    ax.set_ylabel("Δ_f")
+    ax.set_title("Feature importance after each task (Algorithm 3)")
+    ax.legend(fontsize="small", ncol=2)
     return ax

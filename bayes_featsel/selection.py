@@ -10,6 +10,10 @@ marginalised out.  Three methods:
     the posterior mean of Δ_f (model ``"context"``: fine and coarse tables are independent
     per-context models with the same α⁰ per cell, so Var[Δ_f] = Var_coarse + Var_fine in
     closed form; model ``"joint"``: the coarse table is the sum of the fine one, sd from draws).
+    The joint model puts α⁰ on every cell, observed or not: on a sparse table (the paper's φ4
+    has 4.7 M cells) its K_Φ·|A|·α⁰ pseudo-counts swamp the data and Δ_f tends to the prior's
+    own value, about the same for every feature; give it a small ``prior`` (e.g. 1e-3) there.
+    Its draws cost O(cells) each.
 ``"evidence"``
     the natural-log Bayes factor of the fine contexts Dir(α⁰·1) against the coarse contexts
     Dir(K_f·α⁰·1) (BDeu-consistent); log BF_f > 0 favours keeping f.
@@ -265,7 +269,8 @@ def to_inference_data(importance: xr.Dataset):
 
     The posterior group holds ``delta`` with dims (``chain``, ``draw``, ``feature``), so
     ``arviz.summary`` and ``arviz.plot_forest`` work unchanged.  The draws are independent
-    Monte Carlo (one chain): arviz's r_hat is NaN there by nature.
+    Monte Carlo (one chain): arviz's r_hat is NaN there by nature, and ``arviz.summary``
+    logs a warning about the single chain unless called with ``kind="stats"``.
 
     Parameters
     ----------

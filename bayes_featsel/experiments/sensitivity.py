@@ -27,6 +27,10 @@ CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     "walls 30 %": ({"wall_density": 0.3}, {}),
     "single-cell walls 12 %": ({"wall_density": 0.12, "segment_length": (1, 1)}, {}),
     "grid 20×20": ({"shape": (20, 20)}, {}),
+    "grid 20×20, single-cell walls 12 %": (
+        {"shape": (20, 20), "wall_density": 0.12, "segment_length": (1, 1)},
+        {},
+    ),
     "14 component types": ({"n_types": 14}, {}),
     "Items = next": ({"items": "next"}, {}),
     "Items = holding": ({"items": "holding"}, {}),
