@@ -7,6 +7,7 @@ into a silent NaN further down.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Hashable, Iterable, Mapping, Sequence
 from typing import Any
 
@@ -205,3 +206,12 @@ def feature_names(observations: xr.DataArray) -> list[Hashable]:
     if "feature" in observations.coords:
         return [f.item() if hasattr(f, "item") else f for f in observations.feature.values]
     return list(range(observations.sizes["feature"]))
+
+
+def check_int(value: Any, name: str, low: int = 0) -> int:
+    """Check an integer argument (``bool`` is not an int here) and that it is >= ``low``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
+    if value < low:
+        raise ValueError(f"{name} must be >= {low}, got {value}")
+    return int(value)

@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._rng import SeedLike, as_generator
 from bayes_featsel.counts import count_actions, prior_table
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, FactoryDomain
-from bayes_featsel.domains._rng import SeedLike, as_generator
 from bayes_featsel.rl import (
     QLearningResult,
     evaluate_greedy,

@@ -36,8 +36,9 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel import io
+from bayes_featsel._rng import as_generator
+from bayes_featsel._validate import check_int
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task
-from bayes_featsel.domains._rng import as_generator
 from bayes_featsel.multitask import solve_task
 from bayes_featsel.online import OnlineFeatureSelector, _params_json
 
@@ -98,12 +99,6 @@ class OnlineRun:
 
 
 # --------------------------------------------------------------------------- validation
-def _int(value: Any, name: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
-    if value < low:
-        raise ValueError(f"{name} must be >= {low}, got {value}")
-    return int(value)
 
 
 def _choice(value: Any, name: str, choices: Sequence[str]) -> str:
@@ -324,9 +319,9 @@ def run_online(
     OnlineRun
         ``selector`` (fitted), ``results`` (returns per task), ``rng``.
     """
-    n_tasks = _int(n_tasks, "n_tasks", 0)
-    episodes = _int(episodes, "episodes", 1)
-    later = episodes if later_episode is None else _int(later_episode, "later_episode", 1)
+    n_tasks = check_int(n_tasks, "n_tasks", 0)
+    episodes = check_int(episodes, "episodes", 1)
+    later = episodes if later_episode is None else check_int(later_episode, "later_episode", 1)
     if later > episodes:
         raise ValueError(f"later_episode must be in [1, episodes={episodes}], got {later}")
     feats = _features(features)

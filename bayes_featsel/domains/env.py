@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from bayes_featsel.domains._rng import as_generator
+from bayes_featsel._rng import as_generator
 from bayes_featsel.domains.factory import ACTIONS, FEATURES, ITEMS, FactoryDomain, sample_task
 from bayes_featsel.domains.layout import TERRAIN, Layout
 

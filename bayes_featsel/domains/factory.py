@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 import xarray as xr
 
-from bayes_featsel.domains._rng import SeedLike, as_generator
+from bayes_featsel._rng import SeedLike, as_generator
 from bayes_featsel.domains.layout import (
     TERRAIN,
     WALL,

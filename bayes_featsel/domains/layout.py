@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from bayes_featsel.domains._rng import SeedLike, as_generator
+from bayes_featsel._rng import SeedLike, as_generator
+from bayes_featsel._validate import check_int
 
 __all__ = [
     "LAYOUT_DIR",
@@ -171,14 +172,6 @@ class Layout:
         return f"<Layout{name} {rows}x{cols}, {self.n_types} types, {walls} wall cells>"
 
 
-def _check_int(value: object, name: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
-    if value < low:
-        raise ValueError(f"{name} must be >= {low}, got {value}")
-    return int(value)
-
-
 def random_layout(
     rng: SeedLike = None,
     *,
@@ -223,8 +216,8 @@ def random_layout(
     rng = as_generator(rng, "rng")
     if not isinstance(shape, Sequence) or len(shape) != 2:
         raise TypeError(f"shape must be a pair (rows, cols), got {shape!r}")
-    rows, cols = (_check_int(v, "shape", 3) for v in shape)
-    n_types = _check_int(n_types, "n_types", 1)
+    rows, cols = (check_int(v, "shape", 3) for v in shape)
+    n_types = check_int(n_types, "n_types", 1)
     if n_types > _MAX_TYPES:
         raise ValueError(f"n_types must be <= {_MAX_TYPES} (one letter per type), got {n_types}")
     if not isinstance(wall_density, int | float) or isinstance(wall_density, bool):
@@ -233,10 +226,10 @@ def random_layout(
         raise ValueError(f"wall_density must be in [0, 1), got {wall_density}")
     if not isinstance(segment_length, Sequence) or len(segment_length) != 2:
         raise TypeError(f"segment_length must be a pair (min, max), got {segment_length!r}")
-    seg_lo, seg_hi = (_check_int(v, "segment_length", 1) for v in segment_length)
+    seg_lo, seg_hi = (check_int(v, "segment_length", 1) for v in segment_length)
     if seg_lo > seg_hi:
         raise ValueError(f"segment_length must have min <= max, got {segment_length}")
-    max_tries = _check_int(max_tries, "max_tries", 1)
+    max_tries = check_int(max_tries, "max_tries", 1)
 
     interior = (rows - 2) * (cols - 2)
     target = int(round(wall_density * interior))

@@ -14,7 +14,8 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._kernels.rl import cumulative_prior, q_learning_kernel
-from bayes_featsel.domains._rng import SeedLike, as_generator, kernel_seed
+from bayes_featsel._rng import SeedLike, as_generator, kernel_seed
+from bayes_featsel._validate import check_int
 from bayes_featsel.rl.planning import _actions_of, _check_gamma, tables
 
 __all__ = ["QLearningResult", "q_learning"]
@@ -68,14 +69,6 @@ def _number(value: Any, name: str, low: float, high: float, *, open_high: bool =
         bracket = ")" if open_high else "]"
         raise ValueError(f"{name} must be in [{low}, {high}{bracket}, got {value}")
     return float(value)
-
-
-def _count(value: Any, name: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
-    if value < low:
-        raise ValueError(f"{name} must be >= {low}, got {value}")
-    return int(value)
 
 
 def _cumulative_prior(prior: Any, shape: tuple[int, int]) -> np.ndarray:
@@ -158,13 +151,13 @@ def q_learning(
         ``steps`` per episode, ``updated``.
     """
     nxt, rew, term = tables(domain)
-    episodes = _count(episodes, "episodes", 0)
+    episodes = check_int(episodes, "episodes", 0)
     epsilon = _number(epsilon, "epsilon", 0.0, 1.0)
     learning_rate = _number(learning_rate, "learning_rate", 0.0, 1.0)
     gamma = _check_gamma(gamma)
     epsilon_decay = _number(epsilon_decay, "epsilon_decay", 0.0, 1.0)
     learning_rate_decay = _number(learning_rate_decay, "learning_rate_decay", 0.0, 1.0)
-    max_steps = _count(max_steps, "max_steps", 1)
+    max_steps = check_int(max_steps, "max_steps", 1)
     starts = np.ascontiguousarray(getattr(domain, "start_states", None), dtype=np.int64)
     if starts.ndim != 1 or starts.size == 0:
         raise ValueError("domain.start_states must be a non-empty 1-d array of states")
