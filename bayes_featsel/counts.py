@@ -64,6 +64,8 @@ def empty_counts(values: Mapping[Hashable, Sequence], actions: Sequence) -> xr.D
         if len(set(labels)) != len(labels):
             raise ValueError(f"values[{f!r}] has repeated labels: {labels}")
         coords[f] = labels
+    if isinstance(actions, str | bytes):
+        raise TypeError(f"actions must be a sequence of labels, not the string {actions!r}")
     actions = list(actions)
     if not actions:
         raise ValueError("actions is empty")
@@ -195,6 +197,8 @@ def count_actions(
         ``attrs["n_policies"]`` counts the policies added.
     """
     obs = check_observations(observations)
+    if values is not None and not isinstance(values, Mapping):
+        raise TypeError(f"values must map feature -> labels, got {type(values).__name__}")
     n_states = obs.sizes["state"]
     names = feature_names(obs)
     codes = obs.values.astype(np.int64, copy=False)

@@ -12,6 +12,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._rng import as_generator
+
 __all__ = ["synthetic_counts", "synthetic_policy"]
 
 
@@ -53,7 +55,7 @@ def synthetic_policy(
     optimal : xr.DataArray
         Boolean (``state``, ``action``).
     """
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    rng = as_generator(seed, "seed")
     if cardinalities is None:
         cardinalities = {f"f{i}": 3 for i in range(4)}
     names = list(cardinalities)

@@ -22,69 +22,23 @@ import xarray as xr
 
 from bayes_featsel._kernels import sampling, tables
 from bayes_featsel._validate import (
-    action_last,
+    MODELS,
     check_base,
     check_choice,
     check_counts,
-    check_prior,
-    feature_dims,
+    check_draws,
+    make_seeds,
+    prepare,
+    prior_attr,
+    require_joint_mass,
+    require_mass,
+    resolve_prior,
+    units,
 )
 
 __all__ = ["conditional_entropy", "entropy_moments", "posterior_entropy"]
 
 METHODS = ("plugin", "posterior")
-MODELS = ("context", "joint")
-DEFAULT_PRIOR = 0.5
-
-
-def resolve_prior(prior: Any, counts: xr.DataArray, method: str) -> np.ndarray | None:
-    """Apply DESIGN §4's defaults: plug-in takes no prior, the others α⁰ = 0.5 per cell."""
-    if method == "plugin":
-        if prior is not None:
-            raise ValueError(
-                "prior: the plug-in method uses no prior (Eq. 5 with α⁰ = 0); pass prior=None "
-                "or choose method='posterior'"
-            )
-        return None
-    if prior is None:
-        prior = DEFAULT_PRIOR
-    return check_prior(prior, counts, positive=method == "evidence")
-
-
-def prior_attr(a0: np.ndarray | None) -> Any:
-    """A netCDF-friendly record of α⁰ for attrs: a float when uniform, else a list."""
-    if a0 is None:
-        return "none"
-    if np.all(a0 == a0[0]):
-        return float(a0[0])
-    return a0.tolist()
-
-
-def prepare(counts: xr.DataArray) -> tuple[xr.DataArray, list[Hashable], tables.Table]:
-    """Validate counts, sum out ``task``, put ``action`` last and extract observed contexts."""
-    counts = action_last(check_counts(counts))
-    return counts, feature_dims(counts), tables.observed(counts.values)
-
-
-def require_mass(table: tables.Table, what: str) -> None:
-    """Raise when the counts have no mass (weights n_i/N are then undefined)."""
-    if table.rows.size == 0 or table.rows.sum() <= 0:
-        raise ValueError(f"counts: total mass is zero, so {what} is undefined")
-
-
-def make_seeds(seed: Any, n: int) -> tuple[np.random.Generator, np.ndarray]:
-    """A Generator from ``seed`` (int, Generator or None) and ``n`` uint32 per-draw seeds."""
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    return rng, rng.integers(0, 2**32, size=n, dtype=np.uint32)
-
-
-def check_draws(draws: Any) -> int:
-    """Check a number of posterior draws (an int >= 0)."""
-    if isinstance(draws, bool) or not isinstance(draws, int | np.integer):
-        raise TypeError(f"draws must be an int >= 0, got {draws!r}")
-    if draws < 0:
-        raise ValueError(f"draws must be >= 0, got {draws}")
-    return int(draws)
 
 
 def conditional_entropy(
@@ -136,21 +90,6 @@ def conditional_entropy(
     return xr.DataArray(value / ln_base, attrs=attrs, name="H")
 
 
-def require_joint_mass(table: tables.Table, a0: np.ndarray) -> None:
-    """The joint model needs data or a positive prior."""
-    if table.rows.sum() <= 0 and a0.sum() <= 0:
-        raise ValueError("counts: total mass is zero and prior is 0, so H(A|Φ) is undefined")
-
-
-def units(base: float) -> str:
-    """Name the units of an entropy in ``base``."""
-    if base == 2:
-        return "bits"
-    if np.isclose(base, np.e):
-        return "nats"
-    return f"log base {base:g}"
-
-
 def entropy_moments(
     alpha: xr.DataArray, dim: Hashable = "action", *, base: float = 2
 ) -> xr.Dataset:
@@ -180,6 +119,11 @@ def entropy_moments(
     if dim not in alpha.dims:
         raise ValueError(f"dim: {dim!r} is not a dim of alpha; its dims are {list(alpha.dims)}")
     ln_base = check_base(base)
+    if dim != "action" and "action" in alpha.dims:
+        raise ValueError(
+            f"dim: alpha has an 'action' dim but the categorical dim is {dim!r}; "
+            "sum or select 'action' first"
+        )
     alpha = check_counts(alpha.rename({dim: "action"}) if dim != "action" else alpha, "alpha")
     other = [d for d in alpha.dims if d != "action"]
     arr = alpha.transpose(*other, "action").values

@@ -19,19 +19,18 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Hashable, Iterable, Mapping, Sequence
-from numbers import Real
 from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from bayes_featsel import io
-from bayes_featsel._validate import check_choice, feature_dims
+from bayes_featsel._rng import as_generator
+from bayes_featsel._validate import MODELS, check_choice, feature_dims
 from bayes_featsel.counts import count_actions, empty_counts, keep, prior_table
-from bayes_featsel.entropy import MODELS
 from bayes_featsel.selection import (
-    IMPORTANCE_METHODS,
     feature_importance,
+    resolve_rule,
     select_from_importance,
 )
 
@@ -228,37 +227,14 @@ class OnlineFeatureSelector:
         return f"OnlineFeatureSelector({', '.join(changed)})"
 
     def _resolved_method(self) -> str:
-        rule, method = self.rule, self.method
-        if isinstance(rule, bool) or not isinstance(rule, str | Real):
-            raise TypeError(f"rule must be 'mean', 'evidence' or a float ω, got {rule!r}")
-        if isinstance(rule, str):
-            check_choice(rule, "rule", ("mean", "evidence"))
-        elif not np.isfinite(rule):
-            raise ValueError(f"rule: the threshold ω must be finite, got {rule}")
-        if method is not None:
-            check_choice(method, "method", IMPORTANCE_METHODS)
-        if rule == "evidence":
-            if method not in (None, "evidence"):
-                raise ValueError(
-                    f"method: rule='evidence' needs method='evidence', not {method!r}"
-                )
-            return "evidence"
-        return "plugin" if method is None else method
+        return resolve_rule(self.rule, self.method)[1]
 
     def _importance_options(self) -> dict[str, Any]:
         check_choice(self.model, "model", MODELS)
         return {"model": self.model, "prior": self.prior, "base": self.base}
 
     def _check_seed(self) -> None:
-        seed = self.seed
-        if seed is None or isinstance(seed, np.random.Generator):
-            return
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-            raise TypeError(
-                f"seed must be an int, a numpy.random.Generator or None, got {type(seed).__name__}"
-            )
-        if seed < 0:
-            raise ValueError(f"seed must be a non-negative int, got {seed}")
+        as_generator(self.seed if self.seed is not None else 0, "seed")  # validates only
 
     # ----------------------------------------------------------------- learning
     @property
@@ -321,7 +297,7 @@ class OnlineFeatureSelector:
             rng = self.rng_
         else:
             seed = self.seed
-            rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+            rng = as_generator(seed, "seed")
         state = rng.bit_generator.state
         try:
             imp = feature_importance(

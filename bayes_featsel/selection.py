@@ -29,9 +29,10 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._kernels import sampling, tables
-from bayes_featsel._validate import check_base, check_choice
-from bayes_featsel.entropy import (
+from bayes_featsel._validate import (
     MODELS,
+    check_base,
+    check_choice,
     check_draws,
     make_seeds,
     prepare,
@@ -44,6 +45,7 @@ from bayes_featsel.entropy import (
 
 __all__ = [
     "feature_importance",
+    "resolve_rule",
     "select_features",
     "select_from_importance",
     "to_inference_data",
@@ -119,8 +121,9 @@ def feature_importance(
         require_mass(table, "the plug-in H(A|Φ)")
         full = tables.plugin_conditional_entropy(table.rows)
         delta = np.array([tables.plugin_conditional_entropy(c.rows) for c in coarse]) - full
-        # Δ_f is a conditional mutual information: clip rounding below zero
-        delta = np.maximum(delta, 0.0)
+        # Δ_f is a conditional mutual information, ≥ 0 exactly; clip rounding only (a larger
+        # negative value would be a bug, and stays visible)
+        delta = np.where(np.abs(delta) <= 1e-12 * max(1.0, abs(full)), np.abs(delta), delta)
     elif method == "evidence":
         full = tables.log_evidence(table.rows, a0)
         delta = full - np.array(
@@ -212,22 +215,43 @@ def select_features(
     list
         The kept features φ̃*, in the order of the counts' dims.
     """
+    rule, method = resolve_rule(rule, method)
+    return select_from_importance(feature_importance(counts, method=method, **kwargs), rule)
+
+
+def resolve_rule(rule: Any, method: Any = None) -> tuple[str | float, str]:
+    """Check a selection rule and the importance method it goes with.
+
+    Parameters
+    ----------
+    rule : {"mean", "evidence"} or float
+        See :func:`select_features`.
+    method : str, optional
+        Importance method; None picks ``"plugin"``, or ``"evidence"`` for that rule.
+
+    Returns
+    -------
+    (rule, method)
+        ``rule`` as given (a float ω as float) and the resolved method.
+    """
     if isinstance(rule, bool) or not isinstance(rule, str | Real):
         raise TypeError(f"rule must be 'mean', 'evidence' or a float ω, got {rule!r}")
     if isinstance(rule, str):
         check_choice(rule, "rule", ("mean", "evidence"))
+    elif not np.isfinite(rule):
+        raise ValueError(f"rule: the threshold ω must be finite, got {rule}")
+    else:
+        rule = float(rule)
+    if method is not None:
+        check_choice(method, "method", IMPORTANCE_METHODS)
     if rule == "evidence":
         if method not in (None, "evidence"):
             raise ValueError(
                 f"rule='evidence' keeps log Bayes factors > 0 and needs method='evidence', "
                 f"not method={method!r}"
             )
-        method = "evidence"
-    elif method is None:
-        method = "plugin"
-    if isinstance(rule, Real) and not np.isfinite(rule):
-        raise ValueError(f"rule: the threshold ω must be finite, got {rule}")
-    return select_from_importance(feature_importance(counts, method=method, **kwargs), rule)
+        return rule, "evidence"
+    return rule, "plugin" if method is None else method
 
 
 def select_from_importance(importance: xr.Dataset, rule: str | float = "mean") -> list[Hashable]:
@@ -247,11 +271,7 @@ def select_from_importance(importance: xr.Dataset, rule: str | float = "mean") -
     """
     if not isinstance(importance, xr.Dataset) or "delta" not in importance:
         raise TypeError("importance must be the Dataset of feature_importance")
-    if rule == "evidence" and importance.attrs.get("method") != "evidence":
-        raise ValueError(
-            "rule='evidence' keeps log Bayes factors > 0 and needs method='evidence', not "
-            f"method={importance.attrs.get('method')!r}"
-        )
+    rule, _ = resolve_rule(rule, importance.attrs.get("method"))
     delta = importance["delta"].values
     features = importance["feature"].values.tolist()
     if not features:

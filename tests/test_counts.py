@@ -101,6 +101,8 @@ def test_empty_counts():
         bfs.empty_counts({"state": [0, 1]}, ["N"])
     with pytest.raises(TypeError, match="values must map"):
         bfs.empty_counts([("a", [0])], ["N"])
+    with pytest.raises(TypeError, match="not the string 'NS'"):
+        bfs.empty_counts({"PosMM": ["free"]}, "NS")
 
 
 def test_marginalise_and_keep_are_named_sums():
@@ -203,6 +205,8 @@ def test_count_actions_bad_input():
         bfs.count_actions(obs - 1, opt)
     with pytest.raises(TypeError, match="boolean"):
         bfs.count_actions(obs, opt.values * 2.5)
+    with pytest.raises(TypeError, match="values must map feature"):
+        bfs.count_actions(obs, opt, values=[["a", "b", "c"]])
     with pytest.raises(ValueError, match="dims \\('state', 'feature'\\)"):
         bfs.count_actions(obs.rename(feature="feat"), opt)
     counts = bfs.count_actions(obs, opt)

@@ -235,6 +235,9 @@ def test_gamma_kernel_moments():
     np.testing.assert_allclose(g.var(axis=0), alpha[0], rtol=0.05)
 
 
+@pytest.mark.skipif(
+    numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least two numba threads to compare"
+)
 def test_draws_do_not_depend_on_thread_count():
     counts = synthetic_counts(200, {"x": 3, "y": 3}, seed=10)
     before = numba.get_num_threads()
@@ -275,6 +278,12 @@ def test_entropy_bad_input():
         bfs.posterior_entropy(counts, draws=-3)
     with pytest.raises(TypeError, match="draws must be an int"):
         bfs.posterior_entropy(counts, draws=2.5)
+    with pytest.raises(ValueError, match="draws must be 0 or >= 2"):
+        bfs.feature_importance(counts, method="posterior", model="joint", draws=1)
+    with pytest.raises(TypeError, match="seed must be an int"):
+        bfs.posterior_entropy(counts, draws=4, seed="abc")
+    with pytest.raises(ValueError, match="alpha has an 'action' dim"):
+        bfs.entropy_moments(counts, dim="x")
     with pytest.raises(ValueError, match="total mass is zero"):
         bfs.conditional_entropy(counts * 0)
     with pytest.raises(ValueError, match="total mass is zero and prior is 0"):

@@ -56,7 +56,7 @@ def test_executors_agree(fig2_serial):
     xr.testing.assert_identical(procs, fig2_serial)
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
         with distributed.Client(cluster) as client:
             on_dask = paper.fig2(**FIG2, executor=Executor("dask", scheduler=client))
@@ -75,6 +75,13 @@ def test_seeds_and_executor_arguments():
         Executor("processes", workers=0)
     with pytest.raises(ValueError, match="needs a scheduler"):
         Executor("dask")
+    assert Executor("processes", workers=np.int64(2)).workers == 2
+    with pytest.raises(ValueError, match="runs must be >= 1"):
+        paper.fig2(**{**FIG2, "runs": 0})
+    with pytest.raises(ValueError, match="tasks must be >= 1"):
+        paper.online(**{**ONLINE, "tasks": 0})
+    with pytest.raises(ValueError, match="seeds must be >= 1"):
+        sensitivity(seeds=0)
 
 
 def test_fig3_layout_and_values():

@@ -139,6 +139,16 @@ def test_selection_bad_input():
         bfs.feature_importance(counts, method="posterior", draws=10, hdi_prob=1.5)
     with pytest.raises(ValueError, match="method must be one of"):
         bfs.feature_importance(counts, method="mi")
+    imp = bfs.feature_importance(counts)
+    with pytest.raises(ValueError, match="rule must be one of"):
+        bfs.select_from_importance(imp, "median")
+    with pytest.raises(TypeError, match="rule must be"):
+        bfs.select_from_importance(imp, None)
+    with pytest.raises(ValueError, match="threshold ω must be finite"):
+        bfs.select_from_importance(imp, float("nan"))
+    with pytest.raises(ValueError, match="needs method='evidence'"):
+        bfs.select_from_importance(imp, "evidence")
+    assert bfs.select_from_importance(imp, "mean") == bfs.select_features(counts)
     with pytest.raises(ValueError, match="lacks actions"):
         bfs.feature_importance(
             counts,

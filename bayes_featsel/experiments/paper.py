@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._validate import check_int
 from bayes_featsel.counts import keep
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task, sample_tasks
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
@@ -128,6 +129,9 @@ def fig2(
     xr.Dataset
         ``returns`` and ``steps`` with dims (``prior``, ``run``, ``episode``).
     """
+    runs = check_int(runs, "runs", 1)
+    training_policies = check_int(training_policies, "training_policies", 0)
+    episodes = check_int(episodes, "episodes", 1)
     domain = dict(domain or {})
     q_options = dict(q_options or {})
     seeds = spawn_seeds(seed, runs)
@@ -192,6 +196,7 @@ def fig3(
         Δ_f), ``posterior`` and ``posterior_sd`` (per-context model), ``member`` (bool: the
         feature is in the set; other cells are NaN), ``selected`` (Algorithm 2, ω = mean).
     """
+    training_policies = check_int(training_policies, "training_policies", 1)
     counts = training_counts(training_policies, seed, domain=domain, states=states)
     sets = ["phi1", "phi2", "phi3", "phi4"]
     shape = (len(sets), len(FEATURES))
@@ -310,6 +315,9 @@ def online(
     """
     if counted not in ("optimal", "qlearning"):
         raise ValueError(f"counted must be 'optimal' or 'qlearning', got {counted!r}")
+    runs = check_int(runs, "runs", 1)
+    tasks = check_int(tasks, "tasks", 1)
+    episodes = check_int(episodes, "episodes", 1)
     domain = dict(domain or {})
     q_options = dict(q_options or {})
     selector = dict(selector or {})

@@ -41,9 +41,9 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def _save_nc(ds: xr.Dataset, path: Path) -> None:
-    from bayes_featsel.io import write_atomic
+    from bayes_featsel.io import save_dataset
 
-    write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+    save_dataset(ds, path)
 
 
 def _save_png(key: str, ds: xr.Dataset, path: Path) -> None:
@@ -163,7 +163,7 @@ def reproduce(
     shown = dict(settings, scale=scale, seed=seed)
     if what != "all":
         shown = {k: v for k, v in shown.items() if k in ("scale", "seed") or _used(k, what)}
-    sens = "sensitivity.md" if (out / "sensitivity.md").exists() else None
+    sens = (out / "sensitivity.md").exists()
     text = render_summary(results, settings=shown, timings=timings, sensitivity=sens)
     _write_text(out / "summary.md", text)
     return results

@@ -11,6 +11,7 @@ import os
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
+from numbers import Integral
 from typing import Any
 
 __all__ = ["Executor", "make_executor", "spawn_seeds"]
@@ -50,7 +51,9 @@ class Executor:
     ):
         if kind not in ("serial", "processes", "dask"):
             raise ValueError(f"kind must be 'serial', 'processes' or 'dask', got {kind!r}")
-        if workers is not None and (not isinstance(workers, int) or workers < 1):
+        if workers is not None and (
+            isinstance(workers, bool) or not isinstance(workers, Integral) or workers < 1
+        ):
             raise ValueError(f"workers must be a positive int, got {workers!r}")
         if kind == "dask" and scheduler is None:
             raise ValueError("scheduler: the dask executor needs a scheduler address or Client")

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._validate import check_int
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.selection import select_features
@@ -91,6 +92,10 @@ def sensitivity(
         on the per-context posterior mean of Δ_f (α⁰ = 0.5).
     """
     configs = dict(CONFIGS if configs is None else configs)
+    if not configs:
+        raise ValueError("configs is empty")
+    seeds = check_int(seeds, "seeds", 1)
+    tasks = check_int(tasks, "tasks", 1)
     run_seeds = spawn_seeds(seed, seeds)
     jobs = [
         {"seed": s, "tasks": tasks, "domain": dom, "counting": cnt}
@@ -140,7 +145,9 @@ def render_sensitivity(ds: xr.Dataset) -> str:
         top4 = 0
         for d in sub["delta"].values:
             top4 += set(np.argsort(-d)[:4]) == set(np.flatnonzero(nsew))
-        ratio = (sub["delta"] / sub["omega"]).mean("seed")
+        # ω = 0 only when every Δ_f is 0: report the ratio as 0 there rather than inf/NaN
+        omega = sub["omega"].where(sub["omega"] > 0)
+        ratio = (sub["delta"] / omega).fillna(0.0).mean("seed")
         diag = ratio.sel(feature=["PosUL", "PosUR", "PosDL", "PosDR"]).max()
         lines.append(
             f"| {cfg} | {exact}/{n} | {top4}/{n} | {sel.sum(axis=1).mean():.1f} | "

@@ -140,9 +140,9 @@ def render_summary(
     *,
     settings: Mapping[str, object],
     timings: Mapping[str, float],
-    sensitivity: str | None = None,
+    sensitivity: bool = False,
 ) -> str:
-    """The text of ``summary.md``."""
+    """The text of ``summary.md``; ``sensitivity``: a ``sensitivity.md`` lies beside it."""
     lines = [
         "# Reproduction of Rosman, Figures 2–5",
         "",
@@ -176,8 +176,19 @@ def render_summary(
         "The Items flag follows the `stage` definition of `bayes_featsel.domains.ITEMS` unless "
         "the domain options above say otherwise.",
     ]
+    lines += ["", "## Sensitivity", ""]
     if sensitivity:
-        lines += ["", f"Sensitivity study: see [{sensitivity}]({sensitivity})."]
+        lines.append(
+            "How these results depend on the domain and on how policies are counted: "
+            "[sensitivity.md](sensitivity.md)."
+        )
+    else:
+        lines.append(
+            "The sensitivity study (wall density, grid size, component types, Items definition, "
+            "tie counting, all vs visited states) is not in this folder: run "
+            "`bayes-featsel reproduce sensitivity --out <this folder>` (a few minutes), then "
+            "rerun this command to link it."
+        )
     lines += ["", "## Wall time", ""]
     lines += [f"- {k}: {v:.1f} s" for k, v in timings.items()]
     return "\n".join(lines) + "\n"
