@@ -20,6 +20,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._rng import SeedLike, as_generator
+from bayes_featsel._validate import check_choice, check_counts
 from bayes_featsel.counts import count_actions, prior_table
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, FactoryDomain
 from bayes_featsel.rl import (
@@ -30,11 +31,24 @@ from bayes_featsel.rl import (
     value_iteration,
 )
 
-__all__ = ["SolvedTask", "learn_task", "policy_counts", "solve_task", "task_prior"]
+__all__ = [
+    "POLICIES",
+    "STATES",
+    "TIES",
+    "SolvedTask",
+    "feature_list",
+    "learn_task",
+    "policy_counts",
+    "solve_task",
+    "task_prior",
+]
 
-_POLICIES = ("optimal", "qlearning")
-_STATES = ("all", "visited")
-_TIES = ("all", "first")
+#: How a task's policy is computed (:func:`solve_task`).
+POLICIES: tuple[str, ...] = ("optimal", "qlearning")
+#: Which states of a task are counted (:meth:`SolvedTask.optimal`).
+STATES: tuple[str, ...] = ("all", "visited")
+#: How a tied arg-max set is counted (:meth:`SolvedTask.optimal`).
+TIES: tuple[str, ...] = ("all", "first")
 
 
 @dataclass(frozen=True)
@@ -53,7 +67,8 @@ class SolvedTask:
     policy : str
         ``"optimal"`` (value iteration) or ``"qlearning"``.
     learning : QLearningResult or None
-        The learning run, for a Q-learned policy.
+        The learning run, for a Q-learned policy; its ``tried`` mask limits each state's
+        arg-max set to the actions tried there (see :meth:`optimal`).
     """
 
     domain: FactoryDomain
@@ -77,12 +92,17 @@ class SolvedTask:
         With ``ties="first"`` only the first action of a tied arg-max set is kept (one count
         per state, as a deterministic policy would give); ``"all"`` counts each tied action
         (Eq. 1 as written).
+
+        For a Q-learned policy (``learning`` given) the arg-max set of a state is taken over
+        the actions tried there only (``learning.tried``): an untried action still holds its
+        initial Q-value, which says nothing of the action and would otherwise beat the
+        tried ones (rewards are mostly negative).  A state with no tried action is not
+        counted.
         """
-        if states not in _STATES:
-            raise ValueError(f"states must be one of {list(_STATES)}, got {states!r}")
-        if ties not in _TIES:
-            raise ValueError(f"ties must be one of {list(_TIES)}, got {ties!r}")
-        opt = optimal_actions(self.Q, terminal=self.domain.terminal, atol=atol)
+        check_choice(states, "states", STATES)
+        check_choice(ties, "ties", TIES)
+        allowed = None if self.learning is None else self.learning.tried
+        opt = optimal_actions(self.Q, terminal=self.domain.terminal, atol=atol, allowed=allowed)
         if ties == "first":
             opt = opt & (opt.cumsum("action") == 1)
         keep = np.ones(self.domain.n_states, dtype=bool)
@@ -112,7 +132,8 @@ def solve_task(
     policy : {"optimal", "qlearning"}, default "optimal"
         ``"optimal"``: Q* by :func:`~bayes_featsel.rl.value_iteration`, counted at every
         state.  ``"qlearning"``: :func:`~bayes_featsel.rl.q_learning` for ``episodes``
-        episodes (ε-QPAP when ``prior`` is given), counted where Q was updated.
+        episodes (ε-QPAP when ``prior`` is given), counted where Q was updated, each
+        state's arg-max set over the actions tried there (:meth:`SolvedTask.optimal`).
     gamma : float, default 0.99
         Discount factor γ.
     episodes : int, optional
@@ -131,8 +152,7 @@ def solve_task(
     """
     if not isinstance(domain, FactoryDomain):
         raise TypeError(f"domain must be a FactoryDomain, got {type(domain).__name__}")
-    if policy not in _POLICIES:
-        raise ValueError(f"policy must be one of {list(_POLICIES)}, got {policy!r}")
+    check_choice(policy, "policy", POLICIES)
     if policy == "optimal":
         if episodes is not None or prior is not None or q_options:
             extra = [k for k, v in (("episodes", episodes), ("prior", prior)) if v is not None]
@@ -144,21 +164,38 @@ def solve_task(
     return SolvedTask.from_qlearning(domain, result)
 
 
-def _feature_list(feature_set: str | Sequence[str]) -> list[str]:
-    if isinstance(feature_set, str):
-        if feature_set not in FEATURE_SETS:
+def feature_list(features: str | Sequence[str] | None, name: str = "features") -> list[str]:
+    """Normalise a feature set to a list of feature names in the domain's order.
+
+    Parameters
+    ----------
+    features : str, sequence of str or None
+        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``), distinct names of ``FEATURES``,
+        or None for all ten.
+    name : str, default "features"
+        The argument name used in error messages.
+
+    Returns
+    -------
+    list of str
+        The features, in the order of ``FEATURES`` whatever order they were given in.
+    """
+    if features is None:
+        return list(FEATURES)
+    if isinstance(features, str):
+        if features not in FEATURE_SETS:
             raise ValueError(
-                f"feature_set must be one of {list(FEATURE_SETS)} or a list of features, "
-                f"got {feature_set!r}"
+                f"{name} must be a key of FEATURE_SETS {list(FEATURE_SETS)} or a list of "
+                f"features, got {features!r}"
             )
-        return list(FEATURE_SETS[feature_set])
-    names = list(feature_set)
+        return list(FEATURE_SETS[features])
+    if not isinstance(features, Sequence):
+        raise TypeError(f"{name} must be a str or a sequence of str, got {features!r}")
+    names = list(features)
     unknown = [f for f in names if f not in FEATURES]
     if unknown or not names or len(set(names)) != len(names):
-        raise ValueError(
-            f"feature_set must list distinct features of {list(FEATURES)}, got {names}"
-        )
-    return names
+        raise ValueError(f"{name} must list distinct features of {list(FEATURES)}, got {names}")
+    return [f for f in FEATURES if f in names]
 
 
 def policy_counts(
@@ -188,9 +225,11 @@ def policy_counts(
         :class:`SolvedTask` (e.g. ``SolvedTask.from_qlearning(domain, result)``) is counted
         as it is.
     feature_set : str or list of str, default "phi4"
-        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``) or feature names.
+        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``) or feature names (the count
+        dims follow the order of ``FEATURES``; see :func:`feature_list`).
     policy : {"optimal", "qlearning"}, default "optimal"
-        How bare domains are solved (see :func:`solve_task`).
+        How bare domains are solved (see :func:`solve_task`); ``episodes``, ``seed`` and
+        ``q_options`` apply to ``"qlearning"`` only (an error otherwise).
     states : {"all", "visited"}, default "all"
         ``"all"``: every non-terminal state (Eq. 2's sum over each equivalence class
         :math:`[s]_\phi`).  ``"visited"``: only the states that greedy rollouts from every
@@ -222,11 +261,13 @@ def policy_counts(
     tasks = list(tasks)
     if not tasks:
         raise ValueError("tasks is empty")
-    features = _feature_list(feature_set)
-    if states not in _STATES:
-        raise ValueError(f"states must be one of {list(_STATES)}, got {states!r}")
-    if policy not in _POLICIES:
-        raise ValueError(f"policy must be one of {list(_POLICIES)}, got {policy!r}")
+    features = feature_list(feature_set, "feature_set")
+    check_choice(states, "states", STATES)
+    check_choice(ties, "ties", TIES)
+    check_choice(policy, "policy", POLICIES)
+    if policy == "optimal" and (episodes is not None or seed is not None or q_options):
+        extra = [k for k, v in (("episodes", episodes), ("seed", seed)) if v is not None]
+        raise ValueError(f"{extra + sorted(q_options)} apply to policy='qlearning' only")
     if task is not None:
         task = list(task)
         if len(task) != len(tasks):
@@ -300,13 +341,27 @@ def task_prior(
     np.ndarray or None
         float ``(n_states, n_actions)``, rows summing to 1, actions in ``domain.actions``
         order.
+
+    Raises
+    ------
+    TypeError
+        When ``counts`` is not a count tensor (``xr.DataArray``).
+    ValueError
+        When ``counts`` is invalid or its ``action`` labels are not the domain's actions.
     """
     if counts is None:
         return None
+    counts = check_counts(counts, "counts")
     if not isinstance(domain, FactoryDomain):
         raise TypeError(f"domain must be a FactoryDomain, got {type(domain).__name__}")
-    if list(counts["action"].values) != list(domain.actions):
-        counts = counts.sel(action=list(domain.actions))
+    labels = counts["action"].values.tolist()
+    actions = list(domain.actions)
+    if len(labels) != len(set(labels)) or set(labels) != set(actions):
+        raise ValueError(
+            f"counts must have the domain's actions {actions} on its 'action' dim, got {labels}"
+        )
+    if labels != actions:
+        counts = counts.sel(action=actions)
     return prior_table(counts, domain.observations, prior=prior)
 
 

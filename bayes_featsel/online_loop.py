@@ -14,7 +14,8 @@ For task t = 1, 2, … (Algorithm 3, line 4) with one generator from the top:
    first task θ^0 is uniform, so all start from plain ε-greedy;
 3. count its policy into θ_full (line 6): by default the task's optimal policy (value
    iteration stands in for a learner that converged), or the Q-learned greedy policy at
-   the states whose Q-values were updated (``policy="qlearning"``);
+   the states whose Q-values were updated, over the actions tried there
+   (``policy="qlearning"``);
 4. re-select the features (line 7; line 8 happens when the next task asks for θ^t);
 5. write the checkpoint — selector, generator state and per-task results — to a temporary
    name and rename it onto ``checkpoint``.
@@ -26,6 +27,7 @@ results of an uninterrupted run with the same seed.
 from __future__ import annotations
 
 import json
+import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -37,17 +39,15 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._rng import as_generator
-from bayes_featsel._validate import check_int
-from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task
-from bayes_featsel.multitask import solve_task
-from bayes_featsel.online import OnlineFeatureSelector, _params_json
+from bayes_featsel._validate import check_choice, check_int
+from bayes_featsel.domains import sample_task
+from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
+from bayes_featsel.online import OnlineFeatureSelector
 
 __all__ = ["METHODS", "OnlineRun", "run_online"]
 
 #: Exploration priors of the learner (the methods of the paper's Figure 4).
 METHODS: tuple[str, ...] = ("uniform", "full", "adaptive")
-_POLICIES = ("optimal", "qlearning")
-_STATES = ("all", "visited")
 #: ``format`` attribute of a run checkpoint's root group.
 FORMAT = "bayes_featsel.run_online"
 FORMAT_VERSION = 1
@@ -101,37 +101,12 @@ class OnlineRun:
 # --------------------------------------------------------------------------- validation
 
 
-def _choice(value: Any, name: str, choices: Sequence[str]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
-    return value
-
-
-def _features(features: Any) -> list[str]:
-    if features is None:
-        return list(FEATURES)
-    if isinstance(features, str):
-        if features not in FEATURE_SETS:
-            raise ValueError(
-                f"features must be a key of FEATURE_SETS {list(FEATURE_SETS)} or a list of "
-                f"features, got {features!r}"
-            )
-        return list(FEATURE_SETS[features])
-    if not isinstance(features, Sequence):
-        raise TypeError(f"features must be a str or a sequence of str, got {features!r}")
-    names = list(features)
-    unknown = [f for f in names if f not in FEATURES]
-    if unknown or not names or len(set(names)) != len(names):
-        raise ValueError(f"features must list distinct features of {list(FEATURES)}, got {names}")
-    return [f for f in FEATURES if f in names]  # the domain's order
-
-
 def _methods(methods: Any) -> list[str]:
     if isinstance(methods, str):
         methods = [methods]
     if not isinstance(methods, Sequence) or not methods:
         raise ValueError(f"methods must be one or more of {list(METHODS)}, got {methods!r}")
-    out = [_choice(m, "methods", METHODS) for m in methods]
+    out = [check_choice(m, "methods", METHODS) for m in methods]
     if len(set(out)) != len(out):
         raise ValueError(f"methods lists a method more than once: {out}")
     return out
@@ -232,6 +207,7 @@ def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
             f"this version reads {FORMAT_VERSION}"
         )
     saved = json.loads(attrs["run_params"])
+    saved.setdefault("ties", "all")  # checkpoints from before the option counted every tie
     if saved != params:
         keys = sorted(k for k in set(saved) | set(params) if saved.get(k) != params.get(k))
         raise ValueError(
@@ -257,6 +233,7 @@ def run_online(
     methods: str | Sequence[str] = "adaptive",
     policy: str = "optimal",
     states: str = "all",
+    ties: str = "all",
     episodes: int = 30,
     later_episode: int | None = None,
     gamma: float = 0.99,
@@ -288,9 +265,13 @@ def run_online(
     policy : {"optimal", "qlearning"}, default "optimal"
         The policy counted into θ_full (Algorithm 3, line 6): the task's optimal policy by
         value iteration, or the greedy policy of the Q-values learned (by the
-        ``"adaptive"`` learner, else the first of ``methods``) at the states they updated.
+        ``"adaptive"`` learner, else the first of ``methods``) at the states they updated,
+        its arg-max sets taken over the actions tried there.
     states : {"all", "visited"}, default "all"
         Count at every non-terminal state, or only where greedy rollouts pass
+        (:meth:`~bayes_featsel.multitask.SolvedTask.optimal`).
+    ties : {"all", "first"}, default "all"
+        Count every action of a tied arg-max set (Eq. 1), or only the first
         (:meth:`~bayes_featsel.multitask.SolvedTask.optimal`).
     episodes : int, default 30
         Episodes of ε-QPAP per task (Algorithm 1's K).
@@ -324,10 +305,11 @@ def run_online(
     later = episodes if later_episode is None else check_int(later_episode, "later_episode", 1)
     if later > episodes:
         raise ValueError(f"later_episode must be in [1, episodes={episodes}], got {later}")
-    feats = _features(features)
+    feats = feature_list(features, "features")
     meths = _methods(methods)
-    _choice(policy, "policy", _POLICIES)
-    _choice(states, "states", _STATES)
+    check_choice(policy, "policy", POLICIES)
+    check_choice(states, "states", STATES)
+    check_choice(ties, "ties", TIES)
     task_options = _options(task_options, "task_options")
     learning_options = _options(learning_options, "learning_options", _RESERVED_LEARNING)
     if selector is None:
@@ -345,14 +327,14 @@ def run_online(
         as_generator(seed, "seed")  # validate
         seed_param = None if seed is None else int(seed)
     counted = "adaptive" if "adaptive" in meths else meths[0]
-    path = None if checkpoint is None else io._check_path(checkpoint, "checkpoint")
+    path = None if checkpoint is None else _checkpoint_path(checkpoint)
     params = None
     if path is not None:
         params = _run_params(
             seed=seed_param, features=feats, methods=meths, policy=policy, states=states,
-            episodes=episodes, later_episode=later, gamma=gamma, atol=atol,
+            ties=ties, episodes=episodes, later_episode=later, gamma=gamma, atol=atol,
             task_options=task_options, learning_options=learning_options,
-            selector=json.loads(_selector_params(template)),
+            selector=_selector_params(template),
         )  # fmt: skip
 
     if path is not None and path.exists():
@@ -366,7 +348,7 @@ def run_online(
         rng = as_generator(seed, "seed")
         # Line 2: θ_full^0 holds no counts; the selector's own draws get a seed from the top.
         selector_seed = int(rng.integers(2**63))
-        if isinstance(template["seed"], int | np.integer) and not isinstance(
+        if isinstance(template["seed"], numbers.Integral) and not isinstance(
             template["seed"], bool
         ):
             selector_seed = int(template["seed"])
@@ -380,8 +362,10 @@ def run_online(
         "later_episode": np.int64(later),
         "counted_policy": "optimal (value iteration)"
         if policy == "optimal"
-        else f"Q-learned greedy policy of the {counted!r} learner at updated states",
+        else f"Q-learned greedy policy of the {counted!r} learner at updated states "
+        "(arg-max over the actions tried)",
         "counted_states": states,
+        "counted_ties": ties,
         "features": json.dumps(feats),
     }  # fmt: skip
     results.attrs = dict(attrs)
@@ -402,7 +386,7 @@ def run_online(
         else:
             solved = learned[counted]
         # lines 6–7: θ_full^t and φ^t (line 8, θ^t, is taken by the next task's prior)
-        sel.partial_fit(obs, solved.optimal(states=states, atol=atol))
+        sel.partial_fit(obs, solved.optimal(states=states, ties=ties, atol=atol))
         row = _result_row(t, meths, learned, episodes, later, domain.n_states)
         results = _append(results, row)
         results.attrs = dict(attrs)
@@ -414,12 +398,33 @@ def run_online(
     return OnlineRun(sel, results, rng)
 
 
-def _selector_params(params: Mapping[str, Any]) -> str:
-    """The template's parameters as JSON, its seed as int or None (a Generator → "generator")."""
-    params = dict(params)
-    if isinstance(params["seed"], np.random.Generator):
-        params["seed"] = "generator"
-    return _params_json(params)
+def _selector_params(params: Mapping[str, Any]) -> dict[str, Any]:
+    """The template's parameters as plain JSON types, for comparing runs.
+
+    A Generator seed becomes ``"generator"`` (its state is not a setting); a DataArray
+    (a ``prior`` or ``table_prior`` over ``action``) becomes its tagged ``to_dict``, which
+    ``io.to_json`` alone cannot convert.
+    """
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        if isinstance(value, np.random.Generator):
+            value = "generator"
+        elif isinstance(value, xr.DataArray):
+            value = {"__dataarray__": value.to_dict(data="list")}
+        out[key] = value
+    return io.to_json(out)
+
+
+def _checkpoint_path(checkpoint: Any) -> Path:
+    """The checkpoint argument as a Path to a file (not a directory)."""
+    if not isinstance(checkpoint, str | os.PathLike):
+        raise TypeError(
+            f"checkpoint must be a str or os.PathLike, got {type(checkpoint).__name__}"
+        )
+    path = Path(checkpoint)
+    if path.is_dir():
+        raise ValueError(f"checkpoint {str(path)!r} is a directory; give a file name")
+    return path
 
 
 def _exploration_prior(

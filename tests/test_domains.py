@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import itertools
+import shutil
+import sys
 from collections import deque
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +21,7 @@ from bayes_featsel.domains import (
     FactoryDomain,
     Layout,
     LayoutError,
+    layout_dirs,
     list_layouts,
     load_layout,
     parse_layout,
@@ -25,6 +29,7 @@ from bayes_featsel.domains import (
     sample_task,
     sample_tasks,
 )
+from bayes_featsel.domains import layout as layout_module
 
 SMALL = """\
 #######
@@ -252,6 +257,25 @@ def test_random_layout_walls_come_in_segments():
     assert (neighbours[inner]).mean() > 0.9
 
 
+def test_random_layout_takes_numpy_numbers():
+    plain = random_layout(4, shape=(12, 12), wall_density=0.25, n_types=3)
+    numpy = random_layout(
+        4, shape=(np.int64(12), np.int32(12)), wall_density=np.float32(0.25), n_types=np.int8(3)
+    )
+    assert numpy == plain
+    task = sample_task(4, n_components=np.int64(2), wall_density=np.float64(0.1))
+    assert len(task.components) == 2
+    with pytest.raises(TypeError, match="wall_density"):
+        random_layout(0, wall_density=True)
+    with pytest.raises(TypeError, match="wall_density"):
+        random_layout(0, wall_density="0.2")
+    domain = FactoryDomain(parse_layout(SMALL), [0])
+    assert domain.decode(np.int64(3)) == domain.decode(3)
+    assert domain.state_index(1, 1, np.int64(2)) == domain.state_index(1, 1, 2)
+    with pytest.raises(TypeError, match="state"):
+        domain.decode(1.0)
+
+
 def test_random_layout_is_seeded():
     assert random_layout(5) == random_layout(5)
     assert random_layout(5) != random_layout(6)
@@ -327,6 +351,52 @@ def test_shipped_layouts_parse_and_are_documented(tmp_path):
         load_layout(bad)
     with pytest.raises(FileNotFoundError, match="no-such-map"):
         load_layout("no-such-map")
+
+
+def test_shipped_layouts_come_from_the_source_tree_first():
+    source = Path(__file__).resolve().parents[1] / "data" / "layouts"
+    assert LAYOUT_DIR == source == layout_dirs()[0]
+    assert layout_dirs()[1] == Path(sys.prefix) / "share" / "bayes_featsel" / "layouts"
+
+
+@pytest.fixture
+def installed(tmp_path, monkeypatch):
+    """A non-editable install: no source tree, the maps under <prefix>/share (data-files)."""
+    # the package's source tree would be tmp_path/src: src/data/layouts beside src/pyproject.toml
+    monkeypatch.setattr(layout_module, "_SOURCE_LAYOUT_DIR", tmp_path / "src" / "data" / "layouts")
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "prefix"))
+    monkeypatch.setattr(layout_module.site, "getuserbase", lambda: str(tmp_path / "user"))
+    share = tmp_path / "prefix" / "share" / "bayes_featsel" / "layouts"
+    return tmp_path, share
+
+
+def test_shipped_layouts_are_found_in_an_installed_package(installed):
+    tmp_path, share = installed
+    with pytest.raises(FileNotFoundError, match="rooms") as info:
+        load_layout("rooms")
+    message = str(info.value)  # it says where it looked
+    assert str(share) in message and str(tmp_path / "user") in message
+    assert str(tmp_path / "src") not in message  # not a source tree: no pyproject.toml
+    assert list_layouts() == []
+    share.mkdir(parents=True)
+    for path in LAYOUT_DIR.glob("*.txt"):  # what [tool.setuptools.data-files] installs
+        shutil.copy(path, share)
+    assert list_layouts() == sorted(p.stem for p in LAYOUT_DIR.glob("*.txt"))
+    lay = load_layout("rooms")
+    assert lay == load_layout(LAYOUT_DIR / "rooms.txt") and lay.name == "rooms"
+    # the source tree, when there is one, comes first
+    source = tmp_path / "src" / "data" / "layouts"
+    source.mkdir(parents=True)
+    (source / "rooms.txt").write_text(SMALL)
+    assert load_layout("rooms") == load_layout(LAYOUT_DIR / "rooms.txt")  # no pyproject.toml
+    (tmp_path / "src" / "pyproject.toml").write_text("")
+    assert layout_dirs()[0] == source
+    assert load_layout("rooms") == parse_layout(SMALL)
+    # a --user install: <user base>/share/bayes_featsel/layouts
+    user = tmp_path / "user" / "share" / "bayes_featsel" / "layouts"
+    user.mkdir(parents=True)
+    (user / "tiny.txt").write_text(SMALL)
+    assert "tiny" in list_layouts() and load_layout("tiny") == parse_layout(SMALL)
 
 
 def test_layout_validates_its_arrays():

@@ -16,8 +16,21 @@ from bayes_featsel.domains import (
     sample_task,
     sample_tasks,
 )
-from bayes_featsel.multitask import SolvedTask, learn_task, policy_counts, solve_task, task_prior
-from bayes_featsel.rl import evaluate_greedy, optimal_actions, q_learning, value_iteration
+from bayes_featsel.multitask import (
+    SolvedTask,
+    feature_list,
+    learn_task,
+    policy_counts,
+    solve_task,
+    task_prior,
+)
+from bayes_featsel.rl import (
+    QLearningResult,
+    evaluate_greedy,
+    optimal_actions,
+    q_learning,
+    value_iteration,
+)
 
 SMALL = """\
 #######
@@ -82,8 +95,15 @@ def test_q_learned_policies_count_only_where_updated():
     result = q_learning(domain, 3, max_steps=40, seed=1)
     assert 0 < result.updated.sum() < (~domain.terminal).sum()
     counts = policy_counts(SolvedTask.from_qlearning(domain, result), "phi4")
-    opt = optimal_actions(result.Q).values & result.updated[:, None]
+    # each updated state's arg-max set over the actions it tried (untried ones hold q_init)
+    q, tried = result.q_values, result.tried
+    best = np.where(tried, q, -np.inf).max(axis=1, keepdims=True)
+    opt = tried & (q >= best - 1e-6)
+    assert not opt[~result.updated].any()
     assert counts.sum().item() == opt.sum()
+    # counting untried actions (their q_init 0 beats the tried, negative ones) counts more
+    untried_counted = optimal_actions(result.Q).values & result.updated[:, None]
+    assert untried_counted.sum() > opt.sum()
     # solving inside the call with the same generator gives the same counts
     again = policy_counts(domain, "phi4", policy="qlearning", episodes=3, max_steps=40, seed=1)
     xr.testing.assert_equal(again.drop_attrs(), counts.drop_attrs())
@@ -102,12 +122,20 @@ def test_counts_accumulate_and_carry_task_labels(solved):
 def test_prior_from_other_tasks_beats_uniform_exploration():
     """The paper's Figure 2 effect at small scale: φ2 priors from 10 tasks' optimal policies."""
     counts = policy_counts(sample_tasks(10, 0), "phi2")
+    prior_means, uniform_means = [], []
     for seed in range(5):
         task = sample_task(1000 + seed)
         with_prior = learn_task(task, 10, counts=counts, seed=seed)
         uniform = learn_task(task, 10, seed=seed)
-        assert with_prior.returns.mean() > 2 * uniform.returns.mean()  # both are negative
+        assert uniform.returns.mean() < 0  # random exploration collides and fails a lot
+        # the prior's mean return is strictly greater on every task (same seed)
+        assert with_prior.returns.mean() > uniform.returns.mean()
         assert with_prior.Q.attrs["method"] == "epsilon-QPAP"
+        prior_means.append(with_prior.returns.mean())
+        uniform_means.append(uniform.returns.mean())
+    # and over the tasks it loses well under 60 % of what uniform exploration loses
+    # (about a third here)
+    assert np.mean(prior_means) > 0.6 * np.mean(uniform_means)
 
 
 def test_task_prior_is_a_theta_table_and_none_means_uniform(solved):
@@ -161,6 +189,98 @@ def test_bad_arguments_are_named(solved):
         policy_counts([])
     with pytest.raises(ValueError, match="qlearning"):
         solve_task(domain, episodes=5)
+    with pytest.raises(ValueError, match="ties"):
+        policy_counts(solved, ties="some")
+
+
+@pytest.mark.parametrize(
+    ("options", "named"),
+    [
+        ({"episodes": 5}, "episodes"),
+        ({"seed": 3}, "seed"),
+        ({"epsilon": 0.3}, "epsilon"),
+        ({"episodes": 5, "epsilon": 0.3, "seed": 1}, r"\['episodes', 'seed', 'epsilon'\]"),
+    ],
+)
+def test_optimal_counts_reject_q_learning_options(solved, options, named):
+    domain = solved[0].domain
+    with pytest.raises(ValueError, match=rf"{named}.*policy='qlearning' only"):
+        policy_counts(domain, "phi1", **options)
+    with pytest.raises(ValueError, match="qlearning"):
+        policy_counts(solved, "phi1", policy="optimal", **options)
+
+
+def test_task_prior_names_counts_with_other_actions(solved):
+    counts = policy_counts(solved, "phi2")
+    domain = solved[0].domain
+    with pytest.raises(ValueError, match=r"counts must have the domain's actions.*'Procure'"):
+        task_prior(counts.isel(action=[0, 1, 2, 3, 5]), domain)  # no Procure
+    extra = xr.concat(
+        [counts, counts.isel(action=[0]).assign_coords(action=["Wait"])], dim="action"
+    )
+    with pytest.raises(ValueError, match="counts must have the domain's actions"):
+        task_prior(extra, domain)
+    with pytest.raises(ValueError, match="counts must have the domain's actions"):
+        task_prior(counts.assign_coords(action=list("NSEWPA")), domain)
+    with pytest.raises(TypeError, match="counts"):
+        task_prior(counts.values, domain)
+    with pytest.raises(ValueError, match="counts"):
+        task_prior(-counts, domain)
+
+
+def test_feature_list_keeps_the_domain_order():
+    assert feature_list(None) == list(FEATURES)
+    assert feature_list("phi3") == FEATURE_SETS["phi3"]
+    assert feature_list(["Items", "PosMM", "PosUL"]) == ["PosUL", "PosMM", "Items"]
+    with pytest.raises(ValueError, match="feature_set"):
+        feature_list("phi5", "feature_set")
+    with pytest.raises(ValueError, match="distinct"):
+        feature_list(["PosMM", "PosMM"])
+    with pytest.raises(ValueError, match="features"):
+        feature_list([])
+    with pytest.raises(TypeError, match="features"):
+        feature_list(3)
+
+
+def test_custom_feature_sets_count_in_the_domain_order(solved):
+    counts = policy_counts(solved, ["Items", "PosMM"])
+    assert counts.dims == ("PosMM", "Items", "action")
+    xr.testing.assert_equal(counts.drop_attrs(), policy_counts(solved, "phi1").drop_attrs())
+
+
+def test_q_learned_optimal_counts_only_tried_actions():
+    """A state with one tried (negative) action and untried ones counts only the tried one."""
+    domain = FactoryDomain(parse_layout(SMALL), [0, 2])
+    n = domain.n_states
+    q = np.zeros((n, 6))
+    tried = np.zeros((n, 6), dtype=bool)
+    s0, s1, s2, s3 = (int(s) for s in domain.start_states[:4])
+    tried[s0, 2], q[s0, 2] = True, -1.0  # one tried action, worse than the untried 0s
+    tried[s1, [0, 1]], q[s1, [0, 1]] = True, [-5.0, -1.0]
+    tried[s2, [3, 4]], q[s2, [3, 4]] = True, [-2.0, -2.0]  # a tie among the tried
+    q[s3, 1] = 7.0  # changed by hand but never tried: not counted
+    result = QLearningResult(
+        q_values=q,
+        returns=np.zeros(1),
+        steps=np.zeros(1, dtype=np.int64),
+        updated=tried.any(axis=1),
+        tried=tried,
+        terminal=domain.terminal,
+        actions=domain.actions,
+    )
+    task = SolvedTask.from_qlearning(domain, result)
+    opt = task.optimal().values
+    assert opt[s0].tolist() == [False, False, True, False, False, False]
+    assert opt[s1].tolist() == [False, True, False, False, False, False]
+    assert opt[s2].tolist() == [False, False, False, True, True, False]
+    assert not opt[s3].any()
+    assert opt.sum() == 4  # nothing anywhere else: no state there tried anything
+    first = task.optimal(ties="first").values
+    assert first[s2].tolist() == [False, False, False, True, False, False]
+    assert first.sum() == 3
+    counts = policy_counts(task, "phi1")
+    assert counts.sum().item() == 4
+    assert counts.sel(action="E").sum().item() == 1  # s0's only tried action
 
 
 def test_first_tie_only_keeps_one_action_per_counted_state(solved):

@@ -19,6 +19,7 @@ import bayes_featsel as bfs
 from bayes_featsel import io
 from bayes_featsel.datasets import synthetic_policy
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, TERRAIN, sample_task
+from bayes_featsel.multitask import SolvedTask
 from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
 from bayes_featsel.online_loop import run_online
 from bayes_featsel.rl import optimal_actions, q_learning, value_iteration
@@ -325,6 +326,10 @@ def test_bad_input_leaves_state_unchanged():
         ({"methods": ["full", "full"]}, ValueError, "methods"),
         ({"policy": "random"}, ValueError, "policy"),
         ({"states": "some"}, ValueError, "states"),
+        ({"ties": "some"}, ValueError, "ties"),
+        ({"methods": [["full"]]}, ValueError, "methods"),
+        ({"features": 3}, TypeError, "features"),
+        ({"checkpoint": 3}, TypeError, "checkpoint"),
         ({"episodes": 0}, ValueError, "episodes"),
         ({"later_episode": 9}, ValueError, "later_episode"),
         ({"features": ["PosUM", "Nope"]}, ValueError, "features"),
@@ -393,9 +398,13 @@ def test_run_online_counts_the_learned_policy_at_updated_states():
         q_seed = int(rng.integers(2**63))
         theta = None if counts is None else bfs.prior_table(counts, obs)  # θ_full
         learned = q_learning(task, 4, prior=theta, seed=q_seed)  # the "full" learner
-        opt = optimal_actions(learned.Q, terminal=task.terminal).values
-        opt[~learned.updated] = False  # counted only where its Q-values were updated
-        assert 0 < opt.sum() < optimal_actions(learned.Q, terminal=task.terminal).values.sum()
+        every = optimal_actions(learned.Q, terminal=task.terminal).values
+        # counted only where its Q-values were updated, over the actions tried there
+        q, tried = learned.q_values, learned.tried
+        best = np.where(tried, q, -np.inf).max(axis=1, keepdims=True)
+        opt = tried & (q >= best - 1e-6) & ~task.terminal[:, None]
+        assert not opt[~learned.updated].any()
+        assert 0 < opt.sum() < (every & learned.updated[:, None]).sum()
         counts = bfs.count_actions(obs, opt, counts=counts)
     np.testing.assert_array_equal(run.selector.counts_.values, counts.values)
     assert "'full' learner" in run.results.attrs["counted_policy"]
@@ -424,6 +433,70 @@ def test_checkpoint_resume_extend_and_mismatch(tmp_path):
     # the selector of a checkpoint loads on its own
     sel = OnlineFeatureSelector.load(path)
     xr.testing.assert_identical(sel.counts_, straight.selector.counts_)
+
+
+def test_run_online_counts_first_ties_only_when_asked():
+    first = run_online(2, seed=4, ties="first", **SMALL)
+    every = run_online(2, seed=4, **SMALL)
+    feats = FEATURE_SETS["phi3"]
+    rng = np.random.default_rng(4)
+    rng.integers(2**63)
+    counts, n_counted = None, 0
+    for _ in range(2):
+        task = sample_task(rng, **SMALL["task_options"])
+        rng.integers(2**63)  # the learners' seed
+        opt = SolvedTask(task, value_iteration(task)).optimal(ties="first")
+        counts = bfs.count_actions(task.observations.sel(feature=feats), opt, counts=counts)
+        n_counted += int((~task.terminal).sum())
+    np.testing.assert_array_equal(first.selector.counts_.values, counts.values)
+    assert first.selector.counts_.sum() == n_counted  # one action per non-terminal state
+    assert every.selector.counts_.sum() > n_counted  # the tasks have ties
+    assert first.results.attrs["counted_ties"] == "first"
+    assert every.results.attrs["counted_ties"] == "all"
+    # the learning runs do not depend on how the counts break ties before θ^1 exists
+    np.testing.assert_array_equal(
+        first.results["episode_returns"].sel(task=1), every.results["episode_returns"].sel(task=1)
+    )
+
+
+def test_run_online_features_in_the_domain_order():
+    run = run_online(1, seed=2, **{**SMALL, "features": ["Items", "PosMM", "PosUM"]})
+    assert run.history["feature"].values.tolist() == ["PosUM", "PosMM", "Items"]
+    assert json.loads(run.results.attrs["features"]) == ["PosUM", "PosMM", "Items"]
+
+
+def test_checkpoint_records_ties_and_reads_older_files(tmp_path):
+    path = tmp_path / "ties.nc"
+    run_online(1, seed=8, ties="first", checkpoint=path, **SMALL)
+    with pytest.raises(ValueError, match="other settings.*ties"):
+        run_online(2, seed=8, checkpoint=path, **SMALL)
+    # a checkpoint from before the option (no "ties" in its settings) counted every tie
+    old = tmp_path / "old.nc"
+    run_online(1, seed=8, checkpoint=old, **SMALL)
+    groups = io.load_groups(old)
+    params = json.loads(groups["/"].attrs["run_params"])
+    assert params.pop("ties") == "all"
+    groups["/"].attrs["run_params"] = json.dumps(params)
+    io.save_groups(old, groups)
+    resumed = run_online(2, seed=8, checkpoint=old, **SMALL)
+    straight = run_online(2, seed=8, **SMALL)
+    xr.testing.assert_identical(resumed.results, straight.results)
+    with pytest.raises(ValueError, match="directory"):
+        run_online(1, seed=8, checkpoint=tmp_path, **SMALL)
+
+
+def test_checkpoint_with_a_dataarray_table_prior(tmp_path):
+    actions = ["N", "S", "E", "W", "Procure", "Assemble"]
+    prior = xr.DataArray([1.0, 1.0, 1.0, 1.0, 0.5, 0.5], dims="action", coords={"action": actions})
+    selector = OnlineFeatureSelector(table_prior=prior)
+    path = tmp_path / "prior.nc"
+    run_online(1, seed=9, selector=selector, checkpoint=path, **SMALL)
+    resumed = run_online(2, seed=9, selector=selector, checkpoint=path, **SMALL)
+    straight = run_online(2, seed=9, selector=selector, **SMALL)
+    xr.testing.assert_identical(resumed.results, straight.results)
+    other = OnlineFeatureSelector(table_prior=prior * 2)
+    with pytest.raises(ValueError, match="other settings.*selector"):
+        run_online(2, seed=9, selector=other, checkpoint=path, **SMALL)
 
 
 KILLED_RUN = """

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -258,3 +260,139 @@ def test_kernel_generator_gives_uniforms():
     assert abs(np.corrcoef(u[:-1], u[1:])[0, 1]) < 0.01
     np.testing.assert_array_equal(uniforms(12345, 10), u[:10])
     assert not np.array_equal(uniforms(12346, 10), u[:10])
+
+
+# ------------------------------------------------------------- tables checked for kernels
+def chain(**overrides):
+    """A hand-made domain: states 0 → 1 → 2 (terminal) with action 0, action 1 stays."""
+    tables = {
+        "next_state": np.array([[1, 0], [2, 1], [2, 2]]),
+        "reward": np.array([[-1.0, -2.0], [10.0, -2.0], [0.0, 0.0]]),
+        "terminal": np.array([False, False, True]),
+        "start_states": np.array([0]),
+        "actions": ("go", "stay"),
+    }
+    return SimpleNamespace(**{**tables, **overrides})
+
+
+def test_hand_made_tables_plan_and_learn():
+    domain = chain()
+    Q = value_iteration(domain, 0.9)
+    np.testing.assert_allclose(
+        Q.values, [[-1 + 0.9 * 10, -2 + 0.9 * 8], [10, -2 + 0.9 * 10], [0, 0]]
+    )
+    result = q_learning(domain, 50, seed=0)
+    assert evaluate_greedy(domain, result.Q).completed.all()
+    assert result.Q["action"].values.tolist() == ["go", "stay"]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "error", "match"),
+    [
+        (
+            {"next_state": np.array([[1, 0], [3, 1], [2, 2]])},
+            ValueError,
+            r"next_state\[1, 0\] = 3",
+        ),
+        (
+            {"next_state": np.array([[1, 0], [2, -1], [2, 2]])},
+            ValueError,
+            r"next_state\[1, 1\] = -1",
+        ),
+        ({"next_state": np.array([[1.0, 0], [2, 1], [2, 2]])}, TypeError, "next_state"),
+        ({"next_state": np.zeros((3, 0), dtype=int)}, ValueError, "next_state"),
+        ({"reward": np.zeros((3, 3))}, ValueError, "reward"),
+        ({"reward": np.array([[np.nan, 0], [0, 0], [0, 0]])}, ValueError, "reward"),
+        ({"reward": np.array([["a", "b"]] * 3)}, TypeError, "reward"),
+        ({"terminal": np.array([False, True])}, ValueError, "terminal"),
+        ({"terminal": np.array([0, 0, 1])}, TypeError, "terminal"),
+    ],
+)
+def test_bad_tables_are_rejected_before_the_kernels(overrides, error, match):
+    domain = chain(**overrides)
+    with pytest.raises(error, match=match):
+        value_iteration(domain)
+    with pytest.raises(error, match=match):
+        q_learning(domain, 5, seed=0)
+    with pytest.raises(error, match=match):
+        evaluate_greedy(domain, np.zeros((3, 2)))
+
+
+@pytest.mark.parametrize(
+    ("starts", "error", "match"),
+    [
+        (np.array([3]), ValueError, r"start_states must be state indices in \[0, 3\)"),
+        (np.array([-1, 0]), ValueError, "start_states"),
+        (np.array([0, 2]), ValueError, r"terminal starts: \[2\]"),
+        (np.array([0.0]), TypeError, "start_states"),
+        (np.array([], dtype=int), ValueError, "start_states"),
+    ],
+)
+def test_bad_start_states_are_rejected(starts, error, match):
+    with pytest.raises(error, match=match):
+        q_learning(chain(start_states=starts), 5, seed=0)
+
+
+def test_evaluate_greedy_checks_its_starts(tiny):
+    Q = value_iteration(tiny)
+    with pytest.raises(ValueError, match="starts"):
+        evaluate_greedy(tiny, Q, starts=[tiny.n_states])
+    with pytest.raises(TypeError, match="starts"):
+        evaluate_greedy(tiny, Q, starts=[0.5])
+    # a terminal start is a finished rollout, not an error, for evaluation
+    done = int(np.flatnonzero(tiny.terminal)[0])
+    ev = evaluate_greedy(tiny, Q, starts=[done])
+    assert ev.completed.all() and (ev.steps == 0).all()
+    with pytest.raises(ValueError, match="start"):
+        greedy_rollout(tiny, Q, tiny.n_states)
+
+
+# --------------------------------------------------------------------- tried actions
+def test_tried_records_every_updated_state_action(tiny):
+    result = q_learning(tiny, 30, max_steps=50, q_init=3.0, seed=5)
+    tried = result.tried
+    assert tried.shape == (tiny.n_states, 6) and tried.dtype == bool
+    np.testing.assert_array_equal(result.updated, tried.any(axis=1))
+    assert (result.Q.values[~tried & ~tiny.terminal[:, None]] == 3.0).all()  # untried: q_init
+    assert (result.Q.values[tried] != 3.0).mean() > 0.99
+    assert not tried[tiny.terminal].any()
+    assert 0 < tried.sum() < (~tiny.terminal).sum() * 6  # some states only partly tried
+    assert (tried.sum(axis=1)[result.updated] < 6).any()
+
+
+def test_optimal_actions_over_allowed_actions_only():
+    Q = np.array([[0.0, -1.0, -3.0], [0.0, -2.0, -2.0], [5.0, 1.0, 0.0], [1.0, 1.0, 1.0]])
+    allowed = np.array(
+        [[False, True, True], [False, True, True], [False, False, False], [True, True, True]]
+    )
+    opt = optimal_actions(Q, allowed=allowed).values
+    assert opt.tolist() == [
+        [False, True, False],  # the untried 0 does not beat the tried -1
+        [False, True, True],  # tied among the tried
+        [False, False, False],  # nothing tried: not counted
+        [True, True, True],
+    ]
+    np.testing.assert_array_equal(
+        optimal_actions(Q, allowed=np.ones(Q.shape, bool)).values, optimal_actions(Q).values
+    )
+    with pytest.raises(ValueError, match="allowed"):
+        optimal_actions(Q, allowed=allowed[:2])
+    with pytest.raises(ValueError, match="allowed"):
+        optimal_actions(Q, allowed=allowed.astype(int))
+
+
+# ------------------------------------------------------------------- numpy scalars
+def test_numpy_scalars_are_numbers(tiny):
+    Q = value_iteration(tiny, np.float32(0.99), tol=np.float32(1e-6), max_iter=np.int64(10_000))
+    xr.testing.assert_equal(
+        optimal_actions(Q, atol=np.float32(1e-6)), optimal_actions(Q, atol=1e-6)
+    )
+    a = q_learning(tiny, np.int64(5), epsilon=np.float32(0.5), max_steps=np.int32(40), seed=1)
+    b = q_learning(tiny, 5, epsilon=float(np.float32(0.5)), max_steps=40, seed=1)
+    np.testing.assert_array_equal(a.q_values, b.q_values)
+    ev = evaluate_greedy(tiny, Q, max_steps=np.int64(3))
+    assert ev.steps.max() <= 3
+    with pytest.raises(ValueError, match="atol"):
+        optimal_actions(Q, atol=True)
+    with pytest.raises(TypeError, match="tol"):
+        value_iteration(tiny, tol="small")

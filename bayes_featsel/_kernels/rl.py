@@ -175,7 +175,7 @@ def q_learning_kernel(
     cum_prior: np.ndarray,
     use_prior: bool,
     Q: np.ndarray,
-    updated: np.ndarray,
+    tried: np.ndarray,
     episodes: int,
     epsilon: float,
     learning_rate: float,
@@ -187,11 +187,13 @@ def q_learning_kernel(
 ) -> tuple[np.ndarray, np.ndarray]:
     """ε-greedy Q-learning, or ε-QPAP (paper Algorithm 1) when ``use_prior``.
 
-    ``Q`` and ``updated`` are modified in place.  With probability ε the action is explored:
-    uniformly, or ``a ~ θ_φ(s)`` by inverting ``cum_prior[s]`` (from
-    :func:`cumulative_prior`).  Otherwise it is greedy on Q, the first of tied maxima (as
-    ``np.argmax``).  ε and α^Q are multiplied by their decay after each episode.  Returns
-    the undiscounted return and the number of steps of each episode.
+    ``Q`` and ``tried`` (bool ``(n_states, n_actions)``: the action was taken at the state,
+    so its Q-value was updated) are modified in place.  The caller guarantees that every
+    entry of ``starts`` and of ``next_state`` is a state index (no bounds checks here).
+    With probability ε the action is explored: uniformly, or ``a ~ θ_φ(s)`` by inverting
+    ``cum_prior[s]`` (from :func:`cumulative_prior`).  Otherwise it is greedy on Q, the
+    first of tied maxima (as ``np.argmax``).  ε and α^Q are multiplied by their decay after
+    each episode.  Returns the undiscounted return and the number of steps of each episode.
     """
     x = np.uint64(seed)
     n_actions = Q.shape[1]
@@ -235,7 +237,7 @@ def q_learning_kernel(
                         m = Q[s2, b]
                 target = r + gamma * m
             Q[s, a] += lr * (target - Q[s, a])
-            updated[s] = True
+            tried[s, a] = True
             total += r
             t += 1
             s = s2

@@ -21,6 +21,7 @@ ternary ``Items`` flag (see :data:`ITEMS`).
 from __future__ import annotations
 
 import functools
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -302,7 +303,7 @@ class FactoryDomain:
         rows, cols = self.layout.shape
         if not (0 <= row < rows and 0 <= col < cols) or self._cell_id[row, col] < 0:
             raise ValueError(f"(row, col) = ({row}, {col}) is not a non-wall cell of the layout")
-        if isinstance(status, int | np.integer):
+        if isinstance(status, numbers.Integral) and not isinstance(status, bool):
             code = int(status)
             if not 0 <= code < self.n_status:
                 raise ValueError(f"status code must be in [0, {self.n_status}), got {code}")
@@ -317,6 +318,8 @@ class FactoryDomain:
 
     def decode(self, state: int) -> tuple[int, int, tuple[int, ...]]:
         """(row, col, status per component) of a state index."""
+        if isinstance(state, bool) or not isinstance(state, numbers.Integral):
+            raise TypeError(f"state must be an int, got {type(state).__name__}")
         if not 0 <= state < self.n_states:
             raise ValueError(f"state must be in [0, {self.n_states}), got {state}")
         cell, code = divmod(int(state), self.n_status)
@@ -383,7 +386,7 @@ def sample_task(
         raise TypeError(f"layout must be a Layout or None, got {type(layout).__name__}")
     elif options:
         raise ValueError(f"layout is given, so {sorted(options)} cannot also be given")
-    if isinstance(n_components, bool) or not isinstance(n_components, int | np.integer):
+    if isinstance(n_components, bool) or not isinstance(n_components, numbers.Integral):
         raise TypeError(f"n_components must be an int, got {type(n_components).__name__}")
     if not 1 <= n_components <= layout.n_types:
         raise ValueError(
@@ -396,7 +399,7 @@ def sample_task(
 
 def sample_tasks(n: int, rng: SeedLike = None, **kwargs) -> list[FactoryDomain]:
     """Draw ``n`` tasks with :func:`sample_task` from one generator (``kwargs`` passed on)."""
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 0:
         raise ValueError(f"n must be a non-negative int, got {n!r}")
     rng = as_generator(rng, "rng")
     return [sample_task(rng, **kwargs) for _ in range(int(n))]

@@ -10,7 +10,10 @@ plain-text maps (:func:`parse_layout`, :func:`load_layout`; the legend is in
 
 from __future__ import annotations
 
+import numbers
+import site
 import string
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +30,7 @@ __all__ = [
     "TERRAIN",
     "Layout",
     "LayoutError",
+    "layout_dirs",
     "list_layouts",
     "load_layout",
     "parse_layout",
@@ -47,8 +51,44 @@ LEGEND: dict[str, str] = {
 }
 _MAX_TYPES = 26
 
-#: Where the shipped hand-made maps live (``data/layouts/`` of the source tree).
-LAYOUT_DIR: Path = Path(__file__).resolve().parents[2] / "data" / "layouts"
+#: ``data/layouts/`` of the source tree (a checkout, an editable install).
+_SOURCE_LAYOUT_DIR: Path = Path(__file__).resolve().parents[2] / "data" / "layouts"
+#: Where an installed package's data files put the maps, below an installation prefix
+#: (pyproject ``[tool.setuptools.data-files]``).
+_SHARE = Path("share") / "bayes_featsel" / "layouts"
+
+
+def layout_dirs() -> list[Path]:
+    """The folders searched for shipped maps, in order (they need not exist).
+
+    The source tree's ``data/layouts/`` first (only from a source tree: beside a
+    ``pyproject.toml``, not a stray ``data/`` folder in site-packages), then
+    ``<sys.prefix>/share/bayes_featsel/layouts`` (a regular install, where pip puts the
+    data files), then the same below the user base (``pip install --user``).
+    """
+    dirs = []
+    if (_SOURCE_LAYOUT_DIR.parents[1] / "pyproject.toml").is_file():
+        dirs.append(_SOURCE_LAYOUT_DIR)
+    dirs.append(Path(sys.prefix) / _SHARE)
+    user_base = site.getuserbase()
+    if user_base:
+        dirs.append(Path(user_base) / _SHARE)
+    out: list[Path] = []
+    for d in dirs:
+        if d not in out:
+            out.append(d)
+    return out
+
+
+def _find_layout_dir() -> Path:
+    dirs = layout_dirs()
+    return next((d for d in dirs if d.is_dir()), dirs[0])
+
+
+#: Where the shipped hand-made maps live: the first folder of :func:`layout_dirs` that
+#: exists when the package is imported (``data/layouts/`` of the source tree in a checkout,
+#: ``<sys.prefix>/share/bayes_featsel/layouts`` in an installed package).
+LAYOUT_DIR: Path = _find_layout_dir()
 
 _FOUR = ndimage.generate_binary_structure(2, 1)  # 4-connectivity: N, S, E, W moves
 
@@ -220,10 +260,11 @@ def random_layout(
     n_types = check_int(n_types, "n_types", 1)
     if n_types > _MAX_TYPES:
         raise ValueError(f"n_types must be <= {_MAX_TYPES} (one letter per type), got {n_types}")
-    if not isinstance(wall_density, int | float) or isinstance(wall_density, bool):
+    if not isinstance(wall_density, numbers.Real) or isinstance(wall_density, bool):
         raise TypeError(f"wall_density must be a number, got {type(wall_density).__name__}")
     if not 0.0 <= wall_density < 1.0:
         raise ValueError(f"wall_density must be in [0, 1), got {wall_density}")
+    wall_density = float(wall_density)
     if not isinstance(segment_length, Sequence) or len(segment_length) != 2:
         raise TypeError(f"segment_length must be a pair (min, max), got {segment_length!r}")
     seg_lo, seg_hi = (check_int(v, "segment_length", 1) for v in segment_length)
@@ -389,10 +430,12 @@ def parse_layout(text: str, *, name: str | None = None) -> Layout:
 
 
 def list_layouts() -> list[str]:
-    """Names of the hand-made maps shipped in :data:`LAYOUT_DIR`."""
-    if not LAYOUT_DIR.is_dir():
-        return []
-    return sorted(p.stem for p in LAYOUT_DIR.glob("*.txt"))
+    """Names of the shipped hand-made maps, from every folder of :func:`layout_dirs`."""
+    names = set()
+    for d in layout_dirs():
+        if d.is_dir():
+            names.update(p.stem for p in d.glob("*.txt"))
+    return sorted(names)
 
 
 def load_layout(name: str | Path) -> Layout:
@@ -401,7 +444,9 @@ def load_layout(name: str | Path) -> Layout:
     Parameters
     ----------
     name : str or Path
-        A name such as ``"rooms"`` (looked up as ``LAYOUT_DIR / "rooms.txt"``), or a path.
+        A name such as ``"rooms"`` (looked up as ``rooms.txt`` in the folders of
+        :func:`layout_dirs`, in order: the source tree's ``data/layouts/``, then the
+        installed ``share/bayes_featsel/layouts``), or a path.
 
     Returns
     -------
@@ -410,7 +455,8 @@ def load_layout(name: str | Path) -> Layout:
     Raises
     ------
     FileNotFoundError
-        When neither a file nor a shipped map of that name exists.
+        When neither a file nor a shipped map of that name exists; the message lists the
+        folders searched.
     LayoutError
         When the map is malformed; the message starts with the file's path.
     """
@@ -418,11 +464,13 @@ def load_layout(name: str | Path) -> Layout:
         raise TypeError(f"name must be a str or Path, got {type(name).__name__}")
     path = Path(name)
     if not path.is_file():
-        shipped = LAYOUT_DIR / f"{name}.txt"
-        if not shipped.is_file():
+        dirs = layout_dirs()
+        shipped = next((d / f"{name}.txt" for d in dirs if (d / f"{name}.txt").is_file()), None)
+        if shipped is None:
+            looked = ", ".join(str(d) for d in dirs)
             raise FileNotFoundError(
-                f"no layout file {str(name)!r} and no shipped map of that name; shipped maps: "
-                f"{list_layouts()}"
+                f"no layout file {str(name)!r} and no shipped map of that name (looked for "
+                f"'{name}.txt' in: {looked}); shipped maps: {list_layouts()}"
             )
         path = shipped
     try:

@@ -7,6 +7,7 @@ A *domain* here is anything with the arrays ``next_state[s, a]`` (int), ``reward
 
 from __future__ import annotations
 
+import numbers
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -15,6 +16,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._kernels.rl import greedy_rollouts, q_from_v, value_iteration_kernel
+from bayes_featsel._validate import check_int
 
 __all__ = [
     "GreedyEvaluation",
@@ -28,7 +30,21 @@ __all__ = [
 
 
 def tables(domain: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return ``(next_state, reward, terminal)`` of ``domain`` as contiguous kernel arrays."""
+    """Return ``(next_state, reward, terminal)`` of ``domain`` as checked, contiguous arrays.
+
+    The compiled kernels index with these tables and do no bounds checks, so everything they
+    rely on is checked here: ``next_state`` is an integer ``(n_states, n_actions)`` array (both
+    at least 1) whose entries are states in ``[0, n_states)``, ``reward`` a finite real array
+    of the same shape, ``terminal`` a bool ``(n_states,)`` array.
+
+    Raises
+    ------
+    TypeError
+        When ``domain`` lacks a table or a table has the wrong dtype.
+    ValueError
+        When shapes disagree or ``next_state`` leaves ``[0, n_states)``; the message names
+        the table.
+    """
     try:
         nxt, rew, term = domain.next_state, domain.reward, domain.terminal
     except AttributeError:
@@ -36,23 +52,82 @@ def tables(domain: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             "domain must have next_state, reward and terminal arrays (a FactoryDomain), "
             f"got {type(domain).__name__}"
         ) from None
-    nxt = np.ascontiguousarray(nxt, dtype=np.int64)
-    rew = np.ascontiguousarray(rew, dtype=np.float64)
-    term = np.ascontiguousarray(term, dtype=np.bool_)
-    if nxt.ndim != 2 or rew.shape != nxt.shape or term.shape != (nxt.shape[0],):
+    nxt, rew, term = np.asarray(nxt), np.asarray(rew), np.asarray(term)
+    for name, arr, kinds, what in (
+        ("next_state", nxt, "iu", "integer state indices"),
+        ("reward", rew, "iuf", "real numbers"),
+        ("terminal", term, "b", "bools"),
+    ):
+        if arr.dtype.kind not in kinds:
+            raise TypeError(f"domain.{name} must hold {what}, got dtype {arr.dtype}")
+    if nxt.ndim != 2 or 0 in nxt.shape:
+        raise ValueError(
+            f"domain.next_state must be a non-empty 2-d (n_states, n_actions) array, got "
+            f"shape {nxt.shape}"
+        )
+    if rew.shape != nxt.shape or term.shape != (nxt.shape[0],):
         raise ValueError(
             f"domain tables disagree: next_state {nxt.shape}, reward {rew.shape}, "
-            f"terminal {term.shape}"
+            f"terminal {term.shape} (expected reward {nxt.shape}, terminal ({nxt.shape[0]},))"
         )
+    n_states = nxt.shape[0]
+    low, high = nxt.min(), nxt.max()
+    if low < 0 or high >= n_states:
+        bad = np.argwhere((nxt < 0) | (nxt >= n_states))[0]
+        raise ValueError(
+            f"domain.next_state must hold states in [0, {n_states}); next_state[{bad[0]}, "
+            f"{bad[1]}] = {nxt[bad[0], bad[1]]}"
+        )
+    rew = np.ascontiguousarray(rew, dtype=np.float64)
+    if not np.isfinite(rew).all():
+        raise ValueError("domain.reward contains NaN or infinite values")
+    nxt = np.ascontiguousarray(nxt, dtype=np.int64)
+    term = np.ascontiguousarray(term, dtype=np.bool_)
     return nxt, rew, term
 
 
 def _check_gamma(gamma: Any) -> float:
-    if isinstance(gamma, bool) or not isinstance(gamma, int | float | np.floating):
+    if isinstance(gamma, bool) or not isinstance(gamma, numbers.Real):
         raise TypeError(f"gamma must be a number, got {type(gamma).__name__}")
     if not 0.0 <= gamma < 1.0:
         raise ValueError(f"gamma must be in [0, 1), got {gamma}")
     return float(gamma)
+
+
+def _check_real(value: Any, name: str) -> float:
+    """A real number (numpy scalars included, ``bool`` excluded) as a float."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    return float(value)
+
+
+def check_starts(
+    starts: Any, terminal: np.ndarray, name: str = "starts", *, non_terminal: bool = False
+) -> np.ndarray:
+    """Start states as a contiguous int64 ``(n,)`` array, each in ``[0, n_states)``.
+
+    The kernels index with them unchecked, so a start outside the tables is an error here;
+    with ``non_terminal``, so is a terminal start (an episode that begins there would take
+    a step out of the absorbing state).
+    """
+    arr = np.atleast_1d(np.asarray(starts))
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-d array of states, got shape {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"{name} must hold integer state indices, got dtype {arr.dtype}")
+    n_states = len(terminal)
+    out = (arr < 0) | (arr >= n_states)
+    if out.any():
+        raise ValueError(
+            f"{name} must be state indices in [0, {n_states}); got {arr[out][:5].tolist()}"
+        )
+    arr = np.ascontiguousarray(arr, dtype=np.int64)
+    if non_terminal and terminal[arr].any():
+        raise ValueError(
+            f"{name} must not hold terminal states (an episode cannot start at a completed "
+            f"task); terminal starts: {arr[terminal[arr]][:5].tolist()}"
+        )
+    return arr
 
 
 def _actions_of(domain: Any, n_actions: int) -> list:
@@ -87,12 +162,12 @@ def value_iteration(
         rows by itself.  ``attrs``: ``gamma``, ``sweeps``.
     """
     gamma = _check_gamma(gamma)
+    tol = _check_real(tol, "tol")
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
-        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+    max_iter = check_int(max_iter, "max_iter", 1)
     nxt, rew, term = tables(domain)
-    V, sweeps, delta = value_iteration_kernel(nxt, rew, term, gamma, float(tol), max_iter)
+    V, sweeps, delta = value_iteration_kernel(nxt, rew, term, gamma, tol, max_iter)
     if delta > tol:
         warnings.warn(
             f"value_iteration: max |dV| = {delta:g} > tol = {tol:g} after {sweeps} sweeps",
@@ -138,12 +213,16 @@ def optimal_actions(
     terminal: np.ndarray | None = None,
     atol: float = 1e-6,
     actions: list | None = None,
+    allowed: np.ndarray | None = None,
 ) -> xr.DataArray:
     r"""The tie-aware arg-max set of every state: a ≥ max_a' Q(s, a') − atol.
 
     Every tied action counts as optimal (paper Eq. 1, :math:`\pi(s,a) = \max_{a'}
     \pi(s,a')`).  Terminal states take no action: their rows are all False, so that
-    ``count_actions`` skips them (their Q-values all tie at 0).
+    ``count_actions`` skips them (their Q-values all tie at 0).  With ``allowed``, the
+    arg-max is over the allowed actions of each state only (e.g. the actions Q-learning
+    tried, ``QLearningResult.tried``): other actions are never optimal, and a state with
+    no allowed action has an all-False row.
 
     Parameters
     ----------
@@ -155,6 +234,9 @@ def optimal_actions(
         Absolute tolerance for ties.
     actions : list, optional
         Action labels for a plain array (default: Q's ``action`` coord, else positions).
+    allowed : np.ndarray of bool, optional
+        ``(n_states, n_actions)``: the actions among which each state's arg-max set is taken
+        (default: every action).
 
     Returns
     -------
@@ -162,8 +244,9 @@ def optimal_actions(
         bool, dims (``state``, ``action``) with the action labels as coords.
     """
     arr, labels, term_coord = _q_array(Q)
-    if isinstance(atol, bool) or not isinstance(atol, int | float) or not atol >= 0:
+    if isinstance(atol, bool) or not isinstance(atol, numbers.Real) or not atol >= 0:
         raise ValueError(f"atol must be a number >= 0, got {atol!r}")
+    atol = float(atol)
     if actions is not None:
         actions = list(actions)
         if len(actions) != arr.shape[1]:
@@ -173,7 +256,17 @@ def optimal_actions(
         labels = list(range(arr.shape[1]))
     if terminal is None:
         terminal = term_coord
-    opt = arr >= arr.max(axis=1, keepdims=True) - atol
+    if allowed is None:
+        opt = arr >= arr.max(axis=1, keepdims=True) - atol
+    else:
+        allowed = np.asarray(allowed.values if isinstance(allowed, xr.DataArray) else allowed)
+        if allowed.dtype != np.bool_ or allowed.shape != arr.shape:
+            raise ValueError(
+                f"allowed must be a bool array of shape {arr.shape}, got {allowed.dtype} "
+                f"{allowed.shape}"
+            )
+        best = np.where(allowed, arr, -np.inf).max(axis=1, keepdims=True)
+        opt = allowed & (arr >= best - atol)  # a row with nothing allowed: best = -inf
     if terminal is not None:
         terminal = np.asarray(terminal)
         if terminal.dtype != np.bool_ or terminal.shape != (arr.shape[0],):
@@ -255,14 +348,13 @@ def evaluate_greedy(
     if arr.shape != nxt.shape:
         raise ValueError(f"Q has shape {arr.shape} but the domain's tables {nxt.shape}")
     gamma = _check_gamma(gamma)
-    starts = np.asarray(domain.start_states if starts is None else starts, dtype=np.int64)
-    starts = np.atleast_1d(starts)
-    if starts.ndim != 1 or starts.size == 0 or starts.min() < 0 or starts.max() >= len(term):
-        raise ValueError(f"starts must be state indices in [0, {len(term)})")
+    if starts is None:
+        starts = check_starts(domain.start_states, term, "domain.start_states")
+    else:
+        starts = check_starts(starts, term)
     if max_steps is None:
         max_steps = len(term)
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
-        raise ValueError(f"max_steps must be a non-negative int, got {max_steps!r}")
+    max_steps = check_int(max_steps, "max_steps", 0)
     action = np.argmax(arr, axis=1).astype(np.int64)
     out = greedy_rollouts(nxt, rew, term, action, starts, max_steps, gamma)
     return GreedyEvaluation(starts, *out)
@@ -294,9 +386,10 @@ def greedy_rollout(
     arr, _, _ = _q_array(Q)
     if arr.shape != nxt.shape:
         raise ValueError(f"Q has shape {arr.shape} but the domain's tables {nxt.shape}")
-    if not 0 <= int(start) < len(term):
+    start = check_int(start, "start", 0)
+    if start >= len(term):
         raise ValueError(f"start must be a state in [0, {len(term)}), got {start}")
-    max_steps = len(term) if max_steps is None else int(max_steps)
+    max_steps = len(term) if max_steps is None else check_int(max_steps, "max_steps", 0)
     action = np.argmax(arr, axis=1)
     s = int(start)
     states, actions, rewards = [s], [], []

@@ -7,6 +7,7 @@ The loop runs in a numba kernel on the domain's precomputed tables.
 from __future__ import annotations
 
 import functools
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,7 +17,7 @@ import xarray as xr
 from bayes_featsel._kernels.rl import cumulative_prior, q_learning_kernel
 from bayes_featsel._rng import SeedLike, as_generator, kernel_seed
 from bayes_featsel._validate import check_int
-from bayes_featsel.rl.planning import _actions_of, _check_gamma, tables
+from bayes_featsel.rl.planning import _actions_of, _check_gamma, check_starts, tables
 
 __all__ = ["QLearningResult", "q_learning"]
 
@@ -37,7 +38,11 @@ class QLearningResult:
     steps : np.ndarray
         int64, steps of each episode.
     updated : np.ndarray
-        bool ``(n_states,)``: the state's Q-values were updated at least once.
+        bool ``(n_states,)``: the state's Q-values were updated at least once
+        (``tried.any(axis=1)``).
+    tried : np.ndarray
+        bool ``(n_states, n_actions)``: the action was taken at the state at least once, so
+        its Q-value was updated; an untried action still holds ``q_init``.
     settings : dict
         The arguments of the run (method, ε, α^Q, γ, decays, step cap).
     """
@@ -46,6 +51,7 @@ class QLearningResult:
     returns: np.ndarray
     steps: np.ndarray
     updated: np.ndarray
+    tried: np.ndarray = field(repr=False)
     terminal: np.ndarray = field(repr=False)
     actions: tuple = field(repr=False)
     settings: dict = field(default_factory=dict)
@@ -62,7 +68,7 @@ class QLearningResult:
 
 
 def _number(value: Any, name: str, low: float, high: float, *, open_high: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a number, got {type(value).__name__}")
     ok = low <= value < high if open_high else low <= value <= high
     if not ok:
@@ -122,7 +128,9 @@ def q_learning(
     Parameters
     ----------
     domain : FactoryDomain
-        The task (``next_state``, ``reward``, ``terminal``, ``start_states``).
+        The task (``next_state``, ``reward``, ``terminal``, ``start_states``); the tables
+        are checked (:func:`~bayes_featsel.rl.planning.tables`) and every start state must
+        be a non-terminal state index, else ``ValueError``.
     episodes : int
         Number of episodes K.
     prior : np.ndarray, optional
@@ -148,7 +156,7 @@ def q_learning(
     -------
     QLearningResult
         ``Q`` (``state``, ``action``; ``q_values`` as a plain array), ``returns`` and
-        ``steps`` per episode, ``updated``.
+        ``steps`` per episode, ``updated`` (states) and ``tried`` (state-action pairs).
     """
     nxt, rew, term = tables(domain)
     episodes = check_int(episodes, "episodes", 0)
@@ -158,11 +166,12 @@ def q_learning(
     epsilon_decay = _number(epsilon_decay, "epsilon_decay", 0.0, 1.0)
     learning_rate_decay = _number(learning_rate_decay, "learning_rate_decay", 0.0, 1.0)
     max_steps = check_int(max_steps, "max_steps", 1)
-    starts = np.ascontiguousarray(getattr(domain, "start_states", None), dtype=np.int64)
-    if starts.ndim != 1 or starts.size == 0:
-        raise ValueError("domain.start_states must be a non-empty 1-d array of states")
+    starts = getattr(domain, "start_states", None)
+    if starts is None:
+        raise TypeError(f"domain must have start_states, got {type(domain).__name__}")
+    starts = check_starts(starts, term, "domain.start_states", non_terminal=True)
     rng = as_generator(seed, "seed")
-    if isinstance(q_init, int | float | np.floating) and not isinstance(q_init, bool):
+    if isinstance(q_init, numbers.Real) and not isinstance(q_init, bool):
         Q = np.full(nxt.shape, float(q_init))
     else:
         Q = np.array(
@@ -177,9 +186,9 @@ def q_learning(
         cum = np.ones((1, 1))
     else:
         cum = _cumulative_prior(prior, nxt.shape)
-    updated = np.zeros(len(term), dtype=np.bool_)
+    tried = np.zeros(nxt.shape, dtype=np.bool_)
     returns, steps = q_learning_kernel(
-        nxt, rew, term, starts, cum, prior is not None, Q, updated, episodes, epsilon,
+        nxt, rew, term, starts, cum, prior is not None, Q, tried, episodes, epsilon,
         learning_rate, gamma, epsilon_decay, learning_rate_decay, max_steps, kernel_seed(rng),
     )  # fmt: skip
     settings = {
@@ -192,7 +201,8 @@ def q_learning(
         q_values=Q,
         returns=returns,
         steps=steps,
-        updated=updated,
+        updated=tried.any(axis=1),
+        tried=tried,
         terminal=term,
         actions=tuple(_actions_of(domain, Q.shape[1])),
         settings=settings,
