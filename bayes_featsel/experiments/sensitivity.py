@@ -15,13 +15,13 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._validate import check_int
-from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task
+from bayes_featsel.domains import FEATURE_SETS, FEATURES
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.selection import select_features
 
 __all__ = ["CONFIGS", "render_sensitivity", "sensitivity"]
 
-#: name → (domain options of ``sample_task``, counting options).
+#: name → (domain options of ``sample_task``, counting options of ``run_online``).
 CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     "default": ({}, {}),
     "walls 10 %": ({"wall_density": 0.1}, {}),
@@ -43,21 +43,20 @@ CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
 def _selection_run(
     *, seed: int, tasks: int, domain: Mapping[str, Any], counting: Mapping[str, Any]
 ) -> dict[str, np.ndarray]:
-    from bayes_featsel.multitask import solve_task
-    from bayes_featsel.online import OnlineFeatureSelector
+    from bayes_featsel.online_loop import run_online
 
-    rng = np.random.default_rng(seed)
-    sel = OnlineFeatureSelector()
-    for _ in range(tasks):
-        task = sample_task(rng, **domain)
-        mask = solve_task(task).optimal(**counting)
-        sel.partial_fit(task.observations, mask)
+    # selection only needs the counted optimal policies: one plain ε-greedy episode per task
+    # is the cheapest learner run_online accepts
+    run = run_online(
+        tasks, seed=seed, methods="uniform", episodes=1, task_options=dict(domain), **counting
+    )
+    sel = run.selector
     last = sel.history_.isel(task=-1)
     bayes = select_features(sel.counts_, rule="mean", method="posterior")
     return {
         "delta": last["delta"].sel(feature=list(FEATURES)).values,
         "omega": float(last["omega"]),
-        "selected": sel.get_support(),
+        "selected": last["selected"].sel(feature=list(FEATURES)).values,
         "selected_posterior": np.isin(FEATURES, bayes),
     }
 
