@@ -158,11 +158,12 @@ def render_summary(
     lines += ["", "## Where this run differs from the paper", ""]
     if differ:
         lines += [f"- {c}" for c in differ]
-        lines += [
-            "",
-            "Small scales (`--scale quick`) use fewer runs, training policies and tasks than "
-            "the paper; rerun with `--scale paper` before reading a difference as real.",
-        ]
+        if settings.get("scale") != "paper":
+            lines += [
+                "",
+                "This run is smaller than the paper's (10 runs, 80 training policies, 30 tasks); "
+                "rerun with `--scale paper` before reading a difference as real.",
+            ]
     else:
         lines.append("None: every claim checked holds in this run.")
     lines += ["", "## What was counted", ""]
