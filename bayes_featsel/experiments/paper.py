@@ -42,7 +42,7 @@ PRIORS: tuple[str, ...] = ("uniform", "phi1", "phi2", "phi3", "phi4")
 
 #: Sizes of each scale; the paper's are 10 runs, 80 training policies, 30 tasks.
 SCALES: dict[str, dict[str, int]] = {
-    "quick": {"runs": 3, "training_policies": 20, "tasks": 12, "episodes": 60},
+    "quick": {"runs": 5, "training_policies": 40, "tasks": 20, "episodes": 100},
     "paper": {"runs": 10, "training_policies": 80, "tasks": 30, "episodes": 100},
 }
 
