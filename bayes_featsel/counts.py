@@ -131,22 +131,16 @@ def _codes_to_positions(
     When the observations carry labels, codes go through them, so a counts tensor whose
     value labels are in another order (or a superset) still receives each count in its place.
     """
-    if obs_labels is None:
-        n = len(target_labels)
-        if codes.size and codes.max() >= n:
-            bad = int(np.flatnonzero(codes >= n)[0])
-            raise ValueError(
-                f"observations: code {int(codes[bad])} of feature {f!r} at state index {bad} "
-                f"is out of range for its {n} values"
-            )
-        return codes
-    n = len(obs_labels)
+    labels = target_labels if obs_labels is None else obs_labels
+    n = len(labels)
     if codes.size and codes.max() >= n:
         bad = int(np.flatnonzero(codes >= n)[0])
         raise ValueError(
             f"observations: code {int(codes[bad])} of feature {f!r} at state index {bad} is "
-            f"out of range for its {n} labels {obs_labels}"
+            f"out of range for its {n} labels {labels}"
         )
+    if obs_labels is None:
+        return codes
     index = {label: i for i, label in enumerate(target_labels)}
     missing = [lab for lab in obs_labels if lab not in index]
     if missing:

@@ -184,14 +184,7 @@ def posterior_entropy(
     if n_draws:
         rng, seeds = make_seeds(seed, n_draws)
         if model == "context":
-            mass = table.rows.sum(axis=1)
-            h = sampling.context_draws(
-                table.rows + a0,
-                mass / mass.sum(),
-                np.zeros(len(mass), dtype=np.int64),
-                1,
-                seeds,
-            )[:, 0]
+            h = sampling.table_draws([table.rows], a0, seeds)[:, 0]
         else:
             h = sampling.joint_draws(counts.values + a0, n_draws, rng)[:, 0]
         data["draws"] = (("chain", "draw"), (h / ln_base)[None, :])

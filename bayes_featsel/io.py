@@ -354,3 +354,14 @@ def save_dataset(ds: xr.Dataset, path: PathLike, *, complevel: int | None = 1) -
 def load_dataset(path: PathLike) -> xr.Dataset:
     """Read the root group of a netCDF file into memory, attributes decoded."""
     return load_groups(path)["/"]
+
+
+def check_format(attrs: Mapping[str, Any], fmt: str, version: int, what: str) -> None:
+    """Raise unless ``attrs`` name the format ``fmt`` at ``version`` (``what``: the thing read)."""
+    if attrs.get("format") != fmt:
+        raise ValueError(f"{what} is not a {fmt} file (format {attrs.get('format')!r})")
+    if int(attrs.get("format_version", -1)) != version:
+        raise ValueError(
+            f"{what} has format_version {attrs.get('format_version')}, "
+            f"this version reads {version}"
+        )

@@ -503,13 +503,7 @@ class OnlineFeatureSelector:
         if key not in groups:
             raise ValueError(f"no selector group {key!r} in the file; groups: {sorted(groups)}")
         attrs = groups[key].attrs
-        if attrs.get("format") != FORMAT:
-            raise ValueError(f"group {key!r} is not a saved OnlineFeatureSelector")
-        if int(attrs.get("format_version", -1)) != FORMAT_VERSION:
-            raise ValueError(
-                f"group {key!r} has format_version {attrs.get('format_version')}, "
-                f"this version reads {FORMAT_VERSION}"
-            )
+        io.check_format(attrs, FORMAT, FORMAT_VERSION, f"group {key!r}")
         selector = cls(**_params_from_json(attrs["params"]))
         if int(attrs["n_tasks"]) == 0:
             return selector

@@ -199,13 +199,7 @@ def _save_checkpoint(path: Path, run: OnlineRun, params: Mapping[str, Any]) -> N
 def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
     groups = io.load_groups(path)
     attrs = groups["/"].attrs
-    if attrs.get("format") != FORMAT:
-        raise ValueError(f"checkpoint {str(path)!r} is not a run_online checkpoint")
-    if int(attrs.get("format_version", -1)) != FORMAT_VERSION:
-        raise ValueError(
-            f"checkpoint {str(path)!r} has format_version {attrs.get('format_version')}, "
-            f"this version reads {FORMAT_VERSION}"
-        )
+    io.check_format(attrs, FORMAT, FORMAT_VERSION, f"checkpoint {str(path)!r}")
     saved = json.loads(attrs["run_params"])
     saved.setdefault("ties", "all")  # checkpoints from before the option counted every tie
     if saved != params:

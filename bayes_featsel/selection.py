@@ -154,7 +154,8 @@ def feature_importance(
     if n_draws:
         rng, seeds = make_seeds(seed, n_draws)
         if model == "context":
-            h = _context_delta_draws(table, coarse, a0, seeds)
+            require_mass(table, "the per-context weights n_i/N")
+            h = sampling.table_draws([table.rows, *(c.rows for c in coarse)], a0, seeds)
         else:
             h = sampling.joint_draws(counts.values + a0, n_draws, rng)
         draws_delta = (h[:, 1:] - h[:, :1]) / ln_base
@@ -174,19 +175,6 @@ def feature_importance(
         "units": "nats (log Bayes factor)" if method == "evidence" else units(base),
     }
     return out
-
-
-def _context_delta_draws(
-    table: tables.Table, coarse: list[tables.Table], a0: np.ndarray, seeds: np.ndarray
-) -> np.ndarray:
-    """Draws (D, 1 + F) of H(A|Φ) and each H(A|Φ−f) under independent per-context models."""
-    require_mass(table, "the per-context weights n_i/N")
-    parts = [table, *coarse]
-    alpha = np.concatenate([p.rows for p in parts]) + a0
-    mass = [p.rows.sum(axis=1) for p in parts]
-    weights = np.concatenate([m / m.sum() for m in mass])
-    group = np.concatenate([np.full(len(m), g, dtype=np.int64) for g, m in enumerate(mass)])
-    return sampling.context_draws(alpha, weights, group, len(parts), seeds)
 
 
 def select_features(

@@ -544,3 +544,13 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
     saved = io.load_groups(path)
     assert int(saved["/"].attrs["n_tasks_done"]) == n
     assert json.loads(saved["/"].attrs["run_params"])["episodes"] == SMALL["episodes"]
+
+
+def test_loading_refuses_other_formats_and_versions():
+    from bayes_featsel import io as bio
+
+    bio.check_format({"format": "x", "format_version": 1}, "x", 1, "file")  # accepted
+    with pytest.raises(ValueError, match="file is not a x file"):
+        bio.check_format({"format": "y", "format_version": 1}, "x", 1, "file")
+    with pytest.raises(ValueError, match="has format_version 2, this version reads 1"):
+        bio.check_format({"format": "x", "format_version": 2}, "x", 1, "file")

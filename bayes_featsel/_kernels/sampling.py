@@ -122,6 +122,19 @@ def context_draws(
     return out
 
 
+def table_draws(tables_rows: list[np.ndarray], a0: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """Draws (D, T) of H(A|Φ) for each of T count tables under per-context models.
+
+    Table t's rows θ_i ~ Dir(n_i· + α⁰) are weighted by n_i/N_t; tables are independent.
+    Every table must have mass.
+    """
+    alpha = np.concatenate(tables_rows) + a0
+    mass = [rows.sum(axis=1) for rows in tables_rows]
+    weights = np.concatenate([m / m.sum() for m in mass])
+    group = np.concatenate([np.full(len(m), g, dtype=np.int64) for g, m in enumerate(mass)])
+    return context_draws(alpha, weights, group, len(tables_rows), seeds)
+
+
 def _dense_conditional_entropy(g: np.ndarray) -> float:
     """H(A|Φ) (nats) of an unnormalised joint table g (..., A); scale-invariant."""
     from scipy.special import xlogy
