@@ -1,41 +1,24 @@
-"""One way to turn a seed argument into a ``np.random.Generator`` (no module-level state)."""
+"""Seeds for compiled kernels, derived from a ``np.random.Generator`` passed from the top.
+
+There is no module-level random state: a caller's seed becomes a Generator through
+:func:`bayes_featsel._checks.check_seed`, and the kernels get integer seeds drawn from it.
+"""
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
-SeedLike = int | np.random.Generator | None
+from bayes_featsel._checks import SeedLike, check_seed
 
-
-def as_generator(seed: SeedLike, name: str = "seed") -> np.random.Generator:
-    """Return a Generator for ``seed``: an int seeds a new one, a Generator is used as is.
-
-    Parameters
-    ----------
-    seed : int, np.random.Generator or None
-        ``None`` draws fresh entropy from the operating system.
-    name : str
-        Argument name used in error messages.
-
-    Returns
-    -------
-    np.random.Generator
-    """
-    if isinstance(seed, np.random.Generator):
-        return seed
-    if seed is None:
-        return np.random.default_rng()
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
-        raise TypeError(
-            f"{name} must be an int, a numpy.random.Generator or None, got {type(seed).__name__}"
-        )
-    if seed < 0:
-        raise ValueError(f"{name} must be a non-negative int, got {seed}")
-    return np.random.default_rng(int(seed))
+__all__ = ["kernel_seed", "make_seeds"]
 
 
 def kernel_seed(rng: np.random.Generator) -> int:
     """Draw a 63-bit seed for a compiled kernel's own generator from ``rng``."""
     return int(rng.integers(0, 2**63 - 1, dtype=np.int64))
+
+
+def make_seeds(seed: SeedLike, n: int) -> tuple[np.random.Generator, np.ndarray]:
+    """A Generator from ``seed`` (int, Generator or None) and ``n`` uint32 per-draw seeds."""
+    rng = check_seed(seed, "seed")
+    return rng, rng.integers(0, 2**32, size=n, dtype=np.uint32)

@@ -1,33 +1,24 @@
-"""Argument validation shared by the labelled API (floor 1).
+"""Validation of the labelled inputs: counts, observations, priors and feature names (floor 1).
 
-Every public function normalises its inputs here, so that bad input fails early with a
-``ValueError`` or ``TypeError`` that names the argument and what was wrong, and never turns
-into a silent NaN further down.
+Every public function of the labelled API normalises these inputs here, so that bad input
+fails early with a ``ValueError`` or ``TypeError`` that names the argument and what was wrong,
+and never turns into a silent NaN further down.  Plain scalar arguments (ints, reals,
+choices, seeds) are checked by :mod:`bayes_featsel._checks`; this module imports no kernel.
 """
 
 from __future__ import annotations
 
-import numbers
-from collections.abc import Hashable, Iterable, Mapping, Sequence
+from collections.abc import Hashable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
 import xarray as xr
-
-from bayes_featsel._kernels import tables
-from bayes_featsel._rng import as_generator
 
 #: Dim names with a fixed meaning (DESIGN §2); a feature may not use them.
 RESERVED_DIMS = frozenset({"state", "feature", "action", "task", "chain", "draw", "hdi"})
 
 #: Dims of a count tensor that are not features.
 NON_FEATURE_DIMS = ("action", "task")
-
-#: Posterior models of the entropies (DESIGN §3).
-MODELS = ("context", "joint")
-
-#: α⁰ per cell of the posterior and evidence methods when ``prior=None`` (DESIGN §4).
-DEFAULT_PRIOR = 0.5
 
 
 def check_counts(counts: Any, name: str = "counts") -> xr.DataArray:
@@ -164,22 +155,8 @@ def check_prior(
     return arr
 
 
-def check_choice(value: Any, name: str, choices: Sequence[str]) -> str:
-    """Check that ``value`` is one of ``choices``."""
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
-    return value
 
 
-def check_base(base: Any) -> float:
-    """Check a logarithm base (> 0, != 1) and return ln(base)."""
-    try:
-        b = float(base)
-    except (TypeError, ValueError) as err:
-        raise TypeError(f"base must be a number, got {base!r}") from err
-    if not np.isfinite(b) or b <= 0 or b == 1:
-        raise ValueError(f"base must be a positive number other than 1, got {base!r}")
-    return float(np.log(b))
 
 
 def check_observations(observations: Any, name: str = "observations") -> xr.DataArray:
@@ -215,77 +192,3 @@ def feature_names(observations: xr.DataArray) -> list[Hashable]:
     if "feature" in observations.coords:
         return [f.item() if hasattr(f, "item") else f for f in observations.feature.values]
     return list(range(observations.sizes["feature"]))
-
-
-def check_int(value: Any, name: str, low: int = 0) -> int:
-    """Check an integer argument (``bool`` is not an int here) and that it is >= ``low``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
-    if value < low:
-        raise ValueError(f"{name} must be >= {low}, got {value}")
-    return int(value)
-
-
-# ----------------------------------------------------------- shared by entropy and selection
-def resolve_prior(prior: Any, counts: xr.DataArray, method: str) -> np.ndarray | None:
-    """Apply DESIGN §4's defaults: plug-in takes no prior, the others α⁰ = 0.5 per cell."""
-    if method == "plugin":
-        if prior is not None:
-            raise ValueError(
-                "prior: the plug-in method uses no prior (Eq. 5 with α⁰ = 0); pass prior=None "
-                "or choose method='posterior'"
-            )
-        return None
-    if prior is None:
-        prior = DEFAULT_PRIOR
-    return check_prior(prior, counts, positive=method == "evidence")
-
-
-def prior_attr(a0: np.ndarray | None) -> Any:
-    """A netCDF-friendly record of α⁰ for attrs: a float when uniform, else a list."""
-    if a0 is None:
-        return "none"
-    if np.all(a0 == a0[0]):
-        return float(a0[0])
-    return a0.tolist()
-
-
-def prepare(counts: xr.DataArray) -> tuple[xr.DataArray, list[Hashable], tables.Table]:
-    """Validate counts, sum out ``task``, put ``action`` last and extract observed contexts."""
-    counts = action_last(check_counts(counts))
-    return counts, feature_dims(counts), tables.observed(counts.values)
-
-
-def require_mass(table: tables.Table, what: str) -> None:
-    """Raise when the counts have no mass (weights n_i/N are then undefined)."""
-    if table.rows.size == 0 or table.rows.sum() <= 0:
-        raise ValueError(f"counts: total mass is zero, so {what} is undefined")
-
-
-def make_seeds(seed: Any, n: int) -> tuple[np.random.Generator, np.ndarray]:
-    """A Generator from ``seed`` (int, Generator or None) and ``n`` uint32 per-draw seeds."""
-    rng = as_generator(seed, "seed")
-    return rng, rng.integers(0, 2**32, size=n, dtype=np.uint32)
-
-
-def check_draws(draws: Any) -> int:
-    """Check a number of posterior draws: 0 (none) or at least 2 (an sd needs two)."""
-    draws = check_int(draws, "draws", 0)
-    if draws == 1:
-        raise ValueError("draws must be 0 or >= 2: an sd or an HDI needs at least two draws")
-    return draws
-
-
-def require_joint_mass(table: tables.Table, a0: np.ndarray) -> None:
-    """The joint model needs data or a positive prior."""
-    if table.rows.sum() <= 0 and a0.sum() <= 0:
-        raise ValueError("counts: total mass is zero and prior is 0, so H(A|Φ) is undefined")
-
-
-def units(base: float) -> str:
-    """Name the units of an entropy in ``base``."""
-    if base == 2:
-        return "bits"
-    if np.isclose(base, np.e):
-        return "nats"
-    return f"log base {base:g}"

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._rng import as_generator
+from bayes_featsel._checks import check_seed
 
 __all__ = ["synthetic_counts", "synthetic_policy"]
 
@@ -55,7 +55,7 @@ def synthetic_policy(
     optimal : xr.DataArray
         Boolean (``state``, ``action``).
     """
-    rng = as_generator(seed, "seed")
+    rng = check_seed(seed, "seed")
     if cardinalities is None:
         cardinalities = {f"f{i}": 3 for i in range(4)}
     names = list(cardinalities)

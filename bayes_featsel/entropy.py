@@ -20,14 +20,13 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._checks import check_choice
 from bayes_featsel._kernels import sampling, tables
-from bayes_featsel._validate import (
+from bayes_featsel._rng import make_seeds
+from bayes_featsel._shared import (
     MODELS,
     check_base,
-    check_choice,
-    check_counts,
     check_draws,
-    make_seeds,
     prepare,
     prior_attr,
     require_joint_mass,
@@ -35,6 +34,7 @@ from bayes_featsel._validate import (
     resolve_prior,
     units,
 )
+from bayes_featsel._validate import check_counts
 
 __all__ = ["conditional_entropy", "entropy_moments", "posterior_entropy"]
 

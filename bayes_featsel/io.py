@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._checks import check_int
+
 __all__ = [
     "ENGINE",
     "decode_attrs",
@@ -280,10 +282,8 @@ def save_groups(
     """
     if not isinstance(groups, Mapping):
         raise TypeError(f"groups must map group names to Datasets, got {type(groups).__name__}")
-    if complevel is not None and (
-        isinstance(complevel, bool) or not isinstance(complevel, int) or not 0 <= complevel <= 9
-    ):
-        raise ValueError(f"complevel must be an int in [0, 9] or None, got {complevel!r}")
+    if complevel is not None:
+        complevel = check_int(complevel, "complevel", 0, 9)
     prepared: dict[str, xr.Dataset] = {}
     for group, ds in groups.items():
         key = _check_group(group)

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._rng import SeedLike, as_generator
-from bayes_featsel._validate import check_choice, check_counts
+from bayes_featsel._checks import SeedLike, check_choice, check_seed
+from bayes_featsel._validate import check_counts
 from bayes_featsel.counts import count_actions, prior_table
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, FactoryDomain
 from bayes_featsel.rl import (
@@ -272,7 +272,7 @@ def policy_counts(
         task = list(task)
         if len(task) != len(tasks):
             raise ValueError(f"task has {len(task)} labels for {len(tasks)} tasks")
-    rng = as_generator(seed, "seed")
+    rng = check_seed(seed, "seed")
     observations, masks = [], []
     for i, item in enumerate(tasks):
         if isinstance(item, FactoryDomain):

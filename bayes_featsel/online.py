@@ -25,8 +25,9 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel import io
-from bayes_featsel._rng import as_generator
-from bayes_featsel._validate import MODELS, check_choice, feature_dims
+from bayes_featsel._checks import check_choice, check_int, check_seed
+from bayes_featsel._shared import MODELS
+from bayes_featsel._validate import feature_dims
 from bayes_featsel.counts import count_actions, empty_counts, keep, prior_table
 from bayes_featsel.selection import (
     feature_importance,
@@ -234,7 +235,7 @@ class OnlineFeatureSelector:
         return {"model": self.model, "prior": self.prior, "base": self.base}
 
     def _check_seed(self) -> None:
-        as_generator(self.seed if self.seed is not None else 0, "seed")  # validates only
+        check_seed(self.seed if self.seed is not None else 0, "seed")  # validates only
 
     # ----------------------------------------------------------------- learning
     @property
@@ -297,7 +298,7 @@ class OnlineFeatureSelector:
             rng = self.rng_
         else:
             seed = self.seed
-            rng = as_generator(seed, "seed")
+            rng = check_seed(seed, "seed")
         state = rng.bit_generator.state
         try:
             imp = feature_importance(
@@ -567,9 +568,7 @@ def _action_labels(actions: Any) -> list:
     if isinstance(actions, bool):
         raise TypeError(f"actions must be a number of actions or labels, got {actions!r}")
     if isinstance(actions, int | np.integer):
-        if actions < 1:
-            raise ValueError(f"actions must be >= 1, got {actions}")
-        return list(range(int(actions)))
+        return list(range(check_int(actions, "actions", 1)))
     if isinstance(actions, str) or not isinstance(actions, Iterable):
         raise TypeError(f"actions must be a number of actions or labels, got {actions!r}")
     return list(actions)

@@ -38,8 +38,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel import io
-from bayes_featsel._rng import as_generator
-from bayes_featsel._validate import check_choice, check_int
+from bayes_featsel._checks import check_choice, check_int, check_seed
 from bayes_featsel.domains import sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
 from bayes_featsel.online import OnlineFeatureSelector
@@ -296,9 +295,11 @@ def run_online(
     """
     n_tasks = check_int(n_tasks, "n_tasks", 0)
     episodes = check_int(episodes, "episodes", 1)
-    later = episodes if later_episode is None else check_int(later_episode, "later_episode", 1)
-    if later > episodes:
-        raise ValueError(f"later_episode must be in [1, episodes={episodes}], got {later}")
+    later = (
+        episodes
+        if later_episode is None
+        else check_int(later_episode, f"later_episode (episodes={episodes})", 1, episodes)
+    )
     feats = feature_list(features, "features")
     meths = _methods(methods)
     check_choice(policy, "policy", POLICIES)
@@ -318,7 +319,7 @@ def run_online(
     if isinstance(seed, np.random.Generator):
         seed_param: Any = "generator"
     else:
-        as_generator(seed, "seed")  # validate
+        check_seed(seed, "seed")  # validate
         seed_param = None if seed is None else int(seed)
     counted = "adaptive" if "adaptive" in meths else meths[0]
     path = None if checkpoint is None else _checkpoint_path(checkpoint)
@@ -339,7 +340,7 @@ def run_online(
                 f"{run.n_tasks} finished tasks"
             )
     else:
-        rng = as_generator(seed, "seed")
+        rng = check_seed(seed, "seed")
         # Line 2: θ_full^0 holds no counts; the selector's own draws get a seed from the top.
         selector_seed = int(rng.integers(2**63))
         if isinstance(template["seed"], numbers.Integral) and not isinstance(

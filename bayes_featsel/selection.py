@@ -28,13 +28,13 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._checks import check_choice, check_real
 from bayes_featsel._kernels import sampling, tables
-from bayes_featsel._validate import (
+from bayes_featsel._rng import make_seeds
+from bayes_featsel._shared import (
     MODELS,
     check_base,
-    check_choice,
     check_draws,
-    make_seeds,
     prepare,
     prior_attr,
     require_joint_mass,
@@ -108,8 +108,7 @@ def feature_importance(
     n_draws = check_draws(draws)
     if n_draws and method != "posterior":
         raise ValueError(f"draws: only method='posterior' has posterior draws, not {method!r}")
-    if not isinstance(hdi_prob, Real) or not 0 < hdi_prob < 1:
-        raise ValueError(f"hdi_prob must be in (0, 1), got {hdi_prob!r}")
+    hdi_prob = check_real(hdi_prob, "hdi_prob", 0.0, 1.0, closed="neither")
     ln_base = 1.0 if method == "evidence" else check_base(base)
     counts, fdims, table = prepare(counts)
     a0 = resolve_prior(prior, counts, method)

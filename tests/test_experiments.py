@@ -71,7 +71,7 @@ def test_seeds_and_executor_arguments():
     assert make_executor(scheduler="tcp://127.0.0.1:1").kind == "dask"
     with pytest.raises(ValueError, match="kind must be"):
         Executor("threads")
-    with pytest.raises(ValueError, match="workers must be a positive int"):
+    with pytest.raises(ValueError, match="workers must be >= 1"):
         Executor("processes", workers=0)
     with pytest.raises(ValueError, match="needs a scheduler"):
         Executor("dask")
@@ -164,7 +164,7 @@ def test_scales_and_overrides():
     assert resolve_settings("quick", tasks=None) == paper.SCALES["quick"]
     with pytest.raises(ValueError, match="scale must be one of"):
         resolve_settings("huge")
-    with pytest.raises(ValueError, match="runs must be a positive int"):
+    with pytest.raises(ValueError, match="runs must be >= 1"):
         resolve_settings("quick", runs=0)
 
 

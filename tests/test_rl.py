@@ -392,7 +392,7 @@ def test_numpy_scalars_are_numbers(tiny):
     np.testing.assert_array_equal(a.q_values, b.q_values)
     ev = evaluate_greedy(tiny, Q, max_steps=np.int64(3))
     assert ev.steps.max() <= 3
-    with pytest.raises(ValueError, match="atol"):
+    with pytest.raises(TypeError, match="atol must be a number, got bool"):
         optimal_actions(Q, atol=True)
     with pytest.raises(TypeError, match="tol"):
         value_iteration(tiny, tol="small")

@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from bayes_featsel._rng import as_generator
+from bayes_featsel._checks import check_seed
 from bayes_featsel.domains.factory import ACTIONS, FEATURES, ITEMS, FactoryDomain, sample_task
 from bayes_featsel.domains.layout import TERRAIN, Layout
 
@@ -79,7 +79,7 @@ class FactoryEnv(gym.Env):
         self._observation = observation
         self._fixed_layout = layout
         self._task_kwargs = {"n_components": n_components, "items": items, **layout_options}
-        domain = sample_task(as_generator(seed, "seed"), layout=layout, **self._task_kwargs)
+        domain = sample_task(check_seed(seed, "seed"), layout=layout, **self._task_kwargs)
         if layout is None:
             self._task_kwargs["shape"] = domain.layout.shape
         self._set_domain(domain)

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._rng import SeedLike, as_generator
+from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
 from bayes_featsel.domains.layout import (
     TERRAIN,
     WALL,
@@ -174,8 +174,7 @@ class FactoryDomain:
             )
         if len(np.unique(comps)) != comps.size:
             raise ValueError(f"components must be distinct, got {comps.tolist()}")
-        if not isinstance(items, str) or items not in ITEMS:
-            raise ValueError(f"items must be one of {list(ITEMS)}, got {items!r}")
+        check_choice(items, "items", ITEMS)
         self.layout = layout
         self.components: tuple[int, ...] = tuple(int(c) for c in comps)
         self.items = items
@@ -304,9 +303,7 @@ class FactoryDomain:
         if not (0 <= row < rows and 0 <= col < cols) or self._cell_id[row, col] < 0:
             raise ValueError(f"(row, col) = ({row}, {col}) is not a non-wall cell of the layout")
         if isinstance(status, numbers.Integral) and not isinstance(status, bool):
-            code = int(status)
-            if not 0 <= code < self.n_status:
-                raise ValueError(f"status code must be in [0, {self.n_status}), got {code}")
+            code = check_int(status, "status code", 0, self.n_status - 1)
         else:
             st = np.asarray(status, dtype=np.int64)
             if st.shape != (self.n_components,) or st.min() < 0 or st.max() > 2:
@@ -318,11 +315,8 @@ class FactoryDomain:
 
     def decode(self, state: int) -> tuple[int, int, tuple[int, ...]]:
         """(row, col, status per component) of a state index."""
-        if isinstance(state, bool) or not isinstance(state, numbers.Integral):
-            raise TypeError(f"state must be an int, got {type(state).__name__}")
-        if not 0 <= state < self.n_states:
-            raise ValueError(f"state must be in [0, {self.n_states}), got {state}")
-        cell, code = divmod(int(state), self.n_status)
+        state = check_int(state, "state", 0, self.n_states - 1)
+        cell, code = divmod(state, self.n_status)
         r, c = self.cells[cell]
         return int(r), int(c), tuple(int(v) for v in self.status[code])
 
@@ -376,7 +370,7 @@ def sample_task(
     -------
     FactoryDomain
     """
-    rng = as_generator(rng, "rng")
+    rng = check_seed(rng, "rng")
     options = {"shape": shape, "wall_density": wall_density, "n_types": n_types,
                "segment_length": segment_length}  # fmt: skip
     options = {k: v for k, v in options.items() if v is not None}
@@ -386,20 +380,13 @@ def sample_task(
         raise TypeError(f"layout must be a Layout or None, got {type(layout).__name__}")
     elif options:
         raise ValueError(f"layout is given, so {sorted(options)} cannot also be given")
-    if isinstance(n_components, bool) or not isinstance(n_components, numbers.Integral):
-        raise TypeError(f"n_components must be an int, got {type(n_components).__name__}")
-    if not 1 <= n_components <= layout.n_types:
-        raise ValueError(
-            f"n_components must be in [1, {layout.n_types}] (the layout's types), "
-            f"got {n_components}"
-        )
+    n_components = check_int(n_components, "n_components (the layout's types)", 1, layout.n_types)
     comps = np.sort(rng.choice(layout.n_types, size=int(n_components), replace=False))
     return FactoryDomain(layout, comps.tolist(), items=items)
 
 
 def sample_tasks(n: int, rng: SeedLike = None, **kwargs) -> list[FactoryDomain]:
     """Draw ``n`` tasks with :func:`sample_task` from one generator (``kwargs`` passed on)."""
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 0:
-        raise ValueError(f"n must be a non-negative int, got {n!r}")
-    rng = as_generator(rng, "rng")
+    n = check_int(n, "n", 0)
+    rng = check_seed(rng, "rng")
     return [sample_task(rng, **kwargs) for _ in range(int(n))]

@@ -10,7 +10,6 @@ plain-text maps (:func:`parse_layout`, :func:`load_layout`; the legend is in
 
 from __future__ import annotations
 
-import numbers
 import site
 import string
 import sys
@@ -21,8 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from bayes_featsel._rng import SeedLike, as_generator
-from bayes_featsel._validate import check_int
+from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 
 __all__ = [
     "LAYOUT_DIR",
@@ -253,18 +251,12 @@ def random_layout(
         When the interior is too small for the points, or the walls cannot reach
         ``wall_density`` with the free cells connected.
     """
-    rng = as_generator(rng, "rng")
+    rng = check_seed(rng, "rng")
     if not isinstance(shape, Sequence) or len(shape) != 2:
         raise TypeError(f"shape must be a pair (rows, cols), got {shape!r}")
     rows, cols = (check_int(v, "shape", 3) for v in shape)
-    n_types = check_int(n_types, "n_types", 1)
-    if n_types > _MAX_TYPES:
-        raise ValueError(f"n_types must be <= {_MAX_TYPES} (one letter per type), got {n_types}")
-    if not isinstance(wall_density, numbers.Real) or isinstance(wall_density, bool):
-        raise TypeError(f"wall_density must be a number, got {type(wall_density).__name__}")
-    if not 0.0 <= wall_density < 1.0:
-        raise ValueError(f"wall_density must be in [0, 1), got {wall_density}")
-    wall_density = float(wall_density)
+    n_types = check_int(n_types, "n_types (one letter per type)", 1, _MAX_TYPES)
+    wall_density = check_real(wall_density, "wall_density", 0.0, 1.0, closed="left")
     if not isinstance(segment_length, Sequence) or len(segment_length) != 2:
         raise TypeError(f"segment_length must be a pair (min, max), got {segment_length!r}")
     seg_lo, seg_hi = (check_int(v, "segment_length", 1) for v in segment_length)

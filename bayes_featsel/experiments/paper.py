@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._validate import check_int
+from bayes_featsel._checks import check_int
 from bayes_featsel.counts import keep
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task, sample_tasks
 from bayes_featsel.experiments.runner import Executor, spawn_seeds

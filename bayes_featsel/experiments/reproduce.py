@@ -8,6 +8,7 @@ from typing import Any
 
 import xarray as xr
 
+from bayes_featsel._checks import check_choice, check_int
 from bayes_featsel.experiments import paper
 from bayes_featsel.experiments.runner import make_executor
 from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
@@ -20,17 +21,13 @@ TARGETS = ("fig2", "fig3", "fig4", "fig5", "all", "sensitivity")
 
 def resolve_settings(scale: str = "quick", **overrides: Any) -> dict[str, int]:
     """The sizes of a scale, with explicit (non-None) overrides on top."""
-    if scale not in paper.SCALES:
-        raise ValueError(f"scale must be one of {list(paper.SCALES)}, got {scale!r}")
+    check_choice(scale, "scale", tuple(paper.SCALES))
     settings = dict(paper.SCALES[scale])
     for key, value in overrides.items():
         if value is None:
             continue
-        if key not in settings:
-            raise ValueError(f"unknown setting {key!r}; settings are {list(settings)}")
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{key} must be a positive int, got {value!r}")
-        settings[key] = value
+        check_choice(key, "setting", tuple(settings))
+        settings[key] = check_int(value, key, 1)
     return settings
 
 
@@ -110,8 +107,7 @@ def reproduce(
     dict
         The Datasets computed, by name.
     """
-    if what not in TARGETS:
-        raise ValueError(f"what must be one of {list(TARGETS)}, got {what!r}")
+    check_choice(what, "what", TARGETS)
     settings = resolve_settings(
         scale, runs=runs, training_policies=training_policies, tasks=tasks, episodes=episodes
     )

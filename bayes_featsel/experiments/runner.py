@@ -11,10 +11,14 @@ import os
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
-from numbers import Integral
 from typing import Any
 
-__all__ = ["Executor", "make_executor", "spawn_seeds"]
+from bayes_featsel._checks import check_choice, check_int
+
+__all__ = ["KINDS", "Executor", "make_executor", "spawn_seeds"]
+
+#: Where an executor's runs go.
+KINDS = ("serial", "processes", "dask")
 
 
 def spawn_seeds(seed: int | None, n: int) -> list[int]:
@@ -49,12 +53,9 @@ class Executor:
         scheduler: Any = None,
         progress: bool = False,
     ):
-        if kind not in ("serial", "processes", "dask"):
-            raise ValueError(f"kind must be 'serial', 'processes' or 'dask', got {kind!r}")
-        if workers is not None and (
-            isinstance(workers, bool) or not isinstance(workers, Integral) or workers < 1
-        ):
-            raise ValueError(f"workers must be a positive int, got {workers!r}")
+        check_choice(kind, "kind", KINDS)
+        if workers is not None:
+            workers = check_int(workers, "workers", 1)
         if kind == "dask" and scheduler is None:
             raise ValueError("scheduler: the dask executor needs a scheduler address or Client")
         self.kind = kind

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._validate import check_int
+from bayes_featsel._checks import check_int
 from bayes_featsel.domains import FEATURE_SETS, FEATURES
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.selection import select_features

@@ -7,7 +7,6 @@ A *domain* here is anything with the arrays ``next_state[s, a]`` (int), ``reward
 
 from __future__ import annotations
 
-import numbers
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -15,8 +14,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._checks import check_int, check_real
 from bayes_featsel._kernels.rl import greedy_rollouts, q_from_v, value_iteration_kernel
-from bayes_featsel._validate import check_int
 
 __all__ = [
     "GreedyEvaluation",
@@ -86,19 +85,9 @@ def tables(domain: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return nxt, rew, term
 
 
-def _check_gamma(gamma: Any) -> float:
-    if isinstance(gamma, bool) or not isinstance(gamma, numbers.Real):
-        raise TypeError(f"gamma must be a number, got {type(gamma).__name__}")
-    if not 0.0 <= gamma < 1.0:
-        raise ValueError(f"gamma must be in [0, 1), got {gamma}")
-    return float(gamma)
-
-
-def _check_real(value: Any, name: str) -> float:
-    """A real number (numpy scalars included, ``bool`` excluded) as a float."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    return float(value)
+def check_gamma(gamma: Any) -> float:
+    """The discount γ, a number in [0, 1)."""
+    return check_real(gamma, "gamma", 0.0, 1.0, closed="left")
 
 
 def check_starts(
@@ -161,10 +150,8 @@ def value_iteration(
         non-index coord ``terminal`` (``state``) lets :func:`optimal_actions` blank terminal
         rows by itself.  ``attrs``: ``gamma``, ``sweeps``.
     """
-    gamma = _check_gamma(gamma)
-    tol = _check_real(tol, "tol")
-    if not tol > 0:
-        raise ValueError(f"tol must be > 0, got {tol}")
+    gamma = check_gamma(gamma)
+    tol = check_real(tol, "tol", 0.0, None, closed="neither")
     max_iter = check_int(max_iter, "max_iter", 1)
     nxt, rew, term = tables(domain)
     V, sweeps, delta = value_iteration_kernel(nxt, rew, term, gamma, tol, max_iter)
@@ -244,9 +231,7 @@ def optimal_actions(
         bool, dims (``state``, ``action``) with the action labels as coords.
     """
     arr, labels, term_coord = _q_array(Q)
-    if isinstance(atol, bool) or not isinstance(atol, numbers.Real) or not atol >= 0:
-        raise ValueError(f"atol must be a number >= 0, got {atol!r}")
-    atol = float(atol)
+    atol = check_real(atol, "atol", 0.0)
     if actions is not None:
         actions = list(actions)
         if len(actions) != arr.shape[1]:
@@ -347,7 +332,7 @@ def evaluate_greedy(
     arr, _, _ = _q_array(Q)
     if arr.shape != nxt.shape:
         raise ValueError(f"Q has shape {arr.shape} but the domain's tables {nxt.shape}")
-    gamma = _check_gamma(gamma)
+    gamma = check_gamma(gamma)
     if starts is None:
         starts = check_starts(domain.start_states, term, "domain.start_states")
     else:
@@ -386,9 +371,7 @@ def greedy_rollout(
     arr, _, _ = _q_array(Q)
     if arr.shape != nxt.shape:
         raise ValueError(f"Q has shape {arr.shape} but the domain's tables {nxt.shape}")
-    start = check_int(start, "start", 0)
-    if start >= len(term):
-        raise ValueError(f"start must be a state in [0, {len(term)}), got {start}")
+    start = check_int(start, "start", 0, len(term) - 1)
     max_steps = len(term) if max_steps is None else check_int(max_steps, "max_steps", 0)
     action = np.argmax(arr, axis=1)
     s = int(start)

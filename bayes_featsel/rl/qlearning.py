@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel._kernels.rl import cumulative_prior, q_learning_kernel
-from bayes_featsel._rng import SeedLike, as_generator, kernel_seed
-from bayes_featsel._validate import check_int
-from bayes_featsel.rl.planning import _actions_of, _check_gamma, check_starts, tables
+from bayes_featsel._rng import kernel_seed
+from bayes_featsel.rl.planning import _actions_of, check_gamma, check_starts, tables
 
 __all__ = ["QLearningResult", "q_learning"]
 
@@ -65,16 +65,6 @@ class QLearningResult:
             coords={"action": list(self.actions), "terminal": ("state", self.terminal)},
             attrs=dict(self.settings),
         )
-
-
-def _number(value: Any, name: str, low: float, high: float, *, open_high: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    ok = low <= value < high if open_high else low <= value <= high
-    if not ok:
-        bracket = ")" if open_high else "]"
-        raise ValueError(f"{name} must be in [{low}, {high}{bracket}, got {value}")
-    return float(value)
 
 
 def _cumulative_prior(prior: Any, shape: tuple[int, int]) -> np.ndarray:
@@ -160,17 +150,17 @@ def q_learning(
     """
     nxt, rew, term = tables(domain)
     episodes = check_int(episodes, "episodes", 0)
-    epsilon = _number(epsilon, "epsilon", 0.0, 1.0)
-    learning_rate = _number(learning_rate, "learning_rate", 0.0, 1.0)
-    gamma = _check_gamma(gamma)
-    epsilon_decay = _number(epsilon_decay, "epsilon_decay", 0.0, 1.0)
-    learning_rate_decay = _number(learning_rate_decay, "learning_rate_decay", 0.0, 1.0)
+    epsilon = check_real(epsilon, "epsilon", 0.0, 1.0)
+    learning_rate = check_real(learning_rate, "learning_rate", 0.0, 1.0)
+    gamma = check_gamma(gamma)
+    epsilon_decay = check_real(epsilon_decay, "epsilon_decay", 0.0, 1.0)
+    learning_rate_decay = check_real(learning_rate_decay, "learning_rate_decay", 0.0, 1.0)
     max_steps = check_int(max_steps, "max_steps", 1)
     starts = getattr(domain, "start_states", None)
     if starts is None:
         raise TypeError(f"domain must have start_states, got {type(domain).__name__}")
     starts = check_starts(starts, term, "domain.start_states", non_terminal=True)
-    rng = as_generator(seed, "seed")
+    rng = check_seed(seed, "seed")
     if isinstance(q_init, numbers.Real) and not isinstance(q_init, bool):
         Q = np.full(nxt.shape, float(q_init))
     else:

@@ -1,0 +1,92 @@
+"""What the entropy and selection modules share (floor 1).
+
+DESIGN §4's defaults (the posterior models, α⁰ = 0.5 per cell), the step from a labelled
+count tensor to the plain observed-context table the kernels work on, and the records of a
+result's prior and units in its attrs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel._checks import Interval, check_int
+from bayes_featsel._kernels import tables
+from bayes_featsel._validate import action_last, check_counts, check_prior, feature_dims
+
+#: Posterior models of the entropies (DESIGN §3).
+MODELS = ("context", "joint")
+
+#: α⁰ per cell of the posterior and evidence methods when ``prior=None`` (DESIGN §4).
+DEFAULT_PRIOR = 0.5
+
+
+def check_base(base: Any) -> float:
+    """Check a logarithm base (> 0, != 1) and return ln(base)."""
+    positive = Interval("real", 0.0, None, closed="neither")
+    if not positive.kind_ok(base):
+        raise TypeError(f"base must be a number, got {type(base).__name__}")
+    if not positive.contains(base) or base == 1:
+        raise ValueError(f"base must be a positive number other than 1, got {base!r}")
+    return float(np.log(float(base)))
+
+
+def resolve_prior(prior: Any, counts: xr.DataArray, method: str) -> np.ndarray | None:
+    """Apply DESIGN §4's defaults: plug-in takes no prior, the others α⁰ = 0.5 per cell."""
+    if method == "plugin":
+        if prior is not None:
+            raise ValueError(
+                "prior: the plug-in method uses no prior (Eq. 5 with α⁰ = 0); pass prior=None "
+                "or choose method='posterior'"
+            )
+        return None
+    if prior is None:
+        prior = DEFAULT_PRIOR
+    return check_prior(prior, counts, positive=method == "evidence")
+
+
+def prior_attr(a0: np.ndarray | None) -> Any:
+    """A netCDF-friendly record of α⁰ for attrs: a float when uniform, else a list."""
+    if a0 is None:
+        return "none"
+    if np.all(a0 == a0[0]):
+        return float(a0[0])
+    return a0.tolist()
+
+
+def prepare(counts: xr.DataArray) -> tuple[xr.DataArray, list[Hashable], tables.Table]:
+    """Validate counts, sum out ``task``, put ``action`` last and extract observed contexts."""
+    counts = action_last(check_counts(counts))
+    return counts, feature_dims(counts), tables.observed(counts.values)
+
+
+def require_mass(table: tables.Table, what: str) -> None:
+    """Raise when the counts have no mass (weights n_i/N are then undefined)."""
+    if table.rows.size == 0 or table.rows.sum() <= 0:
+        raise ValueError(f"counts: total mass is zero, so {what} is undefined")
+
+
+def check_draws(draws: Any) -> int:
+    """Check a number of posterior draws: 0 (none) or at least 2 (an sd needs two)."""
+    draws = check_int(draws, "draws", 0)
+    if draws == 1:
+        raise ValueError("draws must be 0 or >= 2: an sd or an HDI needs at least two draws")
+    return draws
+
+
+def require_joint_mass(table: tables.Table, a0: np.ndarray) -> None:
+    """The joint model needs data or a positive prior."""
+    if table.rows.sum() <= 0 and a0.sum() <= 0:
+        raise ValueError("counts: total mass is zero and prior is 0, so H(A|Φ) is undefined")
+
+
+def units(base: float) -> str:
+    """Name the units of an entropy in ``base``."""
+    if base == 2:
+        return "bits"
+    if np.isclose(base, np.e):
+        return "nats"
+    return f"log base {base:g}"
