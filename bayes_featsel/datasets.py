@@ -42,7 +42,7 @@ def synthetic_policy(
     relevant : Sequence[str], optional
         Features the optimal action depends on (default: the first two).
     n_actions : int
-        Number of actions |A|.
+        Number of actions ``|A|``.
     noise, ties : float
         Probabilities of a random optimal action and of a tied second action.
     seed : int or np.random.Generator, optional

@@ -52,7 +52,8 @@ JSON_ATTRS = "json_attrs"
 PathLike = str | os.PathLike
 
 
-def _check_path(path: Any, name: str = "path") -> Path:
+def check_path(path: Any, name: str = "path") -> Path:
+    """``path`` as a Path to a file (not a directory), or a clear error naming ``name``."""
     if not isinstance(path, str | os.PathLike):
         raise TypeError(f"{name} must be a str or os.PathLike, got {type(path).__name__}")
     path = Path(path)
@@ -206,7 +207,7 @@ def write_atomic(path: PathLike, write: Callable[[Path], Any]) -> Path:
     Path
         ``path``.
     """
-    path = _check_path(path)
+    path = check_path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ValueError(f"path: folder {str(folder)!r} does not exist")
@@ -324,7 +325,7 @@ def load_groups(path: PathLike) -> dict[str, xr.Dataset]:
     dict[str, xr.Dataset]
         Group path (``"/"``, ``"/counts"``, ...) → Dataset, attributes decoded.
     """
-    path = _check_path(path)
+    path = check_path(path)
     if not path.exists():
         raise FileNotFoundError(f"path: no such file {str(path)!r}")
     opened = xr.open_groups(path, engine=ENGINE)

@@ -7,10 +7,10 @@ lives in its own module so that importing the selector does not import the RL la
 For task t = 1, 2, … (Algorithm 3, line 4) with one generator from the top:
 
 1. draw the task (a new layout and components, :func:`~bayes_featsel.domains.sample_task`);
-2. learn it by ε-QPAP (Algorithm 1, line 5) with the prior θ^{t-1} of each method asked
+2. learn it by ε-QPAP (Algorithm 1, line 5) with the prior θ^{t-1} of each learner asked
    for — ``"adaptive"``: θ_full marginalised onto the features selected after task t−1
    (Algorithm 3); ``"full"``: θ_full over every feature; ``"uniform"``: plain ε-greedy.
-   Every method learns a task with the same seed (common random numbers), and before the
+   Every learner learns a task with the same seed (common random numbers), and before the
    first task θ^0 is uniform, so all start from plain ε-greedy;
 3. count its policy into θ_full (line 6): by default the task's optimal policy (value
    iteration stands in for a learner that converged), or the Q-learned greedy policy at
@@ -43,10 +43,10 @@ from bayes_featsel.domains import sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
 from bayes_featsel.online import OnlineFeatureSelector
 
-__all__ = ["METHODS", "OnlineRun", "run_online"]
+__all__ = ["LEARNERS", "OnlineRun", "run_online"]
 
-#: Exploration priors of the learner (the methods of the paper's Figure 4).
-METHODS: tuple[str, ...] = ("uniform", "full", "adaptive")
+#: The learners of a task, by their exploration prior (the curves of the paper's Figure 4).
+LEARNERS: tuple[str, ...] = ("uniform", "full", "adaptive")
 #: ``format`` attribute of a run checkpoint's root group.
 FORMAT = "bayes_featsel.run_online"
 FORMAT_VERSION = 1
@@ -63,13 +63,12 @@ class OnlineRun:
     selector : OnlineFeatureSelector
         The selector: θ_full (``counts_``), the features kept (``selected_``), ``history_``.
     results : xr.Dataset
-        Per task (dim ``task``, 1…t) and learner (dim ``method``): ``returns`` (``method``,
-        ``task``, ``phase``) — the undiscounted return of the first (``start``) and of a
-        later (``end``) episode, whose numbers are the coord ``episode_number`` — and the
-        learning curves ``episode_returns`` and ``episode_steps`` (``method``, ``task``,
-        ``episode``); ``n_states`` (``task``).  Select a learner with
-        ``results.sel({"method": "adaptive"})``: ``.sel(method=...)`` is xarray's own
-        look-up option, not the dim (the dim is named as in the paper's Figure 4 Dataset).
+        Per task (dim ``task``, 1…t) and learner (dim ``learner``): ``returns``
+        (``learner``, ``task``, ``phase``) — the undiscounted return of the first
+        (``start``) and of a later (``end``) episode, whose numbers are the coord
+        ``episode_number`` — and the learning curves ``episode_returns`` and
+        ``episode_steps`` (``learner``, ``task``, ``episode``); ``n_states`` (``task``).
+        Select a learner with ``results.sel(learner="adaptive")``.
     rng : np.random.Generator
         The run's generator, where the next task would continue it.
     """
@@ -100,14 +99,14 @@ class OnlineRun:
 # --------------------------------------------------------------------------- validation
 
 
-def _methods(methods: Any) -> list[str]:
-    if isinstance(methods, str):
-        methods = [methods]
-    if not isinstance(methods, Sequence) or not methods:
-        raise ValueError(f"methods must be one or more of {list(METHODS)}, got {methods!r}")
-    out = [check_choice(m, "methods", METHODS) for m in methods]
+def _learners(learners: Any) -> list[str]:
+    if isinstance(learners, str):
+        learners = [learners]
+    if not isinstance(learners, Sequence) or not learners:
+        raise ValueError(f"learners must be one or more of {list(LEARNERS)}, got {learners!r}")
+    out = [check_choice(m, "learners", LEARNERS) for m in learners]
     if len(set(out)) != len(out):
-        raise ValueError(f"methods lists a method more than once: {out}")
+        raise ValueError(f"learners lists a learner more than once: {out}")
     return out
 
 
@@ -135,23 +134,23 @@ def _run_params(**params: Any) -> dict[str, Any]:
 # --------------------------------------------------------------------------- results
 def _result_row(
     t: int,
-    methods: list[str],
+    learners: list[str],
     learned: Mapping[str, Any],
     episodes: int,
     later: int,
     n_states: int,
 ) -> xr.Dataset:
-    returns = np.stack([learned[m].learning.returns for m in methods])  # (method, episode)
-    steps = np.stack([learned[m].learning.steps for m in methods]).astype(np.int64)
+    returns = np.stack([learned[m].learning.returns for m in learners])  # (learner, episode)
+    steps = np.stack([learned[m].learning.steps for m in learners]).astype(np.int64)
     ds = xr.Dataset(
         {
-            "returns": (("method", "phase"), returns[:, [0, later - 1]]),
-            "episode_returns": (("method", "episode"), returns),
-            "episode_steps": (("method", "episode"), steps),
+            "returns": (("learner", "phase"), returns[:, [0, later - 1]]),
+            "episode_returns": (("learner", "episode"), returns),
+            "episode_steps": (("learner", "episode"), steps),
             "n_states": ((), np.int64(n_states)),
         },
         coords={
-            "method": methods,
+            "learner": learners,
             "phase": ["start", "end"],
             "episode_number": ("phase", np.array([1, later], dtype=np.int64)),
             "episode": np.arange(1, episodes + 1, dtype=np.int64),
@@ -175,8 +174,8 @@ def _append(results: xr.Dataset | None, row: xr.Dataset) -> xr.Dataset:
     )  # fmt: skip
 
 
-def _empty_results(methods: list[str]) -> xr.Dataset:
-    return xr.Dataset(coords={"method": methods})
+def _empty_results(learners: list[str]) -> xr.Dataset:
+    return xr.Dataset(coords={"learner": learners})
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -201,6 +200,8 @@ def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
     io.check_format(attrs, FORMAT, FORMAT_VERSION, f"checkpoint {str(path)!r}")
     saved = json.loads(attrs["run_params"])
     saved.setdefault("ties", "all")  # checkpoints from before the option counted every tie
+    if "methods" in saved:  # checkpoints from before the learner dim was renamed
+        saved["learners"] = saved.pop("methods")
     if saved != params:
         keys = sorted(k for k in set(saved) | set(params) if saved.get(k) != params.get(k))
         raise ValueError(
@@ -209,7 +210,9 @@ def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
             "now); use another checkpoint path or the same settings"
         )
     selector = OnlineFeatureSelector.from_groups(groups)
-    results = groups.get("/results", _empty_results(params["methods"]))
+    results = groups.get("/results", _empty_results(params["learners"]))
+    if "method" in results.dims:
+        results = results.rename(method="learner")
     run = OnlineRun(selector, results, io.generator_from_state(attrs["rng_state"]))
     if run.n_tasks != int(attrs["n_tasks_done"]) or selector.n_tasks_ != run.n_tasks:
         raise ValueError(f"checkpoint {str(path)!r} is inconsistent (task counts disagree)")
@@ -223,7 +226,7 @@ def run_online(
     seed: int | np.random.Generator | None = None,
     selector: OnlineFeatureSelector | None = None,
     features: str | Sequence[str] | None = None,
-    methods: str | Sequence[str] = "adaptive",
+    learners: str | Sequence[str] = "adaptive",
     policy: str = "optimal",
     states: str = "all",
     ties: str = "all",
@@ -251,14 +254,15 @@ def run_online(
         plug-in Δ_f); it is not modified.
     features : str or list of str, optional
         φ_full: a key of ``FEATURE_SETS`` or feature names (default: all ten).
-    methods : str or list of {"adaptive", "full", "uniform"}, default "adaptive"
-        The exploration prior of each learner of a task: θ^{t-1} of the selected features
+    learners : str or list of {"adaptive", "full", "uniform"}, default "adaptive"
+        The learners of each task, by exploration prior: θ^{t-1} of the selected features
         (``"adaptive"``, Algorithm 3), θ_full^{t-1} over all of φ_full (``"full"``), none
-        (``"uniform"``: plain ε-greedy).  Several methods learn each task with the same seed.
+        (``"uniform"``: plain ε-greedy).  Several learners learn each task with the same
+        seed.
     policy : {"optimal", "qlearning"}, default "optimal"
         The policy counted into θ_full (Algorithm 3, line 6): the task's optimal policy by
         value iteration, or the greedy policy of the Q-values learned (by the
-        ``"adaptive"`` learner, else the first of ``methods``) at the states they updated,
+        ``"adaptive"`` learner, else the first of ``learners``) at the states they updated,
         its arg-max sets taken over the actions tried there.
     states : {"all", "visited"}, default "all"
         Count at every non-terminal state, or only where greedy rollouts pass
@@ -301,7 +305,7 @@ def run_online(
         else check_int(later_episode, f"later_episode (episodes={episodes})", 1, episodes)
     )
     feats = feature_list(features, "features")
-    meths = _methods(methods)
+    learners = _learners(learners)
     check_choice(policy, "policy", POLICIES)
     check_choice(states, "states", STATES)
     check_choice(ties, "ties", TIES)
@@ -321,12 +325,12 @@ def run_online(
     else:
         check_seed(seed, "seed")  # validate
         seed_param = None if seed is None else int(seed)
-    counted = "adaptive" if "adaptive" in meths else meths[0]
-    path = None if checkpoint is None else _checkpoint_path(checkpoint)
+    counted = "adaptive" if "adaptive" in learners else learners[0]
+    path = None if checkpoint is None else io.check_path(checkpoint, "checkpoint")
     params = None
     if path is not None:
         params = _run_params(
-            seed=seed_param, features=feats, methods=meths, policy=policy, states=states,
+            seed=seed_param, features=feats, learners=learners, policy=policy, states=states,
             ties=ties, episodes=episodes, later_episode=later, gamma=gamma, atol=atol,
             task_options=task_options, learning_options=learning_options,
             selector=_selector_params(template),
@@ -348,7 +352,7 @@ def run_online(
         ):
             selector_seed = int(template["seed"])
         sel = OnlineFeatureSelector(**{**template, "seed": selector_seed})
-        run = OnlineRun(sel, _empty_results(meths), rng)
+        run = OnlineRun(sel, _empty_results(learners), rng)
 
     rng, sel = run.rng, run.selector
     results = run.results
@@ -368,9 +372,9 @@ def run_online(
         t = run.n_tasks + 1
         domain = sample_task(rng, **task_options)  # line 4: a new task
         obs = domain.observations.sel(feature=feats)
-        q_seed = int(rng.integers(2**63))  # one seed: the methods differ only by their prior
+        q_seed = int(rng.integers(2**63))  # one seed: the learners differ only by their prior
         learned = {}
-        for m in meths:  # line 5: learn π^t with θ^{t-1} by ε-QPAP (Algorithm 1)
+        for m in learners:  # line 5: learn π^t with θ^{t-1} by ε-QPAP (Algorithm 1)
             theta = _exploration_prior(sel, m, obs, feats, domain.actions)
             learned[m] = solve_task(
                 domain, policy="qlearning", gamma=gamma, episodes=episodes, prior=theta,
@@ -382,7 +386,7 @@ def run_online(
             solved = learned[counted]
         # lines 6–7: θ_full^t and φ^t (line 8, θ^t, is taken by the next task's prior)
         sel.partial_fit(obs, solved.optimal(states=states, ties=ties, atol=atol))
-        row = _result_row(t, meths, learned, episodes, later, domain.n_states)
+        row = _result_row(t, learners, learned, episodes, later, domain.n_states)
         results = _append(results, row)
         results.attrs = dict(attrs)
         run = OnlineRun(sel, results, rng)
@@ -410,23 +414,11 @@ def _selector_params(params: Mapping[str, Any]) -> dict[str, Any]:
     return io.to_json(out)
 
 
-def _checkpoint_path(checkpoint: Any) -> Path:
-    """The checkpoint argument as a Path to a file (not a directory)."""
-    if not isinstance(checkpoint, str | os.PathLike):
-        raise TypeError(
-            f"checkpoint must be a str or os.PathLike, got {type(checkpoint).__name__}"
-        )
-    path = Path(checkpoint)
-    if path.is_dir():
-        raise ValueError(f"checkpoint {str(path)!r} is a directory; give a file name")
-    return path
-
-
 def _exploration_prior(
-    sel: OnlineFeatureSelector, method: str, obs: xr.DataArray, features: list, actions: Any
+    sel: OnlineFeatureSelector, learner: str, obs: xr.DataArray, features: list, actions: Any
 ) -> np.ndarray | None:
     """θ^{t-1} for one learner: None means uniform exploration (plain ε-greedy)."""
-    if method == "uniform":
+    if learner == "uniform":
         return None
     if not sel.is_fitted:  # θ^0: no counts yet (Algorithm 3, lines 2–3)
         if np.ndim(sel.table_prior) == 0:
@@ -435,6 +427,6 @@ def _exploration_prior(
     labels = sel.counts_["action"].values.tolist()
     if labels != list(actions):
         raise ValueError(f"the selector's actions {labels} differ from the task's {actions}")
-    if method == "full":
+    if learner == "full":
         return sel.prior_table(obs, features=features)
     return sel.prior_table(obs)

@@ -110,13 +110,12 @@ def plot_fig4(ds: xr.Dataset, ax: Any = None):
     returns = ds["returns"]
     mean, sd = returns.mean("run"), returns.std("run")
     tasks = ds["task"].values
-    colors = _palette(ds.sizes["method"])
-    for color, method in zip(colors, ds["method"].values, strict=True):
+    colors = _palette(ds.sizes["learner"])
+    for color, learner in zip(colors, ds["learner"].values, strict=True):
         for phase, style in zip(ds["phase"].values, ("-", "--"), strict=False):
-            # dict form: "method" is also a keyword of .sel
-            m = mean.sel({"method": method, "phase": phase})
-            s = sd.sel({"method": method, "phase": phase})
-            ax.plot(tasks, m, style, color=color, label=f"{method} ({phase})")
+            m = mean.sel(learner=learner, phase=phase)
+            s = sd.sel(learner=learner, phase=phase)
+            ax.plot(tasks, m, style, color=color, label=f"{learner} ({phase})")
             ax.fill_between(tasks, m - s, m + s, color=color, alpha=0.15, linewidth=0)
     ax.set_xlabel("task")
     ax.set_ylabel("return (undiscounted)")

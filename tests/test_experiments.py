@@ -2,26 +2,23 @@
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.axes
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+import xarray as xr
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import xarray as xr  # noqa: E402
-
-import bayes_featsel as bfs  # noqa: E402
-from bayes_featsel import plots  # noqa: E402
-from bayes_featsel.cli import main  # noqa: E402
-from bayes_featsel.experiments import paper, summary  # noqa: E402
-from bayes_featsel.experiments.reproduce import resolve_settings  # noqa: E402
-from bayes_featsel.experiments.runner import Executor, make_executor, spawn_seeds  # noqa: E402
-from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity  # noqa: E402
+import bayes_featsel as bfs
+from bayes_featsel import plots
+from bayes_featsel.cli import main
+from bayes_featsel.experiments import paper, summary
+from bayes_featsel.experiments.reproduce import resolve_settings
+from bayes_featsel.experiments.runner import Executor, make_executor, spawn_seeds
+from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
 
 SMALL = {"shape": (9, 9), "n_types": 4, "n_components": 2}
-FIG2 = {"runs": 2, "training_policies": 3, "episodes": 8, "seed": 3, "domain": SMALL}
-ONLINE = {"runs": 2, "tasks": 3, "episodes": 4, "seed": 5, "domain": SMALL}
+FIG2 = {"runs": 2, "training_policies": 3, "episodes": 8, "seed": 3, "task_options": SMALL}
+ONLINE = {"runs": 2, "tasks": 3, "episodes": 4, "seed": 5, "task_options": SMALL}
 
 
 @pytest.fixture(scope="module")
@@ -51,12 +48,20 @@ def test_fig2_uses_the_prior_it_names():
     assert not np.array_equal(ds["returns"].sel(prior="phi2"), ds["returns"].sel(prior="uniform"))
 
 
-def test_executors_agree(fig2_serial):
+def test_executors_agree(fig2_serial, tmp_path):
     procs = paper.fig2(**FIG2, executor=Executor("processes", workers=2))
     xr.testing.assert_identical(procs, fig2_serial)
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    import dask
+
+    # the workers' scratch space (dask-scratch-space) goes into the test's tmp dir, not /tmp:
+    # local_directory alone still leaves lock files in /tmp/dask-scratch-space
+    with dask.config.set({"temporary-directory": str(tmp_path)}), distributed.LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        local_directory=tmp_path,
     ) as cluster:
         with distributed.Client(cluster) as client:
             on_dask = paper.fig2(**FIG2, executor=Executor("dask", scheduler=client))
@@ -85,7 +90,7 @@ def test_seeds_and_executor_arguments():
 
 
 def test_fig3_layout_and_values():
-    ds = paper.fig3(training_policies=3, seed=2, domain=SMALL)
+    ds = paper.fig3(training_policies=3, seed=2, task_options=SMALL)
     assert ds["plugin"].dims == ("feature_set", "feature")
     assert ds["feature_set"].values.tolist() == ["phi1", "phi2", "phi3", "phi4"]
     assert ds["feature"].values.tolist() == list(bfs.FEATURES)
@@ -97,7 +102,7 @@ def test_fig3_layout_and_values():
             assert np.isnan(vals[~member.values]).all()
             assert np.isfinite(vals[member.values]).all()
     # the φ4 row is Algorithm 2 on the counts of the same training tasks
-    counts = paper.training_counts(3, 2, domain=SMALL)
+    counts = paper.training_counts(3, 2, task_options=SMALL)
     direct = bfs.feature_importance(counts)
     np.testing.assert_allclose(
         ds["plugin"].sel(feature_set="phi4"), direct["delta"].sel(feature=list(bfs.FEATURES))
@@ -107,8 +112,8 @@ def test_fig3_layout_and_values():
 
 def test_online_layout_and_storage(online_serial):
     ds = online_serial
-    assert ds["returns"].dims == ("method", "run", "task", "phase")
-    assert ds["method"].values.tolist() == ["uniform", "full", "adaptive"]
+    assert ds["returns"].dims == ("learner", "run", "task", "phase")
+    assert ds["learner"].values.tolist() == ["uniform", "full", "adaptive"]
     assert ds["phase"].values.tolist() == ["start", "end"]
     assert ds["selected"].dims == ("run", "task", "feature")
     # ∏ K_f over the kept features: 4 terrain values per cell, 3 for Items
@@ -118,14 +123,14 @@ def test_online_layout_and_storage(online_serial):
     # before any task every learner explores uniformly with the same seed: same first task
     first = ds["returns"].sel(task=1)
     for m in ("full", "adaptive"):
-        np.testing.assert_array_equal(first.sel({"method": m}), first.sel({"method": "uniform"}))
+        np.testing.assert_array_equal(first.sel(learner=m), first.sel(learner="uniform"))
     f4, f5 = paper.fig4(**ONLINE), paper.fig5(**ONLINE)
     xr.testing.assert_identical(f4["returns"], ds["returns"])
     xr.testing.assert_identical(f5["selected"], ds["selected"])
 
 
 def test_plots_render(fig2_serial, online_serial):
-    fig3 = paper.fig3(training_policies=2, seed=1, domain=SMALL)
+    fig3 = paper.fig3(training_policies=2, seed=1, task_options=SMALL)
     axes = [
         plots.plot_fig2(fig2_serial),
         plots.plot_fig3(fig3),

@@ -24,7 +24,6 @@ from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_config
 from bayes_featsel.online_loop import run_online
 from bayes_featsel.rl import optimal_actions, q_learning, value_iteration
 
-CARD = {"x": 3, "y": 2, "z": 4, "w": 2}
 #: A small, fast online setting: 7×7 floors, 2 of 3 component types, few episodes.
 SMALL = {
     "features": "phi3",
@@ -33,9 +32,17 @@ SMALL = {
 }
 
 
-def tasks(n=3, n_states=400, relevant=("x", "z"), seed=0):
-    rng = np.random.default_rng(seed)
-    return [synthetic_policy(n_states, CARD, list(relevant), ties=0.2, seed=rng) for _ in range(n)]
+@pytest.fixture
+def tasks(card):
+    """``tasks(n, n_states, relevant, seed)``: n synthetic tasks' (observations, optimal)."""
+
+    def make(n=3, n_states=400, relevant=("x", "z"), seed=0):
+        rng = np.random.default_rng(seed)
+        return [
+            synthetic_policy(n_states, card, list(relevant), ties=0.2, seed=rng) for _ in range(n)
+        ]
+
+    return make
 
 
 # ------------------------------------------------------------------ against plain calls
@@ -49,7 +56,7 @@ def tasks(n=3, n_states=400, relevant=("x", "z"), seed=0):
         {"method": "evidence", "rule": "mean", "prior": 1.0},
     ],
 )
-def test_partial_fit_equals_plain_calls(params):
+def test_partial_fit_equals_plain_calls(params, tasks, card):
     sel = OnlineFeatureSelector(**params, table_prior=0.5)
     total = None
     options = {k: v for k, v in params.items() if k in ("method", "prior")}
@@ -58,7 +65,7 @@ def test_partial_fit_equals_plain_calls(params):
         one = bfs.count_actions(obs, opt)
         total = one if total is None else total + one
         np.testing.assert_array_equal(sel.counts_.values, total.values)
-        for f in CARD:
+        for f in card:
             assert sel.counts_[f].values.tolist() == total[f].values.tolist()
         expect = bfs.select_features(total, rule=params.get("rule", "mean"), **options)
         assert sel.selected_ == expect
@@ -75,24 +82,24 @@ def test_partial_fit_equals_plain_calls(params):
         # θ^t for the next task: the kept features' marginal counts (Algorithm 3, line 8)
         expect_theta = bfs.prior_table(bfs.keep(total, expect), obs, prior=0.5)
         np.testing.assert_array_equal(sel.prior_table(obs), expect_theta)
-        mask = np.array([f in expect for f in CARD])
+        mask = np.array([f in expect for f in card])
         np.testing.assert_array_equal(sel.get_support(), mask)
         np.testing.assert_array_equal(sel.get_support(indices=True), np.flatnonzero(mask))
     assert sel.counts_.attrs["n_policies"] == 3
 
 
-def test_selector_finds_the_relevant_features_and_full_prior():
+def test_selector_finds_the_relevant_features_and_full_prior(tasks, card):
     sel = OnlineFeatureSelector()
     for obs, opt in tasks(4, 600):
         sel.partial_fit(obs, opt)
     assert sel.selected_ == ["x", "z"]
     obs = tasks(1, 50, seed=9)[0][0]
-    full = sel.prior_table(obs, features=list(CARD))
+    full = sel.prior_table(obs, features=list(card))
     np.testing.assert_array_equal(full, bfs.prior_table(sel.counts_, obs))
     np.testing.assert_allclose(full.sum(1), 1.0)
 
 
-def test_prior_table_before_any_task():
+def test_prior_table_before_any_task(tasks):
     obs = tasks(1, 30)[0][0]
     sel = OnlineFeatureSelector()
     np.testing.assert_array_equal(sel.prior_table(obs, actions=4), np.full((30, 4), 0.25))
@@ -106,7 +113,7 @@ def test_prior_table_before_any_task():
         sel.prior_table(obs, actions=["a", "b"])
 
 
-def test_history_dims_and_coords():
+def test_history_dims_and_coords(tasks, card):
     sel = OnlineFeatureSelector(method="posterior")
     for obs, opt in tasks(3):
         sel.partial_fit(obs, opt)
@@ -116,12 +123,12 @@ def test_history_dims_and_coords():
     assert h["selected"].dtype == bool
     assert h["delta"].dims == h["delta_sd"].dims == ("task", "feature")
     assert h["task"].values.tolist() == [1, 2, 3]
-    assert h["feature"].values.tolist() == list(CARD)
+    assert h["feature"].values.tolist() == list(card)
     for name in ("n_configurations", "storage_fraction", "omega", "H_full"):
         assert h[name].dims == ("task",)
     for t in (1, 2, 3):
-        kept = [f for f in CARD if bool(h["selected"].sel(task=t, feature=f))]
-        assert int(h["n_configurations"].sel(task=t)) == int(np.prod([CARD[f] for f in kept]))
+        kept = [f for f in card if bool(h["selected"].sel(task=t, feature=f))]
+        assert int(h["n_configurations"].sel(task=t)) == int(np.prod([card[f] for f in kept]))
         omega = float(h["delta"].sel(task=t).mean())
         assert float(h["omega"].sel(task=t)) == pytest.approx(omega)
     assert h.attrs["n_configurations_full"] == 3 * 2 * 4 * 2
@@ -172,7 +179,7 @@ def test_storage_figure_four_of_ten_features():
 
 
 # ------------------------------------------------------------------ persistence
-def test_save_load_round_trip_exact(tmp_path):
+def test_save_load_round_trip_exact(tmp_path, tasks):
     params = {"method": "posterior", "model": "joint", "draws": 30, "seed": 5, "table_prior": 0.5}
     sel = OnlineFeatureSelector(**params)
     data = tasks(4)
@@ -239,7 +246,7 @@ def test_attrs_are_netcdf_friendly(tmp_path):
     assert not (tmp_path / "b.nc").exists()
 
 
-def test_failing_write_leaves_previous_file_intact(tmp_path, monkeypatch):
+def test_failing_write_leaves_previous_file_intact(tmp_path, monkeypatch, tasks):
     path = tmp_path / "sel.nc"
     first = OnlineFeatureSelector().partial_fit(*tasks(1)[0])
     first.save(path)
@@ -281,7 +288,7 @@ def test_failing_write_leaves_previous_file_intact(tmp_path, monkeypatch):
         ({"draws": -1, "method": "posterior"}, ValueError, "draws"),
     ],
 )
-def test_bad_parameters_fail_in_partial_fit(params, error, match):
+def test_bad_parameters_fail_in_partial_fit(params, error, match, tasks):
     sel = OnlineFeatureSelector(**params)  # stored unchanged, validated when fitting
     assert all(getattr(sel, k) is v for k, v in params.items())
     with pytest.raises(error, match=match):
@@ -289,7 +296,7 @@ def test_bad_parameters_fail_in_partial_fit(params, error, match):
     assert not sel.is_fitted
 
 
-def test_bad_input_leaves_state_unchanged():
+def test_bad_input_leaves_state_unchanged(tasks):
     sel = OnlineFeatureSelector()
     with pytest.raises(NotFittedError, match="partial_fit"):
         sel.get_support()
@@ -322,12 +329,12 @@ def test_bad_input_leaves_state_unchanged():
     [
         ({"n_tasks": -1}, ValueError, "n_tasks"),
         ({"n_tasks": 1.5}, TypeError, "n_tasks"),
-        ({"methods": "bogus"}, ValueError, "methods"),
-        ({"methods": ["full", "full"]}, ValueError, "methods"),
+        ({"learners": "bogus"}, ValueError, "learners"),
+        ({"learners": ["full", "full"]}, ValueError, "learners"),
         ({"policy": "random"}, ValueError, "policy"),
         ({"states": "some"}, ValueError, "states"),
         ({"ties": "some"}, ValueError, "ties"),
-        ({"methods": [["full"]]}, ValueError, "methods"),
+        ({"learners": [["full"]]}, ValueError, "learners"),
         ({"features": 3}, TypeError, "features"),
         ({"checkpoint": 3}, TypeError, "checkpoint"),
         ({"episodes": 0}, ValueError, "episodes"),
@@ -350,7 +357,7 @@ def test_run_online_bad_input(kwargs, error, match):
 # ------------------------------------------------------------------ the online loop
 def test_run_online_is_algorithm_3():
     """run_online against the loop written out with plain calls of the RL and core layers."""
-    run = run_online(4, seed=11, methods=["uniform", "adaptive"], **SMALL)
+    run = run_online(4, seed=11, learners=["uniform", "adaptive"], **SMALL)
     feats = FEATURE_SETS["phi3"]
     rng = np.random.default_rng(11)
     rng.integers(2**63)  # the selector's seed
@@ -367,19 +374,19 @@ def test_run_online_is_algorithm_3():
         selected = bfs.select_features(counts)
         res = run.results.sel(task=t)
         np.testing.assert_array_equal(
-            res["episode_returns"].sel({"method": "adaptive"}), adaptive.returns
+            res["episode_returns"].sel(learner="adaptive"), adaptive.returns
         )
         np.testing.assert_array_equal(
-            res["episode_returns"].sel({"method": "uniform"}), uniform.returns
+            res["episode_returns"].sel(learner="uniform"), uniform.returns
         )
         np.testing.assert_array_equal(
-            res["returns"].sel({"method": "adaptive"}), adaptive.returns[[0, -1]]
+            res["returns"].sel(learner="adaptive"), adaptive.returns[[0, -1]]
         )
         assert run.history["selected"].sel(task=t).values.tolist() == [
             f in selected for f in feats
         ]
     np.testing.assert_array_equal(run.selector.counts_.values, counts.values)
-    assert run.results["returns"].dims == ("task", "method", "phase")
+    assert run.results["returns"].dims == ("task", "learner", "phase")
     assert run.results["phase"].values.tolist() == ["start", "end"]
     assert run.results["episode_number"].values.tolist() == [1, 4]
     merged = run.to_dataset()
@@ -387,7 +394,7 @@ def test_run_online_is_algorithm_3():
 
 
 def test_run_online_counts_the_learned_policy_at_updated_states():
-    run = run_online(3, seed=3, policy="qlearning", methods=["full", "uniform"], **SMALL)
+    run = run_online(3, seed=3, policy="qlearning", learners=["full", "uniform"], **SMALL)
     feats = FEATURE_SETS["phi3"]
     rng = np.random.default_rng(3)
     rng.integers(2**63)

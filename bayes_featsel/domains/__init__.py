@@ -9,6 +9,7 @@ from __future__ import annotations
 from bayes_featsel.domains.env import ENV_ID, FactoryEnv, register
 from bayes_featsel.domains.factory import (
     ACTIONS,
+    DIAGONALS,
     FEATURE_SETS,
     FEATURES,
     ITEMS,
@@ -33,6 +34,7 @@ from bayes_featsel.domains.layout import (
 
 __all__ = [
     "ACTIONS",
+    "DIAGONALS",
     "ENV_ID",
     "FEATURES",
     "FEATURE_SETS",

@@ -38,6 +38,7 @@ from bayes_featsel.domains.layout import (
 __all__ = [
     "ACTIONS",
     "FEATURES",
+    "DIAGONALS",
     "FEATURE_SETS",
     "ITEMS",
     "REWARDS",
@@ -83,6 +84,10 @@ FEATURE_SETS: dict[str, list[str]] = {
     "phi4": list(FEATURES),
 }
 
+#: The four diagonal neighbours of the robot (in φ4, not in φ2 or φ3; Fig. 3 finds them least
+#: important).
+DIAGONALS: tuple[str, ...] = ("PosUL", "PosUR", "PosDL", "PosDR")
+
 #: Definitions of the ternary ``Items`` flag → its value labels.  The paper calls it "a ternary
 #: flag indicating whether any items need to be procured or assembled", which admits several
 #: readings; n_needed counts required components still ``needed``, n_held those ``procured``
@@ -92,10 +97,12 @@ FEATURE_SETS: dict[str, list[str]] = {
 #:     ``assemble`` when n_needed = 0 (only assemblies remain), ``both`` otherwise.  All three
 #:     values occur in non-terminal states whenever a task has ≥ 2 components.  Terminal
 #:     states (nothing left) read ``assemble``; they are never counted.
+#:
 #: ``"next"``: ``assemble`` when something is held (an assembly can be done next), else
 #:     ``procure``; ``done`` at terminal states only, so just two values occur where counts
 #:     are taken.  The most literal reading ("either a procurement or an assembly is required
 #:     next", Section V-B).
+#:
 #: ``"holding"``: how many components are held: ``none``, ``one``, ``several`` (≥ 2).
 ITEMS: dict[str, tuple[str, ...]] = {
     "stage": ("procure", "assemble", "both"),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from bayes_featsel.experiments.paper import (
-    METHODS,
+    LEARNERS,
     PRIORS,
     SCALES,
     fig2,
@@ -20,7 +20,7 @@ from bayes_featsel.experiments.summary import claims, render_summary
 
 __all__ = [
     "CONFIGS",
-    "METHODS",
+    "LEARNERS",
     "PRIORS",
     "SCALES",
     "Executor",

@@ -3,9 +3,11 @@
 Every experiment is a set of independent runs; run ``r`` gets its own integer seed from
 ``np.random.SeedSequence(seed).spawn(runs)``, and the runs go through an
 :class:`~bayes_featsel.experiments.runner.Executor` (serial, local processes or dask), so the
-results depend on the seed only.  The policy counted from a solved task is its exact optimal
+results depend on the seed only.  Each run returns a small Dataset, and the runs are joined
+with ``xr.concat(..., dim="run")``.  The policy counted from a solved task is its exact optimal
 policy (value iteration: a learner that converged) at every non-terminal state unless an
-experiment says otherwise (``counted=`` / ``states=``).
+experiment says otherwise (``policy=`` / ``states=``).  ``task_options`` are the options of
+:func:`~bayes_featsel.domains.sample_task` (the factory's grid, walls, component types, Items).
 """
 
 from __future__ import annotations
@@ -16,17 +18,17 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_int
+from bayes_featsel._checks import check_choice, check_int
 from bayes_featsel.counts import keep
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task, sample_tasks
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
-from bayes_featsel.multitask import policy_counts, task_prior
-from bayes_featsel.online_loop import METHODS
+from bayes_featsel.multitask import POLICIES, policy_counts, task_prior
+from bayes_featsel.online_loop import LEARNERS
 from bayes_featsel.rl import q_learning
 from bayes_featsel.selection import feature_importance
 
 __all__ = [
-    "METHODS",
+    "LEARNERS",
     "PRIORS",
     "SCALES",
     "fig2",
@@ -55,7 +57,7 @@ def training_counts(
     n_policies: int,
     seed: int | np.random.Generator | None,
     *,
-    domain: Mapping[str, Any] | None = None,
+    task_options: Mapping[str, Any] | None = None,
     states: str = "all",
 ) -> xr.DataArray:
     """α over all ten features (φ4) from the optimal policies of ``n_policies`` random tasks.
@@ -63,8 +65,7 @@ def training_counts(
     Every smaller feature set's counts are a named sum of these (``keep``), which equals
     counting that set directly.
     """
-    domain = dict(domain or {})
-    tasks = sample_tasks(n_policies, seed, **domain)
+    tasks = sample_tasks(n_policies, seed, **dict(task_options or {}))
     return policy_counts(tasks, "phi4", states=states)
 
 
@@ -73,21 +74,27 @@ def _fig2_run(
     seed: int,
     training_policies: int,
     episodes: int,
-    domain: Mapping[str, Any],
+    task_options: Mapping[str, Any],
     q_options: Mapping[str, Any],
     states: str,
-) -> dict[str, np.ndarray]:
+) -> xr.Dataset:
     rng = np.random.default_rng(seed)
-    counts = training_counts(training_policies, rng, domain=domain, states=states)
-    test = sample_task(rng, **domain)
+    counts = training_counts(training_policies, rng, task_options=task_options, states=states)
+    test = sample_task(rng, **task_options)
     q_seed = int(rng.integers(2**63))
-    out = {}
+    learned = []
     for name in PRIORS:
         theta = None if name == "uniform" else task_prior(keep(counts, FEATURE_SETS[name]), test)
         # the same seed for every prior: common random numbers sharpen the comparison
-        res = q_learning(test, episodes, prior=theta, seed=q_seed, **q_options)
-        out[name] = np.stack([res.returns, res.steps.astype(float)])
-    return out
+        learned.append(q_learning(test, episodes, prior=theta, seed=q_seed, **q_options))
+    dims = ("prior", "episode")
+    return xr.Dataset(
+        {
+            "returns": (dims, np.stack([r.returns for r in learned])),
+            "steps": (dims, np.stack([r.steps for r in learned]).astype(np.int64)),
+        },
+        coords={"prior": list(PRIORS), "episode": np.arange(1, episodes + 1)},
+    )
 
 
 def fig2(
@@ -96,7 +103,7 @@ def fig2(
     training_policies: int = 80,
     episodes: int = 100,
     seed: int | None = 0,
-    domain: Mapping[str, Any] | None = None,
+    task_options: Mapping[str, Any] | None = None,
     q_options: Mapping[str, Any] | None = None,
     states: str = "all",
     executor: Executor | None = None,
@@ -114,7 +121,7 @@ def fig2(
         Independent runs (paper 10), training policies (paper 80), episodes per task.
     seed : int, optional
         Root seed.
-    domain : Mapping, optional
+    task_options : Mapping, optional
         Options of :func:`~bayes_featsel.domains.sample_task` (``shape``, ``wall_density``,
         ``n_types``, ``items``, ...).
     q_options : Mapping, optional
@@ -132,27 +139,16 @@ def fig2(
     runs = check_int(runs, "runs", 1)
     training_policies = check_int(training_policies, "training_policies", 0)
     episodes = check_int(episodes, "episodes", 1)
-    domain = dict(domain or {})
+    task_options = dict(task_options or {})
     q_options = dict(q_options or {})
     seeds = spawn_seeds(seed, runs)
     jobs = [
         {"seed": s, "training_policies": training_policies, "episodes": episodes,
-         "domain": domain, "q_options": q_options, "states": states}
+         "task_options": task_options, "q_options": q_options, "states": states}
         for s in seeds
     ]  # fmt: skip
     results = (executor or _serial()).map(_fig2_run, jobs, desc="fig2 runs")
-    data = np.stack([np.stack([r[p] for r in results]) for p in PRIORS])  # prior, run, 2, ep
-    ds = xr.Dataset(
-        {
-            "returns": (("prior", "run", "episode"), data[:, :, 0]),
-            "steps": (("prior", "run", "episode"), data[:, :, 1].astype(np.int64)),
-        },
-        coords={
-            "prior": list(PRIORS),
-            "run": np.arange(runs),
-            "episode": np.arange(1, episodes + 1),
-        },
-    )
+    ds = _concat_runs(results).transpose("prior", "run", "episode")
     ds["returns"].attrs = {"long_name": "undiscounted return per episode"}
     ds.attrs = {
         "figure": "fig2",
@@ -160,17 +156,22 @@ def fig2(
         "seed": -1 if seed is None else seed,
         "counted_policy": "optimal (value iteration)",
         "counted_states": states,
-        "domain": repr(domain),
+        "task_options": repr(task_options),
         "q_options": repr(q_options),
     }
     return ds
+
+
+def _concat_runs(results: list[xr.Dataset]) -> xr.Dataset:
+    """Join the runs' Datasets along a new ``run`` dim (coord 0, 1, ...)."""
+    return xr.concat(results, dim="run").assign_coords(run=np.arange(len(results)))
 
 
 def fig3(
     *,
     training_policies: int = 80,
     seed: int | None = 0,
-    domain: Mapping[str, Any] | None = None,
+    task_options: Mapping[str, Any] | None = None,
     states: str = "all",
     prior: float = 0.5,
 ) -> xr.Dataset:
@@ -182,7 +183,7 @@ def fig3(
         Optimal policies of random tasks counted into α (paper 80).
     seed : int, optional
         Seed of the tasks.
-    domain : Mapping, optional
+    task_options : Mapping, optional
         Options of :func:`~bayes_featsel.domains.sample_task`.
     states : {"all", "visited"}
         Which states are counted.
@@ -197,30 +198,30 @@ def fig3(
         feature is in the set; other cells are NaN), ``selected`` (Algorithm 2, ω = mean).
     """
     training_policies = check_int(training_policies, "training_policies", 1)
-    counts = training_counts(training_policies, seed, domain=domain, states=states)
+    task_options = dict(task_options or {})
+    counts = training_counts(training_policies, seed, task_options=task_options, states=states)
     sets = ["phi1", "phi2", "phi3", "phi4"]
-    shape = (len(sets), len(FEATURES))
-    out = {k: np.full(shape, np.nan) for k in ("plugin", "posterior", "posterior_sd")}
-    member = np.zeros(shape, dtype=bool)
-    selected = np.zeros(shape, dtype=bool)
-    for i, name in enumerate(sets):
+    per_set = []
+    for name in sets:
         sub = keep(counts, FEATURE_SETS[name])
         plug = feature_importance(sub)
         post = feature_importance(sub, method="posterior", prior=prior)
-        omega = float(plug["delta"].mean())
-        for f in FEATURE_SETS[name]:
-            j = FEATURES.index(f)
-            member[i, j] = True
-            out["plugin"][i, j] = float(plug["delta"].sel(feature=f))
-            out["posterior"][i, j] = float(post["delta"].sel(feature=f))
-            out["posterior_sd"][i, j] = float(post["delta_sd"].sel(feature=f))
-            selected[i, j] = out["plugin"][i, j] >= omega
-    dims = ("feature_set", "feature")
-    ds = xr.Dataset(
-        {k: (dims, v) for k, v in out.items()} | {"member": (dims, member),
-                                                 "selected": (dims, selected)},
-        coords={"feature_set": sets, "feature": list(FEATURES)},
-    )  # fmt: skip
+        per_set.append(
+            xr.Dataset(
+                {
+                    "plugin": plug["delta"],
+                    "posterior": post["delta"],
+                    "posterior_sd": post["delta_sd"],
+                    "selected": plug["delta"] >= plug["delta"].mean(),  # Algorithm 2, ω = mean
+                }
+            )
+        )
+    # outer join over the features: a feature outside a set is NaN there
+    ds = xr.concat(per_set, dim="feature_set", join="outer").assign_coords(feature_set=sets)
+    ds = ds.reindex(feature=list(FEATURES)).drop_attrs()
+    ds["member"] = ds["plugin"].notnull()
+    ds["selected"] = ds["selected"].fillna(False).astype(bool)
+    ds = ds[["plugin", "posterior", "posterior_sd", "member", "selected"]]
     ds["plugin"].attrs = {"long_name": "plug-in Δ_f (Eq. 5)", "units": "bits"}
     ds["posterior"].attrs = {"long_name": "posterior mean Δ_f (per-context)", "units": "bits"}
     ds["posterior_sd"].attrs = {"long_name": "posterior sd of Δ_f", "units": "bits"}
@@ -231,7 +232,7 @@ def fig3(
         "prior": prior,
         "counted_policy": "optimal (value iteration)",
         "counted_states": states,
-        "domain": repr(dict(domain or {})),
+        "task_options": repr(task_options),
         "n_observed_contexts": int((counts.sum("action") > 0).sum()),
     }
     return ds
@@ -242,26 +243,28 @@ def _online_run(
     seed: int,
     tasks: int,
     episodes: int,
-    domain: Mapping[str, Any],
+    task_options: Mapping[str, Any],
     q_options: Mapping[str, Any],
     selector: Mapping[str, Any],
-    counted: str,
+    policy: str,
     states: str,
-) -> dict[str, np.ndarray]:
+) -> xr.Dataset:
     from bayes_featsel.online import OnlineFeatureSelector
     from bayes_featsel.online_loop import run_online
 
     run = run_online(
-        tasks, seed=seed, selector=OnlineFeatureSelector(**selector), methods=METHODS,
-        policy=counted, states=states, episodes=episodes, task_options=domain,
+        tasks, seed=seed, selector=OnlineFeatureSelector(**selector), learners=LEARNERS,
+        policy=policy, states=states, episodes=episodes, task_options=task_options,
         learning_options=q_options,
     )  # fmt: skip
     history = run.selector.history_
-    return {
-        "returns": run.results["returns"].transpose("method", "task", "phase").values,
-        "selected": history["selected"].sel(feature=list(FEATURES)).values,
-        "n_configurations": history["n_configurations"].values,
-    }
+    return xr.Dataset(
+        {
+            "returns": run.results["returns"].reset_coords(drop=True),
+            "selected": history["selected"].sel(feature=list(FEATURES)),
+            "n_configurations": history["n_configurations"],
+        }
+    ).drop_attrs()
 
 
 def online(
@@ -270,10 +273,10 @@ def online(
     tasks: int = 30,
     episodes: int = 30,
     seed: int | None = 0,
-    domain: Mapping[str, Any] | None = None,
+    task_options: Mapping[str, Any] | None = None,
     q_options: Mapping[str, Any] | None = None,
     selector: Mapping[str, Any] | None = None,
-    counted: str = "optimal",
+    policy: str = "optimal",
     states: str = "all",
     executor: Executor | None = None,
 ) -> xr.Dataset:
@@ -293,12 +296,12 @@ def online(
         paper reports the 1st and the 30th).
     seed : int, optional
         Root seed.
-    domain, q_options : Mapping, optional
+    task_options, q_options : Mapping, optional
         Options of ``sample_task`` and ``q_learning``.
     selector : Mapping, optional
         Options of :class:`~bayes_featsel.online.OnlineFeatureSelector` (default: the
         paper's ω = mean plug-in Δ_f).
-    counted : {"optimal", "qlearning"}
+    policy : {"optimal", "qlearning"}
         Which policy of a solved task is counted: its optimal policy (value iteration), or
         the adaptive learner's greedy policy at the states whose Q-values it updated.
     states : {"all", "visited"}
@@ -309,53 +312,36 @@ def online(
     Returns
     -------
     xr.Dataset
-        ``returns`` (``method``, ``run``, ``task``, ``phase``) with phase ``start`` (first
+        ``returns`` (``learner``, ``run``, ``task``, ``phase``) with phase ``start`` (first
         episode) and ``end`` (last episode); ``selected`` (``run``, ``task``, ``feature``)
         after each task; ``n_configurations`` (``run``, ``task``): ∏K_f of the kept features.
     """
-    if counted not in ("optimal", "qlearning"):
-        raise ValueError(f"counted must be 'optimal' or 'qlearning', got {counted!r}")
+    check_choice(policy, "policy", POLICIES)
     runs = check_int(runs, "runs", 1)
     tasks = check_int(tasks, "tasks", 1)
     episodes = check_int(episodes, "episodes", 1)
-    domain = dict(domain or {})
+    task_options = dict(task_options or {})
     q_options = dict(q_options or {})
     selector = dict(selector or {})
     jobs = [
-        {"seed": s, "tasks": tasks, "episodes": episodes, "domain": domain,
-         "q_options": q_options, "selector": selector, "counted": counted, "states": states}
+        {"seed": s, "tasks": tasks, "episodes": episodes, "task_options": task_options,
+         "q_options": q_options, "selector": selector, "policy": policy, "states": states}
         for s in spawn_seeds(seed, runs)
     ]  # fmt: skip
     results = (executor or _serial()).map(_online_run, jobs, desc="online runs")
-    ds = xr.Dataset(
-        {
-            "returns": (
-                ("method", "run", "task", "phase"),
-                np.stack([r["returns"] for r in results], axis=1),
-            ),
-            "selected": (("run", "task", "feature"), np.stack([r["selected"] for r in results])),
-            "n_configurations": (
-                ("run", "task"),
-                np.stack([r["n_configurations"] for r in results]),
-            ),
-        },
-        coords={
-            "method": list(METHODS),
-            "run": np.arange(runs),
-            "task": np.arange(1, tasks + 1),
-            "phase": ["start", "end"],
-            "feature": list(FEATURES),
-        },
-    )
+    ds = _concat_runs(results)
+    ds["returns"] = ds["returns"].transpose("learner", "run", "task", "phase")
+    ds["selected"] = ds["selected"].transpose("run", "task", "feature")
+    ds["n_configurations"] = ds["n_configurations"].transpose("run", "task")
     ds["returns"].attrs = {"long_name": "undiscounted return", "episodes_per_task": episodes}
     ds.attrs = {
         "seed": -1 if seed is None else seed,
         "episodes_per_task": episodes,
-        "counted_policy": "optimal (value iteration)" if counted == "optimal"
+        "counted_policy": "optimal (value iteration)" if policy == "optimal"
         else "Q-learned greedy policy at updated states (adaptive learner)",
         "counted_states": states,
         "selector": repr(selector or {"rule": "mean", "method": "plugin"}),
-        "domain": repr(domain),
+        "task_options": repr(task_options),
         "q_options": repr(q_options),
     }  # fmt: skip
     return ds

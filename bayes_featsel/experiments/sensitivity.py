@@ -15,13 +15,13 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_int
-from bayes_featsel.domains import FEATURE_SETS, FEATURES
+from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.selection import select_features
 
 __all__ = ["CONFIGS", "render_sensitivity", "sensitivity"]
 
-#: name → (domain options of ``sample_task``, counting options of ``run_online``).
+#: name → (task options of ``sample_task``, counting options of ``run_online``).
 CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     "default": ({}, {}),
     "walls 10 %": ({"wall_density": 0.1}, {}),
@@ -41,14 +41,15 @@ CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
 
 
 def _selection_run(
-    *, seed: int, tasks: int, domain: Mapping[str, Any], counting: Mapping[str, Any]
+    *, seed: int, tasks: int, task_options: Mapping[str, Any], counting: Mapping[str, Any]
 ) -> dict[str, np.ndarray]:
     from bayes_featsel.online_loop import run_online
 
     # selection only needs the counted optimal policies: one plain ε-greedy episode per task
     # is the cheapest learner run_online accepts
     run = run_online(
-        tasks, seed=seed, methods="uniform", episodes=1, task_options=dict(domain), **counting
+        tasks, seed=seed, learners="uniform", episodes=1, task_options=dict(task_options),
+        **counting,
     )
     sel = run.selector
     last = sel.history_.isel(task=-1)
@@ -97,7 +98,7 @@ def sensitivity(
     tasks = check_int(tasks, "tasks", 1)
     run_seeds = spawn_seeds(seed, seeds)
     jobs = [
-        {"seed": s, "tasks": tasks, "domain": dom, "counting": cnt}
+        {"seed": s, "tasks": tasks, "task_options": dom, "counting": cnt}
         for dom, cnt in configs.values()
         for s in run_seeds
     ]
@@ -147,7 +148,7 @@ def render_sensitivity(ds: xr.Dataset) -> str:
         # ω = 0 only when every Δ_f is 0: report the ratio as 0 there rather than inf/NaN
         omega = sub["omega"].where(sub["omega"] > 0)
         ratio = (sub["delta"] / omega).fillna(0.0).mean("seed")
-        diag = ratio.sel(feature=["PosUL", "PosUR", "PosDL", "PosDR"]).max()
+        diag = ratio.sel(feature=list(DIAGONALS)).max()
         lines.append(
             f"| {cfg} | {exact}/{n} | {top4}/{n} | {sel.sum(axis=1).mean():.1f} | "
             f"{float(ratio.sel(feature='PosMM')):.2f} | {float(ratio.sel(feature='Items')):.2f}"

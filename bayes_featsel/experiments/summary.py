@@ -7,12 +7,11 @@ from collections.abc import Mapping
 import numpy as np
 import xarray as xr
 
-from bayes_featsel.domains import FEATURE_SETS, FEATURES
+from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES
 
 __all__ = ["claims", "render_summary"]
 
 NSEW = FEATURE_SETS["phi2"]
-DIAGONALS = ["PosUL", "PosUR", "PosDL", "PosDR"]
 FULL_CONFIGURATIONS = 4**9 * 3
 
 
@@ -63,7 +62,7 @@ def _fig3_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
     plug = ds["plugin"]
     phi4 = plug.sel(feature_set="phi4").to_series().sort_values(ascending=False)
     top4 = list(phi4.index[:4])
-    diag_max = phi4[DIAGONALS].max()
+    diag_max = phi4[list(DIAGONALS)].max()
     nsew_min = phi4[NSEW].min()
     order = ", ".join(f"{f} {v:.4f}" for f, v in phi4.items())
     kept = [f for f in FEATURES if bool(ds["selected"].sel(feature_set="phi4", feature=f))]

@@ -139,7 +139,7 @@ def value_iteration(
     gamma : float, default 0.99
         Discount factor γ, in [0, 1).
     tol : float, default 1e-10
-        Stop when max |ΔV| ≤ tol.
+        Stop when max ``|ΔV|`` ≤ tol.
     max_iter : int, default 100000
         Most sweeps; a ``RuntimeWarning`` says when they ran out first.
 
