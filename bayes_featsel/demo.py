@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bayes_featsel._checks import check_int, check_seed
+from bayes_featsel._shared import check_draws
 from bayes_featsel.datasets import synthetic_counts
 from bayes_featsel.selection import feature_importance, select_features
 
@@ -17,9 +19,9 @@ def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
     Parameters
     ----------
     n_states : int
-        Number of synthetic states counted.
+        Number of synthetic states counted (>= 1).
     draws : int
-        Posterior draws behind the 94 % HDI.
+        Posterior draws behind the 94 % HDI (0: no draws and no HDI; else >= 2).
     seed : int
         Seed of the data and the draws.
 
@@ -28,7 +30,9 @@ def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
     str
         The report, also printed by ``python -m bayes_featsel demo``.
     """
-    rng = np.random.default_rng(seed)
+    n_states = check_int(n_states, "n_states", 1)
+    draws = check_draws(draws)
+    rng = check_seed(seed, "seed")
     counts = synthetic_counts(
         n_states, DEMO_FEATURES, ["north", "east"], n_actions=6, noise=0.15, ties=0.1, seed=rng
     )
@@ -45,10 +49,14 @@ def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
     order = np.argsort(-post["delta"].values)
     for j in order:
         f = post.feature.values[j]
-        lo, hi = post["delta_hdi"].values[j]
+        if "delta_hdi" in post:
+            lo, hi = post["delta_hdi"].values[j]
+            interval = f"[{lo:7.4f}, {hi:7.4f}]"
+        else:
+            interval = f"{'(no draws)':>18}"
         lines.append(
             f"{f:>8} {plug['delta'].values[j]:10.4f} {post['delta'].values[j]:12.4f} "
-            f"{post['delta_sd'].values[j]:7.4f} [{lo:7.4f}, {hi:7.4f}] "
+            f"{post['delta_sd'].values[j]:7.4f} {interval} "
             f"{ev['delta'].values[j]:9.1f}"
         )
     lines += [

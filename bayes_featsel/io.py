@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_int
+from bayes_featsel._checks import check_choice, check_int
 
 __all__ = [
     "ENGINE",
@@ -81,6 +81,53 @@ def to_json(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [to_json(v) for v in value]
     return value
+
+
+def params_to_json(params: Mapping[str, Any], *, generators: str = "state") -> dict[str, Any]:
+    """Parameters (e.g. a selector's or a run's settings) as plain JSON types, one encoder.
+
+    Parameters
+    ----------
+    params : Mapping[str, Any]
+        Values: JSON types, numpy scalars and arrays, nested mappings and sequences, an
+        ``xr.DataArray`` (stored as ``{"__dataarray__": its to_dict}``) or a
+        ``np.random.Generator``.
+    generators : {"state", "name"}
+        A Generator becomes ``{"__generator__": its JSON state}`` (so that it can be rebuilt:
+        a saved selector), or the string ``"generator"`` (a run's settings, where a generator's
+        state is not a setting to compare).
+
+    Returns
+    -------
+    dict
+        Plain JSON types only (tuples become lists), so that two settings compare equal
+        exactly when their JSON texts do.  :func:`params_from_json` inverts it.
+    """
+    check_choice(generators, "generators", ("state", "name"))
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        if isinstance(value, np.random.Generator):
+            value = {"__generator__": generator_state(value)} if generators == "state" else (
+                "generator"
+            )
+        elif isinstance(value, xr.DataArray):
+            value = {"__dataarray__": value.to_dict(data="list")}
+        out[str(key)] = to_json(value)
+    try:
+        return json.loads(json.dumps(out))
+    except TypeError as err:
+        raise TypeError(f"parameters are not JSON-serialisable: {err}") from err
+
+
+def params_from_json(params: Mapping[str, Any]) -> dict[str, Any]:
+    """Invert :func:`params_to_json`: tagged Generators and DataArrays are rebuilt."""
+    out = dict(params)
+    for key, value in out.items():
+        if isinstance(value, dict) and "__generator__" in value:
+            out[key] = generator_from_state(value["__generator__"])
+        elif isinstance(value, dict) and "__dataarray__" in value:
+            out[key] = xr.DataArray.from_dict(value["__dataarray__"])
+    return out
 
 
 def encode_attrs(attrs: Mapping[str, Any], name: str = "attrs") -> dict[str, Any]:

@@ -83,30 +83,6 @@ def n_configurations(
     return math.prod(int(counts.sizes[f]) for f in features)
 
 
-def _params_json(params: Mapping[str, Any]) -> str:
-    """The constructor parameters as JSON (a Generator seed as its state, a DataArray tagged)."""
-    out: dict[str, Any] = {}
-    for key, value in params.items():
-        if isinstance(value, np.random.Generator):
-            value = {"__generator__": io.generator_state(value)}
-        elif isinstance(value, xr.DataArray):
-            value = {"__dataarray__": io.to_json(value.to_dict(data="list"))}
-        out[key] = io.to_json(value)
-    try:
-        return json.dumps(out)
-    except TypeError as err:
-        raise TypeError(f"selector parameters are not serialisable: {err}") from err
-
-
-def _params_from_json(text: str) -> dict[str, Any]:
-    out = json.loads(text)
-    for key, value in out.items():
-        if isinstance(value, dict) and "__generator__" in value:
-            out[key] = io.generator_from_state(value["__generator__"])
-        elif isinstance(value, dict) and "__dataarray__" in value:
-            out[key] = xr.DataArray.from_dict(value["__dataarray__"])
-    return out
-
 
 class OnlineFeatureSelector:
     r"""Select observation features online from many tasks' policies (Algorithm 3).
@@ -285,15 +261,15 @@ class OnlineFeatureSelector:
         options = self._importance_options()
         self._check_seed()
         fitted = self.is_fitted
+        if not np.any(np.asarray(getattr(optimal, "values", optimal))):
+            raise ValueError(
+                "optimal: no action is optimal at any state of this task, so it adds nothing "
+                "to θ_full (are all rows all False?)"
+            )
         if fitted:
             counts = count_actions(observations, optimal, values=values, counts=self.counts_)
         else:
             counts = count_actions(observations, optimal, values=values)
-        if not counts.sum() > 0:
-            raise ValueError(
-                "optimal: no action is optimal at any counted state, so there is nothing to "
-                "select from (are all rows all False?)"
-            )
         if fitted:
             rng = self.rng_
         else:
@@ -484,7 +460,7 @@ class OnlineFeatureSelector:
         attrs: dict[str, Any] = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
-            "params": _params_json(self.get_params()),
+            "params": json.dumps(io.params_to_json(self.get_params())),
             "n_tasks": np.int64(self.n_tasks_ if self.is_fitted else 0),
         }
         if self.is_fitted:
@@ -505,7 +481,7 @@ class OnlineFeatureSelector:
             raise ValueError(f"no selector group {key!r} in the file; groups: {sorted(groups)}")
         attrs = groups[key].attrs
         io.check_format(attrs, FORMAT, FORMAT_VERSION, f"group {key!r}")
-        selector = cls(**_params_from_json(attrs["params"]))
+        selector = cls(**io.params_from_json(json.loads(attrs["params"])))
         if int(attrs["n_tasks"]) == 0:
             return selector
         counts = groups[f"{key}/counts"]["counts"]

@@ -124,7 +124,7 @@ def _options(options: Any, name: str, reserved: Sequence[str] = ()) -> dict[str,
 def _run_params(**params: Any) -> dict[str, Any]:
     """The settings that define a run, as plain JSON (compared when resuming)."""
     try:
-        return json.loads(json.dumps(io.to_json(params)))
+        return io.params_to_json(params, generators="name")
     except TypeError as err:
         raise TypeError(
             f"checkpoint: the run's settings must be JSON-serialisable to be checkpointed ({err})"
@@ -333,7 +333,7 @@ def run_online(
             seed=seed_param, features=feats, learners=learners, policy=policy, states=states,
             ties=ties, episodes=episodes, later_episode=later, gamma=gamma, atol=atol,
             task_options=task_options, learning_options=learning_options,
-            selector=_selector_params(template),
+            selector=io.params_to_json(template, generators="name"),
         )  # fmt: skip
 
     if path is not None and path.exists():
@@ -396,22 +396,6 @@ def run_online(
             callback(run)
     return OnlineRun(sel, results, rng)
 
-
-def _selector_params(params: Mapping[str, Any]) -> dict[str, Any]:
-    """The template's parameters as plain JSON types, for comparing runs.
-
-    A Generator seed becomes ``"generator"`` (its state is not a setting); a DataArray
-    (a ``prior`` or ``table_prior`` over ``action``) becomes its tagged ``to_dict``, which
-    ``io.to_json`` alone cannot convert.
-    """
-    out: dict[str, Any] = {}
-    for key, value in params.items():
-        if isinstance(value, np.random.Generator):
-            value = "generator"
-        elif isinstance(value, xr.DataArray):
-            value = {"__dataarray__": value.to_dict(data="list")}
-        out[key] = value
-    return io.to_json(out)
 
 
 def _exploration_prior(

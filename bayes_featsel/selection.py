@@ -161,11 +161,10 @@ def feature_importance(
         if model == "joint":
             data["delta_sd"] = ("feature", draws_delta.std(axis=0, ddof=1))
         data["delta_draws"] = (("chain", "draw", "feature"), draws_delta[None])
-        data["delta_hdi"] = (("feature", "hdi"), tables.hdi(draws_delta, hdi_prob))
     out = xr.Dataset(data, coords={"feature": list(fdims)})
     if n_draws:
-        out = out.assign_coords(chain=[0], draw=np.arange(n_draws), hdi=["lower", "higher"])
-        out["delta_hdi"].attrs["hdi_prob"] = float(hdi_prob)
+        out = out.assign_coords(chain=[0], draw=np.arange(n_draws))
+        out["delta_hdi"] = _hdi(out["delta_draws"], hdi_prob)
     out.attrs = {
         "H_full": float(full / ln_base),
         "method": method,
@@ -174,6 +173,25 @@ def feature_importance(
         "units": "nats (log Bayes factor)" if method == "evidence" else units(base),
     }
     return out
+
+
+def _hdi(draws: xr.DataArray, hdi_prob: float) -> xr.DataArray:
+    """``arviz.hdi`` over (chain, draw): dims (feature, hdi), ``hdi_prob`` in attrs.
+
+    arviz is imported here, on the first call with draws (a few seconds once); its
+    computation is as fast as a copy of its algorithm (measured: 1000 draws × 26 features,
+    about 1 ms either way; 10⁵ × 10, 12 ms against 24 ms for the copy).
+    """
+    import warnings
+
+    with warnings.catch_warnings():  # arviz 0.23 announces its 1.0 refactor on import
+        warnings.simplefilter("ignore", FutureWarning)
+        import arviz as az
+
+    interval = az.hdi(xr.Dataset({"delta": draws}), hdi_prob=hdi_prob)["delta"]
+    interval = interval.transpose("feature", "hdi").drop_attrs()
+    interval.attrs["hdi_prob"] = float(hdi_prob)
+    return interval
 
 
 def select_features(

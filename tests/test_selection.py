@@ -2,21 +2,14 @@
 
 from __future__ import annotations
 
-import matplotlib
+import arviz as az
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+import xarray as xr
 
-matplotlib.use("Agg")
-
-import arviz as az  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import xarray as xr  # noqa: E402
-
-import bayes_featsel as bfs  # noqa: E402
-from bayes_featsel._kernels.tables import hdi  # noqa: E402
-from bayes_featsel.datasets import synthetic_counts, synthetic_policy  # noqa: E402
-
-CARD = {"x": 3, "y": 2, "z": 4, "w": 2}
+import bayes_featsel as bfs
+from bayes_featsel.datasets import synthetic_counts, synthetic_policy
 
 
 def polya_log_evidence(contexts: np.ndarray, actions: np.ndarray, a0: np.ndarray) -> float:
@@ -30,8 +23,8 @@ def polya_log_evidence(contexts: np.ndarray, actions: np.ndarray, a0: np.ndarray
     return total
 
 
-def test_evidence_matches_polya_urn():
-    obs, opt = synthetic_policy(300, CARD, ["x", "z"], n_actions=3, ties=0.2, seed=1)
+def test_evidence_matches_polya_urn(card):
+    obs, opt = synthetic_policy(300, card, ["x", "z"], n_actions=3, ties=0.2, seed=1)
     counts = bfs.count_actions(obs, opt)
     a0 = np.array([0.5, 0.25, 1.0])
     imp = bfs.feature_importance(counts, method="evidence", prior=a0)
@@ -41,8 +34,8 @@ def test_evidence_matches_polya_urn():
     codes = obs.values[rows]
     fine = polya_log_evidence([tuple(c) for c in codes], acts, a0)
     assert imp.attrs["H_full"] == pytest.approx(fine, rel=1e-12)
-    for j, f in enumerate(CARD):
-        k = CARD[f]
+    for j, f in enumerate(card):
+        k = card[f]
         coarse_ctx = [tuple(np.delete(c, j)) for c in codes]
         coarse = polya_log_evidence(coarse_ctx, acts, k * a0)
         assert float(imp.delta.sel(feature=f)) == pytest.approx(fine - coarse, rel=1e-9, abs=1e-9)
@@ -50,18 +43,23 @@ def test_evidence_matches_polya_urn():
     assert "delta_sd" not in imp
 
 
-def test_hdi_matches_arviz():
-    rng = np.random.default_rng(3)
-    samples = np.column_stack([rng.gamma(2.0, size=999), rng.normal(size=999)])
-    ours = hdi(samples, 0.94)
-    for j in range(2):
-        np.testing.assert_allclose(ours[j], az.hdi(samples[:, j], hdi_prob=0.94))
+def test_hdi_is_the_shortest_interval_of_the_draws(card):
+    counts = synthetic_counts(300, card, ["x", "z"], seed=4)
+    imp = bfs.feature_importance(counts, method="posterior", draws=401, seed=3, hdi_prob=0.9)
+    for f in card:
+        x = np.sort(imp["delta_draws"].sel(feature=f).values.ravel())
+        lo, hi = imp["delta_hdi"].sel(feature=f).values
+        k = int(np.floor(0.9 * x.size))  # a window of k + 1 draws holds >= 90 % of them
+        widths = [x[i + k] - x[i] for i in range(x.size - k)]
+        best = int(np.argmin(widths))
+        assert (lo, hi) == (x[best], x[best + k])
+        assert np.mean((x >= lo) & (x <= hi)) >= 0.9
 
 
-def test_importance_dataset_layout_and_arviz():
-    counts = synthetic_counts(500, CARD, ["x", "z"], seed=2)
+def test_importance_dataset_layout_and_arviz(card):
+    counts = synthetic_counts(500, card, ["x", "z"], seed=2)
     imp = bfs.feature_importance(counts, method="posterior", draws=300, seed=0, hdi_prob=0.9)
-    assert imp["feature"].values.tolist() == list(CARD)
+    assert imp["feature"].values.tolist() == list(card)
     assert imp["delta_draws"].dims == ("chain", "draw", "feature")
     assert imp["delta_hdi"].dims == ("feature", "hdi")
     assert imp["hdi"].values.tolist() == ["lower", "higher"]
@@ -71,7 +69,7 @@ def test_importance_dataset_layout_and_arviz():
     assert (lo <= hi).all()
     idata = bfs.to_inference_data(imp)
     summary = az.summary(idata, hdi_prob=0.9, kind="stats")
-    assert summary.shape[0] == len(CARD)
+    assert summary.shape[0] == len(card)
     np.testing.assert_allclose(
         summary["mean"], imp["delta_draws"].mean(("chain", "draw")), atol=1e-3
     )
@@ -85,8 +83,8 @@ def test_importance_dataset_layout_and_arviz():
         bfs.to_inference_data(counts)
 
 
-def test_relevant_features_rank_highest_and_get_selected():
-    counts = synthetic_counts(3000, CARD, ["x", "z"], seed=4, noise=0.05)
+def test_relevant_features_rank_highest_and_get_selected(card):
+    counts = synthetic_counts(3000, card, ["x", "z"], seed=4, noise=0.05)
     for method in ("plugin", "posterior", "evidence"):
         imp = bfs.feature_importance(counts, method=method)
         top = imp.delta.sortby(imp.delta, ascending=False).feature.values[:2]
@@ -94,7 +92,7 @@ def test_relevant_features_rank_highest_and_get_selected():
     assert bfs.select_features(counts) == ["x", "z"]
     assert bfs.select_features(counts, rule="evidence") == ["x", "z"]
     assert bfs.select_features(counts, rule="mean", method="posterior") == ["x", "z"]
-    assert bfs.select_features(counts, rule=0.0) == list(CARD)  # Δ_f ≥ 0 always for the plug-in
+    assert bfs.select_features(counts, rule=0.0) == list(card)  # Δ_f ≥ 0 always for the plug-in
     assert bfs.select_features(counts, rule=1e6) == []
     omega = float(bfs.feature_importance(counts).delta.mean())
     assert bfs.select_features(counts, rule=omega) == bfs.select_features(counts)
@@ -113,8 +111,8 @@ def test_posterior_delta_penalises_thin_splits():
     assert float(ev) < 0
 
 
-def test_selection_bad_input():
-    counts = synthetic_counts(100, CARD, seed=0)
+def test_selection_bad_input(card):
+    counts = synthetic_counts(100, card, seed=0)
     with pytest.raises(ValueError, match="needs method='evidence'"):
         bfs.select_features(counts, rule="evidence", method="plugin")
     with pytest.raises(ValueError, match="rule must be one of"):

@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from bayes_featsel._kernels.tables import plugin_conditional_entropy
+
 #: Rows with some 0 < α < this are drawn in log space.
 LOG_SPACE_BELOW = 0.1
 
@@ -136,11 +138,8 @@ def table_draws(tables_rows: list[np.ndarray], a0: np.ndarray, seeds: np.ndarray
 
 
 def _dense_conditional_entropy(g: np.ndarray) -> float:
-    """H(A|Φ) (nats) of an unnormalised joint table g (..., A); scale-invariant."""
-    from scipy.special import xlogy
-
-    mass = g.sum(axis=-1)
-    return float((xlogy(mass, mass).sum() - xlogy(g, g).sum()) / mass.sum())
+    """H(A|Φ) (nats) of an unnormalised joint table g (..., A): Eq. 5, scale-invariant."""
+    return plugin_conditional_entropy(g.reshape(-1, g.shape[-1]))
 
 
 def joint_draws(beta: np.ndarray, n_draws: int, rng: np.random.Generator) -> np.ndarray:

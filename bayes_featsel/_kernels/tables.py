@@ -166,18 +166,3 @@ def log_evidence(rows: np.ndarray, a0: np.ndarray) -> float:
     )
     return float(per_context.sum())
 
-
-def hdi(samples: np.ndarray, prob: float) -> np.ndarray:
-    """Highest-density interval along axis 0 (the algorithm of arviz 0.23's ``hdi``).
-
-    Returns an array of shape ``(*samples.shape[1:], 2)``: lower, higher.
-    """
-    ordered = np.sort(samples, axis=0)
-    n = ordered.shape[0]
-    inc = int(np.floor(prob * n))
-    n_int = n - inc
-    width = ordered[inc:] - ordered[:n_int]
-    lo = np.argmin(width, axis=0)
-    lower = np.take_along_axis(ordered, lo[None], axis=0)[0]
-    higher = np.take_along_axis(ordered, (lo + inc)[None], axis=0)[0]
-    return np.stack([lower, higher], axis=-1)
