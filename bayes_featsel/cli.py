@@ -1,72 +1,207 @@
-"""Command line: ``bayes-featsel demo`` and ``bayes-featsel reproduce ...`` (floor 5)."""
+"""Command line: ``bayes-featsel demo`` and ``bayes-featsel reproduce ...`` (floor 5).
+
+Every flag value is checked before any work starts, by argparse ``type=`` converters built
+from the same constraints as the library's own checks (:mod:`bayes_featsel._checks`), so a
+bad value is one line naming the flag and exit status 2, never a traceback.  The output
+folder is created and probed for writing, and a ``--scheduler`` is connected to, before the
+first run is computed.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
+
+from bayes_featsel._checks import Interval
+
+POSITIVE = Interval("int", 1, None)
+NON_NEGATIVE = Interval("int", 0, None)
+SECONDS = Interval("real", 0.0, None, closed="neither")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad value is one line: ``prog: error: message (see prog --help)``."""
+
+    def error(self, message: str):  # noqa: D102 - argparse's own
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _number(constraint: Interval) -> Callable[[str], int | float]:
+    """An argparse ``type=`` converter that parses and checks a number against ``constraint``."""
+
+    def convert(text: str) -> int | float:
+        try:
+            value = int(text) if constraint.kind == "int" else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be {constraint.kind_name} {constraint}, got {text!r}"
+            ) from None
+        if not constraint.contains(value):
+            raise argparse.ArgumentTypeError(f"must be {constraint}, got {text}")
+        return value
+
+    convert.__name__ = constraint.kind_name  # argparse names the type in some messages
+    return convert
+
+
+def _draws(text: str) -> int:
+    """Posterior draws: 0 (none) or at least 2 (an sd and an HDI need two)."""
+    value = _number(NON_NEGATIVE)(text)
+    if value == 1:
+        raise argparse.ArgumentTypeError("must be 0 (no draws) or >= 2 (an HDI needs two)")
+    return int(value)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``bayes-featsel``."""
-    parser = argparse.ArgumentParser(
+    from bayes_featsel import __version__
+    from bayes_featsel.experiments.paper import SCALES
+    from bayes_featsel.experiments.reproduce import TARGETS
+    from bayes_featsel.plots import BANDS
+
+    parser = _Parser(
         prog="bayes-featsel",
         description="Feature selection for action priors (Rosman), with uncertainty.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="rank features with uncertainty on synthetic counts")
-    demo.add_argument("--states", type=int, default=800, help="synthetic states (default 800)")
-    demo.add_argument("--draws", type=int, default=500, help="posterior draws (default 500)")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument(
+        "--states", type=_number(POSITIVE), default=800, help="synthetic states (default 800)"
+    )
+    demo.add_argument(
+        "--draws", type=_draws, default=500, help="posterior draws, 0 or >= 2 (default 500)"
+    )
+    demo.add_argument(
+        "--seed", type=_number(NON_NEGATIVE), default=0,
+        help="seed of the synthetic data and the draws (default 0)",
+    )  # fmt: skip
 
     rep = sub.add_parser(
         "reproduce",
         help="run the paper's experiments (Figures 2-5) or the sensitivity study",
-        description="Writes figN.nc, figN.png and summary.md (the paper's claims beside this "
-        "run's measurements) into --out.",
+        description="Writes figN.nc, figN.png and summary.md (the paper's claims beside the "
+        "measurements of every figN.nc in --out) into --out.",
     )
-    rep.add_argument("what", choices=["fig2", "fig3", "fig4", "fig5", "all", "sensitivity"])
+    rep.add_argument(
+        "what", choices=TARGETS, metavar="what",
+        help=f"one of {', '.join(TARGETS)}: one figure, all four (fig4 and fig5 share one "
+        "online run), or the sensitivity study (sensitivity.md)",
+    )  # fmt: skip
     rep.add_argument(
         "--scale",
-        choices=["quick", "paper"],
+        choices=list(SCALES),
         default="quick",
         help="default sizes: quick (about a minute) or the paper's (default quick)",
     )
-    rep.add_argument("--runs", type=int, help="independent runs (paper 10)")
-    rep.add_argument("--training-policies", type=int, help="Figs 2-3 training policies (paper 80)")
-    rep.add_argument("--tasks", type=int, help="Figs 4-5 successive tasks (paper 30)")
-    rep.add_argument("--episodes", type=int, help="Fig 2 episodes per learning curve")
-    rep.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
+    rep.add_argument("--runs", type=_number(POSITIVE), help="independent runs (paper 10)")
+    rep.add_argument(
+        "--training-policies", type=_number(POSITIVE), help="Figs 2-3 training policies (paper 80)"
+    )
+    rep.add_argument(
+        "--tasks", type=_number(POSITIVE), help="Figs 4-5 successive tasks (paper 30)"
+    )
+    rep.add_argument(
+        "--episodes", type=_number(POSITIVE), help="Fig 2 episodes per learning curve"
+    )
+    rep.add_argument(
+        "--seed", type=_number(NON_NEGATIVE), default=0, help="root seed (default 0)"
+    )
     rep.add_argument("--out", default="results", help="output folder (default ./results)")
-    rep.add_argument("--workers", type=int, help="local processes (default: all cores; 1: serial)")
+    rep.add_argument(
+        "--band", choices=BANDS, default="ci",
+        help="band of Figs 2 and 4: ci = 95%% bootstrap interval of the mean over runs "
+        "(default), quantile = 10-90%% of the runs, sd = the paper's mean +- 1 sd",
+    )  # fmt: skip
+    rep.add_argument(
+        "--workers", type=_number(POSITIVE), help="local processes (default: all cores; 1: serial)"
+    )
     rep.add_argument("--scheduler", help="address of a dask.distributed scheduler")
+    rep.add_argument(
+        "--scheduler-timeout", type=_number(SECONDS), default=10.0, metavar="SECONDS",
+        help="how long to try to reach --scheduler (default 10)",
+    )  # fmt: skip
     rep.add_argument("--no-progress", action="store_true", help="no progress bars")
+    rep.set_defaults(subparser=rep)  # main() reports late checks through rep.error
     return parser
+
+
+def _prepare_out(out: str) -> str | None:
+    """Create the output folder and check that it takes files; the error text, or None."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        return f"{out!r} exists and is not a folder"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        return f"cannot write to {out!r}: {err.strerror or err}"
+    return None
+
+
+def _connect(address: str, timeout: float) -> tuple[Any, str | None]:
+    """A dask.distributed Client for ``address``, or the one-line error text."""
+    try:
+        from distributed import Client
+    except ImportError:
+        return None, "needs dask.distributed: pip install 'bayes_featsel[dask]'"
+    try:
+        return Client(address, timeout=timeout), None
+    except (OSError, TimeoutError) as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        return None, f"cannot reach the scheduler at {address!r} within {timeout:g} s ({reason})"
+    except (TypeError, ValueError) as err:
+        return None, f"{address!r} is not a scheduler address ({err})"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     if args.command == "demo":
         from bayes_featsel.demo import run_demo
 
         print(run_demo(n_states=args.states, draws=args.draws, seed=args.seed))
-    elif args.command == "reproduce":
-        import time
+        return 0
 
-        from bayes_featsel.experiments.reproduce import reproduce
+    rep = args.subparser
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        rep.error(f"argument --out: {args.out!r} exists and is not a folder")
+    client = None
+    if args.scheduler is not None:  # before the folder is made: a failure leaves nothing
+        client, problem = _connect(args.scheduler, args.scheduler_timeout)
+        if problem:
+            rep.error(f"argument --scheduler: {problem}")
+    problem = _prepare_out(args.out)
+    if problem:
+        if client is not None:
+            client.close()
+        rep.error(f"argument --out: {problem}")
+    import time
 
-        t0 = time.perf_counter()
+    from bayes_featsel.experiments.reproduce import reproduce
+
+    t0 = time.perf_counter()
+    try:
         reproduce(
             args.what, scale=args.scale, runs=args.runs,
             training_policies=args.training_policies, tasks=args.tasks,
             episodes=args.episodes, seed=args.seed, out=args.out, workers=args.workers,
-            scheduler=args.scheduler, progress=not args.no_progress,
+            scheduler=client, progress=not args.no_progress, band=args.band,
         )  # fmt: skip
-        target = "sensitivity.md" if args.what == "sensitivity" else "summary.md"
-        print(f"wrote {args.out}/{target} in {time.perf_counter() - t0:.1f} s")
-        print(Path(args.out, target).read_text(encoding="utf-8"))
+    finally:
+        if client is not None:
+            client.close()
+    target = "sensitivity.md" if args.what == "sensitivity" else "summary.md"
+    print(f"wrote {args.out}/{target} in {time.perf_counter() - t0:.1f} s")
+    print(Path(args.out, target).read_text(encoding="utf-8"))
     return 0
 
 

@@ -7,6 +7,7 @@ one slice per task's policy.  Marginalising a feature is a named sum.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Hashable, Iterable, Mapping, Sequence
 from typing import Any
 
@@ -187,8 +188,15 @@ def count_actions(
     xr.DataArray
         Dims ``(*features, "action")`` (``("task", *features, "action")`` with ``task``),
         float64, with coords.  Each feature's labels come from ``counts``, else ``values``,
-        else ``observations.attrs["values"]``, else the codes ``0..max``.
-        ``attrs["n_policies"]`` counts the policies added.
+        else ``observations.attrs["values"]``, else the codes ``0..max`` seen (with a
+        ``UserWarning`` naming the features whose value sets were guessed, since K_f and so
+        Δ_f depend on them).  ``attrs["n_policies"]`` counts the policies added.
+
+    Warns
+    -----
+    UserWarning
+        When a feature's value set is guessed from its codes, when ``observations`` has no
+        states, or when ``optimal`` is all False: the result is then all zeros.
     """
     obs = check_observations(observations)
     if values is not None and not isinstance(values, Mapping):
@@ -233,6 +241,16 @@ def count_actions(
         target = {
             f: _labels_for(f, codes[:, j], values, attrs_values) for j, f in enumerate(names)
         }
+        guessed = [f for f in names if f not in obs_label_map]
+        if guessed:
+            warnings.warn(
+                f"count_actions: no value labels for feature(s) {guessed}, so each one's value "
+                "set was taken as the codes 0..max seen; K_f, and so Δ_f, depend on that guess. "
+                "Pass values= (feature -> labels), observations.attrs['values'] or labelled "
+                "counts= to say which values each feature can take",
+                UserWarning,
+                stacklevel=2,
+            )
         actions = opt_actions or list(range(opt.shape[1]))
 
     shape = tuple(len(target[f]) for f in fdims)
@@ -241,6 +259,19 @@ def count_actions(
         _codes_to_positions(f, columns[f], obs_label_map.get(f), target[f]) for f in fdims
     ]
     n_actions = len(actions)
+    if n_states == 0:
+        warnings.warn(
+            "count_actions: observations has no states, so nothing was counted",
+            UserWarning,
+            stacklevel=2,
+        )
+    elif not opt.any():
+        warnings.warn(
+            "count_actions: optimal has no True entry (every state terminal or without an "
+            "optimal action), so nothing was counted",
+            UserWarning,
+            stacklevel=2,
+        )
     flat = np.ravel_multi_index(positions, shape) if fdims else np.zeros(n_states, np.int64)
     rows, acts = np.nonzero(opt)
     n_cells = int(np.prod(shape, dtype=np.int64)) * n_actions

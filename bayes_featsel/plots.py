@@ -3,18 +3,68 @@
 Each function takes ``ax=None`` (a new figure when None) and returns the axes, as seaborn
 does.  matplotlib and seaborn are imported inside the functions, so importing the library
 does not pull in a plotting backend.
+
+Figures 2 and 4 summarise the runs at each episode or task by a line and a band, chosen with
+``band=`` from :data:`BANDS` (:func:`band_description` says what each one is).  Every band is
+clipped to the range of the runs at each x, so it never reaches values no run took: on these
+heavy-tailed returns the paper's mean ± 1 sd would otherwise reach far above the best run.
+Features are coloured by :func:`feature_palette`, one fixed colour per factory feature.
 """
 
 from __future__ import annotations
 
+import colorsys
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 import xarray as xr
 
-__all__ = ["plot_fig2", "plot_fig3", "plot_fig4", "plot_fig5", "plot_history", "plot_importance"]
+from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
+
+__all__ = [
+    "BANDS",
+    "band_description",
+    "band_interval",
+    "feature_palette",
+    "plot_fig2",
+    "plot_fig3",
+    "plot_fig4",
+    "plot_fig5",
+    "plot_history",
+    "plot_importance",
+]
 
 LABELS = {"uniform": "uniform", "phi1": "φ1", "phi2": "φ2", "phi3": "φ3", "phi4": "φ4"}
+
+#: The bands of Figs. 2 and 4: ``"ci"`` (default) the mean with a 95 % bootstrap interval of
+#: the mean, ``"quantile"`` the median with the 10–90 % quantile band of the runs, ``"sd"`` the
+#: paper's mean ± 1 sd (clipped to the runs' range).
+BANDS: tuple[str, ...] = ("ci", "quantile", "sd")
+
+_CI_LEVEL = 95.0  # per cent, as seaborn's errorbar=("ci", 95)
+_QUANTILES = (0.1, 0.9)
+
+_DESCRIPTIONS = {
+    "ci": (
+        "mean over runs with a 95 % bootstrap interval of the mean (2.5–97.5 % percentiles "
+        "of the means of the runs resampled with replacement)"
+    ),
+    "quantile": "median over runs with the band from the 10 % to the 90 % quantile of the runs",
+    "sd": (
+        "mean over runs ± 1 standard deviation of the runs (the paper's band), clipped to "
+        "the runs' range"
+    ),
+}
+
+_AXIS_LABELS = {
+    "ci": "mean and 95 % CI of the mean over {n} runs",
+    "quantile": "median and 10–90 % quantile band of {n} runs",
+    "sd": "mean ± 1 sd over {n} runs (clipped to the runs' range)",
+}
+
+#: Width of the linear part of the symlog return axis of Figs. 2 and 4.
+_LINTHRESH = 100
 
 
 def _axes(ax: Any, figsize: tuple[float, float] = (6.4, 4.2)):
@@ -31,32 +81,181 @@ def _palette(n: int):
     return sns.color_palette("colorblind", n)
 
 
-def plot_fig2(ds: xr.Dataset, ax: Any = None, *, smooth: int = 1):
-    """Figure 2: mean return per episode ±1 sd over runs, one curve per prior.
+def band_description(band: str) -> str:
+    """One sentence saying what the line and the band of ``band`` are (for summary.md).
+
+    Parameters
+    ----------
+    band : {"ci", "quantile", "sd"}
+        One of :data:`BANDS`.
+
+    Returns
+    -------
+    str
+        A lower-case phrase without a final full stop, to be set into a sentence, e.g.
+        ``"mean over runs with a 95 % bootstrap interval of the mean (...)"``.
+    """
+    return _DESCRIPTIONS[check_choice(band, "band", BANDS)]
+
+
+def _band_label(band: str, n_runs: int) -> str:
+    return _AXIS_LABELS[band].format(n=n_runs)
+
+
+def _bootstrap_ci(x: np.ndarray, rng: np.random.Generator, n_boot: int):
+    """Percentile interval of the mean over the last axis, from ``n_boot`` resamples.
+
+    The same ``n_boot`` resamples of the runs serve every other index (whole curves are
+    resampled); at each x the interval is that of seaborn's ``errorbar=("ci", 95)``.
+    """
+    n = x.shape[-1]
+    idx = rng.integers(0, n, size=(n_boot, n))
+    weights = np.zeros((n_boot, n))
+    np.add.at(weights, (np.arange(n_boot)[:, None], idx), 1.0 / n)
+    means = x @ weights.T  # (..., n_boot): the mean of each resample
+    half = _CI_LEVEL / 2
+    return np.percentile(means, [50 - half, 50 + half], axis=-1)
+
+
+def band_interval(
+    da: xr.DataArray,
+    band: str = "ci",
+    *,
+    dim: str = "run",
+    seed: SeedLike = 0,
+    n_boot: int = 1000,
+) -> xr.Dataset:
+    """The line and band of Figs. 2 and 4: a centre and a band over ``dim`` at each point.
+
+    Parameters
+    ----------
+    da : xr.DataArray
+        Values with a ``dim`` dim (the runs).
+    band : {"ci", "quantile", "sd"}
+        ``"ci"``: the mean, with the 95 % percentile bootstrap interval of the mean (``n_boot``
+        resamples of the runs with replacement, drawn once from ``seed`` and shared by every
+        point; seaborn's ``errorbar=("ci", 95)``).  ``"quantile"``: the median, with the
+        10 % and 90 % quantiles of the runs (numpy's linear interpolation).  ``"sd"``: the
+        mean ± 1 standard deviation of the runs (ddof=1; 0 for a single run).
+    dim : str
+        The dim summarised.
+    seed : int, np.random.Generator or None
+        Seed of the bootstrap (``"ci"`` only).
+    n_boot : int
+        Number of bootstrap resamples (``"ci"`` only).
+
+    Returns
+    -------
+    xr.Dataset
+        ``center``, ``lower`` and ``upper``, with ``dim`` gone.  ``lower`` and ``upper`` are
+        clipped to the minimum and maximum over ``dim`` at each point, so the band never
+        leaves the range of the runs (the sd band does otherwise on skewed data).
+    """
+    check_choice(band, "band", BANDS)
+    n_boot = check_int(n_boot, "n_boot", 1)
+    if dim not in da.dims:
+        raise ValueError(f"da must have the dim {dim!r}, got dims {list(da.dims)}")
+    x = np.asarray(da.transpose(..., dim).values, dtype=float)
+    n = x.shape[-1]
+    if band == "ci":
+        center = x.mean(axis=-1)
+        lower, upper = _bootstrap_ci(x, check_seed(seed), n_boot)
+    elif band == "quantile":
+        center = np.median(x, axis=-1)
+        lower, upper = np.quantile(x, _QUANTILES, axis=-1)
+    else:
+        center = x.mean(axis=-1)
+        sd = x.std(axis=-1, ddof=1 if n > 1 else 0)
+        lower, upper = center - sd, center + sd
+    lower = np.clip(lower, x.min(axis=-1), x.max(axis=-1))
+    upper = np.clip(upper, x.min(axis=-1), x.max(axis=-1))
+    template = da.isel({dim: 0}, drop=True).transpose(*[d for d in da.dims if d != dim])
+    out = xr.Dataset(
+        {
+            name: template.copy(data=values)
+            for name, values in (("center", center), ("lower", lower), ("upper", upper))
+        }
+    )
+    out.attrs = {"band": band, "description": band_description(band), "n_runs": n}
+    return out
+
+
+def _format_return(value: float, _pos: Any = None) -> str:
+    """``-20000`` → ``"−20 000"`` (thin-space thousands, a true minus)."""
+    text = f"{abs(value):,.0f}".replace(",", "\u2009")
+    return text if value >= 0 else f"\u2212{text}"
+
+
+def _return_axis(ax: Any, band: str, n_runs: int) -> None:
+    """Symlog return axis: labelled ticks at 1, 2, 5 × 10^k, minor ticks between."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter, SymmetricalLogLocator
+
+    ax.set_yscale("symlog", linthresh=_LINTHRESH)
+    ax.yaxis.set_major_locator(
+        SymmetricalLogLocator(linthresh=_LINTHRESH, base=10, subs=(1.0, 2.0, 5.0))
+    )
+    ax.yaxis.set_minor_locator(
+        SymmetricalLogLocator(linthresh=_LINTHRESH, base=10, subs=(3.0, 4.0, 6.0, 7.0, 8.0, 9.0))
+    )
+    ax.yaxis.set_major_formatter(FuncFormatter(_format_return))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.set_ylabel(f"return (undiscounted; symlog, linear within ±{_LINTHRESH})\n"
+                  f"{_band_label(band, n_runs)}")  # fmt: skip
+    ax.grid(True, which="major", axis="y", color="0.9", linewidth=0.8)
+    ax.set_axisbelow(True)
+
+
+def plot_fig2(
+    ds: xr.Dataset,
+    ax: Any = None,
+    *,
+    smooth: int = 1,
+    band: str = "ci",
+    seed: SeedLike = 0,
+    n_boot: int = 1000,
+):
+    """Figure 2: return per episode over runs, a line and a band per prior.
 
     Parameters
     ----------
     ds : xr.Dataset
-        Result of :func:`bayes_featsel.experiments.fig2`.
+        Result of :func:`bayes_featsel.experiments.fig2` (``returns``: prior, run, episode).
     ax : matplotlib.axes.Axes, optional
         Where to draw.
     smooth : int
-        Width of a moving average over episodes (1: none).
+        Width of a moving average over episodes (1: none), taken in each run before the runs
+        are summarised.
+    band : {"ci", "quantile", "sd"}
+        What line and band to draw (:func:`band_interval`, :func:`band_description`): by
+        default the mean with a 95 % bootstrap interval of the mean; the paper's captions use
+        ``"sd"``.  Every band is clipped to the runs' range at each episode.
+    seed : int, np.random.Generator or None
+        Seed of the bootstrap (``band="ci"``).
+    n_boot : int
+        Bootstrap resamples (``band="ci"``).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
+    check_choice(band, "band", BANDS)
+    smooth = check_int(smooth, "smooth", 1)
     ax = _axes(ax)
     returns = ds["returns"]
     if smooth > 1:
         returns = returns.rolling(episode=smooth, min_periods=1).mean()
-    mean, sd = returns.mean("run"), returns.std("run")
+    stats = band_interval(returns, band, dim="run", seed=seed, n_boot=n_boot)
+    episodes = ds["episode"].values
     for color, prior in zip(_palette(ds.sizes["prior"]), ds["prior"].values, strict=True):
-        m, s = mean.sel(prior=prior), sd.sel(prior=prior)
-        ax.plot(ds["episode"], m, color=color, label=LABELS.get(prior, prior))
-        ax.fill_between(ds["episode"], m - s, m + s, color=color, alpha=0.2, linewidth=0)
-    ax.set_xlabel("episode")
-    ax.set_ylabel("return (undiscounted)")
-    ax.set_yscale("symlog", linthresh=100)
+        s = stats.sel(prior=prior)
+        ax.plot(episodes, s["center"].values, color=color, label=LABELS.get(prior, prior),
+                gid=f"center:{prior}")  # fmt: skip
+        ax.fill_between(episodes, s["lower"].values, s["upper"].values, color=color,
+                        alpha=0.2, linewidth=0, gid=f"band:{prior}")  # fmt: skip
+    ax.set_xlabel("episode" if smooth == 1 else f"episode (moving average over {smooth})")
+    _return_axis(ax, band, ds.sizes["run"])
     ax.set_title(f"Action priors from {ds.attrs.get('training_policies', '?')} training policies")
-    ax.legend(title="prior")
+    ax.legend(title="prior", loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)
     return ax
 
 
@@ -96,32 +295,61 @@ def plot_fig3(ds: xr.Dataset, ax: Any = None, *, variable: str = "plugin"):
     return plot_importance(ds, ax, variable=variable)
 
 
-def plot_fig4(ds: xr.Dataset, ax: Any = None):
-    """Figure 4: return in the first and last episode of each task, mean ±1 sd over runs.
+_PHASES = {"start": "first episode", "end": "last episode"}
+
+
+def plot_fig4(
+    ds: xr.Dataset,
+    ax: Any = None,
+    *,
+    band: str = "ci",
+    seed: SeedLike = 0,
+    n_boot: int = 1000,
+):
+    """Figure 4: return in the first and last episode of each task, a line and band per learner.
 
     Parameters
     ----------
     ds : xr.Dataset
-        Result of :func:`bayes_featsel.experiments.fig4`.
+        Result of :func:`bayes_featsel.experiments.fig4` (``returns``: learner, run, task,
+        phase).
     ax : matplotlib.axes.Axes, optional
-        Where to draw.
+        Where to draw.  The legend goes outside the axes, on the right: give the figure
+        ``layout="constrained"`` (as a new one has) so that it is not cut off.
+    band : {"ci", "quantile", "sd"}
+        What line and band to draw (:func:`band_interval`, :func:`band_description`): by
+        default the mean with a 95 % bootstrap interval of the mean; the paper's captions use
+        ``"sd"``.  Every band is clipped to the runs' range at each task.
+    seed : int, np.random.Generator or None
+        Seed of the bootstrap (``band="ci"``).
+    n_boot : int
+        Bootstrap resamples (``band="ci"``).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
-    ax = _axes(ax)
-    returns = ds["returns"]
-    mean, sd = returns.mean("run"), returns.std("run")
+    from matplotlib.ticker import MaxNLocator
+
+    check_choice(band, "band", BANDS)
+    ax = _axes(ax, (8.0, 4.2))
+    stats = band_interval(ds["returns"], band, dim="run", seed=seed, n_boot=n_boot)
     tasks = ds["task"].values
     colors = _palette(ds.sizes["learner"])
     for color, learner in zip(colors, ds["learner"].values, strict=True):
         for phase, style in zip(ds["phase"].values, ("-", "--"), strict=False):
-            m = mean.sel(learner=learner, phase=phase)
-            s = sd.sel(learner=learner, phase=phase)
-            ax.plot(tasks, m, style, color=color, label=f"{learner} ({phase})")
-            ax.fill_between(tasks, m - s, m + s, color=color, alpha=0.15, linewidth=0)
+            s = stats.sel(learner=learner, phase=phase)
+            ax.plot(tasks, s["center"].values, style, color=color,
+                    label=f"{learner}, {_PHASES.get(phase, phase)}",
+                    gid=f"center:{learner}:{phase}")  # fmt: skip
+            ax.fill_between(tasks, s["lower"].values, s["upper"].values, color=color,
+                            alpha=0.15, linewidth=0, gid=f"band:{learner}:{phase}")  # fmt: skip
     ax.set_xlabel("task")
-    ax.set_ylabel("return (undiscounted)")
-    ax.set_yscale("symlog", linthresh=100)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    _return_axis(ax, band, ds.sizes["run"])
     ax.set_title("Online feature selection: first and last episode of each task")
-    ax.legend(fontsize="small")
+    ax.legend(title="learner, episode of the task", fontsize="small",
+              loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)  # fmt: skip
     return ax
 
 
@@ -148,29 +376,94 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None):
     return ax
 
 
-def plot_history(history: xr.Dataset, ax: Any = None):
-    """Δ_f of each feature after each task of an online selector, ±1 sd where known.
+def feature_palette(features: Iterable[str] | None = None) -> dict[str, tuple]:
+    """One fixed colour per feature, the same in every figure.
+
+    The ten factory features (:data:`bayes_featsel.domains.FEATURES`, PosUL … Items) always
+    get the ten colours of seaborn's ``"colorblind"`` palette, in that order.  Other features
+    get, in the order given, the colorblind colours that no factory feature in ``features``
+    holds, then further colours from a fixed sequence of hues; so a set of features that
+    contains no factory feature is coloured like the plain colorblind palette.
+
+    Parameters
+    ----------
+    features : iterable of str, optional
+        The features to colour (default: the ten factory features).  Give the same features
+        to every panel that shows other than factory features.
+
+    Returns
+    -------
+    dict
+        Feature name → RGB tuple, in the order of ``features`` (duplicates dropped).
+    """
+    from bayes_featsel.domains.factory import FEATURES
+
+    names = list(dict.fromkeys(str(f) for f in (FEATURES if features is None else features)))
+    base = _palette(len(FEATURES))
+    fixed = dict(zip(FEATURES, base, strict=True))
+    free = [c for f, c in fixed.items() if f not in names]
+    palette: dict[str, tuple] = {}
+    extra = 0
+    for name in names:
+        if name in fixed:
+            palette[name] = tuple(fixed[name])
+        elif free:
+            palette[name] = tuple(free.pop(0))
+        else:  # golden-ratio steps round the hue circle: distinct and prefix-stable
+            palette[name] = colorsys.hls_to_rgb((0.11 + 0.618034 * extra) % 1.0, 0.45, 0.7)
+            extra += 1
+    return palette
+
+
+_HISTORY = {
+    "delta": ("Δ_f", "Feature importance after each task (Algorithm 3)"),
+    "delta_sd": ("sd of Δ_f", "Posterior sd of Δ_f after each task (Algorithm 3)"),
+}
+
+
+def plot_history(history: xr.Dataset, ax: Any = None, *, variable: str = "delta"):
+    """Δ_f (or its sd) of each feature after each task of an online selector.
+
+    Each feature has its colour from :func:`feature_palette`, so two panels of one history
+    (``variable="delta"`` and ``"delta_sd"``) colour a feature alike.
 
     Parameters
     ----------
     history : xr.Dataset
         ``OnlineFeatureSelector.history_`` (``delta``, optional ``delta_sd``, ``omega``).
     ax : matplotlib.axes.Axes, optional
-        Where to draw.
+        Where to draw.  The legend goes outside the axes, on the right (give the figure
+        ``layout="constrained"``, as a new one has).
+    variable : {"delta", "delta_sd"}
+        ``"delta"``: Δ_f, with a ±1 sd band where ``delta_sd`` is known and ω dashed;
+        ``"delta_sd"``: the sd of Δ_f.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
+    from matplotlib.ticker import MaxNLocator
+
+    check_choice(variable, "variable", tuple(_HISTORY))
+    if variable not in history:
+        raise ValueError(
+            f"history has no {variable!r} (its method gives none); it has {list(history)}"
+        )
     ax = _axes(ax, (7.5, 4.2))
     tasks = history["task"].values
-    features = history["feature"].values.tolist()
-    for color, f in zip(_palette(len(features)), features, strict=True):
-        d = history["delta"].sel(feature=f).values
-        ax.plot(tasks, d, color=color, label=f)
-        if "delta_sd" in history:
+    palette = feature_palette(history["feature"].values.tolist())
+    for f, color in palette.items():
+        d = history[variable].sel(feature=f).values
+        ax.plot(tasks, d, color=color, label=f, gid=f"{variable}:{f}")
+        if variable == "delta" and "delta_sd" in history:
             s = history["delta_sd"].sel(feature=f).values
             ax.fill_between(tasks, d - s, d + s, color=color, alpha=0.15, linewidth=0)
-    if "omega" in history:
+    if variable == "delta" and "omega" in history:
         ax.plot(tasks, history["omega"].values, "k--", label="ω")
+    ylabel, title = _HISTORY[variable]
     ax.set_xlabel("task")
-    ax.set_ylabel("Δ_f")
-    ax.set_title("Feature importance after each task (Algorithm 3)")
-    ax.legend(fontsize="small", ncol=2)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)
     return ax

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
-from bayes_featsel.cli import main
+import bayes_featsel as bfs
+from bayes_featsel.cli import build_parser, main
 
 
 def test_demo_ranks_the_relevant_features(capsys):
@@ -26,3 +28,95 @@ def test_module_entry_point_runs():
     )
     assert res.returncode == 0, res.stderr
     assert "posterior" in res.stdout
+
+
+#: Bad flag values: each must give one line on stderr naming the flag, and exit status 2.
+BAD_VALUES = {
+    "demo --states -5": (["demo", "--states", "-5"], "--states: must be >= 1"),
+    "demo --states x": (["demo", "--states", "x"], "--states: must be an int >= 1"),
+    "demo --draws 1": (["demo", "--draws", "1"], "--draws: must be 0"),
+    "demo --draws -2": (["demo", "--draws", "-2"], "--draws: must be"),
+    "demo --seed -1": (["demo", "--seed", "-1"], "--seed: must be >= 0"),
+    "runs -3": (["reproduce", "fig2", "--runs", "-3"], "--runs: must be >= 1, got -3"),
+    "runs 1.5": (["reproduce", "fig2", "--runs", "1.5"], "--runs: must be an int"),
+    "tasks 0": (["reproduce", "fig4", "--tasks", "0"], "--tasks: must be >= 1"),
+    "episodes 0": (["reproduce", "fig2", "--episodes", "0"], "--episodes: must be >= 1"),
+    "policies 0": (["reproduce", "fig3", "--training-policies", "0"], "--training-policies"),
+    "workers 0": (["reproduce", "fig2", "--workers", "0"], "--workers: must be >= 1"),
+    "seed -1": (["reproduce", "fig2", "--seed", "-1"], "--seed: must be >= 0"),
+    "scale huge": (["reproduce", "fig2", "--scale", "huge"], "--scale: invalid choice"),
+    "band wide": (["reproduce", "fig2", "--band", "wide"], "--band: invalid choice"),
+    "what fig9": (["reproduce", "fig9"], "argument what: invalid choice"),
+    "timeout 0": (["reproduce", "fig2", "--scheduler-timeout", "0"], "--scheduler-timeout"),
+    "timeout nan": (["reproduce", "fig2", "--scheduler-timeout", "nan"], "--scheduler-timeout"),
+    "no command": ([], "required: command"),
+}
+
+#: Runs every case through main() in one fresh interpreter: a traceback there fails the test.
+DRIVER = """
+import contextlib, io, json, sys
+from bayes_featsel.cli import main
+out = {}
+for name, argv in json.loads(sys.argv[1]).items():
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main(argv)
+        except SystemExit as exit_:
+            code = exit_.code
+    out[name] = [code, err.getvalue()]
+print(json.dumps(out))
+"""
+
+
+def _run(args: list[str], tmp_path, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, *args], capture_output=True, text=True, timeout=timeout, cwd=tmp_path
+    )
+
+
+def test_every_bad_flag_value_is_one_line_and_status_2(tmp_path):
+    cases = {name: argv for name, (argv, _) in BAD_VALUES.items()}
+    res = _run(["-c", DRIVER, json.dumps(cases)], tmp_path)
+    assert res.returncode == 0, res.stderr
+    results = json.loads(res.stdout)
+    for name, (_, match) in BAD_VALUES.items():
+        code, err = results[name]
+        assert code == 2, (name, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "error: " in lines[0] and match in lines[0], (name, err)
+    assert list(tmp_path.iterdir()) == []  # checked before any work: no results folder
+
+
+def test_bad_out_and_unreachable_scheduler_through_the_module(tmp_path):
+    (tmp_path / "taken").write_text("a file")
+    for argv, match in [
+        (["--out", "taken"], "--out: 'taken' exists and is not a folder"),
+        (["--out", "/proc/x/y"], "--out: cannot write to '/proc/x/y'"),
+        (["--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "0.5", "--out", "new"],
+         "--scheduler: cannot reach the scheduler at 'tcp://127.0.0.1:1' within 0.5 s"),
+    ]:  # fmt: skip
+        res = _run(["-m", "bayes_featsel", "reproduce", "fig2", *argv], tmp_path)
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and len(lines) == 1 and match in lines[0], res.stderr
+        assert "Traceback" not in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]  # no folder left behind
+
+
+def test_version_and_help():
+    res = subprocess.run(
+        [sys.executable, "-m", "bayes_featsel", "--version"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 0 and res.stdout.strip() == f"bayes-featsel {bfs.__version__}"
+    parser = build_parser()
+    for command in ("demo", "reproduce"):
+        sub = parser._subparsers._group_actions[0].choices[command]
+        undocumented = [a.dest for a in sub._actions if not a.help]
+        assert undocumented == [], (command, undocumented)
+
+
+def test_demo_without_draws_prints_no_interval(capsys):
+    assert main(["demo", "--states", "200", "--draws", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "(no draws)" in out and "Bayes factor rule" in out

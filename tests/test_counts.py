@@ -45,6 +45,16 @@ def test_all_false_rows_are_not_counted():
     )
 
 
+def test_counting_nothing_warns():
+    obs, opt = synthetic_policy(50, CARD, seed=1)
+    with pytest.warns(UserWarning, match="optimal has no True entry"):
+        nothing = bfs.count_actions(obs, np.zeros(opt.shape, dtype=bool))
+    assert nothing.shape == (*CARD.values(), opt.sizes["action"]) and nothing.sum() == 0
+    with pytest.warns(UserWarning, match="observations has no states"):
+        empty = bfs.count_actions(obs.isel(state=slice(0, 0)), opt.isel(state=slice(0, 0)))
+    assert empty.sum() == 0
+
+
 def test_count_actions_adds_into_counts_and_tasks():
     obs1, opt1 = synthetic_policy(200, CARD, seed=1)
     obs2, opt2 = synthetic_policy(300, CARD, seed=2)
@@ -82,7 +92,12 @@ def test_labels_from_values_attrs_and_counts():
     # codes 0..max without any labels
     bare = obs.copy()
     bare.attrs = {}
-    assert bfs.count_actions(bare, opt).x.values.tolist() == list(range(int(obs.max()) + 1))
+    with pytest.warns(UserWarning, match=r"no value labels for feature\(s\) \['x'\]"):
+        guessed = bfs.count_actions(bare, opt)
+    assert guessed.x.values.tolist() == list(range(int(obs.max()) + 1))
+    # declared labels (values= or labelled counts=) silence the warning: the suite errors on it
+    bfs.count_actions(bare, opt, values={"x": [0, 1, 2]})
+    bfs.count_actions(bare, opt, counts=bfs.empty_counts({"x": [0, 1, 2]}, ["a0", "a1"]))
     # counts with labels in another order: each count lands at its label, not its position
     target = bfs.empty_counts({"x": ["hi", "lo", "mid"]}, ["a0", "a1"])
     c3 = bfs.count_actions(named, opt, counts=target)
@@ -155,70 +170,158 @@ def test_prior_table_rows_match_lookup():
         bfs.prior_table(counts, obs.sel(feature=["f0", "f1"]))
 
 
-@pytest.mark.parametrize(
-    "values, match",
-    [
-        (np.nan, "NaN"),
-        (np.inf, "infinite"),
-        (-1.0, "negative"),
-    ],
-)
-def test_bad_count_values(values, match):
-    counts = bfs.count_actions(*synthetic_policy(50, CARD, seed=0))
-    counts[0, 0, 0, 0] = values
-    for fn in (
-        bfs.marginalise,
-        lambda c, _: bfs.conditional_entropy(c),
-        lambda c, _: bfs.feature_importance(c),
-        lambda c, _: bfs.action_prior(c),
-    ):
-        with pytest.raises(ValueError, match=match):
-            fn(counts, "f0")
+# ------------------------------------------------------------------------------ bad input
+# One row per bad input: the exception type and a message that names the argument at fault.
 
 
-def test_bad_count_structure():
-    counts = bfs.count_actions(*synthetic_policy(50, CARD, seed=0))
-    with pytest.raises(ValueError, match="no 'action' dim"):
-        bfs.conditional_entropy(counts.rename(action="act"))
-    with pytest.raises(TypeError, match="DataArray"):
-        bfs.conditional_entropy(counts.values)
-    with pytest.raises(TypeError, match="real numbers"):
-        bfs.conditional_entropy(counts.astype(str))
+@pytest.fixture(scope="module")
+def policy() -> tuple[xr.DataArray, xr.DataArray]:
+    """Observations and optimal actions of 60 states (the inputs the rows below spoil)."""
+    return synthetic_policy(60, CARD, seed=0)
 
 
-def test_count_actions_bad_input():
-    obs, opt = synthetic_policy(60, CARD, seed=0)
-    with pytest.raises(ValueError, match="60 states but observations has 59"):
-        bfs.count_actions(obs.isel(state=slice(1, None)), opt.values)
-    shifted = opt.assign_coords(state=opt.state.values + 1)
-    with pytest.raises(ValueError, match="mismatched 'state' coords"):
-        bfs.count_actions(obs, shifted)
-    with pytest.raises(ValueError, match="dims \\('state', 'action'\\)"):
-        bfs.count_actions(obs, opt.rename(action="act"))
+@pytest.fixture(scope="module")
+def good_counts(policy) -> xr.DataArray:
+    return bfs.count_actions(*policy)
+
+
+#: A value no count may hold, and what the error says of it.
+BAD_COUNT_VALUES = [
+    pytest.param(np.nan, r"counts.*NaN", id="nan"),
+    pytest.param(np.inf, r"counts.*infinite", id="inf"),
+    pytest.param(-1.0, r"counts.*negative", id="negative"),
+]
+#: Every public function that reads counts checks them.
+COUNT_READERS = [
+    pytest.param(lambda c: bfs.marginalise(c, "f0"), id="marginalise"),
+    pytest.param(bfs.conditional_entropy, id="conditional_entropy"),
+    pytest.param(bfs.feature_importance, id="feature_importance"),
+    pytest.param(bfs.action_prior, id="action_prior"),
+]
+
+
+@pytest.mark.parametrize("reader", COUNT_READERS)
+@pytest.mark.parametrize(("value", "match"), BAD_COUNT_VALUES)
+def test_bad_count_values(good_counts, reader, value, match):
+    counts = good_counts.copy()
+    counts[0, 0, 0, 0] = value
+    with pytest.raises(ValueError, match=match):
+        reader(counts)
+
+
+#: (exception, match, counts → the bad counts passed to conditional_entropy)
+BAD_COUNT_STRUCTURE = [
+    pytest.param(
+        ValueError, r"counts has no 'action' dim", lambda c: c.rename(action="act"),
+        id="no-action-dim",
+    ),
+    pytest.param(
+        TypeError, r"counts must be an xarray\.DataArray", lambda c: c.values, id="ndarray"
+    ),
+    pytest.param(
+        TypeError, r"counts must hold real numbers", lambda c: c.astype(str), id="strings"
+    ),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("error", "match", "spoil"), BAD_COUNT_STRUCTURE)
+def test_bad_count_structure(good_counts, error, match, spoil):
+    bad = spoil(good_counts)
+    with pytest.raises(error, match=match):
+        bfs.conditional_entropy(bad)
+
+
+def _with_code(obs: xr.DataArray, state: int, feature: int, code: int) -> xr.DataArray:
     bad = obs.copy()
-    bad[3, 1] = 7
-    with pytest.raises(ValueError, match="code 7 of feature 'f1' at state index 3"):
-        bfs.count_actions(bad, opt)
-    with pytest.raises(TypeError, match="integer value codes"):
-        bfs.count_actions(obs.astype(float), opt)
-    with pytest.raises(ValueError, match="negative codes"):
-        bfs.count_actions(obs - 1, opt)
-    with pytest.raises(TypeError, match="boolean"):
-        bfs.count_actions(obs, opt.values * 2.5)
-    with pytest.raises(TypeError, match="values must map feature"):
-        bfs.count_actions(obs, opt, values=[["a", "b", "c"]])
-    with pytest.raises(ValueError, match="dims \\('state', 'feature'\\)"):
-        bfs.count_actions(obs.rename(feature="feat"), opt)
-    counts = bfs.count_actions(obs, opt)
-    with pytest.raises(ValueError, match="select the observation features first"):
-        bfs.count_actions(obs.sel(feature=["f0", "f1"]), opt, counts=counts)
-    with pytest.raises(ValueError, match="has no 'task' dim"):
-        bfs.count_actions(obs, opt, counts=counts, task="t")
-    with pytest.raises(ValueError, match="pass task="):
-        bfs.count_actions(obs, opt, counts=counts.expand_dims(task=["t"]))
-    with pytest.raises(ValueError, match="optimal has 3 actions but counts has 4"):
-        bfs.count_actions(obs, opt.values[:, :3], counts=counts)
-    with pytest.raises(ValueError, match="prior must be >= 0"):
-        bfs.action_prior(counts, prior=-0.5)
-    with pytest.raises(ValueError, match="one entry per action"):
-        bfs.action_prior(counts, prior=[1.0, 2.0])
+    bad[state, feature] = code
+    return bad
+
+
+#: (exception, match, (observations, optimal, counts) → the bad call)
+BAD_COUNT_ACTIONS = [
+    pytest.param(
+        ValueError, r"optimal has 60 states but observations has 59",
+        lambda obs, opt, c: bfs.count_actions(obs.isel(state=slice(1, None)), opt.values),
+        id="fewer-observed-states",
+    ),
+    pytest.param(
+        ValueError, r"optimal and observations have mismatched 'state' coords",
+        lambda obs, opt, c: bfs.count_actions(
+            obs, opt.assign_coords(state=opt.state.values + 1)
+        ),
+        id="shifted-state-coords",
+    ),
+    pytest.param(
+        ValueError, r"optimal must have dims \('state', 'action'\)",
+        lambda obs, opt, c: bfs.count_actions(obs, opt.rename(action="act")),
+        id="optimal-dims",
+    ),
+    pytest.param(
+        ValueError, r"observations.*code 7 of feature 'f1' at state index 3",
+        lambda obs, opt, c: bfs.count_actions(_with_code(obs, 3, 1, 7), opt),
+        id="code-out-of-range",
+    ),
+    pytest.param(
+        TypeError, r"observations must hold integer value codes",
+        lambda obs, opt, c: bfs.count_actions(obs.astype(float), opt),
+        id="float-codes",
+    ),
+    pytest.param(
+        ValueError, r"observations.*negative codes",
+        lambda obs, opt, c: bfs.count_actions(obs - 1, opt),
+        id="negative-codes",
+    ),
+    pytest.param(
+        TypeError, r"optimal must be boolean",
+        lambda obs, opt, c: bfs.count_actions(obs, opt.values * 2.5),
+        id="optimal-not-boolean",
+    ),
+    pytest.param(
+        TypeError, r"values must map feature",
+        lambda obs, opt, c: bfs.count_actions(obs, opt, values=[["a", "b", "c"]]),
+        id="values-not-a-mapping",
+    ),
+    pytest.param(
+        ValueError, r"observations must have dims \('state', 'feature'\)",
+        lambda obs, opt, c: bfs.count_actions(obs.rename(feature="feat"), opt),
+        id="observations-dims",
+    ),
+    pytest.param(
+        ValueError, r"counts has features .* but observations has .*; "
+        r"select the observation features first",
+        lambda obs, opt, c: bfs.count_actions(obs.sel(feature=["f0", "f1"]), opt, counts=c),
+        id="fewer-features-than-counts",
+    ),
+    pytest.param(
+        ValueError, r"task=.*counts has no 'task' dim",
+        lambda obs, opt, c: bfs.count_actions(obs, opt, counts=c, task="t"),
+        id="task-without-task-dim",
+    ),
+    pytest.param(
+        ValueError, r"counts has a 'task' dim.*pass task=",
+        lambda obs, opt, c: bfs.count_actions(obs, opt, counts=c.expand_dims(task=["t"])),
+        id="task-dim-without-task",
+    ),
+    pytest.param(
+        ValueError, r"optimal has 3 actions but counts has 4",
+        lambda obs, opt, c: bfs.count_actions(obs, opt.values[:, :3], counts=c),
+        id="fewer-actions-than-counts",
+    ),
+    pytest.param(
+        ValueError, r"prior must be >= 0",
+        lambda obs, opt, c: bfs.action_prior(c, prior=-0.5),
+        id="negative-prior",
+    ),
+    pytest.param(
+        ValueError, r"prior must .*one entry per action",
+        lambda obs, opt, c: bfs.action_prior(c, prior=[1.0, 2.0]),
+        id="prior-of-wrong-length",
+    ),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("error", "match", "call"), BAD_COUNT_ACTIONS)
+def test_count_actions_bad_input(policy, good_counts, error, match, call):
+    obs, opt = policy
+    with pytest.raises(error, match=match):
+        call(obs, opt, good_counts)

@@ -31,15 +31,6 @@ from bayes_featsel.domains import (
 )
 from bayes_featsel.domains import layout as layout_module
 
-SMALL = """\
-#######
-#a.#.B#
-#..b..#
-#A...c#
-#.#C.##
-#######
-"""
-
 WALL = TERRAIN.index("wall")
 
 
@@ -109,10 +100,11 @@ def bfs_connected(walkable: np.ndarray) -> bool:
 # --------------------------------------------------------------------------- MDP tables
 @pytest.mark.parametrize(
     ("text", "components"),
-    [(SMALL, [0, 1, 2]), (SMALL, [2, 0]), ("a.A\n.Bb\n", [1, 0])],
+    [(None, [0, 1, 2]), (None, [2, 0]), ("a.A\n.Bb\n", [1, 0])],
     ids=["three", "unsorted-two", "borderless"],
 )
-def test_tables_match_plain_python_step_on_every_state_action(text, components):
+def test_tables_match_plain_python_step_on_every_state_action(text, components, small_layout):
+    text = small_layout if text is None else text
     domain = FactoryDomain(parse_layout(text), components)
     states = documented_states(text, len(components))
     assert domain.n_states == len(states)
@@ -132,17 +124,17 @@ def test_tables_match_plain_python_step_on_every_state_action(text, components):
     assert seen_rewards == {-100.0, -1.0, 10.0, -10.0, 110.0}
 
 
-def test_start_states_are_every_walkable_cell_with_nothing_procured():
-    domain = FactoryDomain(parse_layout(SMALL), [0, 1])
-    states = documented_states(SMALL, 2)
+def test_start_states_are_every_walkable_cell_with_nothing_procured(small_layout):
+    domain = FactoryDomain(parse_layout(small_layout), [0, 1])
+    states = documented_states(small_layout, 2)
     expected = sorted(s for (r, c, st), s in states.items() if st == (0, 0))
     assert domain.start_states.tolist() == expected
-    assert len(expected) == (np.array([list(x) for x in SMALL.split()]) != "#").sum()
+    assert len(expected) == (np.array([list(x) for x in small_layout.split()]) != "#").sum()
     assert domain.terminal.sum() == domain.n_cells
 
 
-def test_state_index_and_decode_round_trip():
-    domain = FactoryDomain(parse_layout(SMALL), [2, 0, 1])
+def test_state_index_and_decode_round_trip(small_layout):
+    domain = FactoryDomain(parse_layout(small_layout), [2, 0, 1])
     for s in range(domain.n_states):
         r, c, st = domain.decode(s)
         assert domain.state_index(r, c, st) == s
@@ -155,8 +147,8 @@ def test_state_index_and_decode_round_trip():
         domain.decode(domain.n_states)
 
 
-def test_tables_are_read_only():
-    domain = FactoryDomain(parse_layout(SMALL), [0])
+def test_tables_are_read_only(small_layout):
+    domain = FactoryDomain(parse_layout(small_layout), [0])
     with pytest.raises(ValueError, match="read-only"):
         domain.reward[0, 0] = 5.0
 
@@ -257,7 +249,7 @@ def test_random_layout_walls_come_in_segments():
     assert (neighbours[inner]).mean() > 0.9
 
 
-def test_random_layout_takes_numpy_numbers():
+def test_random_layout_takes_numpy_numbers(small_layout):
     plain = random_layout(4, shape=(12, 12), wall_density=0.25, n_types=3)
     numpy = random_layout(
         4, shape=(np.int64(12), np.int32(12)), wall_density=np.float32(0.25), n_types=np.int8(3)
@@ -269,7 +261,7 @@ def test_random_layout_takes_numpy_numbers():
         random_layout(0, wall_density=True)
     with pytest.raises(TypeError, match="wall_density"):
         random_layout(0, wall_density="0.2")
-    domain = FactoryDomain(parse_layout(SMALL), [0])
+    domain = FactoryDomain(parse_layout(small_layout), [0])
     assert domain.decode(np.int64(3)) == domain.decode(3)
     assert domain.state_index(1, 1, np.int64(2)) == domain.state_index(1, 1, 2)
     with pytest.raises(TypeError, match="state"):
@@ -302,9 +294,9 @@ def test_random_layout_rejects_bad_arguments():
 
 
 # ----------------------------------------------------------------------------- parser
-def test_parse_round_trips_and_reads_the_legend():
-    lay = parse_layout(SMALL, name="small")
-    assert lay.to_text() == SMALL
+def test_parse_round_trips_and_reads_the_legend(small_layout):
+    lay = parse_layout(small_layout, name="small")
+    assert lay.to_text() == small_layout
     assert lay.n_types == 3 and lay.name == "small"
     assert lay.procure.tolist() == [[1, 1], [2, 3], [3, 5]]
     assert lay.assemble.tolist() == [[3, 1], [1, 5], [4, 3]]
@@ -370,7 +362,7 @@ def installed(tmp_path, monkeypatch):
     return tmp_path, share
 
 
-def test_shipped_layouts_are_found_in_an_installed_package(installed):
+def test_shipped_layouts_are_found_in_an_installed_package(installed, small_layout):
     tmp_path, share = installed
     with pytest.raises(FileNotFoundError, match="rooms") as info:
         load_layout("rooms")
@@ -387,16 +379,16 @@ def test_shipped_layouts_are_found_in_an_installed_package(installed):
     # the source tree, when there is one, comes first
     source = tmp_path / "src" / "data" / "layouts"
     source.mkdir(parents=True)
-    (source / "rooms.txt").write_text(SMALL)
+    (source / "rooms.txt").write_text(small_layout)
     assert load_layout("rooms") == load_layout(LAYOUT_DIR / "rooms.txt")  # no pyproject.toml
     (tmp_path / "src" / "pyproject.toml").write_text("")
     assert layout_dirs()[0] == source
-    assert load_layout("rooms") == parse_layout(SMALL)
+    assert load_layout("rooms") == parse_layout(small_layout)
     # a --user install: <user base>/share/bayes_featsel/layouts
     user = tmp_path / "user" / "share" / "bayes_featsel" / "layouts"
     user.mkdir(parents=True)
-    (user / "tiny.txt").write_text(SMALL)
-    assert "tiny" in list_layouts() and load_layout("tiny") == parse_layout(SMALL)
+    (user / "tiny.txt").write_text(small_layout)
+    assert "tiny" in list_layouts() and load_layout("tiny") == parse_layout(small_layout)
 
 
 def test_layout_validates_its_arrays():
@@ -423,8 +415,8 @@ def test_sample_task_is_seeded_and_draws_distinct_components():
     assert len({t.layout for t in tasks}) == 3
 
 
-def test_sample_task_and_domain_reject_bad_arguments():
-    lay = parse_layout(SMALL)
+def test_sample_task_and_domain_reject_bad_arguments(small_layout):
+    lay = parse_layout(small_layout)
     with pytest.raises(ValueError, match="n_components"):
         sample_task(0, layout=lay, n_components=4)
     with pytest.raises(ValueError, match="layout is given"):
@@ -438,4 +430,4 @@ def test_sample_task_and_domain_reject_bad_arguments():
     with pytest.raises(ValueError, match="items"):
         FactoryDomain(lay, [0], items="ternary")
     with pytest.raises(TypeError, match="layout"):
-        FactoryDomain(SMALL, [0])
+        FactoryDomain(small_layout, [0])

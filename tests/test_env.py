@@ -18,8 +18,8 @@ def test_env_passes_the_gymnasium_checker(observation):
     env.close()
 
 
-def test_env_steps_follow_the_domain_tables():
-    env = gym.make(ENV_ID, seed=3, shape=(10, 10), n_components=3).unwrapped
+def test_env_steps_follow_the_domain_tables(small_task):
+    env = gym.make(ENV_ID, seed=3, **small_task).unwrapped
     domain = env.domain
     rng = np.random.default_rng(0)
     obs, info = env.reset(seed=1)

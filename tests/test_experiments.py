@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import matplotlib.axes
 import matplotlib.pyplot as plt
 import numpy as np
@@ -56,13 +58,16 @@ def test_executors_agree(fig2_serial, tmp_path):
 
     # the workers' scratch space (dask-scratch-space) goes into the test's tmp dir, not /tmp:
     # local_directory alone still leaves lock files in /tmp/dask-scratch-space
-    with dask.config.set({"temporary-directory": str(tmp_path)}), distributed.LocalCluster(
-        n_workers=1,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        local_directory=tmp_path,
-    ) as cluster:
+    with (
+        dask.config.set({"temporary-directory": str(tmp_path)}),
+        distributed.LocalCluster(
+            n_workers=1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            local_directory=tmp_path,
+        ) as cluster,
+    ):
         with distributed.Client(cluster) as client:
             on_dask = paper.fig2(**FIG2, executor=Executor("dask", scheduler=client))
     xr.testing.assert_identical(on_dask, fig2_serial)
@@ -154,11 +159,34 @@ def test_reproduce_command_writes_results(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 0
     saved = xr.load_dataset(tmp_path / "fig3.nc", engine="h5netcdf")
     assert saved["plugin"].dims == ("feature_set", "feature")
+    assert json.loads(saved.attrs["reproduce"]) == {
+        "command": "reproduce fig3", "scale": "quick", "seed": 0, "training_policies": 2
+    }  # fmt: skip
     text = (tmp_path / "summary.md").read_text()
-    assert "| claim of the paper | measured in this run | holds |" in text
+    assert "| claim of the paper | measured | holds |" in text
     assert "Fig. 3: N, S, E, W" in text
     assert not list(tmp_path.glob(".*tmp"))  # atomic writes leave no temporary files
     assert "wrote" in capsys.readouterr().out
+
+
+def test_one_figure_keeps_the_others_in_the_summary(tmp_path):
+    """A fig2 run into a folder holding fig3 rebuilds summary.md from both files."""
+    common = ["--out", str(tmp_path), "--workers", "1", "--no-progress"]
+    assert main(["reproduce", "fig3", "--training-policies", "2", "--seed", "4", *common]) == 0
+    fig3_bytes = (tmp_path / "fig3.nc").read_bytes()
+    assert main(["reproduce", "fig2", "--runs", "2", "--training-policies", "2",
+                 "--episodes", "3", "--band", "sd", *common]) == 0  # fmt: skip
+    assert (tmp_path / "fig3.nc").read_bytes() == fig3_bytes  # untouched
+    text = (tmp_path / "summary.md").read_text()
+    assert "Fig. 3: N, S, E, W" in text and "Fig. 2: φ2 and φ3" in text
+    rows = {line.split(" | ")[0]: line for line in text.splitlines() if line.startswith("| fig")}
+    assert "an earlier run (`reproduce fig3`)" in rows["| fig3"] and "seed=4" in rows["| fig3"]
+    assert "this run (`reproduce fig2`)" in rows["| fig2"] and "band=sd" in rows["| fig2"]
+    assert "fig2.png: mean over runs ± 1 standard deviation" in text
+    (tmp_path / "fig3.nc").write_bytes(b"not a netCDF file")
+    assert main(["reproduce", "fig2", "--runs", "2", "--training-policies", "2",
+                 "--episodes", "3", *common]) == 0  # fmt: skip
+    assert "fig3.nc could not be read" in (tmp_path / "summary.md").read_text()
 
 
 def test_scales_and_overrides():
@@ -197,7 +225,7 @@ def test_summary_judges_claims():
     assert [holds for *_, holds in rows] == [False, False]
     assert "in 2 of 3 runs" in rows[0][1]
     text = summary.render_summary({"fig5": _fig5(extra)}, settings={"runs": 3}, timings={})
-    assert "## Where this run differs from the paper" in text and "**no**" in text
+    assert "## Where these results differ from the paper" in text and "**no**" in text
 
 
 def test_sensitivity_table():

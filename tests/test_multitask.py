@@ -32,19 +32,10 @@ from bayes_featsel.rl import (
     value_iteration,
 )
 
-SMALL = """\
-#######
-#a.#.B#
-#..b..#
-#A...c#
-#.#C.##
-#######
-"""
-
 
 @pytest.fixture(scope="module")
-def solved() -> list[SolvedTask]:
-    return [solve_task(d) for d in sample_tasks(3, 0, shape=(10, 10), n_components=3)]
+def solved(small_task) -> list[SolvedTask]:
+    return [solve_task(d) for d in sample_tasks(3, 0, **small_task)]
 
 
 def test_counts_are_the_optimal_sets_of_all_non_terminal_states(solved):
@@ -90,8 +81,8 @@ def test_visited_counting_is_a_subset_of_all_states(solved):
     assert visited.attrs["states"] == "visited"
 
 
-def test_q_learned_policies_count_only_where_updated():
-    domain = FactoryDomain(parse_layout(SMALL), [0, 2])
+def test_q_learned_policies_count_only_where_updated(small_layout):
+    domain = FactoryDomain(parse_layout(small_layout), [0, 2])
     result = q_learning(domain, 3, max_steps=40, seed=1)
     assert 0 < result.updated.sum() < (~domain.terminal).sum()
     counts = policy_counts(SolvedTask.from_qlearning(domain, result), "phi4")
@@ -138,9 +129,9 @@ def test_prior_from_other_tasks_beats_uniform_exploration():
     assert np.mean(prior_means) > 0.6 * np.mean(uniform_means)
 
 
-def test_task_prior_is_a_theta_table_and_none_means_uniform(solved):
+def test_task_prior_is_a_theta_table_and_none_means_uniform(solved, small_task):
     counts = policy_counts(solved, "phi2")
-    domain = sample_task(5, shape=(10, 10), n_components=3)
+    domain = sample_task(5, **small_task)
     theta = task_prior(counts, domain)
     assert theta.shape == (domain.n_states, 6)
     np.testing.assert_allclose(theta.sum(1), 1.0)
@@ -248,9 +239,9 @@ def test_custom_feature_sets_count_in_the_domain_order(solved):
     xr.testing.assert_equal(counts.drop_attrs(), policy_counts(solved, "phi1").drop_attrs())
 
 
-def test_q_learned_optimal_counts_only_tried_actions():
+def test_q_learned_optimal_counts_only_tried_actions(small_layout):
     """A state with one tried (negative) action and untried ones counts only the tried one."""
-    domain = FactoryDomain(parse_layout(SMALL), [0, 2])
+    domain = FactoryDomain(parse_layout(small_layout), [0, 2])
     n = domain.n_states
     q = np.zeros((n, 6))
     tried = np.zeros((n, 6), dtype=bool)

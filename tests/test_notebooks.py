@@ -49,7 +49,10 @@ def test_committed_with_outputs(path):
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
-def test_notebook_executes(path, tmp_path):
+def test_notebook_executes(path, tmp_path, monkeypatch):
+    # the kernel's IPython profile and connection file: in tmp_path, not ~/.ipython or ~/.local
+    monkeypatch.setenv("IPYTHONDIR", str(tmp_path / ".ipython"))
+    monkeypatch.setenv("JUPYTER_RUNTIME_DIR", str(tmp_path / ".jupyter-runtime"))
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(
         nb,

@@ -6,6 +6,7 @@ import numpy as np
 import xarray as xr
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra.numpy import array_shapes, arrays
 
 import bayes_featsel as bfs
 
@@ -18,17 +19,25 @@ METHODS = [
 
 
 @st.composite
-def count_tensors(draw):
-    n_features = draw(st.integers(1, 3))
-    shape = [draw(st.integers(1, 3)) for _ in range(n_features)]
+def count_tensors(draw) -> xr.DataArray:
+    """α over 1–3 feature dims of 1–3 values each and 2–4 actions, drawn cell by cell.
+
+    The array itself is drawn (not a seed for a generator), so a failure shrinks to a small
+    tensor of small counts: fewer dims, shorter sides, zeros.
+    """
+    features = draw(array_shapes(min_dims=1, max_dims=3, min_side=1, max_side=3))
     n_actions = draw(st.integers(2, 4))
-    seed = draw(st.integers(0, 2**31))
-    rng = np.random.default_rng(seed)
-    values = rng.poisson(draw(st.sampled_from([0.5, 2.0, 8.0])), size=(*shape, n_actions))
+    # about half the cells empty (the empty-context paths), the rest small whole counts
+    cell = st.one_of(st.just(0.0), st.integers(1, 20).map(float))
+    values = draw(arrays(np.float64, (*features, n_actions), elements=cell))
     values.flat[0] += 1  # some mass
-    dims = [f"f{i}" for i in range(n_features)] + ["action"]
+    dims = [f"f{i}" for i in range(len(features))] + ["action"]
     coords = {d: [f"{d}_{k}" for k in range(n)] for d, n in zip(dims, values.shape, strict=True)}
-    return xr.DataArray(values.astype(float), dims=dims, coords=coords), seed
+    return xr.DataArray(values, dims=dims, coords=coords)
+
+
+def feature_dims(counts: xr.DataArray) -> list[str]:
+    return [d for d in counts.dims if d != "action"]
 
 
 def figures(counts: xr.DataArray) -> dict:
@@ -53,9 +62,8 @@ def assert_same(a: dict, b: dict) -> None:
 
 @settings(max_examples=40, deadline=None)
 @given(count_tensors(), st.data())
-def test_permuting_feature_dims_changes_nothing(tensor, data):
-    counts, _ = tensor
-    features = [d for d in counts.dims if d != "action"]
+def test_permuting_feature_dims_changes_nothing(counts, data):
+    features = feature_dims(counts)
     order = data.draw(st.permutations(features))
     action_at = data.draw(st.integers(0, len(features)))
     dims = list(order)
@@ -65,8 +73,7 @@ def test_permuting_feature_dims_changes_nothing(tensor, data):
 
 @settings(max_examples=40, deadline=None)
 @given(count_tensors(), st.data())
-def test_permuting_value_labels_changes_nothing(tensor, data):
-    counts, _ = tensor
+def test_permuting_value_labels_changes_nothing(counts, data):
     permuted = counts
     for d in counts.dims:
         perm = data.draw(st.permutations(range(counts.sizes[d])))
@@ -76,9 +83,8 @@ def test_permuting_value_labels_changes_nothing(tensor, data):
 
 @settings(max_examples=30, deadline=None)
 @given(count_tensors(), st.data())
-def test_sel_slice_commutes(tensor, data):
-    counts, _ = tensor
-    features = [d for d in counts.dims if d != "action"]
+def test_sel_slice_commutes(counts, data):
+    features = feature_dims(counts)
     f = data.draw(st.sampled_from(features))
     label = data.draw(st.sampled_from(counts[f].values.tolist()))
     sliced = counts.sel({f: label})

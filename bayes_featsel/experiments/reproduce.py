@@ -14,9 +14,14 @@ from bayes_featsel.experiments.runner import make_executor
 from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
 from bayes_featsel.experiments.summary import render_summary
 
-__all__ = ["TARGETS", "reproduce", "resolve_settings"]
+__all__ = ["FIGURES", "TARGETS", "reproduce", "resolve_settings"]
 
-TARGETS = ("fig2", "fig3", "fig4", "fig5", "all", "sensitivity")
+#: The paper's figures, each saved as ``figN.nc`` / ``figN.png``.
+FIGURES = ("fig2", "fig3", "fig4", "fig5")
+#: What ``reproduce`` runs: one figure, all four, or the sensitivity study.
+TARGETS = (*FIGURES, "all", "sensitivity")
+#: Figures drawn with a band over runs (``band=``).
+BANDED = ("fig2", "fig4")
 
 
 def resolve_settings(scale: str = "quick", **overrides: Any) -> dict[str, int]:
@@ -43,7 +48,7 @@ def _save_nc(ds: xr.Dataset, path: Path) -> None:
     save_dataset(ds, path)
 
 
-def _save_png(key: str, ds: xr.Dataset, path: Path) -> None:
+def _save_png(key: str, ds: xr.Dataset, path: Path, band: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -58,7 +63,8 @@ def _save_png(key: str, ds: xr.Dataset, path: Path) -> None:
         plots.plot_fig3(ds, axes[1], variable="posterior")
     else:
         fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
-        getattr(plots, f"plot_{key}")(ds, ax)
+        options = {"band": band} if key in BANDED else {}
+        getattr(plots, f"plot_{key}")(ds, ax, **options)
     try:
         write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:
@@ -76,10 +82,16 @@ def reproduce(
     seed: int = 0,
     out: str | Path = "results",
     workers: int | None = None,
-    scheduler: str | None = None,
+    scheduler: Any = None,
     progress: bool = True,
+    band: str = "ci",
 ) -> dict[str, xr.Dataset]:
     """Run one figure, all of them, or the sensitivity study, writing results to ``out``.
+
+    ``summary.md`` is rebuilt from every ``figN.nc`` in ``out``, so that running one figure
+    into a folder that holds a full run keeps the other figures' claims; each figure's
+    origin (the command and settings that made it, recorded in its ``attrs["reproduce"]``)
+    is listed there.
 
     Parameters
     ----------
@@ -97,17 +109,24 @@ def reproduce(
         Output folder (created).
     workers : int, optional
         Local processes (1: serial in this process).
-    scheduler : str, optional
-        Address of a dask.distributed scheduler: runs go there instead.
+    scheduler : str or distributed.Client, optional
+        Address of a dask.distributed scheduler (or a connected Client): runs go there.
     progress : bool
-        Show progress bars.
+        Show progress bars (tqdm turns them off by itself when stderr is not a terminal).
+    band : {"ci", "quantile", "sd"}
+        The band over runs of Figs 2 and 4 (:data:`bayes_featsel.plots.BANDS`): the 95 %
+        bootstrap interval of the mean (default), the 10–90 % quantiles of the runs, or the
+        paper's ±1 sd.
 
     Returns
     -------
     dict
         The Datasets computed, by name.
     """
+    from bayes_featsel.plots import BANDS
+
     check_choice(what, "what", TARGETS)
+    check_choice(band, "band", BANDS)
     settings = resolve_settings(
         scale, runs=runs, training_policies=training_policies, tasks=tasks, episodes=episodes
     )
@@ -154,15 +173,46 @@ def reproduce(
                 both.attrs, figure="fig5"
             )
     for key, ds in results.items():
+        origin = {"command": f"reproduce {what}", "scale": scale, "seed": seed}
+        origin |= {k: v for k, v in settings.items() if _used(k, key)}
+        if key in BANDED:
+            origin["band"] = band
+        ds.attrs["reproduce"] = origin
         _save_nc(ds, out / f"{key}.nc")
-        _save_png(key, ds, out / f"{key}.png")
-    shown = dict(settings, scale=scale, seed=seed)
-    if what != "all":
-        shown = {k: v for k, v in shown.items() if k in ("scale", "seed") or _used(k, what)}
+        _save_png(key, ds, out / f"{key}.png", band)
+    merged, unreadable = _figures_in(out, results)
     sens = (out / "sensitivity.md").exists()
-    text = render_summary(results, settings=shown, timings=timings, sensitivity=sens)
+    text = render_summary(
+        merged, timings=timings, sensitivity=sens, fresh=set(results), unreadable=unreadable
+    )
     _write_text(out / "summary.md", text)
     return results
+
+
+def _figures_in(
+    out: Path, fresh: dict[str, xr.Dataset]
+) -> tuple[dict[str, xr.Dataset], dict[str, str]]:
+    """Return this run's figures, and every other ``figN.nc`` in ``out`` (with read errors)."""
+    from bayes_featsel.io import load_dataset
+
+    merged: dict[str, xr.Dataset] = {}
+    unreadable: dict[str, str] = {}
+    for key in FIGURES:
+        if key in fresh:
+            merged[key] = fresh[key]
+            continue
+        path = out / f"{key}.nc"
+        if not path.exists():
+            continue
+        try:
+            ds = load_dataset(path)
+        except (OSError, ValueError, TypeError, KeyError) as err:
+            unreadable[key] = f"{type(err).__name__}: {err}".splitlines()[0]
+            continue
+        if "method" in ds.dims:  # saved before the learner dim was renamed
+            ds = ds.rename(method="learner")
+        merged[key] = ds
+    return merged, unreadable
 
 
 def _used(setting: str, what: str) -> bool:

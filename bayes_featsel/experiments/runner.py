@@ -42,7 +42,7 @@ class Executor:
         Address of a dask.distributed scheduler for ``"dask"``; a ``distributed.Client`` is
         accepted too.
     progress : bool
-        Show a tqdm progress bar over runs.
+        Show a tqdm progress bar over runs (only when stderr is a terminal).
     """
 
     def __init__(
@@ -86,7 +86,8 @@ class Executor:
             return items
         from tqdm.auto import tqdm
 
-        return tqdm(items, desc=desc, leave=False)
+        # disable=None: no bar when stderr is not a terminal (logs, CI, pipes)
+        return tqdm(items, desc=desc, leave=False, disable=None)
 
     def _dask_map(self, fn: Callable, jobs: Sequence[dict], desc: str) -> list:
         try:

@@ -134,37 +134,101 @@ def claims(results: Mapping[str, xr.Dataset]) -> list[tuple[str, str, bool]]:
     return out
 
 
+def _origin(ds: xr.Dataset, settings: Mapping[str, object] | None) -> dict:
+    """The command and settings that made a figure (its ``attrs["reproduce"]``)."""
+    origin = ds.attrs.get("reproduce")
+    if isinstance(origin, Mapping):
+        return dict(origin)
+    return dict(settings or {})
+
+
+def _band_lines(results: Mapping[str, xr.Dataset]) -> list[str]:
+    from bayes_featsel.plots import band_description
+
+    bands = {key: _origin(ds, None).get("band") for key, ds in results.items()}
+    bands = {key: band for key, band in bands.items() if band is not None}
+    if not bands:
+        return []
+    lines = ["", "## Bands in the figures", ""]
+    for key, band in bands.items():
+        lines.append(f"- {key}.png: {band_description(band)}")
+    lines += [
+        "",
+        "The paper's Figures 2 and 4 show ±1 standard deviation over runs. Returns here are "
+        "heavy-tailed (rare runs of many collisions), so a ±1 sd band reaches returns no run "
+        "had (above the best one); the default band is a 95 % bootstrap interval of the mean "
+        "over runs, and `--band sd` draws the paper's band, clipped to the runs' range.",
+    ]
+    return lines
+
+
 def render_summary(
     results: Mapping[str, xr.Dataset],
     *,
-    settings: Mapping[str, object],
-    timings: Mapping[str, float],
+    settings: Mapping[str, object] | None = None,
+    timings: Mapping[str, float] | None = None,
     sensitivity: bool = False,
+    fresh: set[str] | None = None,
+    unreadable: Mapping[str, str] | None = None,
 ) -> str:
-    """The text of ``summary.md``; ``sensitivity``: a ``sensitivity.md`` lies beside it."""
-    lines = [
-        "# Reproduction of Rosman, Figures 2–5",
+    """The text of ``summary.md``.
+
+    Parameters
+    ----------
+    results : Mapping[str, xr.Dataset]
+        The figures' Datasets by name (``fig2`` … ``fig5``), from this run or read back from
+        earlier runs' ``figN.nc``.
+    settings : Mapping, optional
+        Settings shown for a figure that does not record its own (``attrs["reproduce"]``).
+    timings : Mapping[str, float], optional
+        Wall time of each part computed in this run.
+    sensitivity : bool
+        A ``sensitivity.md`` lies beside the summary.
+    fresh : set of str, optional
+        The figures computed in this run (default: all of ``results``); the others are
+        labelled as coming from an earlier run.
+    unreadable : Mapping[str, str], optional
+        Figure files found but not read, with the reason.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
+    fresh = set(results) if fresh is None else set(fresh)
+    lines = ["# Reproduction of Rosman, Figures 2–5", ""]
+    lines += ["| figure | from | settings |", "|---|---|---|"]
+    for key, ds in results.items():
+        origin = _origin(ds, settings)
+        command = origin.pop("command", None)
+        when = "this run" if key in fresh else "an earlier run"
+        source = f"{when} (`{command}`)" if command else when
+        shown = ", ".join(f"{k}={v}" for k, v in origin.items()) or "not recorded"
+        lines.append(f"| {key} | {source} | {shown} |")
+    for key, reason in (unreadable or {}).items():
+        lines.append(f"| {key} | {key}.nc could not be read: {reason} | |")
+    lines += [
         "",
-        "Settings: " + ", ".join(f"{k}={v}" for k, v in settings.items()) + ".",
-        "",
-        "| claim of the paper | measured in this run | holds |",
+        "| claim of the paper | measured | holds |",
         "|---|---|---|",
     ]
     rows = claims(results)
     for claim, measured, holds in rows:
         lines.append(f"| {claim} | {measured} | {'yes' if holds else '**no**'} |")
     differ = [c for c, _, h in rows if not h]
-    lines += ["", "## Where this run differs from the paper", ""]
+    lines += ["", "## Where these results differ from the paper", ""]
     if differ:
         lines += [f"- {c}" for c in differ]
-        if settings.get("scale") != "paper":
+        small = [k for k, ds in results.items() if _origin(ds, settings).get("scale") != "paper"]
+        if small:
             lines += [
                 "",
-                "This run is smaller than the paper's (10 runs, 80 training policies, 30 tasks); "
-                "rerun with `--scale paper` before reading a difference as real.",
+                f"{', '.join(small)} ran smaller than the paper (10 runs, 80 training policies, "
+                "30 tasks); rerun with `--scale paper` before reading a difference as real.",
             ]
     else:
-        lines.append("None: every claim checked holds in this run.")
+        lines.append("None: every claim checked holds.")
+    lines += _band_lines(results)
     lines += ["", "## What was counted", ""]
     for key, ds in results.items():
         lines.append(
@@ -189,6 +253,6 @@ def render_summary(
             "`bayes-featsel reproduce sensitivity --out <this folder>` (a few minutes), then "
             "rerun this command to link it."
         )
-    lines += ["", "## Wall time", ""]
-    lines += [f"- {k}: {v:.1f} s" for k, v in timings.items()]
+    lines += ["", "## Wall time of this run", ""]
+    lines += [f"- {k}: {v:.1f} s" for k, v in (timings or {}).items()]
     return "\n".join(lines) + "\n"

@@ -1,0 +1,81 @@
+"""Shared small settings of the test suite, and a suite that writes only into its tmp dirs.
+
+The settings below were declared twice before (the same constant in two test modules); they
+live here once and reach the tests as fixtures.  Session-scoped ones are read-only mappings, so
+a test cannot change what the next one sees.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from types import MappingProxyType
+
+import matplotlib
+import pytest
+from hypothesis import configuration as hypothesis_configuration
+
+_HYPOTHESIS_STORAGE = pytest.StashKey[Path]()
+
+# Before any test module imports pyplot: figures render off-screen (test_experiments and
+# test_selection each chose the backend themselves before).
+matplotlib.use("Agg")
+
+#: Feature cardinalities of the synthetic policies (test_online, test_selection): 4 features,
+#: 3·2·4·2 = 48 configurations.
+CARD = MappingProxyType({"x": 3, "y": 2, "z": 4, "w": 2})
+
+#: A 6×7 factory floor with three component types (test_domains, test_multitask).
+SMALL_LAYOUT = """\
+#######
+#a.#.B#
+#..b..#
+#A...c#
+#.#C.##
+#######
+"""
+
+#: Options of `sample_task` / `sample_tasks` / the gymnasium env for a small random task:
+#: a 10×10 floor, 3 components (test_multitask, test_env).
+SMALL_TASK = MappingProxyType({"shape": (10, 10), "n_components": 3})
+
+
+@pytest.fixture
+def card() -> dict[str, int]:
+    """Feature name → number of values, for `synthetic_policy` / `synthetic_counts`."""
+    return dict(CARD)
+
+
+@pytest.fixture(scope="session")
+def small_layout() -> str:
+    """The text of a small factory layout (`parse_layout` reads it)."""
+    return SMALL_LAYOUT
+
+
+@pytest.fixture(scope="session")
+def small_task() -> MappingProxyType:
+    """Keyword options for a small random factory task."""
+    return SMALL_TASK
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Hypothesis keeps an example database and a constants cache under ``./.hypothesis``.
+
+    Its pytest plugin fills the cache while collecting, before any fixture runs, so the place
+    is chosen here: a temporary directory removed when the session ends, unless the caller set
+    HYPOTHESIS_STORAGE_DIRECTORY (say, to keep failing examples between runs).
+    """
+    if os.environ.get("HYPOTHESIS_STORAGE_DIRECTORY"):
+        return
+    storage = Path(tempfile.mkdtemp(prefix="bayes_featsel-hypothesis-"))
+    config.stash[_HYPOTHESIS_STORAGE] = storage
+    hypothesis_configuration.set_hypothesis_home_dir(storage)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    storage = config.stash.get(_HYPOTHESIS_STORAGE, None)
+    if storage is not None:
+        hypothesis_configuration.set_hypothesis_home_dir(None)
+        shutil.rmtree(storage, ignore_errors=True)
