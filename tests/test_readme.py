@@ -1,29 +1,67 @@
-"""The README's Python examples run as written (so the README stays true)."""
+"""The README's Python examples run as written, each alone in a fresh interpreter.
+
+Each ```python block runs as its own process (so a missing import fails), followed by
+checks of what the README's text says about that example.
+"""
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
+import pytest
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), re.S)
+
+#: A line that names each example → checks of what the text around it claims.
+CLAIMS = {
+    "synthetic_policy(": """
+assert bfs.select_features(counts) == ["north", "east", "noise"]   # the paper's rule
+assert bfs.select_features(counts, rule="evidence") == ["north", "east"]
+plug = bfs.feature_importance(counts)["delta"]
+assert abs(float(plug.sel(feature="noise")) - 0.44) < 0.005
+assert float(plug.sel(feature="noise")) >= float(plug.mean())      # ω = mean Δ_f keeps it
+assert (imp["delta"].sel(feature=["here", "items", "noise"]) < 0).all()
+""",
+    "bfs.learn_task(": """
+assert bfs.evaluate_greedy(task, Q).completed.all()
+assert with_prior.returns[:10].mean() > without.returns[:10].mean()
+""",
+    "OnlineFeatureSelector()": """
+import os
+assert sel.n_tasks_ == 10 and os.path.exists("agent.nc")
+assert run.results["returns"].dims == ("task", "learner", "phase")
+""",
+}
 
 
-def test_readme_python_blocks_run(tmp_path, monkeypatch):
-    blocks = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), re.S)
-    assert len(blocks) >= 3
-    monkeypatch.chdir(tmp_path)  # the examples write files (a checkpoint)
-    namespace: dict = {}
-    for block in blocks:
-        exec(compile(block, str(README), "exec"), namespace)  # noqa: S102
-    plt.close("all")
-    assert (tmp_path / "agent.nc").exists()
-    assert namespace["sel"].n_tasks_ == 10
-    # what the README says of the example: the φ2 prior speeds up the first episodes
-    ns = namespace
-    assert ns["with_prior"].returns[:10].mean() > ns["without"].returns[:10].mean()
+def _claims(block: str) -> str:
+    checks = [code for marker, code in CLAIMS.items() if marker in block]
+    assert len(checks) <= 1, "a README block matches more than one set of claims"
+    return checks[0] if checks else ""
+
+
+def test_readme_has_the_examples():
+    assert len(BLOCKS) >= 3
+    for marker in CLAIMS:  # every claim is checked against some block
+        assert any(marker in block for block in BLOCKS), marker
+
+
+@pytest.mark.parametrize("block", BLOCKS, ids=[f"block{i}" for i in range(len(BLOCKS))])
+def test_readme_block_runs_alone(block, tmp_path):
+    script = tmp_path / "example.py"
+    script.write_text(block + "\n# --- what the README says of it\n" + _claims(block))
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONWARNINGS="error::UserWarning")
+    res = subprocess.run(
+        [sys.executable, str(script)],
+        cwd=tmp_path,  # the examples write files (a checkpoint)
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
