@@ -7,6 +7,7 @@ Learning"), with Bayesian uncertainty.  ``import bayes_featsel as bfs``.
 
 from __future__ import annotations
 
+from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.counts import (
     action_prior,
     count_actions,
@@ -65,6 +66,7 @@ __all__ = [
     "FactoryEnv",
     "Layout",
     "LayoutError",
+    "MemoryBudgetError",
     "NotFittedError",
     "OnlineFeatureSelector",
     "OnlineRun",
@@ -83,6 +85,7 @@ __all__ = [
     "list_layouts",
     "load_layout",
     "marginalise",
+    "memory_budget",
     "n_configurations",
     "optimal_actions",
     "parse_layout",
@@ -96,6 +99,7 @@ __all__ = [
     "sample_tasks",
     "select_features",
     "select_from_importance",
+    "set_memory_budget",
     "solve_task",
     "task_prior",
     "to_inference_data",
