@@ -1,0 +1,164 @@
+"""SparseCounts against dense xarray counts: every operation gives the same numbers."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+import xarray as xr
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from bayes_featsel.sparse import SparseCounts, pack_codes, plan_words
+
+
+@st.composite
+def dense_counts(draw, with_task: bool | None = None):
+    """A small labelled count tensor, about half its cells empty, maybe with a task dim."""
+    n_features = draw(st.integers(1, 3))
+    cards = draw(st.lists(st.integers(1, 4), min_size=n_features, max_size=n_features))
+    n_actions = draw(st.integers(1, 3))
+    task = draw(st.booleans()) if with_task is None else with_task
+    n_tasks = draw(st.integers(1, 3)) if task else 0
+    shape = ((n_tasks,) if task else ()) + tuple(cards) + (n_actions,)
+    cells = st.one_of(st.just(0.0), st.integers(1, 9).map(float))
+    values = draw(arrays(np.float64, shape, elements=cells))
+    names = [f"f{j}" for j in range(n_features)]
+    dims = (["task"] if task else []) + names + ["action"]
+    coords = {f: [f"{f}v{i}" for i in range(k)] for f, k in zip(names, cards, strict=True)}
+    coords["action"] = [f"a{i}" for i in range(n_actions)]
+    if task:
+        coords["task"] = list(range(1, n_tasks + 1))
+    return xr.DataArray(values, dims=dims, coords=coords)
+
+
+@settings(max_examples=60, deadline=None)
+@given(dense_counts())
+def test_round_trip_and_labels(dense):
+    sparse = SparseCounts.from_dataarray(dense)
+    assert sparse.dims == dense.dims and sparse.sizes == dict(dense.sizes)
+    assert sparse.n_observed == int((dense.sum("action") > 0).sum())
+    xr.testing.assert_identical(sparse.to_dataarray(), dense)
+    assert pickle.loads(pickle.dumps(sparse)) == sparse
+
+
+@settings(max_examples=60, deadline=None)
+@given(dense_counts(), st.data())
+def test_named_sums_match_dense(dense, data):
+    sparse = SparseCounts.from_dataarray(dense)
+    summable = [d for d in dense.dims if d != "action"]
+    dims = data.draw(st.lists(st.sampled_from(summable), unique=True))
+    xr.testing.assert_equal(sparse.sum(dims).to_dataarray(), dense.sum(dims))
+
+
+@settings(max_examples=60, deadline=None)
+@given(dense_counts(), st.data())
+def test_sel_and_transpose_match_dense(dense, data):
+    sparse = SparseCounts.from_dataarray(dense)
+    dim = data.draw(st.sampled_from([d for d in dense.dims if d != "action"]))
+    labels = dense[dim].values.tolist()
+    scalar = data.draw(st.sampled_from(labels))
+    picked = dense.sel({dim: scalar}, drop=True)  # a scalar label drops the dim
+    xr.testing.assert_equal(sparse.sel(**{dim: scalar}).to_dataarray(), picked)
+    subset = data.draw(st.lists(st.sampled_from(labels), min_size=1, unique=True))
+    xr.testing.assert_equal(sparse.sel(**{dim: subset}).to_dataarray(), dense.sel({dim: subset}))
+    features = [d for d in dense.dims if d not in ("task", "action")]
+    order = data.draw(st.permutations(features))
+    lead = ["task"] if "task" in dense.dims else []
+    xr.testing.assert_equal(
+        sparse.transpose(*order).to_dataarray(), dense.transpose(*lead, *order, "action")
+    )
+
+
+@settings(max_examples=40, deadline=None)
+@given(dense_counts(with_task=False), st.data())
+def test_addition_matches_dense(dense, data):
+    other = dense.copy(data=data.draw(arrays(np.float64, dense.shape, elements=st.integers(0, 3)
+                                             .map(float))))  # fmt: skip
+    total = SparseCounts.from_dataarray(dense) + SparseCounts.from_dataarray(other)
+    xr.testing.assert_equal(total.to_dataarray(), dense + other)
+
+
+def test_addition_unites_tasks():
+    a = xr.DataArray(np.ones((1, 2, 2)), dims=("task", "x", "action"),
+                     coords={"task": [1], "x": ["p", "q"], "action": ["L", "R"]})  # fmt: skip
+    b = a.assign_coords(task=[2]) * 3
+    both = SparseCounts.from_dataarray(a) + SparseCounts.from_dataarray(b)
+    xr.testing.assert_equal(both.to_dataarray(), xr.concat([a, b], dim="task"))
+    with pytest.raises(ValueError, match="same features"):
+        _ = SparseCounts.from_dataarray(a) + SparseCounts.from_dataarray(a.rename(x="y"))
+
+
+def test_keys_pack_past_two_to_the_63():
+    cards = [4] * 25 + [3, 5, 7, 1000]  # 50 + 2 + 3 + 3 + 10 bits: two words
+    word, shift, n_words = plan_words(cards)
+    assert n_words == 2 and np.prod(cards, dtype=object) > 2**63
+    assert all(shift[f] + max(1, (k - 1).bit_length()) <= 64 for f, k in enumerate(cards))
+    rng = np.random.default_rng(0)
+    codes = np.column_stack([rng.integers(0, k, 500) for k in cards])
+    codes[:3] = [k - 1 for k in cards]  # the largest codes, in both words
+    keys = pack_codes(codes, cards)
+    assert keys.dtype == np.uint64 and keys.shape == (500, 2)
+    rows = np.ones((500, 2))
+    values = {f"f{j}": list(range(k)) for j, k in enumerate(cards)}
+    sparse = SparseCounts(codes, rows, values, ["a", "b"])
+    # three identical rows merged; every stored code unpacks to one given
+    assert sparse.n_observed == len({tuple(c) for c in codes.tolist()})
+    assert sparse.rows.sum() == rows.sum()
+    assert {tuple(c) for c in sparse.codes().tolist()} == {tuple(c) for c in codes.tolist()}
+    assert sparse.n_contexts == int(np.prod(cards, dtype=object))
+    # lexicographic order over the two words, word 0 first
+    k = sparse.keys
+    assert all(tuple(k[i]) < tuple(k[i + 1]) for i in range(len(k) - 1))
+
+
+def test_netcdf_round_trip(tmp_path):
+    dense = xr.DataArray(
+        np.arange(24.0).reshape(2, 3, 2, 2) % 5, dims=("task", "x", "y", "action"),
+        coords={"task": [10, 20], "x": ["a", "b", "c"], "y": [0, 1], "action": ["L", "R"]},
+        attrs={"n_policies": 2},
+    )  # fmt: skip
+    sparse = SparseCounts.from_dataarray(dense)
+    sparse.to_netcdf(tmp_path / "c.nc")
+    back = SparseCounts.load(tmp_path / "c.nc")
+    assert back == sparse and back.attrs["n_policies"] == 2
+    xr.testing.assert_identical(back.to_dataarray(), dense)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"codes": np.array([[3]])}, ValueError, "codes of feature 'x' must be in"),
+        ({"codes": np.array([[-1]])}, ValueError, "codes of feature 'x'"),
+        ({"codes": np.array([[0.5]])}, TypeError, "codes must be integers"),
+        ({"rows": np.array([[np.nan, 1.0]])}, ValueError, "NaN or infinite"),
+        ({"rows": np.array([[-1.0, 1.0]])}, ValueError, "negative"),
+        ({"rows": np.ones((1, 3))}, ValueError, "rows must be"),
+        ({"actions": []}, ValueError, "at least one action"),
+        ({"values": {"x": []}}, ValueError, "empty"),
+    ],
+    ids=["code-high", "code-negative", "code-float", "nan", "negative", "shape", "no-action",
+         "no-value"],  # fmt: skip
+)
+def test_bad_input(kwargs, error, match):
+    args = {"codes": np.array([[0]]), "rows": np.ones((1, 2)), "values": {"x": ["p", "q", "r"]},
+            "actions": ["L", "R"]} | kwargs  # fmt: skip
+    with pytest.raises(error, match=match):
+        SparseCounts(**args)
+
+
+def test_unknown_dims_and_labels_are_errors():
+    sparse = SparseCounts(np.array([[0, 1]]), np.ones((1, 2)), {"x": [0, 1], "y": ["u", "v"]},
+                          ["L", "R"])  # fmt: skip
+    with pytest.raises(ValueError, match="unknown dim"):
+        sparse.sum("z")
+    with pytest.raises(ValueError, match="summing out 'action'"):
+        sparse.sum("action")
+    with pytest.raises(KeyError, match="not in"):
+        sparse.sel(y="w")
+    with pytest.raises(ValueError, match="every feature once"):
+        sparse.transpose("x")
+    with pytest.raises(ValueError, match="no 'task' dim"):
+        sparse.task_index()
