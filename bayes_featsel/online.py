@@ -10,14 +10,17 @@ and optimal masks, whatever produced them.  The loop that learns each task with 
 of the one before (Algorithm 3, line 5) is :func:`bayes_featsel.online_loop.run_online`.
 
 The selector's whole state (counts, history, parameters and random state) saves to one
-netCDF file (:meth:`~OnlineFeatureSelector.save`), written atomically through
-:mod:`bayes_featsel.io`.
+netCDF file (:meth:`~OnlineFeatureSelector.save`), encoded in memory and written
+atomically through :mod:`bayes_featsel.io`, behind a header with its SHA-256; loading it
+verifies the checksum first and validates every group, variable and attribute as user
+input (:meth:`~OnlineFeatureSelector.from_groups`).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Hashable, Iterable, Mapping, Sequence
 from typing import Any
 
@@ -27,7 +30,7 @@ import xarray as xr
 from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_int, check_seed
 from bayes_featsel._shared import MODELS
-from bayes_featsel._validate import feature_dims
+from bayes_featsel._validate import check_counts, feature_dims
 from bayes_featsel.counts import count_actions, empty_counts, keep, prior_table
 from bayes_featsel.selection import (
     feature_importance,
@@ -37,9 +40,15 @@ from bayes_featsel.selection import (
 
 __all__ = ["NotFittedError", "OnlineFeatureSelector", "n_configurations"]
 
-#: ``format`` attribute of a saved selector's group.
+#: ``format`` attribute of a saved selector's group (and the format of a selector file).
 FORMAT = "bayes_featsel.OnlineFeatureSelector"
-FORMAT_VERSION = 1
+#: Version written: 2, a checked file (the 512-byte header with the payload's SHA-256,
+#: :mod:`bayes_featsel.io`) that may hold the optional groups of :data:`OPTIONAL_GROUPS`.
+FORMAT_VERSION = 2
+#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`) and 2.
+READ_VERSIONS = (1, 2)
+#: Formats of the files that hold a selector group: a selector file and a run checkpoint.
+CONTAINERS = (FORMAT, "bayes_featsel.run_online")
 #: Group of a netCDF file that holds a selector (its counts and history below it).
 GROUP = "selector"
 
@@ -455,7 +464,10 @@ class OnlineFeatureSelector:
         Returns
         -------
         dict[str, xr.Dataset]
-            For :func:`bayes_featsel.io.save_groups`.
+            For :func:`bayes_featsel.io.save_groups`: ``group`` (attributes ``format``,
+            ``format_version``, ``params``, ``n_tasks``, ``rng_state``), ``group/counts``
+            and ``group/history`` once fitted, and ``group/task_counts`` when the selector
+            keeps per-task counts (``task_counts_``).
         """
         attrs: dict[str, Any] = {
             "format": FORMAT,
@@ -469,38 +481,66 @@ class OnlineFeatureSelector:
         if self.is_fitted:
             groups[f"{group}/counts"] = self.counts_.to_dataset(name="counts")
             groups[f"{group}/history"] = self.history_
+            task_counts = getattr(self, "task_counts_", None)
+            if task_counts is not None:
+                groups[f"{group}/task_counts"] = task_counts.to_dataset(name="counts")
         return groups
 
     @classmethod
     def from_groups(
-        cls, groups: Mapping[str, xr.Dataset], group: str = GROUP
+        cls,
+        groups: Mapping[str, xr.Dataset],
+        group: str = GROUP,
+        *,
+        version: int | None = None,
     ) -> OnlineFeatureSelector:
-        """Rebuild a selector from :meth:`to_groups` (as read by ``io.load_groups``)."""
-        key = "/" + group.strip("/")
-        if key not in groups:
-            raise ValueError(f"no selector group {key!r} in the file; groups: {sorted(groups)}")
-        attrs = groups[key].attrs
-        io.check_format(attrs, FORMAT, FORMAT_VERSION, f"group {key!r}")
-        selector = cls(**io.params_from_json(json.loads(attrs["params"])))
-        if int(attrs["n_tasks"]) == 0:
-            return selector
-        counts = groups[f"{key}/counts"]["counts"]
-        counts.name = None
-        selector.counts_ = counts
-        selector.rng_ = io.generator_from_state(attrs["rng_state"])
-        selector._set_from_history(groups[f"{key}/history"])
-        if selector.n_tasks_ != int(attrs["n_tasks"]):
-            raise ValueError(f"group {key!r}: the history disagrees with n_tasks")
-        return selector
+        """Rebuild a selector from :meth:`to_groups`, validating everything as user input.
+
+        Checked: the group's attributes (an allow-list: ``format``, ``format_version`` an
+        integer of ``READ_VERSIONS`` or equal to ``version``, ``params`` every constructor
+        parameter and of its type, ``n_tasks``, ``rng_state`` exactly the state numpy
+        expects); the groups below it (``counts`` and ``history`` once fitted, none before;
+        from version 2 the optional groups of ``OPTIONAL_GROUPS``, such as per-task counts;
+        nothing else); the counts (dims ``(*features, "action")``, float64, finite, >= 0,
+        unique value labels, ``n_policies`` = ``n_tasks``); the history (its variables,
+        dims, dtypes and attributes; tasks 1..n_tasks; the counts' features; finite values;
+        ``n_configurations`` and ``storage_fraction`` consistent with the features
+        selected).  The parameters are checked for their types only: as for any selector,
+        their values are validated when they are used (:meth:`partial_fit`).
+
+        Parameters
+        ----------
+        groups : Mapping[str, xr.Dataset]
+            Group path → Dataset, as :meth:`to_groups` gives them or as
+            :func:`bayes_featsel.io.load_checked` reads them (CF decoding off).
+        group : str, default "selector"
+            Group path of the selector.
+        version : int, optional
+            The file's format version, which the group's ``format_version`` must equal
+            (default: any of ``READ_VERSIONS``).
+
+        Returns
+        -------
+        OnlineFeatureSelector
+
+        Raises
+        ------
+        ValueError, TypeError
+            What fails a check (:meth:`load` turns them into an
+            :class:`~bayes_featsel.io.InvalidFileError` naming the file).
+        """
+        return _read_selector(cls, groups, group, version)
 
     def save(self, path: io.PathLike) -> Any:
-        """Save the whole state to one netCDF file, atomically (temporary name + rename).
+        """Save the whole state to one file, atomically (encoded in memory, then renamed).
 
         The file holds the counts θ_full (labels as coords), ``history_``, the constructor
         parameters (JSON) and the state of ``rng_`` (JSON, PCG64's 128-bit integers do not
         fit netCDF integers): group ``selector`` holds the parameters and the rng state as
         attributes, ``selector/counts`` the counts, ``selector/history`` the history (e.g.
-        ``xr.open_dataset(path, group="selector/counts", engine="h5netcdf")``).
+        ``xr.open_dataset(path, group="selector/counts", engine="h5netcdf")``).  It is a
+        checked file of format ``bayes_featsel.OnlineFeatureSelector``, version 2: a
+        512-byte header with the SHA-256 of the rest comes first (:mod:`bayes_featsel.io`).
 
         Parameters
         ----------
@@ -510,12 +550,23 @@ class OnlineFeatureSelector:
         Returns
         -------
         pathlib.Path
+
+        Raises
+        ------
+        OSError
+            The write failed (e.g. a full disk); it names the file, which is left as it was.
         """
-        return io.save_groups(path, self.to_groups())
+        return io.save_groups(
+            path, self.to_groups(), format_name=FORMAT, format_version=FORMAT_VERSION
+        )
 
     @classmethod
     def load(cls, path: io.PathLike) -> OnlineFeatureSelector:
         """Load a selector saved by :meth:`save` (or the one in a run checkpoint).
+
+        The header's checksum is verified before the file is parsed, and every group,
+        variable and attribute is validated (:meth:`from_groups`).  A format_version 1 file
+        (no header) loads, validated, with a :class:`~bayes_featsel.io.FormatWarning`.
 
         Parameters
         ----------
@@ -527,8 +578,23 @@ class OnlineFeatureSelector:
         OnlineFeatureSelector
             Equal state: counts, history, parameters, and ``rng_`` continuing the same
             stream.
+
+        Raises
+        ------
+        bayes_featsel.io.InvalidFileError
+            The file is corrupt, edited, or not a selector (a ``ValueError``; it names it).
+        FileNotFoundError, OSError
+            The file cannot be read.
         """
-        return cls.from_groups(io.load_groups(path))
+        path = io.check_path(path)
+        checked = io.load_checked(path, {fmt: (FORMAT_VERSION,) for fmt in CONTAINERS})
+        with io.invalid_file(path):
+            if _container(checked) == FORMAT:
+                _check_selector_file(checked.groups)
+            selector = cls.from_groups(checked.groups, version=_version(checked))
+        if checked.header is None:
+            warn_legacy(path, stacklevel=2)
+        return selector
 
 
 _VAR_ATTRS: dict[str, dict[str, str]] = {
@@ -562,3 +628,306 @@ def _append_row(history: xr.Dataset, row: xr.Dataset) -> xr.Dataset:
     out = xr.concat([history, row], dim="task", data_vars="all", combine_attrs="override")
     out.attrs = dict(row.attrs)
     return out
+
+
+# --------------------------------------------------------------------------- reading files
+def warn_legacy(path: Any, stacklevel: int = 2) -> None:
+    """Warn that ``path`` is a format_version 1 file (no checksum header)."""
+    warnings.warn(
+        f"{str(path)!r} is a format_version 1 file: it was validated, but it has no checksum, "
+        "so a corrupted byte in it may go unnoticed; save it again to write format_version 2",
+        io.FormatWarning,
+        stacklevel=stacklevel + 1,
+    )
+
+
+def _container(checked: io.CheckedFile) -> str:
+    """The format of the file that holds the selector (from its header, else its root)."""
+    if checked.header is not None:
+        return checked.header.format
+    root = checked.groups.get("/")
+    fmt = None if root is None else root.attrs.get("format")
+    return fmt if fmt in CONTAINERS else FORMAT
+
+
+def _version(checked: io.CheckedFile) -> int:
+    return 1 if checked.header is None else checked.header.format_version
+
+
+def _check_selector_file(groups: Mapping[str, xr.Dataset]) -> None:
+    """A selector file holds an empty root group and the selector's groups, nothing else."""
+    key = "/" + GROUP
+    other = sorted(k for k in groups if k != "/" and k != key and not k.startswith(key + "/"))
+    if other:
+        raise ValueError(f"group(s) {other} are not allowed in a selector file")
+    root = groups.get("/")
+    if root is not None and (root.attrs or root.variables):
+        raise ValueError(
+            f"the root group of a selector file holds nothing; it has attributes "
+            f"{sorted(root.attrs)} and variables {sorted(map(str, root.variables))}"
+        )
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _real_or_list(value: Any) -> bool:
+    if isinstance(value, list):
+        return bool(value) and all(_is_real(v) for v in value)
+    return _is_real(value)
+
+
+def _tagged(value: Any, tag: str) -> bool:
+    return isinstance(value, dict) and set(value) == {tag}
+
+
+#: What each constructor parameter may be in a file (JSON types; tagged values are rebuilt
+#: by io.params_from_json, which checks them).
+_PARAM_TYPES: dict[str, tuple[str, Any]] = {
+    "rule": ("a string or a number", lambda v: isinstance(v, str) or _is_real(v)),
+    "method": ("null or a string", lambda v: v is None or isinstance(v, str)),
+    "model": ("a string", lambda v: isinstance(v, str)),
+    "prior": (
+        "null, a number, a list of numbers or a DataArray",
+        lambda v: v is None or _real_or_list(v) or _tagged(v, "__dataarray__"),
+    ),
+    "draws": ("an integer", lambda v: isinstance(v, int) and not isinstance(v, bool)),
+    "hdi_prob": ("a number", _is_real),
+    "base": ("a number", _is_real),
+    "table_prior": (
+        "a number, a list of numbers or a DataArray",
+        lambda v: _real_or_list(v) or _tagged(v, "__dataarray__"),
+    ),
+    "seed": (
+        "null, an integer or a generator",
+        lambda v: v is None
+        or (isinstance(v, int) and not isinstance(v, bool))
+        or _tagged(v, "__generator__"),
+    ),
+}
+
+
+def _params_record(record: Any, where: str) -> dict[str, Any]:
+    """The constructor parameters from their JSON record: every one, each of its type."""
+    if not isinstance(record, dict):
+        raise TypeError(f"{where} must be a JSON object, got {type(record).__name__}")
+    if set(record) != set(_PARAMS):
+        raise ValueError(
+            f"{where} must name exactly the parameters {list(_PARAMS)}; got {sorted(record)}"
+        )
+    for name, (kind, ok) in _PARAM_TYPES.items():
+        if not ok(record[name]):
+            raise TypeError(f"{where}: parameter {name!r} must be {kind}, got {record[name]!r}")
+    return io.params_from_json(record)
+
+
+def _history_prior(value: Any, where: str) -> Any:
+    if value == "none" or _real_or_list(value):
+        return value
+    raise TypeError(f"{where} must be 'none', a number or a list of numbers, got {value!r}")
+
+
+def _history_rule(value: Any, where: str) -> Any:
+    value = io._scalar(value)
+    if isinstance(value, str) or (_is_real(value) or isinstance(value, np.floating)):
+        return value if isinstance(value, str) else float(value)
+    raise TypeError(f"{where} must be a rule name or a number, got {value!r}")
+
+
+def _label_kinds(var: xr.Variable, where: str) -> list:
+    labels = var.values.tolist()
+    if var.dtype.kind == "f" and not np.isfinite(var.values).all():
+        raise ValueError(f"{where}: value labels must be finite")
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"{where}: value labels repeat ({labels})")
+    return labels
+
+
+def _desc() -> dict[str, Any]:
+    return {"description": io.attr_str()}
+
+
+def _read_counts(ds: xr.Dataset, where: str, *, lead: tuple[str, ...] = ()) -> xr.DataArray:
+    """A count tensor group (variable ``counts`` and its coords), validated as user input."""
+    if "counts" not in ds.variables:
+        raise ValueError(f"{where}: no variable 'counts'")
+    dims = tuple(str(d) for d in ds.variables["counts"].dims)
+    features = dims[len(lead) : -1]
+    if dims[: len(lead)] != lead or not dims or dims[-1] != "action" or "action" in features:
+        raise ValueError(
+            f"{where}: counts must have dims ({', '.join(lead + ('*features',))}, 'action'), "
+            f"got {dims}"
+        )
+    spec: dict[str, io.Var] = {
+        "counts": io.Var(dims, "f", {"n_policies": io.attr_int(0)}),
+        **{d: io.Var((d,), "Uiufb", itemsize=None) for d in dims},
+    }
+    if lead == ("task",):
+        spec["task"] = io.Var(("task",), "i")
+        spec["counts"] = io.Var(dims, "f", _desc())
+    if ds.attrs:
+        raise ValueError(f"{where}: attribute(s) {sorted(ds.attrs)} are not allowed")
+    variables = io.check_variables(ds, spec, where)
+    coords = {d: (d, _label_kinds(variables[d], f"{where}, coord {d!r}")) for d in dims}
+    counts = variables["counts"]
+    out = xr.DataArray(counts.values, dims=dims, coords=coords, attrs=dict(counts.attrs))
+    out.coords["action"].attrs = dict(variables["action"].attrs)
+    return check_counts(out, f"{where}, variable 'counts'")
+
+
+def _read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str) -> xr.Dataset:
+    """The history group, its values consistent with the counts and with ``n_tasks``."""
+    desc = _desc()
+    full = n_configurations(counts)
+    spec = {
+        "task": io.Var(("task",), "i", desc),
+        "feature": io.Var(("feature",), "U", itemsize=None),
+        "selected": io.Var(("task", "feature"), "b", desc, itemsize=None),
+        "delta": io.Var(("task", "feature"), "f", {**desc, "units": io.attr_str(max_len=100)}),
+        "delta_sd": io.Var(("task", "feature"), "f", desc, optional=True),
+        "omega": io.Var(("task",), "f", desc),
+        "H_full": io.Var(("task",), "f", desc),
+        "n_configurations": io.Var(("task",), "i", {**desc, "full": io.attr_int(full, full)}),
+        "storage_fraction": io.Var(("task",), "f", desc),
+    }
+    attrs = io.check_attrs(
+        ds.attrs,
+        {
+            "rule": _history_rule,
+            "method": io.attr_str(max_len=100),
+            "model": io.attr_str(max_len=100),
+            "prior": _history_prior,
+            "units": io.attr_str(max_len=100),
+            "n_configurations_full": io.attr_int(full, full),
+        },
+        where,
+    )
+    v = io.check_variables(ds, spec, where)
+    tasks = v["task"].values
+    if not np.array_equal(tasks, np.arange(1, n_tasks + 1)):
+        raise ValueError(f"{where}: the tasks must be 1..{n_tasks}, got {tasks.tolist()}")
+    names = feature_dims(counts)
+    if v["feature"].values.tolist() != [str(f) for f in names]:
+        raise ValueError(
+            f"{where}: the features {v['feature'].values.tolist()} are not the counts' {names}"
+        )
+    for name in ("delta", "omega", "H_full", "storage_fraction"):
+        if not np.isfinite(v[name].values).all():
+            raise ValueError(f"{where}, variable {name!r}: values must be finite")
+    if "delta_sd" in v:
+        sd = v["delta_sd"].values
+        if np.isinf(sd).any() or (sd < 0).any():
+            raise ValueError(f"{where}, variable 'delta_sd': values must be >= 0 (or NaN)")
+    if "units" in v["delta"].attrs and v["delta"].attrs["units"] != attrs["units"]:
+        raise ValueError(f"{where}: the units of delta differ from the history's")
+    sizes = np.array([counts.sizes[f] for f in names], dtype=object)
+    expect = [math.prod(sizes[row].tolist()) for row in v["selected"].values]
+    if v["n_configurations"].values.tolist() != expect:
+        raise ValueError(f"{where}: n_configurations disagrees with the features selected")
+    if not np.allclose(v["storage_fraction"].values, np.array(expect) / full, rtol=1e-12, atol=0):
+        raise ValueError(f"{where}: storage_fraction disagrees with n_configurations")
+    coords = {"task": v.pop("task"), "feature": v.pop("feature")}
+    return xr.Dataset(v, coords=coords, attrs=attrs)
+
+
+def _read_task_counts(
+    ds: xr.Dataset, selector: OnlineFeatureSelector, where: str
+) -> xr.DataArray:
+    """Per-task counts (dims ``("task", *features, "action")``) as ``task_counts_``.
+
+    Their feature and action labels are the counts' own, their tasks a strictly increasing
+    subset of 1..n_tasks_, every value finite and >= 0; when every task is there, they sum
+    to the counts.
+    """
+    per_task = _read_counts(ds, where, lead=("task",))
+    counts = selector.counts_
+    if per_task.dims[1:] != counts.dims or any(
+        per_task[d].values.tolist() != counts[d].values.tolist() for d in counts.dims
+    ):
+        raise ValueError(f"{where}: its features and labels are not those of the counts")
+    tasks = per_task["task"].values
+    n = selector.n_tasks_
+    if tasks.size and (tasks[0] < 1 or tasks[-1] > n or (np.diff(tasks) <= 0).any()):
+        raise ValueError(f"{where}: the tasks must increase within 1..{n}, got {tasks.tolist()}")
+    if tasks.size == n and not np.allclose(
+        per_task.values.sum(axis=0), counts.values, rtol=1e-12, atol=0
+    ):
+        raise ValueError(f"{where}: the per-task counts do not sum to the counts")
+    return per_task
+
+
+#: Optional groups below the selector's group (format_version 2 and later), each read by
+#: its validator into an attribute of the selector: a new kind of state is one function
+#: and one line here, never free-form content.
+OPTIONAL_GROUPS: dict[str, tuple[str, Any]] = {
+    "task_counts": ("task_counts_", _read_task_counts),
+}
+
+
+def _read_selector(
+    cls: type[OnlineFeatureSelector],
+    groups: Mapping[str, xr.Dataset],
+    group: str,
+    version: int | None,
+) -> OnlineFeatureSelector:
+    """Validate a selector's groups and rebuild it (see ``from_groups`` for the checks)."""
+    if not isinstance(groups, Mapping):
+        raise TypeError(f"groups must map group paths to Datasets, got {type(groups).__name__}")
+    if not isinstance(group, str):
+        raise TypeError(f"group must be a str, got {type(group).__name__}")
+    key = "/" + group.strip("/")
+    groups = {("/" + str(k).strip("/")): v for k, v in groups.items()}
+    if key not in groups:
+        raise ValueError(f"no selector group {key!r} in the file; groups: {sorted(groups)}")
+    known = READ_VERSIONS if version is None else (version,)
+    where = f"group {key!r}"
+    ds = groups[key]
+    if ds.variables:
+        raise ValueError(f"{where} holds no variables, got {sorted(map(str, ds.variables))}")
+    attrs = io.check_attrs(
+        ds.attrs,
+        {
+            "format": io.attr_str(choices=(FORMAT,)),
+            "format_version": lambda value, at: io.check_version(value, known, at),
+            "params": io.attr_json(_params_record),
+            "n_tasks": io.attr_int(0),
+            "rng_state": lambda value, at: io.generator_from_state(io._scalar(value)),
+        },
+        where,
+        optional=("rng_state",),
+    )
+    n_tasks = int(attrs["n_tasks"])
+    below = {k[len(key) + 1 :] for k in groups if k.startswith(key + "/")}
+    optional = set(OPTIONAL_GROUPS) if attrs["format_version"] >= 2 else set()
+    required = {"counts", "history"} if n_tasks else set()
+    unknown = sorted(below - required - (optional if n_tasks else set()))
+    if unknown:
+        raise ValueError(f"{where}: group(s) {unknown} are not allowed below it")
+    missing = sorted(required - below)
+    if missing:
+        raise ValueError(f"{where}: group(s) {missing} are missing (n_tasks={n_tasks})")
+    if n_tasks and "rng_state" not in attrs:
+        raise ValueError(f"{where}: attribute 'rng_state' is missing (n_tasks={n_tasks})")
+    if not n_tasks and "rng_state" in attrs:
+        raise ValueError(f"{where}: an unfitted selector has no 'rng_state'")
+    selector = cls(**attrs["params"])
+    if not n_tasks:
+        return selector
+    counts = _read_counts(groups[f"{key}/counts"], f"group {key + '/counts'!r}")
+    if int(counts.attrs.get("n_policies", -1)) != n_tasks:
+        raise ValueError(
+            f"group {key + '/counts'!r}: n_policies {counts.attrs.get('n_policies')} is not "
+            f"n_tasks {n_tasks}"
+        )
+    history = _read_history(
+        groups[f"{key}/history"], counts, n_tasks, f"group {key + '/history'!r}"
+    )
+    selector.counts_ = counts
+    selector.rng_ = attrs["rng_state"]
+    selector._set_from_history(history)
+    for name in sorted(below & optional):
+        attribute, read = OPTIONAL_GROUPS[name]
+        value = read(groups[f"{key}/{name}"], selector, f"group {key + '/' + name!r}")
+        setattr(selector, attribute, value)
+    return selector

@@ -17,20 +17,26 @@ For task t = 1, 2, … (Algorithm 3, line 4) with one generator from the top:
    the states whose Q-values were updated, over the actions tried there
    (``policy="qlearning"``);
 4. re-select the features (line 7; line 8 happens when the next task asks for θ^t);
-5. write the checkpoint — selector, generator state and per-task results — to a temporary
-   name and rename it onto ``checkpoint``.
+5. every ``checkpoint_every`` tasks and after the last, write the checkpoint — selector,
+   generator state and per-task results — encoded in memory, to a temporary name, renamed
+   onto ``checkpoint``.
 
-A run killed at any point resumes from its last finished task and ends with exactly the
-results of an uninterrupted run with the same seed.
+A run killed at any point resumes from its last checkpoint and ends with exactly the
+results of an uninterrupted run with the same seed.  The run holds the checkpoint's lock
+(:func:`bayes_featsel.io.lock`) from start to end, so a second run on the same file fails
+at once; a write that fails (a full disk) raises :class:`CheckpointError`, which carries
+the run's state.  A checkpoint is verified (checksum) and validated as user input before
+the first task is computed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -41,15 +47,19 @@ from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_int, check_seed
 from bayes_featsel.domains import sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
-from bayes_featsel.online import OnlineFeatureSelector
+from bayes_featsel.online import GROUP, OnlineFeatureSelector, warn_legacy
 
-__all__ = ["LEARNERS", "OnlineRun", "run_online"]
+__all__ = ["LEARNERS", "CheckpointError", "OnlineRun", "run_online"]
 
 #: The learners of a task, by their exploration prior (the curves of the paper's Figure 4).
 LEARNERS: tuple[str, ...] = ("uniform", "full", "adaptive")
-#: ``format`` attribute of a run checkpoint's root group.
+#: ``format`` attribute of a run checkpoint's root group (and the format of its header).
 FORMAT = "bayes_featsel.run_online"
-FORMAT_VERSION = 1
+#: Version written: 2, a checked file (header with the SHA-256, :mod:`bayes_featsel.io`)
+#: holding a format_version 2 selector.
+FORMAT_VERSION = 2
+#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`) and 2.
+READ_VERSIONS = (1, 2)
 #: q_learning options that run_online sets itself.
 _RESERVED_LEARNING = ("prior", "seed", "episodes", "gamma", "domain")
 
@@ -71,11 +81,15 @@ class OnlineRun:
         Select a learner with ``results.sel(learner="adaptive")``.
     rng : np.random.Generator
         The run's generator, where the next task would continue it.
+    settings : dict or None
+        The settings of :func:`run_online` that made it (plain JSON, as its checkpoint
+        records them), which :meth:`save` writes; None when they are not JSON-serialisable.
     """
 
     selector: OnlineFeatureSelector
     results: xr.Dataset
     rng: np.random.Generator
+    settings: dict[str, Any] | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_tasks(self) -> int:
@@ -94,6 +108,57 @@ class OnlineRun:
         out = xr.merge([self.results, self.history], combine_attrs="drop_conflicts")
         out.attrs = dict(self.results.attrs)
         return out
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write this run as a checkpoint that ``run_online(checkpoint=path)`` resumes.
+
+        For the run carried by a :class:`CheckpointError`: save it elsewhere, or to the
+        same file once there is room.  The file's lock is held while writing.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Destination (replaced as a whole, atomically).
+
+        Returns
+        -------
+        pathlib.Path
+
+        Raises
+        ------
+        OSError
+            The write failed (naming the file, which is left as it was);
+            :class:`~bayes_featsel.io.LockedError` when a run holds the file.
+        ValueError
+            The run has no recorded settings (it was not made by :func:`run_online`).
+        """
+        if self.settings is None:
+            raise ValueError(
+                "this run has no recorded settings (only a run made by run_online with "
+                "JSON-serialisable settings can be saved as a checkpoint)"
+            )
+        path = io.check_path(path, "path")
+        with io.lock(path):
+            _save_checkpoint(path, self, self.settings)
+        return path
+
+
+class CheckpointError(OSError):
+    """A checkpoint could not be written; nothing learned is lost.
+
+    An ``OSError`` with the errno of the failure (``ENOSPC``, ``EFBIG``, ...) and
+    ``filename`` the checkpoint, which still holds the previous checkpoint.
+
+    Attributes
+    ----------
+    run : OnlineRun
+        The run after its last finished task, in memory: ``err.run.save(other_path)``
+        keeps it, and a run resumed from that file goes on from there.
+    """
+
+    def __init__(self, *args: Any, run: OnlineRun | None = None):
+        super().__init__(*args)
+        self.run = run
 
 
 # --------------------------------------------------------------------------- validation
@@ -180,6 +245,7 @@ def _empty_results(learners: list[str]) -> xr.Dataset:
 
 # --------------------------------------------------------------------------- checkpoints
 def _save_checkpoint(path: Path, run: OnlineRun, params: Mapping[str, Any]) -> None:
+    """Write the run's whole state as a checked file (format_version 2), atomically."""
     root = xr.Dataset(
         attrs={
             "format": FORMAT,
@@ -191,17 +257,16 @@ def _save_checkpoint(path: Path, run: OnlineRun, params: Mapping[str, Any]) -> N
         }
     )
     groups = {"/": root, **run.selector.to_groups(), "results": run.results}
-    io.save_groups(path, groups)
+    io.save_groups(path, groups, format_name=FORMAT, format_version=FORMAT_VERSION)
 
 
-def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
-    groups = io.load_groups(path)
-    attrs = groups["/"].attrs
-    io.check_format(attrs, FORMAT, FORMAT_VERSION, f"checkpoint {str(path)!r}")
-    saved = json.loads(attrs["run_params"])
-    saved.setdefault("ties", "all")  # checkpoints from before the option counted every tie
-    if "methods" in saved:  # checkpoints from before the learner dim was renamed
-        saved["learners"] = saved.pop("methods")
+def _settings_record(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise TypeError(f"{where} must be a JSON object, got {type(value).__name__}")
+    return value
+
+
+def _check_settings(path: Path, saved: Mapping[str, Any], params: Mapping[str, Any]) -> None:
     if saved != params:
         keys = sorted(k for k in set(saved) | set(params) if saved.get(k) != params.get(k))
         raise ValueError(
@@ -209,14 +274,168 @@ def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
             f"{ {k: saved.get(k) for k in keys} } there, { {k: params.get(k) for k in keys} } "
             "now); use another checkpoint path or the same settings"
         )
-    selector = OnlineFeatureSelector.from_groups(groups)
-    results = groups.get("/results", _empty_results(params["learners"]))
-    if "method" in results.dims:
-        results = results.rename(method="learner")
-    run = OnlineRun(selector, results, io.generator_from_state(attrs["rng_state"]))
-    if run.n_tasks != int(attrs["n_tasks_done"]) or selector.n_tasks_ != run.n_tasks:
-        raise ValueError(f"checkpoint {str(path)!r} is inconsistent (task counts disagree)")
-    return run
+
+
+def _check_selector_params(selector: OnlineFeatureSelector, template: Mapping[str, Any]) -> None:
+    """The selector's stored parameters are the run's template, its ``seed`` excepted.
+
+    The run fills in the selector's seed itself: the template's when it is an int, else
+    an int drawn from the run's generator (Algorithm 3, line 2).
+    """
+    stored = io.params_to_json(selector.get_params(), generators="name")
+    expected = dict(template)
+    seed, wanted = stored.pop("seed"), expected.pop("seed", None)
+    if stored != expected:
+        keys = sorted(k for k in set(stored) | set(expected) if stored.get(k) != expected.get(k))
+        raise ValueError(
+            f"the selector's stored parameters differ from the run's settings ({keys}: "
+            f"{ {k: stored.get(k) for k in keys} } in the selector group, "
+            f"{ {k: expected.get(k) for k in keys} } in run_params)"
+        )
+    if isinstance(wanted, int) and seed != wanted:
+        raise ValueError(f"the selector's seed {seed!r} is not the run's {wanted!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise ValueError(f"the selector's seed must be an int drawn by the run, got {seed!r}")
+
+
+def _labels(var: xr.Variable, expect: Sequence, where: str) -> None:
+    got = var.values.tolist()
+    if got != list(expect):
+        raise ValueError(f"{where}: expected {list(expect)}, got {got}")
+
+
+def _read_results(
+    ds: xr.Dataset | None, params: Mapping[str, Any], n: int, legacy: bool
+) -> xr.Dataset:
+    """The results group, validated against the run's settings and its task count."""
+    where = "group '/results'"
+    learners = list(params["learners"])
+    episodes, later = int(params["episodes"]), int(params["later_episode"])
+    if ds is None:
+        if n:
+            raise ValueError(f"{where} is missing ({n} tasks done)")
+        return _empty_results(learners)
+    if legacy and "method" in ds.dims:  # checkpoints from before the learner dim was renamed
+        ds = ds.rename(method="learner")
+    attrs = io.check_attrs(
+        ds.attrs,
+        {
+            "episodes": io.attr_int(episodes, episodes),
+            "later_episode": io.attr_int(later, later),
+            "counted_policy": io.attr_str(),
+            "counted_states": io.attr_str(choices=(params["states"],)),
+            "counted_ties": io.attr_str(choices=(params["ties"],)),
+            "features": io.attr_json(_features_attr(params["features"])),
+        },
+        where,
+        optional=(
+            "episodes", "later_episode", "counted_policy", "counted_states", "counted_ties",
+            "features",
+        ),
+    )  # fmt: skip
+    if not n:
+        v = io.check_variables(ds, {"learner": io.Var(("learner",), "U", itemsize=None)}, where)
+        _labels(v["learner"], learners, f"{where}, coord 'learner'")
+        return _empty_results(learners)
+    text = {"long_name": io.attr_str(), "description": io.attr_str()}
+    spec = {
+        "task": io.Var(("task",), "i"),
+        "learner": io.Var(("learner",), "U", itemsize=None),
+        "phase": io.Var(("phase",), "U", itemsize=None),
+        "episode_number": io.Var(("phase",), "i"),
+        "episode": io.Var(("episode",), "i"),
+        "returns": io.Var(("task", "learner", "phase"), "f", text),
+        "episode_returns": io.Var(("task", "learner", "episode"), "f", text),
+        "episode_steps": io.Var(("task", "learner", "episode"), "i", text),
+        "n_states": io.Var(("task",), "i"),
+    }
+    v = io.check_variables(ds, spec, where)
+    _labels(v["task"], range(1, n + 1), f"{where}, coord 'task' (n_tasks_done={n})")
+    _labels(v["learner"], learners, f"{where}, coord 'learner'")
+    _labels(v["phase"], ["start", "end"], f"{where}, coord 'phase'")
+    _labels(v["episode_number"], [1, later], f"{where}, coord 'episode_number'")
+    _labels(v["episode"], range(1, episodes + 1), f"{where}, coord 'episode'")
+    for name in ("returns", "episode_returns"):
+        if not np.isfinite(v[name].values).all():
+            raise ValueError(f"{where}, variable {name!r}: values must be finite")
+    if not np.array_equal(v["returns"].values, v["episode_returns"].values[:, :, [0, later - 1]]):
+        raise ValueError(f"{where}: returns are not the episode_returns of episodes 1 and {later}")
+    if (v["episode_steps"].values < 0).any() or (v["n_states"].values < 1).any():
+        raise ValueError(f"{where}: episode_steps must be >= 0 and n_states >= 1")
+    coords = {k: v.pop(k) for k in ("task", "learner", "phase", "episode_number", "episode")}
+    return xr.Dataset(v, coords=coords, attrs=attrs)
+
+
+def _features_attr(features: Sequence[str]) -> Callable[[Any, str], Any]:
+    def check(value: Any, where: str) -> str:
+        if value != list(features):
+            raise ValueError(f"{where}: features {value!r} are not the run's {list(features)}")
+        return json.dumps(value)
+
+    return check
+
+
+def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
+    """Read a checkpoint: verified, then validated whole, before any task is computed.
+
+    Checked, besides what :func:`bayes_featsel.io.load_checked` and
+    :meth:`OnlineFeatureSelector.from_groups` check: only the groups ``/``, ``/results``
+    and the selector's; the root's attributes (an allow-list; ``format_version`` an
+    integer, 1 without a header, else the header's); the settings equal the run's
+    (``run_params``), and so do the selector's stored parameters (its drawn ``seed``
+    excepted); the results' dims, dtypes and coords (tasks 1..n, the run's learners and
+    episodes), finite returns; and the same number of tasks everywhere.
+    """
+    checked = io.load_checked(path, {FORMAT: (FORMAT_VERSION,)})
+    legacy = checked.header is None
+    groups = checked.groups
+    selector_key = "/" + GROUP
+    with io.invalid_file(path):
+        other = sorted(
+            k for k in groups
+            if k not in ("/", "/results", selector_key) and not k.startswith(selector_key + "/")
+        )  # fmt: skip
+        if other:
+            raise ValueError(f"group(s) {other} are not allowed in a run checkpoint")
+        root = groups["/"]
+        if root.variables:
+            raise ValueError(f"the root group holds variables {sorted(map(str, root.variables))}")
+        attrs = io.check_attrs(
+            root.attrs,
+            {
+                "format": io.attr_str(choices=(FORMAT,)),
+                "format_version": lambda value, at: io.check_version(value, READ_VERSIONS, at),
+                "run_params": io.attr_json(_settings_record),
+                "rng_state": lambda value, at: io.generator_from_state(io._scalar(value)),
+                "n_tasks_done": io.attr_int(0),
+                "description": io.attr_str(),
+            },
+            "the root group",
+        )
+        version = attrs["format_version"]
+        expected = 1 if legacy else checked.header.format_version
+        if version != expected:
+            raise ValueError(
+                f"the root group has format_version {version}, but the file "
+                + ("has no header (a version 1 file)" if legacy else f"header says {expected}")
+            )
+        saved = dict(attrs["run_params"])
+        if legacy:
+            saved.setdefault("ties", "all")  # checkpoints from before the option: every tie
+            if "methods" in saved:  # checkpoints from before the learner dim was renamed
+                saved["learners"] = saved.pop("methods")
+    _check_settings(path, saved, params)
+    with io.invalid_file(path):
+        selector = OnlineFeatureSelector.from_groups(groups, version=version)
+        _check_selector_params(selector, params["selector"])
+        n = int(attrs["n_tasks_done"])
+        seen = selector.n_tasks_ if selector.is_fitted else 0
+        if seen != n:
+            raise ValueError(f"the selector has seen {seen} tasks, n_tasks_done is {n}")
+        results = _read_results(groups.get("/results"), params, n, legacy)
+    if legacy:
+        warn_legacy(path, stacklevel=4)
+    return OnlineRun(selector, results, attrs["rng_state"], settings=dict(params))
 
 
 # --------------------------------------------------------------------------- the loop
@@ -237,9 +456,10 @@ def run_online(
     task_options: Mapping[str, Any] | None = None,
     learning_options: Mapping[str, Any] | None = None,
     checkpoint: str | os.PathLike | None = None,
+    checkpoint_every: int = 1,
     callback: Callable[[OnlineRun], Any] | None = None,
 ) -> OnlineRun:
-    r"""Run Algorithm 3 for ``n_tasks`` successive factory tasks, checkpointing each.
+    r"""Run Algorithm 3 for ``n_tasks`` successive factory tasks, checkpointing as it goes.
 
     Parameters
     ----------
@@ -286,16 +506,40 @@ def run_online(
         Options of :func:`~bayes_featsel.rl.q_learning` (``epsilon``, ``learning_rate``,
         ``max_steps``, ...).
     checkpoint : str or os.PathLike, optional
-        netCDF file of the run's whole state, rewritten atomically after every task.  When
-        it exists, the run resumes from its last finished task (the settings must be the
-        same, ``n_tasks`` excepted: a finished run can be extended).
+        netCDF file of the run's whole state (format_version 2: a checksum header, then
+        HDF5), rewritten atomically.  When it exists, the run resumes from its last
+        checkpointed task.  The settings must be the same, ``n_tasks`` and
+        ``checkpoint_every`` excepted (a finished run can be extended); so must the
+        selector's stored parameters, except its ``seed``, which the run fills in itself
+        (the template's when it is an int, else an int drawn from the run's generator).
+        The file is verified (checksum) and validated whole before any task is computed;
+        a format_version 1 file still resumes, with a
+        :class:`~bayes_featsel.io.FormatWarning`.  The run holds the advisory lock
+        ``<checkpoint>.lock`` from start to end (a second run on the file fails at once,
+        naming the holder's pid), and removes the temporary files that killed writes of
+        this checkpoint left beside it.
+    checkpoint_every : int, default 1
+        Write the checkpoint after every ``checkpoint_every``-th task and after the last
+        (for runs where a save costs more than a task; a resumed run redoes at most
+        ``checkpoint_every - 1`` tasks, with the same results).
     callback : callable, optional
-        Called as ``callback(run)`` after each task is finished and checkpointed.
+        Called as ``callback(run)`` after each task is finished (and checkpointed, when a
+        checkpoint is due).
 
     Returns
     -------
     OnlineRun
         ``selector`` (fitted), ``results`` (returns per task), ``rng``.
+
+    Raises
+    ------
+    CheckpointError
+        A checkpoint write failed (e.g. a full disk): an ``OSError`` naming the file, which
+        still holds the previous checkpoint; ``err.run`` is the run after its last task.
+    bayes_featsel.io.LockedError
+        Another run holds the checkpoint.
+    bayes_featsel.io.InvalidFileError
+        The checkpoint is corrupt, edited or not a checkpoint (a ``ValueError`` naming it).
     """
     n_tasks = check_int(n_tasks, "n_tasks", 0)
     episodes = check_int(episodes, "episodes", 1)
@@ -317,6 +561,7 @@ def run_online(
         raise TypeError(
             f"selector must be an OnlineFeatureSelector, got {type(selector).__name__}"
         )
+    every = check_int(checkpoint_every, "checkpoint_every", 1)
     if callback is not None and not callable(callback):
         raise TypeError(f"callback must be callable, got {type(callback).__name__}")
     template = selector.get_params()
@@ -325,17 +570,54 @@ def run_online(
     else:
         check_seed(seed, "seed")  # validate
         seed_param = None if seed is None else int(seed)
-    counted = "adaptive" if "adaptive" in learners else learners[0]
     path = None if checkpoint is None else io.check_path(checkpoint, "checkpoint")
-    params = None
-    if path is not None:
+    try:
         params = _run_params(
             seed=seed_param, features=feats, learners=learners, policy=policy, states=states,
             ties=ties, episodes=episodes, later_episode=later, gamma=gamma, atol=atol,
             task_options=task_options, learning_options=learning_options,
             selector=io.params_to_json(template, generators="name"),
         )  # fmt: skip
+    except TypeError:
+        if path is not None:
+            raise
+        params = None  # no checkpoint: settings that JSON cannot hold are fine
+    options = {
+        "n_tasks": n_tasks, "seed": seed, "template": template, "feats": feats,
+        "learners": learners, "policy": policy, "states": states, "ties": ties,
+        "episodes": episodes, "later": later, "gamma": gamma, "atol": atol,
+        "task_options": task_options, "learning_options": learning_options,
+    }  # fmt: skip
+    with contextlib.ExitStack() as stack:
+        if path is not None:
+            stack.enter_context(io.lock(path))  # for the whole run: one writer at a time
+            io.remove_orphans(path)
+        return _run(path, params, every, callback, **options)
 
+
+def _run(
+    path: Path | None,
+    params: dict[str, Any] | None,
+    every: int,
+    callback: Callable[[OnlineRun], Any] | None,
+    *,
+    n_tasks: int,
+    seed: Any,
+    template: dict[str, Any],
+    feats: list,
+    learners: list[str],
+    policy: str,
+    states: str,
+    ties: str,
+    episodes: int,
+    later: int,
+    gamma: float,
+    atol: float,
+    task_options: dict[str, Any],
+    learning_options: dict[str, Any],
+) -> OnlineRun:
+    """The loop of :func:`run_online`, its arguments checked (and the lock held)."""
+    counted = "adaptive" if "adaptive" in learners else learners[0]
     if path is not None and path.exists():
         run = _load_checkpoint(path, params)
         if run.n_tasks > n_tasks:
@@ -352,7 +634,7 @@ def run_online(
         ):
             selector_seed = int(template["seed"])
         sel = OnlineFeatureSelector(**{**template, "seed": selector_seed})
-        run = OnlineRun(sel, _empty_results(learners), rng)
+        run = OnlineRun(sel, _empty_results(learners), rng, settings=params)
 
     rng, sel = run.rng, run.selector
     results = run.results
@@ -389,12 +671,21 @@ def run_online(
         row = _result_row(t, learners, learned, episodes, later, domain.n_states)
         results = _append(results, row)
         results.attrs = dict(attrs)
-        run = OnlineRun(sel, results, rng)
-        if path is not None:
-            _save_checkpoint(path, run, params)
+        run = OnlineRun(sel, results, rng, settings=params)
+        if path is not None and (t % every == 0 or t == n_tasks):
+            try:
+                _save_checkpoint(path, run, params)
+            except OSError as err:
+                raise CheckpointError(
+                    err.errno,
+                    f"{err.strerror}; the run after task {t} is kept in this error's .run "
+                    "(err.run.save(path) writes it elsewhere, or here once there is room)",
+                    str(path),
+                    run=run,
+                ) from err
         if callback is not None:
             callback(run)
-    return OnlineRun(sel, results, rng)
+    return OnlineRun(sel, results, rng, settings=params)
 
 
 

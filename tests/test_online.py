@@ -3,14 +3,16 @@ atomic writes, and a run killed mid-way that resumes to exactly the uninterrupte
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import signal
 import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import xarray as xr
@@ -252,25 +254,37 @@ def test_failing_write_leaves_previous_file_intact(tmp_path, monkeypatch, tasks)
     first.save(path)
     before = path.read_bytes()
     second = OnlineFeatureSelector().partial_fit(*tasks(1, seed=4)[0])
-    real = xr.Dataset.to_netcdf
-    calls = []
+    real, calls = os.write, []
 
-    def crash(self, target, *args, **kwargs):
-        calls.append(Path(target))
-        real(self, target, *args, **kwargs)  # part of the file is on disk...
-        if len(calls) == 2:
-            raise OSError("disk full")  # ...then the writer dies
+    def full_disk(fd, data):
+        calls.append(len(data))
+        if len(calls) == 1:
+            return real(fd, bytes(data[: len(data) // 2]))  # part of the file is on disk...
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # ...then the disk is full
 
-    monkeypatch.setattr(xr.Dataset, "to_netcdf", crash)
-    with pytest.raises(OSError, match="disk full"):
+    monkeypatch.setattr(os, "write", full_disk)
+    with pytest.raises(OSError, match="No space left") as err:
         second.save(path)
     monkeypatch.undo()
-    assert calls and all(c != path and c.parent == tmp_path for c in calls)
+    assert len(calls) == 2  # the file was encoded in memory, then written by plain os.write
+    assert err.value.errno == errno.ENOSPC and err.value.filename == str(path)
     assert path.read_bytes() == before
     xr.testing.assert_identical(OnlineFeatureSelector.load(path).counts_, first.counts_)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sel.nc"]  # no temporary left
     second.save(path)
     xr.testing.assert_identical(OnlineFeatureSelector.load(path).counts_, second.counts_)
+
+
+def test_saved_file_is_checked_and_readable_by_xarray(tmp_path, tasks):
+    path = OnlineFeatureSelector().partial_fit(*tasks(1)[0]).save(tmp_path / "sel.nc")
+    data = path.read_bytes()
+    header, payload = io.split_header(data, path)
+    assert header.format == "bayes_featsel.OnlineFeatureSelector"
+    assert header.format_version == 2 and header.payload_bytes == len(data) - 512
+    assert data[512:520] == io.HDF5_SIGNATURE  # an HDF5 userblock: plain readers skip it
+    counts = xr.open_dataset(path, group="selector/counts", engine="h5netcdf")["counts"]
+    assert counts.sum() == OnlineFeatureSelector.load(path).counts_.sum()
+    counts.close()
 
 
 # ------------------------------------------------------------------ bad input
@@ -346,6 +360,8 @@ def test_bad_input_leaves_state_unchanged(tasks):
         ({"selector": {"rule": "mean"}}, TypeError, "selector"),
         ({"seed": "x"}, TypeError, "seed"),
         ({"callback": 3}, TypeError, "callback"),
+        ({"checkpoint_every": 0}, ValueError, "checkpoint_every"),
+        ({"checkpoint_every": 1.0}, TypeError, "checkpoint_every"),
     ],
 )
 def test_run_online_bad_input(kwargs, error, match):
@@ -472,22 +488,47 @@ def test_run_online_features_in_the_domain_order():
     assert json.loads(run.results.attrs["features"]) == ["PosUM", "PosMM", "Items"]
 
 
+def as_version_1(path, edit=None):
+    """Rewrite a checkpoint as format_version 1 files are: no header, xarray's NaN fills."""
+    tmp = path.with_name(path.name + ".h5")
+    tmp.write_bytes(path.read_bytes()[io.HEADER_SIZE :])
+    with h5py.File(tmp, "r+") as f:
+        for group in (f, f["selector"]):
+            if "format_version" in group.attrs:
+                group.attrs["format_version"] = np.int64(1)
+
+        def fill(name, obj):
+            if isinstance(obj, h5py.Dataset) and obj.dtype.kind == "f":
+                obj.attrs["_FillValue"] = np.float64("nan")
+
+        f.visititems(fill)
+        if edit is not None:
+            edit(f)
+    tmp.replace(path)
+
+
 def test_checkpoint_records_ties_and_reads_older_files(tmp_path):
     path = tmp_path / "ties.nc"
     run_online(1, seed=8, ties="first", checkpoint=path, **SMALL)
     with pytest.raises(ValueError, match="other settings.*ties"):
         run_online(2, seed=8, checkpoint=path, **SMALL)
-    # a checkpoint from before the option (no "ties" in its settings) counted every tie
+    # a format_version 1 checkpoint from before the option (no "ties" in its settings)
+    # counted every tie; it resumes, validated, with a warning
     old = tmp_path / "old.nc"
     run_online(1, seed=8, checkpoint=old, **SMALL)
-    groups = io.load_groups(old)
-    params = json.loads(groups["/"].attrs["run_params"])
-    assert params.pop("ties") == "all"
-    groups["/"].attrs["run_params"] = json.dumps(params)
-    io.save_groups(old, groups)
-    resumed = run_online(2, seed=8, checkpoint=old, **SMALL)
+
+    def drop_ties(f):
+        params = json.loads(f.attrs["run_params"])
+        assert params.pop("ties") == "all"
+        f.attrs["run_params"] = json.dumps(params)
+
+    as_version_1(old, drop_ties)
+    assert old.read_bytes()[:8] == io.HDF5_SIGNATURE
+    with pytest.warns(io.FormatWarning, match="format_version 1"):
+        resumed = run_online(2, seed=8, checkpoint=old, **SMALL)
     straight = run_online(2, seed=8, **SMALL)
     xr.testing.assert_identical(resumed.results, straight.results)
+    assert io.split_header(old.read_bytes(), old)[0].format_version == 2  # rewritten as v2
     with pytest.raises(ValueError, match="directory"):
         run_online(1, seed=8, checkpoint=tmp_path, **SMALL)
 
@@ -557,7 +598,11 @@ def test_loading_refuses_other_formats_and_versions():
     from bayes_featsel import io as bio
 
     bio.check_format({"format": "x", "format_version": 1}, "x", 1, "file")  # accepted
+    assert bio.check_format({"format": "x", "format_version": np.int64(2)}, "x", (1, 2), "f") == 2
     with pytest.raises(ValueError, match="file is not a x file"):
         bio.check_format({"format": "y", "format_version": 1}, "x", 1, "file")
     with pytest.raises(ValueError, match="has format_version 2, this version reads 1"):
         bio.check_format({"format": "x", "format_version": 2}, "x", 1, "file")
+    for bad in (1.9, 1.0, "1", True, None):  # integers only: 1.9 is not version 1
+        with pytest.raises(TypeError, match="format_version must be an integer"):
+            bio.check_format({"format": "x", "format_version": bad}, "x", 1, "file")
