@@ -7,6 +7,7 @@ result's prior and units in its attrs.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Hashable
 from typing import Any
 
@@ -15,7 +16,14 @@ import xarray as xr
 
 from bayes_featsel._checks import Interval, check_int
 from bayes_featsel._kernels import tables
-from bayes_featsel._validate import action_last, check_counts, check_prior, feature_dims
+from bayes_featsel._memory import check_allocation
+from bayes_featsel._validate import (
+    MAX_TOTAL_COUNT,
+    action_last,
+    check_counts,
+    check_prior,
+    feature_dims,
+)
 
 #: Posterior models of the entropies (DESIGN §3).
 MODELS = ("context", "joint")
@@ -34,8 +42,15 @@ def check_base(base: Any) -> float:
     return float(np.log(float(base)))
 
 
-def resolve_prior(prior: Any, counts: xr.DataArray, method: str) -> np.ndarray | None:
-    """Apply DESIGN §4's defaults: plug-in takes no prior, the others α⁰ = 0.5 per cell."""
+def resolve_prior(
+    prior: Any, counts: xr.DataArray, method: str, table: tables.Table | None = None
+) -> np.ndarray | None:
+    """Apply DESIGN §4's defaults: plug-in takes no prior, the others α⁰ = 0.5 per cell.
+
+    With ``table`` (the counts' observed contexts), the posterior's whole mass, counts plus
+    α⁰ over every context (N + K_Φ·Σα⁰, the joint model's total, which bounds every
+    Dirichlet the methods use), must stay below :data:`MAX_TOTAL_COUNT`.
+    """
     if method == "plugin":
         if prior is not None:
             raise ValueError(
@@ -45,7 +60,33 @@ def resolve_prior(prior: Any, counts: xr.DataArray, method: str) -> np.ndarray |
         return None
     if prior is None:
         prior = DEFAULT_PRIOR
-    return check_prior(prior, counts, positive=method == "evidence")
+    a0 = check_prior(prior, counts, positive=method == "evidence")
+    if table is not None:
+        mass = float(table.rows.sum()) + table.n_contexts * float(a0.sum())
+        if not mass < MAX_TOTAL_COUNT:
+            raise ValueError(
+                f"prior: counts plus the prior over all {table.n_contexts} contexts "
+                f"(N + K_Φ·Σα⁰ = {mass:.6g}) are not below MAX_TOTAL_COUNT = 2**53 "
+                f"(≈ {MAX_TOTAL_COUNT:.4g}), where float64 stops counting exactly; use a "
+                "smaller prior"
+            )
+    return a0
+
+
+def check_joint_draws(shape: tuple[int, ...]) -> None:
+    """Refuse the joint model's draws when their dense work arrays pass the memory budget.
+
+    Each draw holds about six arrays of the dense table's size (β, its Gamma variates and
+    their logs, masks), whereas the per-context model works on observed contexts only.
+    """
+    cells = math.prod(shape)
+    check_allocation(
+        6 * 8 * cells,
+        f"posterior draws of the joint model over dense tables of shape {shape} "
+        f"({cells:,} cells, about 6 float64 arrays of that size)",
+        "use model='context' (its draws work on the observed contexts only), or fewer "
+        "features (bayes_featsel.keep)",
+    )
 
 
 def prior_attr(a0: np.ndarray | None) -> Any:

@@ -7,6 +7,7 @@ one slice per task's policy.  Marginalising a feature is a named sum.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Hashable, Iterable, Mapping, Sequence
 from typing import Any
@@ -14,14 +15,20 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._memory import check_allocation
 from bayes_featsel._validate import (
+    DENSE_REMEDY,
+    MAX_TOTAL_COUNT,
     action_last,
     check_counts,
     check_features,
+    check_labels,
     check_observations,
     check_prior,
+    dim_labels,
     feature_dims,
     feature_names,
+    labelled,
 )
 
 __all__ = [
@@ -40,14 +47,27 @@ def empty_counts(values: Mapping[Hashable, Sequence], actions: Sequence) -> xr.D
     Parameters
     ----------
     values : Mapping[str, Sequence]
-        Feature name → its value labels, in dim order.
+        Feature name → its value labels, in dim order.  A feature's labels are all strings
+        or all numbers (``bool`` is not a number here), never ``None`` or NaN, and no two are
+        equal in Python or once stored (``0`` and ``0.0``; ``1`` and ``"1"`` cannot mix).
+        Feature names follow the same rule; an int name (a position) works as a dim name.
     actions : Sequence
-        Action labels.
+        Action labels, at least one, under the same rule.
 
     Returns
     -------
     xr.DataArray
-        Zeros, dims ``(*values, "action")``, float64, with every label as a coordinate.
+        Zeros, dims ``(*values, "action")``, float64, with every label as a coordinate (a
+        plain coord, without an index, for a dim named by a number: xarray indexes only
+        str names).
+
+    Raises
+    ------
+    ValueError, TypeError
+        For labels that break the rule above, naming the feature; no action.
+    MemoryBudgetError
+        When the dense tensor would pass the memory budget (:mod:`bayes_featsel._memory`);
+        the message gives the size and the remedy.
 
     Examples
     --------
@@ -57,27 +77,47 @@ def empty_counts(values: Mapping[Hashable, Sequence], actions: Sequence) -> xr.D
     """
     if not isinstance(values, Mapping):
         raise TypeError(f"values must map feature -> labels, got {type(values).__name__}")
-    coords: dict[Hashable, list] = {}
-    for f, labels in values.items():
-        labels = list(labels)
-        if not labels:
-            raise ValueError(f"values[{f!r}] is empty; a feature needs at least one value")
-        if len(set(labels)) != len(labels):
-            raise ValueError(f"values[{f!r}] has repeated labels: {labels}")
-        coords[f] = labels
-    if isinstance(actions, str | bytes):
-        raise TypeError(f"actions must be a sequence of labels, not the string {actions!r}")
-    actions = list(actions)
-    if not actions:
-        raise ValueError("actions is empty")
-    if len(set(actions)) != len(actions):
-        raise ValueError(f"actions has repeated labels: {actions}")
-    coords["action"] = actions
+    check_labels(list(values), "values: feature names")
+    coords: dict[Hashable, list] = {
+        f: _value_labels(labels, f"values[{f!r}]") for f, labels in values.items()
+    }
+    coords["action"] = _action_labels(actions, "actions")
     shape = tuple(len(v) for v in coords.values())
-    out = xr.DataArray(np.zeros(shape), dims=list(coords), coords=coords)
+    check_dense(shape)
+    out = labelled(np.zeros(shape), list(coords), coords)
     check_counts(out)  # reserved names
     out.attrs["n_policies"] = 0
     return out
+
+
+def check_dense(shape: tuple[int, ...], n_tasks: int = 1) -> None:
+    """Refuse a dense count tensor of ``shape`` (times ``n_tasks``) past the memory budget.
+
+    The size is computed with Python ints, which do not overflow.
+    """
+    cells = math.prod(shape) * n_tasks
+    tasks = f"{n_tasks} tasks × " if n_tasks != 1 else ""
+    check_allocation(
+        cells * 8, f"dense counts of shape {tasks}{shape} (float64, {cells:,} cells)", DENSE_REMEDY
+    )
+
+
+def _value_labels(labels: Any, name: str) -> list:
+    """Check one feature's value labels: at least one, each a string or a number, none equal."""
+    labels = check_labels(labels, name)
+    if not labels:
+        raise ValueError(f"{name} is empty; a feature needs at least one value")
+    return labels
+
+
+def _action_labels(actions: Any, name: str) -> list:
+    """Check action labels: at least one (a count tensor needs an action), none equal."""
+    if isinstance(actions, str | bytes):
+        raise TypeError(f"{name} must be a sequence of labels, not the string {actions!r}")
+    actions = check_labels(actions, name)
+    if not actions:
+        raise ValueError(f"{name} is empty: counts need at least one action")
+    return actions
 
 
 def _optimal_array(optimal: Any, n_states: int, obs: xr.DataArray) -> tuple[np.ndarray, list]:
@@ -96,7 +136,7 @@ def _optimal_array(optimal: Any, n_states: int, obs: xr.DataArray) -> tuple[np.n
                     f"({optimal.sizes['state']} vs {n_states} states)"
                 )
         if "action" in optimal.coords:
-            labels = optimal.action.values.tolist()
+            labels = check_labels(optimal.coords["action"].values, "optimal coord 'action'")
         optimal = optimal.values
     arr = np.asarray(optimal)
     if arr.ndim != 2:
@@ -106,6 +146,8 @@ def _optimal_array(optimal: Any, n_states: int, obs: xr.DataArray) -> tuple[np.n
             f"optimal has {arr.shape[0]} states but observations has {n_states}; "
             "they must describe the same states"
         )
+    if arr.shape[1] == 0:
+        raise ValueError("optimal has no actions (shape (n_states, 0)): counts need an action")
     if arr.dtype != np.bool_:
         if arr.dtype.kind not in "biu" or not np.isin(arr, (0, 1)).all():
             raise TypeError(f"optimal must be boolean (or 0/1), got dtype {arr.dtype}")
@@ -113,15 +155,15 @@ def _optimal_array(optimal: Any, n_states: int, obs: xr.DataArray) -> tuple[np.n
     return arr, labels
 
 
-def _labels_for(
-    f: Hashable, obs_codes: np.ndarray, values: Mapping | None, attrs_values: Mapping | None
-) -> list:
+def _declared_labels(
+    f: Hashable, values: Mapping | None, attrs_values: Mapping | None
+) -> list | None:
+    """The value labels of feature ``f`` from ``values=``, else the observations' attrs."""
     if values is not None and f in values:
-        return list(values[f])
+        return _value_labels(values[f], f"values[{f!r}]")
     if attrs_values is not None and f in attrs_values:
-        return list(attrs_values[f])
-    top = int(obs_codes.max()) if obs_codes.size else 0
-    return list(range(top + 1))
+        return _value_labels(attrs_values[f], f"observations.attrs['values'][{f!r}]")
+    return None
 
 
 def _codes_to_positions(
@@ -134,8 +176,8 @@ def _codes_to_positions(
     """
     labels = target_labels if obs_labels is None else obs_labels
     n = len(labels)
-    if codes.size and codes.max() >= n:
-        bad = int(np.flatnonzero(codes >= n)[0])
+    if codes.size and (codes.max() >= n or codes.min() < 0):
+        bad = int(np.flatnonzero((codes >= n) | (codes < 0))[0])
         raise ValueError(
             f"observations: code {int(codes[bad])} of feature {f!r} at state index {bad} is "
             f"out of range for its {n} labels {labels}"
@@ -192,26 +234,42 @@ def count_actions(
         ``UserWarning`` naming the features whose value sets were guessed, since K_f and so
         Δ_f depend on them).  ``attrs["n_policies"]`` counts the policies added.
 
+    Raises
+    ------
+    ValueError, TypeError
+        Naming the argument: labels (``values=``, ``observations.attrs["values"]``,
+        ``counts``' coords, ``optimal``'s action coords, ``task``) that break the rule of
+        :func:`empty_counts`; codes out of range in their own dtype (a uint64 code ≥ 2**63
+        included); no action; action labels of ``optimal`` other than those of ``counts``;
+        a total that would reach ``MAX_TOTAL_COUNT`` (2**53, where float64 stops counting).
+    MemoryBudgetError
+        When the dense tensor would pass the memory budget, before anything is allocated.
+
     Warns
     -----
     UserWarning
         When a feature's value set is guessed from its codes, when ``observations`` has no
         states, or when ``optimal`` is all False: the result is then all zeros.
+
+    Notes
+    -----
+    Observations without a ``feature`` coord name their features by position (0, 1, …), as
+    do integer feature names: the result's dims are then those ints, and their value labels
+    plain coords (``.sel`` does not work on them; positions do).
     """
     obs = check_observations(observations)
     if values is not None and not isinstance(values, Mapping):
         raise TypeError(f"values must map feature -> labels, got {type(values).__name__}")
     n_states = obs.sizes["state"]
     names = feature_names(obs)
-    codes = obs.values.astype(np.int64, copy=False)
+    codes = obs.values.astype(np.int64, copy=False)  # range-checked by check_observations
     opt, opt_actions = _optimal_array(optimal, n_states, obs)
     attrs_values = obs.attrs.get("values")
     obs_label_map: dict = {}
     for f in names:
-        if values is not None and f in values:
-            obs_label_map[f] = list(values[f])
-        elif attrs_values is not None and f in attrs_values:
-            obs_label_map[f] = list(attrs_values[f])
+        declared = _declared_labels(f, values, attrs_values)
+        if declared is not None:
+            obs_label_map[f] = declared
 
     if counts is not None:
         counts = check_counts(counts)
@@ -225,22 +283,29 @@ def count_actions(
             raise ValueError("counts has a 'task' dim: pass task= to say which slice to add to")
         if "task" not in counts.dims and task is not None:
             raise ValueError("task= was given but counts has no 'task' dim")
-        actions = counts.action.values.tolist()
+        actions = dim_labels(counts, "action")
         if opt.shape[1] != len(actions):
             raise ValueError(
                 f"optimal has {opt.shape[1]} actions but counts has {len(actions)}: {actions}"
             )
         if opt_actions and opt_actions != actions:
-            if sorted(map(str, opt_actions)) != sorted(map(str, actions)):
-                raise ValueError(f"optimal's actions {opt_actions} differ from counts' {actions}")
-            order = [opt_actions.index(a) for a in actions]
-            opt = opt[:, order]
-        target = {f: counts[f].values.tolist() for f in fdims}
+            if set(opt_actions) != set(actions):
+                raise ValueError(
+                    f"optimal's action labels {opt_actions} are not those of counts "
+                    f"{actions}; the same actions must carry the same labels (and kinds: "
+                    "1 and '1' differ)"
+                )
+            opt = opt[:, [opt_actions.index(a) for a in actions]]
+        target = {f: dim_labels(counts, f) for f in fdims}
     else:
         fdims = names
-        target = {
-            f: _labels_for(f, codes[:, j], values, attrs_values) for j, f in enumerate(names)
-        }
+        target = {}
+        for j, f in enumerate(names):
+            if f in obs_label_map:
+                target[f] = obs_label_map[f]
+            else:
+                top = int(codes[:, j].max()) if n_states else 0
+                target[f] = list(range(top + 1))
         guessed = [f for f in names if f not in obs_label_map]
         if guessed:
             warnings.warn(
@@ -254,11 +319,15 @@ def count_actions(
         actions = opt_actions or list(range(opt.shape[1]))
 
     shape = tuple(len(target[f]) for f in fdims)
+    n_actions = len(actions)
+    check_dense((*shape, n_actions))  # before any index is formed: a huge shape fails here
+    if task is not None:
+        existing = dim_labels(counts, "task") if counts is not None else []
+        check_labels([*existing, task] if task not in existing else existing, "task labels")
     columns = {f: codes[:, j] for j, f in enumerate(names)}
     positions = [
         _codes_to_positions(f, columns[f], obs_label_map.get(f), target[f]) for f in fdims
     ]
-    n_actions = len(actions)
     if n_states == 0:
         warnings.warn(
             "count_actions: observations has no states, so nothing was counted",
@@ -274,33 +343,47 @@ def count_actions(
         )
     flat = np.ravel_multi_index(positions, shape) if fdims else np.zeros(n_states, np.int64)
     rows, acts = np.nonzero(opt)
-    n_cells = int(np.prod(shape, dtype=np.int64)) * n_actions
-    new = np.bincount(flat[rows] * n_actions + acts, minlength=n_cells).astype(np.float64)
-    new = new.reshape(*shape, n_actions)
+    n_cells = math.prod(shape) * n_actions
+    # weights make bincount return float64 at once: one dense array, not int64 then a copy
+    new = np.bincount(
+        flat[rows] * n_actions + acts, weights=np.ones(rows.size), minlength=n_cells
+    ).reshape(*shape, n_actions)
 
-    coords = {f: target[f] for f in fdims}
-    coords["action"] = actions
-    delta = xr.DataArray(new, dims=[*fdims, "action"], coords=coords)
     if counts is None:
-        out = delta
+        out = labelled(new, [*fdims, "action"], {**target, "action": actions})
         out.attrs["n_policies"] = 1
         if task is not None:
             out = out.expand_dims(task=[task])
             out.attrs["n_policies"] = 1
         return out
+    if math.fsum((float(counts.values.sum()), rows.size)) >= MAX_TOTAL_COUNT:
+        raise ValueError(
+            f"counts: adding {rows.size} counts would reach MAX_TOTAL_COUNT = 2**53, where "
+            "float64 stops counting exactly"
+        )
     attrs = dict(counts.attrs)
     attrs["n_policies"] = int(attrs.get("n_policies", 0)) + 1
     if task is None:
-        out = counts + delta.transpose(*counts.dims)
-    elif task in counts.task.values.tolist():
-        out = counts.copy()
-        out.loc[{"task": task}] = out.sel(task=task) + delta.transpose(
-            *[d for d in counts.dims if d != "task"]
-        )
+        order = [fdims.index(d) if d != "action" else len(fdims) for d in counts.dims]
+        out = counts.copy(data=counts.values + new.transpose(order))
     else:
-        out = xr.concat(
-            [counts, delta.expand_dims(task=[task]).transpose(*counts.dims)], dim="task"
-        )
+        others = [d for d in counts.dims if d != "task"]
+        order = [fdims.index(d) if d != "action" else len(fdims) for d in others]
+        slab = np.expand_dims(new.transpose(order), counts.dims.index("task"))
+        tasks = dim_labels(counts, "task")
+        if task in tasks:
+            data = counts.values.copy()
+            index = [slice(None)] * data.ndim
+            index[counts.dims.index("task")] = tasks.index(task)
+            data[tuple(index)] += slab.squeeze(counts.dims.index("task"))
+            out = counts.copy(data=data)
+        else:
+            check_dense((*shape, n_actions), len(tasks) + 1)
+            # the counts' coords as they are (plain ones of int-named dims stay plain)
+            along = [k for k, v in counts.coords.items() if "task" in v.dims]
+            template = counts.drop_vars(along).coords
+            added = xr.DataArray(slab, dims=counts.dims, coords=template)
+            out = xr.concat([counts, added.assign_coords(task=[task])], dim="task")
     out.attrs = attrs
     return out
 
@@ -406,26 +489,28 @@ def prior_table(
         Shape ``(n_states, n_actions)``, float64, rows summing to 1, actions in the order of
         ``counts.action``.
     """
-    theta = action_prior(counts, prior=prior)
+    counts = action_last(check_counts(counts))
+    a0 = check_prior(prior, counts)
     obs = check_observations(observations)
     names = feature_names(obs)
-    fdims = feature_dims(theta)
+    fdims = feature_dims(counts)
     missing = [f for f in fdims if f not in names]
     if missing:
         raise ValueError(
             f"observations lack feature(s) {missing} of counts; observations has {names}"
         )
     attrs_values = obs.attrs.get("values") or {}
-    codes = obs.values.astype(np.int64, copy=False)
+    codes = obs.values.astype(np.int64, copy=False)  # range-checked by check_observations
     positions = tuple(
         _codes_to_positions(
             f,
             codes[:, names.index(f)],
-            list(attrs_values[f]) if f in attrs_values else None,
-            theta[f].values.tolist(),
+            _declared_labels(f, None, attrs_values),
+            dim_labels(counts, f),
         )
         for f in fdims
     )
     if not fdims:  # a prior over no features: the same row everywhere
-        return np.tile(theta.values, (obs.sizes["state"], 1))
-    return np.ascontiguousarray(theta.values[positions])
+        return np.tile(_theta(counts.values, a0), (obs.sizes["state"], 1))
+    # θ of the states' contexts only: (n_states, |A|), never the whole dense table
+    return np.ascontiguousarray(_theta(counts.values[positions], a0))

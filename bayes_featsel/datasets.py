@@ -12,7 +12,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_seed
+from bayes_featsel._checks import check_int, check_real, check_seed
+from bayes_featsel._memory import check_allocation
 
 __all__ = ["synthetic_counts", "synthetic_policy"]
 
@@ -56,16 +57,29 @@ def synthetic_policy(
         Boolean (``state``, ``action``).
     """
     rng = check_seed(seed, "seed")
+    n_states = check_int(n_states, "n_states", 0)
+    n_actions = check_int(n_actions, "n_actions", 1)
+    noise = check_real(noise, "noise", 0.0, 1.0)
+    ties = check_real(ties, "ties", 0.0, 1.0)
     if cardinalities is None:
         cardinalities = {f"f{i}": 3 for i in range(4)}
+    if not isinstance(cardinalities, Mapping):
+        raise TypeError(
+            f"cardinalities must map feature -> number of values, "
+            f"got {type(cardinalities).__name__}"
+        )
+    cardinalities = {f: check_int(k, f"cardinalities[{f!r}]", 1) for f, k in cardinalities.items()}
     names = list(cardinalities)
     if relevant is None:
         relevant = names[:2]
     unknown = [f for f in relevant if f not in cardinalities]
     if unknown:
         raise ValueError(f"relevant: unknown features {unknown}; features are {names}")
-    if not 0 <= noise <= 1 or not 0 <= ties <= 1:
-        raise ValueError(f"noise and ties must be probabilities, got {noise}, {ties}")
+    check_allocation(
+        n_states * (8 * len(names) + n_actions),
+        f"synthetic observations and optimal actions of {n_states:,} states",
+        "ask for fewer states or actions",
+    )
     codes = np.column_stack([rng.integers(0, cardinalities[f], n_states) for f in names])
     idx = [names.index(f) for f in relevant]
     best = codes[:, idx].sum(axis=1) % n_actions if idx else np.zeros(n_states, np.int64)

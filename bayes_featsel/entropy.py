@@ -27,6 +27,7 @@ from bayes_featsel._shared import (
     MODELS,
     check_base,
     check_draws,
+    check_joint_draws,
     prepare,
     prior_attr,
     require_joint_mass,
@@ -76,7 +77,7 @@ def conditional_entropy(
         raise ValueError("model: the plug-in entropy has no posterior model; use model='context'")
     ln_base = check_base(base)
     counts, _, table = prepare(counts)
-    a0 = resolve_prior(prior, counts, method)
+    a0 = resolve_prior(prior, counts, method, table)
     if method == "plugin":
         require_mass(table, "the plug-in H(A|Φ)")
         value = tables.plugin_conditional_entropy(table.rows)
@@ -128,7 +129,10 @@ def entropy_moments(
     other = [d for d in alpha.dims if d != "action"]
     arr = alpha.transpose(*other, "action").values
     mean, var = tables.entropy_moments(arr)
-    coords = {k: v for k, v in alpha.coords.items() if "action" not in v.dims}
+    # the coords of the other dims as they are (a Coordinates object keeps a plain coord of
+    # an int-named dim plain: xarray cannot index it)
+    along = [k for k, v in alpha.coords.items() if "action" in v.dims]
+    coords = alpha.drop_vars(along).isel(action=0, drop=True).coords
     out = xr.Dataset(
         {"mean": (other, mean / ln_base), "var": (other, var / ln_base**2)}, coords=coords
     )
@@ -173,7 +177,7 @@ def posterior_entropy(
     ln_base = check_base(base)
     n_draws = check_draws(draws)
     counts, _, table = prepare(counts)
-    a0 = resolve_prior(prior, counts, "posterior")
+    a0 = resolve_prior(prior, counts, "posterior", table)
     if model == "context":
         require_mass(table, "the per-context weights n_i/N")
         mean, var = tables.context_posterior(table.rows, a0)
@@ -186,6 +190,7 @@ def posterior_entropy(
         if model == "context":
             h = sampling.table_draws([table.rows], a0, seeds)[:, 0]
         else:
+            check_joint_draws(counts.shape)
             h = sampling.joint_draws(counts.values + a0, n_draws, rng)[:, 0]
         data["draws"] = (("chain", "draw"), (h / ln_base)[None, :])
     out = xr.Dataset(data)

@@ -35,6 +35,7 @@ from bayes_featsel._shared import (
     MODELS,
     check_base,
     check_draws,
+    check_joint_draws,
     prepare,
     prior_attr,
     require_joint_mass,
@@ -111,7 +112,7 @@ def feature_importance(
     hdi_prob = check_real(hdi_prob, "hdi_prob", 0.0, 1.0, closed="neither")
     ln_base = 1.0 if method == "evidence" else check_base(base)
     counts, fdims, table = prepare(counts)
-    a0 = resolve_prior(prior, counts, method)
+    a0 = resolve_prior(prior, counts, method, table)
     shape = counts.shape[:-1]
     coarse = [tables.leave_out(table, shape, j) for j in range(len(fdims))]
 
@@ -156,6 +157,7 @@ def feature_importance(
             require_mass(table, "the per-context weights n_i/N")
             h = sampling.table_draws([table.rows, *(c.rows for c in coarse)], a0, seeds)
         else:
+            check_joint_draws(counts.shape)
             h = sampling.joint_draws(counts.values + a0, n_draws, rng)
         draws_delta = (h[:, 1:] - h[:, :1]) / ln_base
         if model == "joint":

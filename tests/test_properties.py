@@ -101,3 +101,31 @@ def test_sel_slice_commutes(counts, data):
         xr.testing.assert_allclose(
             bfs.marginalise(sliced, g), bfs.marginalise(counts, g).sel({f: label})
         )
+
+
+def _named_by_position(counts: xr.DataArray) -> xr.DataArray:
+    """The same counts with feature dims named 0, 1, … (their labels kept as plain coords)."""
+    dims = [j if d != "action" else d for j, d in enumerate(counts.dims)]
+    out = xr.DataArray(counts.values, dims=dims, coords={"action": counts.action.values})
+    plain = {
+        j: xr.Variable((j,), counts.coords[d].values)
+        for j, d in enumerate(counts.dims)
+        if d != "action"
+    }
+    return out.assign_coords(xr.Coordinates(plain, indexes={}))
+
+
+@settings(max_examples=30, deadline=None)
+@given(count_tensors())
+def test_features_named_by_position_change_nothing(counts):
+    # DESIGN §2: positions serve as names; xarray cannot index an int-named dim, so its labels
+    # travel as a plain coord, and every figure is the same as under string names
+    by_position = _named_by_position(counts)
+    a, b = figures(counts), figures(by_position)
+    for key in a:  # the feature coord holds the names: compare the values in dim order
+        a[key] = np.asarray(a[key])
+        b[key] = np.asarray(b[key])
+    assert_same(a, b)
+    kept = bfs.keep(by_position, [0])
+    np.testing.assert_array_equal(kept.values, bfs.keep(counts, ["f0"]).values)
+    assert kept.coords[0].values.tolist() == counts.coords["f0"].values.tolist()

@@ -15,6 +15,10 @@ from scipy.special import gammaln, xlogy
 
 from bayes_featsel._kernels.special import dirichlet_entropy_moments
 
+#: The plug-in entropy rescales counts whose largest is below this (√ of the smallest normal
+#: float64, ≈ 1.5e-154: below it a product of two counts underflows).
+RESCALE_BELOW = float(np.sqrt(np.finfo(np.float64).tiny))
+
 
 @dataclass(frozen=True)
 class Table:
@@ -71,8 +75,14 @@ def leave_out(table: Table, shape: tuple[int, ...], axis: int) -> Table:
 def plugin_conditional_entropy(rows: np.ndarray) -> float:
     r"""Plug-in H(A|Φ) of Eq. 5 in nats.
 
-    :math:`(\sum_i n_i\ln n_i - \sum_{ia} n_{ia}\ln n_{ia})/N`.
+    :math:`(\sum_i n_i\ln n_i - \sum_{ia} n_{ia}\ln n_{ia})/N`.  The value does not depend
+    on the scale of the counts, so counts below :data:`RESCALE_BELOW` (whose products
+    n ln n would underflow, subnormals included) are first scaled by a power of two, which is
+    exact.
     """
+    top = rows.max() if rows.size else 0.0
+    if 0.0 < top < RESCALE_BELOW:
+        rows = np.ldexp(rows, -int(np.frexp(top)[1]))
     mass = rows.sum(axis=1)
     total = mass.sum()
     return float((xlogy(mass, mass).sum() - xlogy(rows, rows).sum()) / total)
@@ -165,4 +175,3 @@ def log_evidence(rows: np.ndarray, a0: np.ndarray) -> float:
         (gammaln(rows + a0) - gammaln(a0)).sum(axis=1) + gammaln(big) - gammaln(mass + big)
     )
     return float(per_context.sum())
-
