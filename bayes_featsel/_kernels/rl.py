@@ -4,17 +4,87 @@ Every kernel takes plain arrays: ``next_state`` int64 ``(n_states, n_actions)``,
 float64 of the same shape, ``terminal`` bool ``(n_states,)``.
 
 Random numbers: the Q-learning kernel carries its own SplitMix64 generator (Steele, Lea &
-Flood 2014; passes BigCrush) in a local variable, seeded from a ``seed`` argument that the
-caller draws from its ``np.random.Generator``, so a run depends only on its arguments.  It
+Flood 2014; passes BigCrush) in a local variable, read from and written back to its
+``rng_state`` argument, which starts at a seed the caller draws from its
+``np.random.Generator``, so a run depends only on its arguments.  It
 replaces numba's ``np.random`` (seeded with ``np.random.seed``), whose per-call cost was about
 40 % of a Q-learning step here (41 → 63 M steps/s for ε-greedy, 30 → 53 M for ε-QPAP on a
 15×15 task).
+
+Chunks: a running kernel cannot be interrupted (Ctrl-C is only seen by Python between
+calls), so every kernel that can run long does a bounded amount of work per call (``budget``:
+steps, or states backed up) and keeps its whole state in small arrays that the caller passes
+back in: the generator's state, the position (episode, step, state; sweep, state; rollout,
+step, state) and the running floats (ε, α^Q, the partial return; the sweep's largest change;
+γ^step).  A run cut into chunks performs exactly the same floating-point operations in the
+same order as one uncut call, so the same seed gives the same bytes whatever the chunk size.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+
+@njit(cache=True)
+def _sweep(
+    next_state: np.ndarray,
+    reward: np.ndarray,
+    terminal: np.ndarray,
+    gamma: float,
+    V: np.ndarray,
+    delta: float,
+) -> float:
+    """One whole Gauss–Seidel sweep; returns max(delta, |ΔV|)."""
+    n_states, n_actions = next_state.shape
+    for s in range(n_states):
+        if terminal[s]:
+            continue
+        best = -np.inf
+        for a in range(n_actions):
+            q = reward[s, a] + gamma * V[next_state[s, a]]
+            if q > best:
+                best = q
+        d = abs(best - V[s])
+        if d > delta:
+            delta = d
+        V[s] = best
+    return delta
+
+
+@njit(cache=True)
+def _backups(
+    next_state: np.ndarray,
+    reward: np.ndarray,
+    terminal: np.ndarray,
+    gamma: float,
+    V: np.ndarray,
+    first: int,
+    stop: int,
+    delta: float,
+) -> float:
+    """Gauss–Seidel backups of the states ``first <= s < stop``; returns max(delta, |ΔV|)."""
+    n_actions = next_state.shape[1]
+    for k in range(stop - first):
+        # An unsigned index needs no wraparound check: ``for s in range(first, stop)`` was
+        # 30 % slower than the ``range(n_states)`` of one uncut sweep, this is within 3 %.
+        s = np.uint64(first + k)
+        if terminal[s]:
+            continue
+        best = -np.inf
+        for a in range(n_actions):
+            q = reward[s, a] + gamma * V[next_state[s, a]]
+            if q > best:
+                best = q
+        d = abs(best - V[s])
+        if d > delta:
+            delta = d
+        V[s] = best
+    return delta
+
+
+#: ``value_iteration_kernel`` status: more work to do, converged, out of sweeps, diverged.
+VI_RUNNING, VI_CONVERGED, VI_MAX_ITER, VI_NON_FINITE = 0, 1, 2, 3
 
 
 @njit(cache=True)
@@ -25,30 +95,55 @@ def value_iteration_kernel(
     gamma: float,
     tol: float,
     max_iter: int,
-) -> tuple[np.ndarray, int, float]:
-    """Gauss–Seidel value iteration; returns (V, sweeps, last max |ΔV|).  V = 0 at terminals."""
-    n_states, n_actions = next_state.shape
-    V = np.zeros(n_states)
-    delta = np.inf
-    sweeps = 0
+    V: np.ndarray,
+    position: np.ndarray,
+    delta_state: np.ndarray,
+    budget: int,
+) -> int:
+    """Gauss–Seidel value iteration, resumable: at most ``budget`` states per call.
+
+    ``V`` (float64 ``(n_states,)``, zero at the first call; V = 0 at terminals) is updated in
+    place.  ``position`` int64 ``[sweeps, next state]`` (``[0, 0]`` at the first call) and
+    ``delta_state`` float64 ``[max |ΔV| of the current sweep]`` carry the rest of the state
+    between calls.  Returns :data:`VI_RUNNING` (call again), :data:`VI_CONVERGED` (the last
+    sweep changed V by at most ``tol``), :data:`VI_MAX_ITER` (``max_iter`` sweeps done) or
+    :data:`VI_NON_FINITE` (a sweep's change was not finite: a value overflowed to ±inf or
+    became NaN).
+    """
+    n_states = next_state.shape[0]
+    sweeps = position[0]
+    first = position[1]
+    delta = delta_state[0]
+    left = budget
+    status = VI_MAX_ITER
     while sweeps < max_iter:
-        sweeps += 1
-        delta = 0.0
-        for s in range(n_states):
-            if terminal[s]:
-                continue
-            best = -np.inf
-            for a in range(n_actions):
-                q = reward[s, a] + gamma * V[next_state[s, a]]
-                if q > best:
-                    best = q
-            d = abs(best - V[s])
-            if d > delta:
-                delta = d
-            V[s] = best
-        if delta <= tol:
+        if first == 0:
+            delta = 0.0
+        stop = min(n_states, first + left)
+        left -= stop - first
+        if first == 0 and stop == n_states:
+            delta = _sweep(next_state, reward, terminal, gamma, V, delta)
+        else:
+            delta = _backups(next_state, reward, terminal, gamma, V, first, stop, delta)
+        if stop < n_states:  # out of budget within the sweep
+            first = stop
+            status = VI_RUNNING
             break
-    return V, sweeps, delta
+        sweeps += 1
+        first = 0
+        if not delta < np.inf:  # a value overflowed: d = inf, or NaN from inf - inf
+            status = VI_NON_FINITE
+            break
+        if delta <= tol:
+            status = VI_CONVERGED
+            break
+        if left == 0 and sweeps < max_iter:
+            status = VI_RUNNING
+            break
+    position[0] = sweeps
+    position[1] = first
+    delta_state[0] = delta
+    return status
 
 
 @njit(cache=True)
@@ -75,27 +170,47 @@ def greedy_rollouts(
     starts: np.ndarray,
     max_steps: int,
     gamma: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Follow the deterministic policy ``action[s]`` from each start.
+    returns: np.ndarray,
+    discounted: np.ndarray,
+    steps: np.ndarray,
+    completed: np.ndarray,
+    visited: np.ndarray,
+    stamp: np.ndarray,
+    position: np.ndarray,
+    gain: np.ndarray,
+    budget: int,
+) -> bool:
+    """Follow the deterministic policy ``action[s]`` from each start, resumable.
 
     Stops at a terminal state, after ``max_steps`` steps, or on revisiting a state (a
-    deterministic policy that revisits a state loops forever).  Returns the undiscounted and
-    discounted returns, the steps, whether the task was completed, and a bool mask of the
-    states where an action was taken.
+    deterministic policy that revisits a state loops forever).  Fills, per start, the
+    undiscounted and discounted returns, the steps and whether the task was completed
+    (float64 / float64 / int64 / bool ``(n_starts,)``, zero at the first call), and the bool
+    mask ``visited`` of the states where an action was taken (``(n_states,)``, False at the
+    first call).  ``stamp`` (int64 ``(n_states,)``, -1 at the first call) marks the states
+    each rollout has passed.  ``position`` int64 ``[rollout, step, state]`` (``[0, 0, -1]``
+    at the first call) and ``gain`` float64 ``[γ^step]`` carry the current rollout between
+    calls.  At most ``budget`` steps per call; returns True when every rollout is done.
     """
-    n_states = next_state.shape[0]
     n = starts.shape[0]
-    returns = np.zeros(n)
-    discounted = np.zeros(n)
-    steps = np.zeros(n, dtype=np.int64)
-    completed = np.zeros(n, dtype=np.bool_)
-    visited = np.zeros(n_states, dtype=np.bool_)
-    stamp = np.full(n_states, -1, dtype=np.int64)
-    for i in range(n):
-        s = starts[i]
-        g = 1.0
-        t = 0
+    i = position[0]
+    t = position[1]
+    s = position[2]
+    g = gain[0]
+    left = budget
+    while i < n:
+        if s < 0:
+            s = starts[i]
+            g = 1.0
+            t = 0
         while t < max_steps and not terminal[s] and stamp[s] != i:
+            if left == 0:
+                position[0] = i
+                position[1] = t
+                position[2] = s
+                gain[0] = g
+                return False
+            left -= 1
             stamp[s] = i
             visited[s] = True
             a = action[s]
@@ -107,7 +222,12 @@ def greedy_rollouts(
             t += 1
         steps[i] = t
         completed[i] = terminal[s]
-    return returns, discounted, steps, completed, visited
+        i += 1
+        s = -1
+    position[0] = i
+    position[1] = 0
+    position[2] = -1
+    return True
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -176,38 +296,57 @@ def q_learning_kernel(
     use_prior: bool,
     Q: np.ndarray,
     tried: np.ndarray,
-    episodes: int,
-    epsilon: float,
-    learning_rate: float,
+    returns: np.ndarray,
+    steps: np.ndarray,
+    rng_state: np.ndarray,
+    position: np.ndarray,
+    running: np.ndarray,
     gamma: float,
     epsilon_decay: float,
     learning_rate_decay: float,
     max_steps: int,
-    seed: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """ε-greedy Q-learning, or ε-QPAP (paper Algorithm 1) when ``use_prior``.
+    budget: int,
+) -> bool:
+    """ε-greedy Q-learning, or ε-QPAP (paper Algorithm 1) when ``use_prior``; resumable.
 
     ``Q`` and ``tried`` (bool ``(n_states, n_actions)``: the action was taken at the state,
-    so its Q-value was updated) are modified in place.  The caller guarantees that every
-    entry of ``starts`` and of ``next_state`` is a state index (no bounds checks here).
-    With probability ε the action is explored: uniformly, or ``a ~ θ_φ(s)`` by inverting
-    ``cum_prior[s]`` (from :func:`cumulative_prior`).  Otherwise it is greedy on Q, the
-    first of tied maxima (as ``np.argmax``).  ε and α^Q are multiplied by their decay after
-    each episode.  Returns the undiscounted return and the number of steps of each episode.
+    so its Q-value was updated) are modified in place, and so are ``returns`` (float64) and
+    ``steps`` (int64), ``(episodes,)``: the undiscounted return and the number of steps of
+    each episode.  The caller guarantees that every entry of ``starts`` and of
+    ``next_state`` is a state index (no bounds checks here).  With probability ε the action
+    is explored: uniformly, or ``a ~ θ_φ(s)`` by inverting ``cum_prior[s]`` (from
+    :func:`cumulative_prior`).  Otherwise it is greedy on Q, the first of tied maxima (as
+    ``np.argmax``).  ε and α^Q are multiplied by their decay after each episode.
+
+    The state carried between calls, updated in place: ``rng_state`` uint64 ``[SplitMix64
+    state]`` (the seed at the first call); ``position`` int64 ``[episode, step, state]``
+    (``[0, 0, -1]`` at the first call: state -1 means the episode's start is still to be
+    drawn); ``running`` float64 ``[ε, α^Q, partial return]`` (``[epsilon, learning_rate, 0]``
+    at the first call).  At most ``budget`` (≥ 1) steps per call; returns True when all
+    ``len(returns)`` episodes are done.
     """
-    x = np.uint64(seed)
+    x = rng_state[0]
+    first = position[0]
+    t = position[1]
+    s = position[2]
+    eps = running[0]
+    lr = running[1]
+    total = running[2]
+    episodes = returns.shape[0]
     n_actions = Q.shape[1]
     n_starts = starts.shape[0]
-    returns = np.zeros(episodes)
-    steps = np.zeros(episodes, dtype=np.int64)
-    eps = epsilon
-    lr = learning_rate
-    for ep in range(episodes):
-        x, u = _uniform(x)
-        s = starts[min(int(u * n_starts), n_starts - 1)]
-        total = 0.0
-        t = 0
-        while t < max_steps:
+    left = budget
+    ep = first
+    # (A ``for`` over the episodes, as before chunking: a ``while`` was 2-3 % slower.)
+    for ep in range(first, episodes):
+        if s < 0:  # a new episode: draw its start
+            x, u = _uniform(x)
+            s = starts[min(int(u * n_starts), n_starts - 1)]
+            total = 0.0
+            t = 0
+        stop = max_steps if max_steps - t <= left else t + left
+        left -= stop - t
+        while t < stop:
             x, u = _uniform(x)
             if u < eps:
                 # Given u < ε, u / ε is uniform on [0, 1): one draw decides and explores.
@@ -243,8 +382,24 @@ def q_learning_kernel(
             s = s2
             if terminal[s]:
                 break
+        left += stop - t  # the steps not taken (the episode ended early)
+        if t < max_steps and not terminal[s]:  # out of budget within episode ep
+            break
         returns[ep] = total
         steps[ep] = t
         eps *= epsilon_decay
         lr *= learning_rate_decay
-    return returns, steps
+        s = -1
+        if left == 0:  # out of budget at the end of episode ep
+            ep += 1
+            break
+    else:
+        ep = episodes
+    rng_state[0] = x
+    position[0] = ep
+    position[1] = t
+    position[2] = s
+    running[0] = eps
+    running[1] = lr
+    running[2] = total
+    return ep >= episodes

@@ -6,20 +6,50 @@ transitions are the precomputed tables of :class:`FactoryDomain`, looked up in `
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from bayes_featsel._checks import check_seed
-from bayes_featsel.domains.factory import ACTIONS, FEATURES, ITEMS, FactoryDomain, sample_task
-from bayes_featsel.domains.layout import TERRAIN, Layout
+from bayes_featsel._checks import check_int, check_seed
+from bayes_featsel.domains.factory import (
+    ACTIONS,
+    FEATURES,
+    ITEMS,
+    TABLE_BYTES_PER_STATE,
+    FactoryDomain,
+    check_tables_fit,
+    sample_task,
+)
+from bayes_featsel.domains.layout import TERRAIN, WALL, Layout, random_layout
 
 __all__ = ["ENV_ID", "FactoryEnv"]
 
 #: The id under which :class:`FactoryEnv` is registered with gymnasium.
 ENV_ID = "bayes_featsel/Factory-v0"
+
+#: Bytes per state of the env's own look-up tables, besides the domain's: ``next_state`` and
+#: ``reward`` as lists of 6-item lists (8 + 104 bytes a row, 32 bytes an int, 24 a float),
+#: ``terminal`` and the state observations as lists (8, and 8 + 32), the feature codes as
+#: int64 (80).  Measured with ``tracemalloc`` on Python 3.11: 688 bytes.
+ENV_BYTES_PER_STATE = (8 + 104 + 6 * 32) + (8 + 104 + 6 * 24) + 8 + (8 + 32) + 10 * 8
+
+_LAYOUT_OPTIONS = ("shape", "wall_density", "n_types", "segment_length")
+_N_ACTIONS = len(ACTIONS)
+
+
+def _check_action(action: Any) -> int:
+    """An action index: an int (numpy ints and 0-d integer arrays too, ``bool`` refused)."""
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        action = action.item()
+    if isinstance(action, bool | np.bool_) or not isinstance(action, numbers.Integral):
+        raise TypeError(
+            f"action must be an int in [0, {_N_ACTIONS}) (an index into ACTIONS "
+            f"{list(ACTIONS)}), got {type(action).__name__} {action!r}"
+        )
+    return int(action)
 
 
 class FactoryEnv(gym.Env):
@@ -53,6 +83,14 @@ class FactoryEnv(gym.Env):
     or new components on the fixed ``layout`` when one was given.  The start cell is drawn
     uniformly from the task's ``start_states``.  ``step`` returns ``info == {}``; the current
     :class:`FactoryDomain` is ``env.unwrapped.domain`` and its state ``env.unwrapped.state``.
+    ``step`` takes an integer action (a Python or numpy int; not a ``bool``, a float or a
+    string).
+
+    The env keeps its own copy of the tables as Python lists (the fastest look-ups of a
+    Python step): with the domain's, about 800 bytes a state.  A task whose tables would
+    exceed the memory budget (:func:`bayes_featsel.set_memory_budget`) is refused before
+    anything is built, with ``bayes_featsel.MemoryBudgetError``: 11 components on a 15×15
+    floor would take about 20 GB.
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
@@ -75,13 +113,21 @@ class FactoryEnv(gym.Env):
             )
         if observation not in ("state", "features"):
             raise ValueError(f"observation must be 'state' or 'features', got {observation!r}")
+        unknown = sorted(set(layout_options) - set(_LAYOUT_OPTIONS))
+        if unknown:
+            raise TypeError(f"unknown layout option(s) {unknown}; known: {list(_LAYOUT_OPTIONS)}")
+        layout_options = {k: v for k, v in layout_options.items() if v is not None}
+        if layout is not None and layout_options:
+            raise ValueError(f"layout is given, so {sorted(layout_options)} cannot also be given")
         self.render_mode = render_mode
         self._observation = observation
         self._fixed_layout = layout
-        self._task_kwargs = {"n_components": n_components, "items": items, **layout_options}
-        domain = sample_task(check_seed(seed, "seed"), layout=layout, **self._task_kwargs)
+        self._n_components = n_components
+        self._items = items
+        self._layout_options = layout_options
+        domain = self._new_task(check_seed(seed, "seed"))
         if layout is None:
-            self._task_kwargs["shape"] = domain.layout.shape
+            self._layout_options["shape"] = domain.layout.shape
         self._set_domain(domain)
         rows, cols = domain.layout.shape
         self.action_space = spaces.Discrete(len(ACTIONS))
@@ -91,6 +137,22 @@ class FactoryEnv(gym.Env):
             nvec = [len(TERRAIN)] * (len(FEATURES) - 1) + [len(ITEMS[items])]
             self.observation_space = spaces.MultiDiscrete(np.array(nvec, dtype=np.int64))
         self.state = int(domain.start_states[0])
+
+    def _new_task(self, rng: np.random.Generator) -> FactoryDomain:
+        """Draw a task as ``sample_task`` does; first refuse one that cannot fit in memory."""
+        layout = self._fixed_layout
+        if layout is None:
+            layout = random_layout(rng, **self._layout_options)
+        n_components = check_int(
+            self._n_components, "n_components (the layout's types)", 1, layout.n_types
+        )
+        check_tables_fit(
+            int(np.count_nonzero(layout.grid != WALL)),
+            n_components,
+            per_state=TABLE_BYTES_PER_STATE + ENV_BYTES_PER_STATE,
+            what="FactoryEnv tables (the domain's, and the env's as Python lists)",
+        )
+        return sample_task(rng, layout=layout, n_components=n_components, items=self._items)
 
     def _set_domain(self, domain: FactoryDomain) -> None:
         self.domain = domain
@@ -132,19 +194,21 @@ class FactoryEnv(gym.Env):
             if unknown:
                 raise ValueError(f"options: unknown key(s) {sorted(unknown)}; known: ['new_task']")
             if options.get("new_task"):
-                self._set_domain(
-                    sample_task(self.np_random, layout=self._fixed_layout, **self._task_kwargs)
-                )
+                self._set_domain(self._new_task(self.np_random))
         starts = self.domain.start_states
         self.state = int(starts[self.np_random.integers(len(starts))])
         return self._obs(self.state), {}
 
     def step(self, action: int) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        """Take an action: returns ``(observation, reward, terminated, truncated, info)``."""
+        """Take an action: returns ``(observation, reward, terminated, truncated, info)``.
+
+        ``action`` is an int in [0, 6) (an index into ``ACTIONS``): a Python or numpy
+        integer; a ``bool``, a float or a string is a ``TypeError``.
+        """
         s = self.state
-        a = int(action)
-        if not 0 <= a < 6:
-            raise ValueError(f"action must be in [0, 6), got {action!r}")
+        a = action if type(action) is int else _check_action(action)  # fast path: an int
+        if not 0 <= a < _N_ACTIONS:
+            raise ValueError(f"action must be in [0, {_N_ACTIONS}), got {action!r}")
         s2 = self._next[s][a]
         self.state = s2
         return self._obs(s2), self._reward[s][a], self._terminal[s2], False, {}

@@ -28,6 +28,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
+from bayes_featsel._memory import check_allocation
 from bayes_featsel.domains.layout import (
     TERRAIN,
     WALL,
@@ -111,6 +112,48 @@ ITEMS: dict[str, tuple[str, ...]] = {
 }
 
 
+#: Bytes per state that building a :class:`FactoryDomain` takes at its peak: the tables
+#: (``next_state`` and ``reward``, 6 × 8 bytes each; ``terminal``, 1; ``observation_codes``,
+#: 10) and 15 bytes of temporaries while they are built (measured with ``tracemalloc``:
+#: 122.1 bytes per state from 4 to 9 components).
+TABLE_BYTES_PER_STATE = 2 * 6 * 8 + 1 + 10 + 15
+#: What to do when the tables would not fit the memory budget.
+FEWER_COMPONENTS = (
+    "use fewer components (each one triples the states: n_cells x 3**n_components) or a "
+    "smaller layout"
+)
+#: Most tasks one call of :func:`sample_tasks` draws.
+MAX_TASKS = 2**31 - 1
+
+
+def table_nbytes(n_cells: int, n_components: int, per_state: int = TABLE_BYTES_PER_STATE) -> int:
+    """Peak bytes of the tables of a task of ``n_components`` on ``n_cells`` non-wall cells.
+
+    Computed with Python ints (no overflow): ``n_cells · 3**n_components`` states at
+    ``per_state`` bytes each, and the status table (``3**n_components`` codes, about
+    ``9 · n_components + 8`` bytes each while built).
+    """
+    n_status = 3**n_components
+    return n_cells * n_status * per_state + n_status * (9 * n_components + 8)
+
+
+def check_tables_fit(
+    n_cells: int, n_components: int, *, per_state: int = TABLE_BYTES_PER_STATE, what: str = ""
+) -> None:
+    """Refuse, before building them, tables that exceed the memory budget.
+
+    Raises :class:`~bayes_featsel._memory.MemoryBudgetError` with the size, the number of
+    states and the remedy (fewer components).
+    """
+    n_states = n_cells * 3**n_components
+    check_allocation(
+        table_nbytes(n_cells, n_components, per_state),
+        f"{what or 'FactoryDomain tables'} for {n_components} components on {n_cells} cells "
+        f"({n_states:,} states = {n_cells} cells x 3**{n_components})",
+        FEWER_COMPONENTS,
+    )
+
+
 def _items_codes(status: np.ndarray, items: str) -> np.ndarray:
     """Items code of every status combination (rows of ``status``)."""
     n_needed = (status == 0).sum(1)
@@ -134,6 +177,14 @@ class FactoryDomain:
         Distinct component types (indices into the layout's types) the task requires.
     items : {"stage", "next", "holding"}, default "stage"
         Definition of the ``Items`` observation feature; see :data:`ITEMS`.
+
+    Raises
+    ------
+    bayes_featsel.MemoryBudgetError
+        Before anything is built, when the tables (122 bytes for each of the
+        ``n_cells · 3**n_components`` states) exceed the memory budget
+        (:func:`bayes_featsel.set_memory_budget`): 11 components on a 15×15 floor need
+        about 3 GB.
 
     Attributes
     ----------
@@ -182,6 +233,7 @@ class FactoryDomain:
         if len(np.unique(comps)) != comps.size:
             raise ValueError(f"components must be distinct, got {comps.tolist()}")
         check_choice(items, "items", ITEMS)
+        check_tables_fit(int(np.count_nonzero(layout.grid != WALL)), int(comps.size))
         self.layout = layout
         self.components: tuple[int, ...] = tuple(int(c) for c in comps)
         self.items = items
@@ -393,7 +445,10 @@ def sample_task(
 
 
 def sample_tasks(n: int, rng: SeedLike = None, **kwargs) -> list[FactoryDomain]:
-    """Draw ``n`` tasks with :func:`sample_task` from one generator (``kwargs`` passed on)."""
-    n = check_int(n, "n", 0)
+    """Draw ``n`` tasks with :func:`sample_task` from one generator (``kwargs`` passed on).
+
+    ``n`` is at most 2**31 − 1.
+    """
+    n = check_int(n, "n", 0, MAX_TASKS)
     rng = check_seed(rng, "rng")
     return [sample_task(rng, **kwargs) for _ in range(int(n))]

@@ -21,6 +21,7 @@ import numpy as np
 from scipy import ndimage
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
+from bayes_featsel._memory import check_allocation
 
 __all__ = [
     "LAYOUT_DIR",
@@ -48,6 +49,13 @@ LEGEND: dict[str, str] = {
     "A-Z": "assembly point of the same type ('A' assembles what 'a' procures)",
 }
 _MAX_TYPES = 26
+#: Largest grid side and wall-segment length of :func:`random_layout` (a C int32).
+_MAX_SIDE = 2**31 - 1
+#: Peak bytes per grid cell while :func:`random_layout` draws: the wall mask and its
+#: complement, the connected-component labels (int32), the int64 grid before its int8 copy,
+#: the int64 indices of the free cells.
+_LAYOUT_BYTES_PER_CELL = 1 + 1 + 4 + 8 + 1 + 8
+_BOM = "\ufeff"
 
 #: ``data/layouts/`` of the source tree (a checkout, an editable install).
 _SOURCE_LAYOUT_DIR: Path = Path(__file__).resolve().parents[2] / "data" / "layouts"
@@ -231,13 +239,15 @@ def random_layout(
     rng : int, np.random.Generator or None
         Seed or generator; the same seed gives the same layout.
     shape : (int, int), default (15, 15)
-        Grid size (rows, cols), border included; each at least 3.
+        Grid size (rows, cols), border included; each at least 3 (and at most 2**31 − 1;
+        the grid must also fit the memory budget, about 23 bytes a cell while drawn).
     wall_density : float, default 0.2
         Fraction of interior (non-border) cells that become wall, in ``[0, 1)``.
     n_types : int, default 8
         Number of component types (paper: one procurement and one assembly point each).
     segment_length : (int, int), default (2, 6)
-        Smallest and largest length of a wall segment.  ``(1, 1)`` gives single-cell walls.
+        Smallest and largest length of a wall segment, at most 2**31 − 1.  ``(1, 1)`` gives
+        single-cell walls.
     max_tries : int, default 2000
         Segments tried before giving up.
 
@@ -254,15 +264,20 @@ def random_layout(
     rng = check_seed(rng, "rng")
     if not isinstance(shape, Sequence) or len(shape) != 2:
         raise TypeError(f"shape must be a pair (rows, cols), got {shape!r}")
-    rows, cols = (check_int(v, "shape", 3) for v in shape)
+    rows, cols = (check_int(v, "shape", 3, _MAX_SIDE) for v in shape)
     n_types = check_int(n_types, "n_types (one letter per type)", 1, _MAX_TYPES)
     wall_density = check_real(wall_density, "wall_density", 0.0, 1.0, closed="left")
     if not isinstance(segment_length, Sequence) or len(segment_length) != 2:
         raise TypeError(f"segment_length must be a pair (min, max), got {segment_length!r}")
-    seg_lo, seg_hi = (check_int(v, "segment_length", 1) for v in segment_length)
+    seg_lo, seg_hi = (check_int(v, "segment_length", 1, _MAX_SIDE) for v in segment_length)
     if seg_lo > seg_hi:
         raise ValueError(f"segment_length must have min <= max, got {segment_length}")
     max_tries = check_int(max_tries, "max_tries", 1)
+    check_allocation(
+        rows * cols * _LAYOUT_BYTES_PER_CELL,
+        f"a random {rows}x{cols} layout ({rows * cols:,} cells)",
+        "draw a smaller layout",
+    )
 
     interior = (rows - 2) * (cols - 2)
     target = int(round(wall_density * interior))
@@ -316,10 +331,13 @@ def random_layout(
 
 
 def parse_layout(text: str, *, name: str | None = None) -> Layout:
-    """Parse a plain-text map (legend: :data:`LEGEND`, ``data/layouts/README.md``).
+    r"""Parse a plain-text map (legend: :data:`LEGEND`, ``data/layouts/README.md``).
 
-    One line per grid row, one character per cell, all rows the same length.  Blank lines at
-    the end are ignored.  Types must run from ``a``/``A`` without gaps, each with exactly one
+    One line per grid row, one character per cell, all rows the same length.  A row ends at
+    ``\n`` or ``\r\n`` only: any other character (a lone ``\r``, ``\x0b``, ``\x0c``,
+    ``\x85``, ``\u2028``, ...) is a cell, and so an unknown symbol.  A leading byte-order
+    mark (``\ufeff``) is skipped, and blank lines at the end (empty, or spaces and tabs
+    only) are ignored.  Types must run from ``a``/``A`` without gaps, each with exactly one
     procurement point (lower case) and one assembly point (upper case), and every non-wall
     cell must be reachable from every other.
 
@@ -343,8 +361,11 @@ def parse_layout(text: str, *, name: str | None = None) -> Layout:
     """
     if not isinstance(text, str):
         raise TypeError(f"text must be a str, got {type(text).__name__}")
-    lines = text.splitlines()
-    while lines and not lines[-1].strip():
+    # Rows end at "\n" or "\r\n" only (str.splitlines also splits at \x0b, \x0c, \x1c-\x1e,
+    # \x85, \u2028, \u2029 and a lone \r): those stay in the row, as unknown symbols.
+    *lines, last = text.removeprefix(_BOM).split("\n")
+    lines = [line.removesuffix("\r") for line in lines] + [last]  # "\r\n" ends a row too
+    while lines and not lines[-1].strip(" \t"):
         lines.pop()
     if not lines:
         raise LayoutError("the map is empty")
@@ -354,13 +375,14 @@ def parse_layout(text: str, *, name: str | None = None) -> Layout:
     grid = np.full((len(lines), width), FREE, dtype=np.int8)
     found: dict[str, tuple[int, int]] = {}
     for i, line in enumerate(lines):
-        if len(line) != width:
-            col = min(len(line), width) + 1
-            what = "ends early" if len(line) < width else "is too long"
-            raise LayoutError(
-                f"row {what}: {len(line)} cells where the first row has {width}", i + 1, col
-            )
-        for j, ch in enumerate(line):
+        # The first fault in reading order: a bad cell before the row's end is reported first.
+        for j, ch in enumerate(line[: width + 1]):
+            if j == width:
+                raise LayoutError(
+                    f"row is too long: {len(line)} cells where the first row has {width}",
+                    i + 1,
+                    j + 1,
+                )
             if ch == "#":
                 grid[i, j] = WALL
             elif ch == ".":
@@ -384,6 +406,12 @@ def parse_layout(text: str, *, name: str | None = None) -> Layout:
                     i + 1,
                     j + 1,
                 )
+        if len(line) < width:
+            raise LayoutError(
+                f"row ends early: {len(line)} cells where the first row has {width}",
+                i + 1,
+                len(line) + 1,
+            )
     letters = sorted({ch.lower() for ch in found}, key=string.ascii_lowercase.index)
     for ch in letters:
         low, up = ch, ch.upper()
@@ -450,7 +478,8 @@ def load_layout(name: str | Path) -> Layout:
         When neither a file nor a shipped map of that name exists; the message lists the
         folders searched.
     LayoutError
-        When the map is malformed; the message starts with the file's path.
+        When the map is malformed, or the file is not UTF-8 text (a byte-order mark is
+        allowed); the message starts with the file's path, and gives the line and column.
     """
     if not isinstance(name, str | Path):
         raise TypeError(f"name must be a str or Path, got {type(name).__name__}")
@@ -465,7 +494,28 @@ def load_layout(name: str | Path) -> Layout:
                 f"'{name}.txt' in: {looked}); shipped maps: {list_layouts()}"
             )
         path = shipped
+    data = path.read_bytes()
     try:
-        return parse_layout(path.read_text(encoding="utf-8"), name=path.stem)
+        text = data.decode("utf-8")  # parse_layout skips a byte-order mark
+    except UnicodeDecodeError as err:
+        line, column = _position(data, err.start)
+        raise LayoutError(
+            f"the file is not UTF-8 text: byte 0x{data[err.start]:02x} at offset {err.start} "
+            f"({err.reason})",
+            line,
+            column,
+            source=str(path),
+        ) from err
+    try:
+        return parse_layout(text, name=path.stem)
     except LayoutError as err:
         raise LayoutError(err.message, err.line, err.column, source=str(path)) from None
+
+
+def _position(data: bytes, offset: int) -> tuple[int, int]:
+    r"""1-based (line, column) of byte ``offset``: lines end at ``\n``, columns are characters."""
+    start = data.rfind(b"\n", 0, offset) + 1
+    prefix = data[start:offset].decode("utf-8", errors="replace")
+    if start == 0:
+        prefix = prefix.removeprefix(_BOM)
+    return data.count(b"\n", 0, offset) + 1, len(prefix) + 1

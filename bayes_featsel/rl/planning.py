@@ -3,10 +3,16 @@
 A *domain* here is anything with the arrays ``next_state[s, a]`` (int), ``reward[s, a]``
 (float), ``terminal[s]`` (bool), ``start_states`` and the labels ``actions``, such as a
 :class:`bayes_featsel.domains.FactoryDomain`.
+
+The compiled loops run in chunks of bounded work (:data:`CHUNK_STEPS`,
+:data:`CHUNK_BACKUPS`), so Ctrl-C stops a long call within a fraction of a second; the chunks
+change no result (see :mod:`bayes_featsel._kernels.rl`).  Counts that become C integers are
+bounded: :data:`MAX_COUNT` for counts of sweeps or episodes, :data:`MAX_STEPS` for step caps.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -15,7 +21,14 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_int, check_real
-from bayes_featsel._kernels.rl import greedy_rollouts, q_from_v, value_iteration_kernel
+from bayes_featsel._kernels.rl import (
+    VI_MAX_ITER,
+    VI_NON_FINITE,
+    VI_RUNNING,
+    greedy_rollouts,
+    q_from_v,
+    value_iteration_kernel,
+)
 
 __all__ = [
     "GreedyEvaluation",
@@ -26,6 +39,19 @@ __all__ = [
     "optimal_actions",
     "value_iteration",
 ]
+
+#: Largest count of sweeps (``max_iter``) or episodes: the C int32 maximum, far beyond any
+#: run that ends (2³¹ − 1 sweeps of even a tiny domain take hours).
+MAX_COUNT = 2**31 - 1
+#: Largest step cap (``max_steps``): step counters are C int64, and 2⁶² leaves them room.
+MAX_STEPS = 2**62
+#: Steps per call of a compiled Q-learning or rollout loop: 2²⁰, about 20 ms on the 15×15
+#: task, so Ctrl-C is seen within a fraction of a second and the calls cost nothing
+#: measurable.
+CHUNK_STEPS = 2**20
+#: Backups Q(s, a) per call of the value-iteration loop: 2²³, about 10 ms on the 15×15 task
+#: (a backup costs about a nanosecond).
+CHUNK_BACKUPS = 2**23
 
 
 def tables(domain: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -90,6 +116,30 @@ def check_gamma(gamma: Any) -> float:
     return check_real(gamma, "gamma", 0.0, 1.0, closed="left")
 
 
+def non_finite_message(
+    who: str, what: str, reward: np.ndarray, gamma: float, q_init: float = 0.0
+) -> str:
+    """The error of a Q that overflowed: which call, and why (values too large for float64).
+
+    The values reach about ``max(max |r| / (1 − γ), max |q_init|)``; the bound is written from
+    its logarithm, so that one past float64 still prints as a number.
+    """
+    r_max = float(np.abs(reward).max()) if reward.size else 0.0
+    if r_max > 0:
+        exponent = math.log10(r_max) - math.log10(1.0 - gamma)
+        whole = math.floor(exponent)
+        bound = f"{10 ** (exponent - whole):.3g}e{whole:+03d}"
+    else:
+        bound = "0"
+    start = f"q_init (largest |q_init| = {q_init:g}) and " if q_init > 0 else ""
+    return (
+        f"{who}: {what} holds non-finite values (inf or NaN): {start}the rewards (largest "
+        f"|r| = {r_max:g}) are too large for float64 with gamma = {gamma:g}; values reach "
+        f"about max |r| / (1 - gamma) = {bound}, and float64 ends at 1.8e+308. Rescale the "
+        "rewards (or lower gamma)"
+    )
+
+
 def check_starts(
     starts: Any, terminal: np.ndarray, name: str = "starts", *, non_terminal: bool = False
 ) -> np.ndarray:
@@ -141,7 +191,7 @@ def value_iteration(
     tol : float, default 1e-10
         Stop when max ``|ΔV|`` ≤ tol.
     max_iter : int, default 100000
-        Most sweeps; a ``RuntimeWarning`` says when they ran out first.
+        Most sweeps, at most 2**31 − 1; a ``RuntimeWarning`` says when they ran out first.
 
     Returns
     -------
@@ -149,19 +199,39 @@ def value_iteration(
         Q*, dims (``state``, ``action``), action labels from ``domain.actions``; the
         non-index coord ``terminal`` (``state``) lets :func:`optimal_actions` blank terminal
         rows by itself.  ``attrs``: ``gamma``, ``sweeps``.
+
+    Raises
+    ------
+    ValueError
+        When Q* is not finite: the rewards are too large for float64 with this γ (the
+        values reach about ``max |r| / (1 - γ)``).
+    KeyboardInterrupt
+        On Ctrl-C: the compiled sweeps run 2**23 backups at a time (within a sweep too) and
+        Python sees the signal between them.
     """
     gamma = check_gamma(gamma)
     tol = check_real(tol, "tol", 0.0, None, closed="neither")
-    max_iter = check_int(max_iter, "max_iter", 1)
+    max_iter = check_int(max_iter, "max_iter", 1, MAX_COUNT)
     nxt, rew, term = tables(domain)
-    V, sweeps, delta = value_iteration_kernel(nxt, rew, term, gamma, tol, max_iter)
-    if delta > tol:
+    V = np.zeros(len(term))
+    position = np.zeros(2, dtype=np.int64)  # sweeps done, next state of the sweep
+    delta = np.full(1, np.inf)  # largest |ΔV| of the current sweep
+    status = VI_RUNNING
+    budget = max(1, CHUNK_BACKUPS // nxt.shape[1])  # states per call
+    while status == VI_RUNNING:  # Ctrl-C is seen between the calls
+        status = value_iteration_kernel(
+            nxt, rew, term, gamma, tol, max_iter, V, position, delta, budget
+        )
+    sweeps = int(position[0])
+    Q = q_from_v(nxt, rew, term, V, gamma)
+    if status == VI_NON_FINITE or not np.isfinite(Q).all():
+        raise ValueError(non_finite_message("value_iteration", "Q*", rew, gamma))
+    if status == VI_MAX_ITER and delta[0] > tol:
         warnings.warn(
-            f"value_iteration: max |dV| = {delta:g} > tol = {tol:g} after {sweeps} sweeps",
+            f"value_iteration: max |dV| = {delta[0]:g} > tol = {tol:g} after {sweeps} sweeps",
             RuntimeWarning,
             stacklevel=2,
         )
-    Q = q_from_v(nxt, rew, term, V, gamma)
     return xr.DataArray(
         Q,
         dims=("state", "action"),
@@ -321,8 +391,8 @@ def evaluate_greedy(
     gamma : float, default 0.99
         Discount for ``discounted``.
     max_steps : int, optional
-        Step cap per rollout (default: the number of states, which a loop-free path
-        cannot exceed).
+        Step cap per rollout, at most 2**62 (default: the number of states, which a
+        loop-free path cannot exceed).
 
     Returns
     -------
@@ -339,10 +409,21 @@ def evaluate_greedy(
         starts = check_starts(starts, term)
     if max_steps is None:
         max_steps = len(term)
-    max_steps = check_int(max_steps, "max_steps", 0)
+    max_steps = check_int(max_steps, "max_steps", 0, MAX_STEPS)
     action = np.argmax(arr, axis=1).astype(np.int64)
-    out = greedy_rollouts(nxt, rew, term, action, starts, max_steps, gamma)
-    return GreedyEvaluation(starts, *out)
+    n = len(starts)
+    returns, discounted = np.zeros(n), np.zeros(n)
+    steps, completed = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_)
+    visited = np.zeros(len(term), dtype=np.bool_)
+    stamp = np.full(len(term), -1, dtype=np.int64)
+    position = np.array([0, 0, -1], dtype=np.int64)  # rollout, step, state
+    gain = np.ones(1)  # gamma ** step
+    while not greedy_rollouts(  # chunks of CHUNK_STEPS steps: Ctrl-C is seen between them
+        nxt, rew, term, action, starts, max_steps, gamma, returns, discounted, steps,
+        completed, visited, stamp, position, gain, CHUNK_STEPS,
+    ):  # fmt: skip
+        pass
+    return GreedyEvaluation(starts, returns, discounted, steps, completed, visited)
 
 
 @dataclass(frozen=True)
@@ -372,7 +453,7 @@ def greedy_rollout(
     if arr.shape != nxt.shape:
         raise ValueError(f"Q has shape {arr.shape} but the domain's tables {nxt.shape}")
     start = check_int(start, "start", 0, len(term) - 1)
-    max_steps = len(term) if max_steps is None else check_int(max_steps, "max_steps", 0)
+    max_steps = len(term) if max_steps is None else check_int(max_steps, "max_steps", 0, MAX_STEPS)
     action = np.argmax(arr, axis=1)
     s = int(start)
     states, actions, rewards = [s], [], []

@@ -1,7 +1,10 @@
 r"""Q-learning: plain ε-greedy, and ε-QPAP with an action prior (paper Algorithm 1).
 
 The learning rate is α^Q (argument ``learning_rate``); α is kept for the Dirichlet counts.
-The loop runs in a numba kernel on the domain's precomputed tables.
+The loop runs in a numba kernel on the domain's precomputed tables, in chunks of
+``CHUNK_STEPS`` = 2**20 steps (within an episode too), so Ctrl-C stops it.  The kernel's
+whole state (Q, its generator, the episode, step and state, ε, α^Q and the partial return)
+goes from one chunk to the next, so the chunks change no result.
 """
 
 from __future__ import annotations
@@ -16,10 +19,25 @@ import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel._kernels.rl import cumulative_prior, q_learning_kernel
+from bayes_featsel._memory import check_allocation
 from bayes_featsel._rng import kernel_seed
-from bayes_featsel.rl.planning import _actions_of, check_gamma, check_starts, tables
+from bayes_featsel.rl.planning import (
+    CHUNK_STEPS,
+    MAX_COUNT,
+    MAX_STEPS,
+    _actions_of,
+    check_gamma,
+    check_starts,
+    non_finite_message,
+    tables,
+)
 
 __all__ = ["QLearningResult", "q_learning"]
+
+#: Per-episode arrays up to this size (65 536 episodes) are not checked against the memory
+#: budget: they always fit, and the check reads the limits of the process (60 µs, 3 % of a
+#: 100-episode run on the 15×15 task).
+_UNCHECKED_BYTES = 2**20
 
 
 @dataclass(frozen=True)
@@ -122,7 +140,9 @@ def q_learning(
         are checked (:func:`~bayes_featsel.rl.planning.tables`) and every start state must
         be a non-terminal state index, else ``ValueError``.
     episodes : int
-        Number of episodes K.
+        Number of episodes K, at most 2**31 − 1; the per-episode ``returns`` and ``steps``
+        (16 bytes an episode) must also fit the memory budget
+        (:func:`bayes_featsel.set_memory_budget`).
     prior : np.ndarray, optional
         θ_φ(s) per state, float ``(n_states, n_actions)``, rows summing to 1, as returned by
         ``bayes_featsel.prior_table(counts, domain.observations)``.  None: uniform
@@ -136,7 +156,7 @@ def q_learning(
     epsilon_decay, learning_rate_decay : float, default 0.99
         Per-episode annealing factors of ε and α^Q (1 keeps them fixed).
     max_steps : int, default 5000
-        Step cap per episode.
+        Step cap per episode, at most 2**62.
     q_init : float or np.ndarray, default 0.0
         Initial Q: a constant, or an ``(n_states, n_actions)`` array (e.g. to continue).
     seed : int, np.random.Generator or None
@@ -147,20 +167,38 @@ def q_learning(
     QLearningResult
         ``Q`` (``state``, ``action``; ``q_values`` as a plain array), ``returns`` and
         ``steps`` per episode, ``updated`` (states) and ``tried`` (state-action pairs).
+
+    Raises
+    ------
+    ValueError
+        On a bad argument, or when the learned Q is not finite (the rewards are too large
+        for float64 with this γ).
+    KeyboardInterrupt
+        On Ctrl-C: the compiled loop runs 2**20 steps at a time (within an episode too) and
+        Python sees the signal between them, within tens of milliseconds.
+    bayes_featsel.MemoryBudgetError
+        When ``returns`` and ``steps`` for ``episodes`` would not fit the memory budget.
     """
     nxt, rew, term = tables(domain)
-    episodes = check_int(episodes, "episodes", 0)
+    episodes = check_int(episodes, "episodes", 0, MAX_COUNT)
     epsilon = check_real(epsilon, "epsilon", 0.0, 1.0)
     learning_rate = check_real(learning_rate, "learning_rate", 0.0, 1.0)
     gamma = check_gamma(gamma)
     epsilon_decay = check_real(epsilon_decay, "epsilon_decay", 0.0, 1.0)
     learning_rate_decay = check_real(learning_rate_decay, "learning_rate_decay", 0.0, 1.0)
-    max_steps = check_int(max_steps, "max_steps", 1)
+    max_steps = check_int(max_steps, "max_steps", 1, MAX_STEPS)
     starts = getattr(domain, "start_states", None)
     if starts is None:
         raise TypeError(f"domain must have start_states, got {type(domain).__name__}")
     starts = check_starts(starts, term, "domain.start_states", non_terminal=True)
     rng = check_seed(seed, "seed")
+    if 16 * episodes > _UNCHECKED_BYTES:
+        check_allocation(
+            16 * episodes,
+            f"q_learning's returns and steps of {episodes} episodes (float64 and int64)",
+            "run fewer episodes per call, continuing from the learned Q with "
+            "q_init=result.q_values (and the decayed epsilon and learning_rate)",
+        )
     if isinstance(q_init, numbers.Real) and not isinstance(q_init, bool):
         Q = np.full(nxt.shape, float(q_init))
     else:
@@ -177,10 +215,20 @@ def q_learning(
     else:
         cum = _cumulative_prior(prior, nxt.shape)
     tried = np.zeros(nxt.shape, dtype=np.bool_)
-    returns, steps = q_learning_kernel(
-        nxt, rew, term, starts, cum, prior is not None, Q, tried, episodes, epsilon,
-        learning_rate, gamma, epsilon_decay, learning_rate_decay, max_steps, kernel_seed(rng),
-    )  # fmt: skip
+    returns = np.zeros(episodes)
+    steps = np.zeros(episodes, dtype=np.int64)
+    # The kernel's state between chunks: generator, (episode, step, state), (ε, α^Q, return).
+    rng_state = np.array([kernel_seed(rng)], dtype=np.uint64)
+    position = np.array([0, 0, -1], dtype=np.int64)
+    running = np.array([epsilon, learning_rate, 0.0])
+    while not q_learning_kernel(  # CHUNK_STEPS steps a call: Ctrl-C is seen between calls
+        nxt, rew, term, starts, cum, prior is not None, Q, tried, returns, steps, rng_state,
+        position, running, gamma, epsilon_decay, learning_rate_decay, max_steps, CHUNK_STEPS,
+    ):  # fmt: skip
+        pass
+    if not np.isfinite(Q).all():
+        q_max = float(np.abs(q_init).max()) if np.size(q_init) else 0.0
+        raise ValueError(non_finite_message("q_learning", "the learned Q", rew, gamma, q_max))
     settings = {
         "method": "epsilon-QPAP" if prior is not None else "epsilon-greedy",
         "episodes": episodes, "epsilon": epsilon, "learning_rate": learning_rate,
