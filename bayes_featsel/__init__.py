@@ -37,7 +37,7 @@ from bayes_featsel.domains import (
 from bayes_featsel.entropy import conditional_entropy, entropy_moments, posterior_entropy
 from bayes_featsel.multitask import SolvedTask, learn_task, policy_counts, solve_task, task_prior
 from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
-from bayes_featsel.online_loop import OnlineRun, run_online
+from bayes_featsel.online_loop import CheckpointError, OnlineRun, run_online
 from bayes_featsel.rl import (
     QLearningResult,
     evaluate_greedy,
@@ -57,6 +57,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ACTIONS",
+    "CheckpointError",
     "ENV_ID",
     "FEATURES",
     "FEATURE_SETS",

@@ -1,8 +1,8 @@
 """A memory guard: refuse an allocation that cannot fit, before it is attempted (numpy only).
 
-Dense count tensors grow as ∏K_f·|A| and factory tables as 3^components, so a small change of
-input can ask for more memory than the machine has; the operating system then kills the
-process rather than raising.  Every large allocation of the library is first sized and checked
+Dense count tensors grow as ``∏K_f·|A|`` and factory tables as ``3^components``, so a small
+change of input can ask for more memory than the machine has; the operating system then kills
+the process rather than raising.  Every large allocation of the library is first sized and checked
 here against a budget:
 
 - by default, :data:`DEFAULT_FRACTION` of the memory actually available to this process: the
@@ -18,6 +18,7 @@ is a separate, fixed cell count, so results do not depend on the machine.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -49,7 +50,9 @@ class MemoryBudgetError(MemoryError, ValueError):
     """
 
 
+@functools.cache
 def _cgroup_limit() -> int | None:
+    """The cgroup memory limit, read once per process (a file read costs ~60 µs)."""
     for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
         try:
             with open(path, encoding="ascii") as fh:
