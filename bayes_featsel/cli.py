@@ -19,8 +19,9 @@ from typing import Any
 
 from bayes_featsel._checks import Interval
 
-POSITIVE = Interval("int", 1, None)
-NON_NEGATIVE = Interval("int", 0, None)
+#: Sizes and seeds as the library bounds them (a C integer, an array length).
+POSITIVE = Interval("int", 1, 2**31 - 1)
+NON_NEGATIVE = Interval("int", 0, 2**63 - 1)
 SECONDS = Interval("real", 0.0, None, closed="neither")
 
 

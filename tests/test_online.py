@@ -6,11 +6,13 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -606,3 +608,19 @@ def test_loading_refuses_other_formats_and_versions():
     for bad in (1.9, 1.0, "1", True, None):  # integers only: 1.9 is not version 1
         with pytest.raises(TypeError, match="format_version must be an integer"):
             bio.check_format({"format": "x", "format_version": bad}, "x", 1, "file")
+
+
+def test_checkpoint_from_before_the_learner_rename_resumes_exactly(tmp_path):
+    """tests/data/checkpoint_v1_methods.nc was written by commit 6c23a83 (format 1, the
+    'method' dim and run_online(methods=...)): run_online(2, seed=4, features="phi2",
+    methods=["uniform", "adaptive"], episodes=3, task_options=<7x7, 3 types, 2 components>)."""
+    options = {"episodes": 3, "task_options": {"shape": (7, 7), "n_types": 3, "n_components": 2}}
+    path = tmp_path / "old.nc"
+    shutil.copy(Path(__file__).parent / "data" / "checkpoint_v1_methods.nc", path)
+    kwargs = {"seed": 4, "features": "phi2", "learners": ["uniform", "adaptive"], **options}
+    with pytest.warns(io.FormatWarning, match="format_version 1"):
+        resumed = run_online(4, checkpoint=path, **kwargs)
+    straight = run_online(4, **kwargs)
+    assert resumed.results["returns"].dims == ("task", "learner", "phase")
+    xr.testing.assert_identical(resumed.results, straight.results)
+    xr.testing.assert_identical(resumed.selector.history_, straight.selector.history_)
