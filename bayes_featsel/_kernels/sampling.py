@@ -6,6 +6,13 @@ before it starts, so a draw's value does not depend on which thread ran it nor o
 threads there are.  Rows holding an α below :data:`LOG_SPACE_BELOW` are drawn in log space,
 log G = log Gamma(α+1) + log(U)/α, since plain Gamma(α) underflows to exactly 0 for α ≈ 1e-3.
 All entropies here are in nats.
+
+The Gamma variates come from a sampler of our own (Marsaglia & Tsang 2000) rather than numba's
+``np.random.gamma``, because the kernels need a 64-bit generator of their own keyed by
+(seed, draw): numba's ``np.random.seed`` truncates a seed to 32 bits, so among 10⁵ per-draw
+seeds some repeat and give identical draws.  The sampler only asks its generator for normals
+and uniforms, so moving those onto a 64-bit stream (SplitMix64, as the Q-learning kernel
+uses) leaves it unchanged; today they still come from numba's reseeded generator.
 """
 
 from __future__ import annotations
