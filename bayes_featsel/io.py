@@ -677,6 +677,20 @@ def _folder(path: Path) -> Path:
     return folder
 
 
+_NOT_WRITTEN = " (it was not written; the previous file, if any, is intact)"
+
+
+def _temporary_beside(path: PathLike) -> tuple[Path, Path, int, str]:
+    """(path, its folder, fd, name) of a new temporary file beside ``path``."""
+    path = check_path(path)
+    folder = _folder(path)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as err:
+        raise _os_error(err, path, _NOT_WRITTEN) from err
+    return path, folder, fd, tmp_name
+
+
 def write_bytes(path: PathLike, data: bytes | bytearray | memoryview) -> Path:
     """Write ``data`` as the whole file ``path``, atomically, with plain os calls.
 
@@ -702,13 +716,7 @@ def write_bytes(path: PathLike, data: bytes | bytearray | memoryview) -> Path:
         kept and ``filename`` the destination.  The temporary file is removed and ``path``
         is untouched.
     """
-    path = check_path(path)
-    folder = _folder(path)
-    note = " (it was not written; the previous file, if any, is intact)"
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as err:
-        raise _os_error(err, path, note) from err
+    path, folder, fd, tmp_name = _temporary_beside(path)
     try:
         try:
             view = memoryview(data).cast("B")
@@ -726,7 +734,7 @@ def write_bytes(path: PathLike, data: bytes | bytearray | memoryview) -> Path:
         with contextlib.suppress(OSError):
             os.unlink(tmp_name)
         if isinstance(err, OSError):
-            raise _os_error(err, path, note) from err
+            raise _os_error(err, path, _NOT_WRITTEN) from err
         raise
     _fsync_folder(folder)
     return path
@@ -751,13 +759,7 @@ def write_atomic(path: PathLike, write: Callable[[Path], Any]) -> Path:
     Path
         ``path``.
     """
-    path = check_path(path)
-    folder = _folder(path)
-    note = " (it was not written; the previous file, if any, is intact)"
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as err:
-        raise _os_error(err, path, note) from err
+    path, folder, fd, tmp_name = _temporary_beside(path)
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -770,7 +772,7 @@ def write_atomic(path: PathLike, write: Callable[[Path], Any]) -> Path:
         with contextlib.suppress(OSError):
             tmp.unlink()
         if isinstance(err, OSError) and err.filename is None:
-            raise _os_error(err, path, note) from err
+            raise _os_error(err, path, _NOT_WRITTEN) from err
         raise
     _fsync_folder(folder)
     return path

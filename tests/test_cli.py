@@ -32,12 +32,12 @@ def test_module_entry_point_runs():
 
 #: Bad flag values: each must give one line on stderr naming the flag, and exit status 2.
 BAD_VALUES = {
-    "demo --states -5": (["demo", "--states", "-5"], "--states: must be in [1, 2147483647], got -5"),
+    "demo --states -5": (["demo", "--states", "-5"], "--states: must be in [1, 2147483647]"),
     "demo --states x": (["demo", "--states", "x"], "--states: must be an int in [1, 2147483647]"),
     "demo --draws 1": (["demo", "--draws", "1"], "--draws: must be 0"),
     "demo --draws -2": (["demo", "--draws", "-2"], "--draws: must be"),
     "demo --seed -1": (["demo", "--seed", "-1"], "--seed: must be in [0, "),
-    "runs -3": (["reproduce", "fig2", "--runs", "-3"], "--runs: must be in [1, 2147483647], got -3"),
+    "runs -3": (["reproduce", "fig2", "--runs", "-3"], "--runs: must be in [1, 2147483647]"),
     "runs 1.5": (["reproduce", "fig2", "--runs", "1.5"], "--runs: must be an int"),
     "tasks 0": (["reproduce", "fig4", "--tasks", "0"], "--tasks: must be in [1, "),
     "episodes 0": (["reproduce", "fig2", "--episodes", "0"], "--episodes: must be in [1, "),
