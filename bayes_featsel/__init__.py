@@ -52,6 +52,7 @@ from bayes_featsel.selection import (
     select_from_importance,
     to_inference_data,
 )
+from bayes_featsel.sparse import SparseCounts
 
 __version__ = "0.1.0"
 
@@ -73,6 +74,7 @@ __all__ = [
     "OnlineRun",
     "QLearningResult",
     "SolvedTask",
+    "SparseCounts",
     "action_prior",
     "conditional_entropy",
     "count_actions",

@@ -22,8 +22,10 @@ from bayes_featsel._validate import (
     action_last,
     check_counts,
     check_prior,
+    check_total,
     feature_dims,
 )
+from bayes_featsel.sparse import SparseCounts
 
 #: Posterior models of the entropies (DESIGN §3).
 MODELS = ("context", "joint")
@@ -60,6 +62,13 @@ def resolve_prior(
         return None
     if prior is None:
         prior = DEFAULT_PRIOR
+    if isinstance(counts, SparseCounts):
+        # only the action labels matter to the prior; the per-context Dirichlets of sparse
+        # counts each hold n_i + Σα⁰ (below the bound, as the total is), and the joint model
+        # over every cell, which the whole-table bound is for, is refused for them
+        actions = counts.coords["action"]
+        counts = xr.DataArray(np.zeros(len(actions)), dims=["action"], coords={"action": actions})
+        table = None
     a0 = check_prior(prior, counts, positive=method == "evidence")
     if table is not None:
         mass = float(table.rows.sum()) + table.n_contexts * float(a0.sum())
@@ -98,10 +107,54 @@ def prior_attr(a0: np.ndarray | None) -> Any:
     return a0.tolist()
 
 
-def prepare(counts: xr.DataArray) -> tuple[xr.DataArray, list[Hashable], tables.Table]:
-    """Validate counts, sum out ``task``, put ``action`` last and extract observed contexts."""
+def prepare(
+    counts: xr.DataArray | SparseCounts,
+) -> tuple[xr.DataArray | SparseCounts, list[Hashable], tables.Table]:
+    """Validate counts, sum out ``task``, put ``action`` last and extract observed contexts.
+
+    Sparse counts (:class:`~bayes_featsel.sparse.SparseCounts`) already hold only their
+    observed contexts; their table's keys are positions (the kernels use only the rows and
+    the context count), and :func:`coarse_tables` sums features out by their packed keys.
+    """
+    if isinstance(counts, SparseCounts):
+        if "task" in counts.dims:
+            counts = counts.sum("task")
+        check_total(counts.rows)
+        table = tables.Table(
+            keys=np.arange(counts.n_observed), rows=counts.rows, n_contexts=counts.n_contexts
+        )
+        return counts, counts.features, table
     counts = action_last(check_counts(counts))
     return counts, feature_dims(counts), tables.observed(counts.values)
+
+
+def coarse_tables(
+    counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
+) -> list[tables.Table]:
+    """The observed contexts of Φ−f for each feature f (leave-one-out, Algorithm 2)."""
+    if isinstance(counts, SparseCounts):
+        out = []
+        for f, k in zip(features, counts.cardinalities, strict=True):
+            c = counts.sum(f)
+            out.append(
+                tables.Table(
+                    keys=np.arange(c.n_observed), rows=c.rows, n_contexts=counts.n_contexts // k
+                )
+            )
+        return out
+    shape = counts.shape[:-1]
+    return [tables.leave_out(table, shape, j) for j in range(len(features))]
+
+
+def refuse_sparse_joint(counts: xr.DataArray | SparseCounts, model: str) -> None:
+    """The joint model puts α⁰ on every cell: infeasible (and refused) for sparse counts."""
+    if model == "joint" and isinstance(counts, SparseCounts):
+        raise ValueError(
+            "model: the joint model puts α⁰ on every one of the ∏K_f·|A| = "
+            f"{counts.n_contexts * counts.sizes['action']:,} cells, which sparse counts exist "
+            "to avoid; use model='context' (the per-context posterior), or method='plugin' / "
+            "'evidence'"
+        )
 
 
 def require_mass(table: tables.Table, what: str) -> None:

@@ -35,9 +35,9 @@ _INT64 = np.iinfo(np.int64)
 
 #: What every refusal of an over-large dense tensor advises.
 DENSE_REMEDY = (
-    "count fewer features (bayes_featsel.keep sums features out; select the observation "
-    "features before counting); a sparse form of counts for large feature sets is planned "
-    "(issue 8) but not available yet"
+    "count into the sparse form, which holds only the observed contexts "
+    "(count_actions(..., sparse=True)), or count fewer features (bayes_featsel.keep sums "
+    "features out; select the observation features before counting)"
 )
 
 #: Dim names with a fixed meaning (DESIGN §2); a feature may not use them.

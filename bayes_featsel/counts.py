@@ -30,6 +30,7 @@ from bayes_featsel._validate import (
     feature_names,
     labelled,
 )
+from bayes_featsel.sparse import SparseCounts
 
 __all__ = [
     "action_prior",
@@ -200,9 +201,10 @@ def count_actions(
     optimal: xr.DataArray | np.ndarray,
     *,
     values: Mapping[Hashable, Sequence] | None = None,
-    counts: xr.DataArray | None = None,
+    counts: xr.DataArray | SparseCounts | None = None,
     task: Hashable | None = None,
-) -> xr.DataArray:
+    sparse: bool = False,
+) -> xr.DataArray | SparseCounts:
     r"""Count the optimal actions of one policy at each observation configuration (Eq. 1–2).
 
     Every action in the (tie-aware) optimal set of every state adds +1 to
@@ -224,6 +226,10 @@ def count_actions(
     task : hashable, optional
         Label of this policy's task: the result carries a ``task`` dim and the counts go into
         that slice (appended when new).
+    sparse : bool, default False
+        Return :class:`~bayes_featsel.sparse.SparseCounts` (observed contexts only, no dense
+        tensor: for feature sets whose ``∏K_f·|A|`` cannot be allocated).  Counting into a
+        ``SparseCounts`` ``counts=`` is sparse by itself.
 
     Returns
     -------
@@ -271,7 +277,33 @@ def count_actions(
         if declared is not None:
             obs_label_map[f] = declared
 
-    if counts is not None:
+    base = counts if isinstance(counts, SparseCounts) else None
+    if base is not None:  # count into sparse counts: labels, actions and task rules as below
+        counts, sparse = None, True
+        fdims = base.features
+        if set(fdims) != set(names):
+            raise ValueError(
+                f"counts has features {fdims} but observations has {names}; "
+                "select the observation features first"
+            )
+        if ("task" in base.dims) != (task is not None):
+            raise ValueError(
+                "task= must be given exactly when counts has a 'task' dim "
+                f"(counts dims {list(base.dims)}, task={task!r})"
+            )
+        actions = base.coords["action"]
+        if opt.shape[1] != len(actions):
+            raise ValueError(
+                f"optimal has {opt.shape[1]} actions but counts has {len(actions)}: {actions}"
+            )
+        if opt_actions and opt_actions != actions:
+            if set(opt_actions) != set(actions):
+                raise ValueError(
+                    f"optimal's action labels {opt_actions} are not those of counts {actions}"
+                )
+            opt = opt[:, [opt_actions.index(a) for a in actions]]
+        target = {f: base.coords[f] for f in fdims}
+    elif counts is not None:
         counts = check_counts(counts)
         fdims = feature_dims(counts)
         if set(fdims) != set(names):
@@ -320,7 +352,8 @@ def count_actions(
 
     shape = tuple(len(target[f]) for f in fdims)
     n_actions = len(actions)
-    check_dense((*shape, n_actions))  # before any index is formed: a huge shape fails here
+    if not sparse:
+        check_dense((*shape, n_actions))  # before any index is formed: a huge shape fails here
     if task is not None:
         existing = dim_labels(counts, "task") if counts is not None else []
         check_labels([*existing, task] if task not in existing else existing, "task labels")
@@ -341,6 +374,8 @@ def count_actions(
             UserWarning,
             stacklevel=2,
         )
+    if sparse:
+        return _count_sparse(positions, opt, fdims, target, actions, task, base)
     flat = np.ravel_multi_index(positions, shape) if fdims else np.zeros(n_states, np.int64)
     rows, acts = np.nonzero(opt)
     n_cells = math.prod(shape) * n_actions
@@ -388,6 +423,37 @@ def count_actions(
     return out
 
 
+def _count_sparse(
+    positions: list[np.ndarray],
+    opt: np.ndarray,
+    fdims: list,
+    target: Mapping[Hashable, list],
+    actions: list,
+    task: Hashable | None,
+    base: SparseCounts | None,
+) -> SparseCounts:
+    """Eq. 2 into :class:`SparseCounts`: one entry per counted state, equal keys merged."""
+    n_states = opt.shape[0]
+    codes = np.column_stack(positions) if fdims else np.zeros((n_states, 0), np.int64)
+    counted = opt.any(axis=1)
+    rows = opt[counted].astype(np.float64)
+    tasks = None if task is None else np.zeros(int(counted.sum()), dtype=np.int64)
+    new = SparseCounts(
+        codes[counted], rows, {f: target[f] for f in fdims}, actions, tasks=tasks,
+        task_labels=None if task is None else [task], attrs={"n_policies": 1},
+    )  # fmt: skip
+    if base is None:
+        return new
+    if math.fsum((float(base.rows.sum()), float(rows.sum()))) >= MAX_TOTAL_COUNT:
+        raise ValueError(
+            f"counts: adding {int(rows.sum())} counts would reach MAX_TOTAL_COUNT = 2**53, "
+            "where float64 stops counting exactly"
+        )
+    out = base + new
+    out.attrs = dict(base.attrs, n_policies=int(base.attrs.get("n_policies", 0)) + 1)
+    return out
+
+
 def marginalise(counts: xr.DataArray, features: Hashable | Iterable[Hashable]) -> xr.DataArray:
     r"""Sum out the named features: :math:`\alpha_{\phi\setminus f} = \sum_f \alpha_\phi`.
 
@@ -403,6 +469,9 @@ def marginalise(counts: xr.DataArray, features: Hashable | Iterable[Hashable]) -
     xr.DataArray
         ``counts`` without the dims ``features``; other dims (``task`` included) stay.
     """
+    if isinstance(counts, SparseCounts):
+        drop = check_features(counts, features)
+        return counts.sum(drop) if drop else counts
     counts = check_counts(counts)
     features = check_features(counts, features)
     out = counts.sum(features, skipna=False) if features else counts.copy()
@@ -425,7 +494,8 @@ def keep(counts: xr.DataArray, features: Hashable | Iterable[Hashable]) -> xr.Da
     xr.DataArray
         ``counts`` with every other feature dim summed out.
     """
-    counts = check_counts(counts)
+    if not isinstance(counts, SparseCounts):
+        counts = check_counts(counts)
     kept = check_features(counts, features)
     drop = [f for f in feature_dims(counts) if f not in kept]
     return marginalise(counts, drop)

@@ -30,6 +30,7 @@ from bayes_featsel._shared import (
     check_joint_draws,
     prepare,
     prior_attr,
+    refuse_sparse_joint,
     require_joint_mass,
     require_mass,
     resolve_prior,
@@ -77,6 +78,7 @@ def conditional_entropy(
         raise ValueError("model: the plug-in entropy has no posterior model; use model='context'")
     ln_base = check_base(base)
     counts, _, table = prepare(counts)
+    refuse_sparse_joint(counts, model)
     a0 = resolve_prior(prior, counts, method, table)
     if method == "plugin":
         require_mass(table, "the plug-in H(A|Φ)")
@@ -177,6 +179,7 @@ def posterior_entropy(
     ln_base = check_base(base)
     n_draws = check_draws(draws)
     counts, _, table = prepare(counts)
+    refuse_sparse_joint(counts, model)
     a0 = resolve_prior(prior, counts, "posterior", table)
     if model == "context":
         require_mass(table, "the per-context weights n_i/N")

@@ -36,8 +36,10 @@ from bayes_featsel._shared import (
     check_base,
     check_draws,
     check_joint_draws,
+    coarse_tables,
     prepare,
     prior_attr,
+    refuse_sparse_joint,
     require_joint_mass,
     require_mass,
     resolve_prior,
@@ -112,9 +114,10 @@ def feature_importance(
     hdi_prob = check_real(hdi_prob, "hdi_prob", 0.0, 1.0, closed="neither")
     ln_base = 1.0 if method == "evidence" else check_base(base)
     counts, fdims, table = prepare(counts)
+    refuse_sparse_joint(counts, model)
     a0 = resolve_prior(prior, counts, method, table)
     shape = counts.shape[:-1]
-    coarse = [tables.leave_out(table, shape, j) for j in range(len(fdims))]
+    coarse = coarse_tables(counts, table, fdims)
 
     sd = None
     if method == "plugin":

@@ -8,9 +8,17 @@ few.  :class:`SparseCounts` stores, for each observed context (and task, when th
 values, ``transpose``, addition, pickling and a netCDF round trip.
 
 Context keys are packed into as many unsigned 64-bit words as the features need (each feature
-takes ⌈log₂ K_f⌉ bits and never straddles two words), so ∏K_f may pass 2⁶³; rows are kept
-sorted by key (lexicographic over the words), and merging equal keys is a sort plus
-``np.add.reduceat`` — ``np.unique(axis=0)`` on the code matrix was measured 60× slower.
+takes ⌈log₂ K_f⌉ bits and never straddles two words), so ∏K_f may pass 2⁶³.  Rows are kept
+sorted by key, lexicographic over the words, which is the dense array's row-major order (so the
+kernels see the rows in the same order, and seeded draws agree with the dense path's).  Merging
+equal keys is a sort plus ``np.add.reduceat``; ``np.unique(axis=0)`` on the code matrix was
+measured 60× slower.
+
+``count_actions(..., sparse=True)`` makes this form, and ``marginalise``, ``keep``,
+``conditional_entropy``, ``posterior_entropy``, ``feature_importance`` and ``select_features``
+accept it (plug-in, per-context posterior and evidence; the joint model over every cell is
+refused), giving the dense path's numbers.  ``action_prior``, ``prior_table`` and the online
+selector do not take it yet.
 """
 
 from __future__ import annotations
@@ -31,6 +39,10 @@ __all__ = ["SparseCounts", "pack_codes", "plan_words"]
 def plan_words(cardinalities: Sequence[int]) -> tuple[np.ndarray, np.ndarray, int]:
     """Where each feature's code goes in the packed key.
 
+    Features fill the words in dim order, and within a word an earlier feature takes higher
+    bits, so that the lexicographic order of keys (word 0 first) is the row-major order of the
+    dense tensor: sparse rows come in the order of the dense array's observed contexts.
+
     Parameters
     ----------
     cardinalities : sequence of int
@@ -42,18 +54,30 @@ def plan_words(cardinalities: Sequence[int]) -> tuple[np.ndarray, np.ndarray, in
         ``word[f]`` and ``shift[f]`` (int64 arrays): feature f occupies bits
         ``shift .. shift + bits - 1`` of word ``word[f]``; ``n_words`` ≥ 1.
     """
-    word = np.zeros(len(cardinalities), dtype=np.int64)
-    shift = np.zeros(len(cardinalities), dtype=np.int64)
-    current, used = 0, 0
+    bits = []
     for f, k in enumerate(cardinalities):
-        bits = max(1, int(k - 1).bit_length())
-        if bits > 64:
+        b = max(1, int(k - 1).bit_length())
+        if b > 64:
             raise ValueError(f"feature {f} has {k} values: more than 2**64 cannot be packed")
-        if used + bits > 64:
-            current, used = current + 1, 0
-        word[f], shift[f] = current, used
-        used += bits
-    return word, shift, current + 1
+        bits.append(b)
+    word = np.zeros(len(bits), dtype=np.int64)
+    shift = np.zeros(len(bits), dtype=np.int64)
+    current, used, members = 0, 0, []
+    groups: list[list[int]] = []
+    for f, b in enumerate(bits):
+        if used + b > 64:
+            groups.append(members)
+            current, used, members = current + 1, 0, []
+        word[f] = current
+        members.append(f)
+        used += b
+    groups.append(members)
+    for members in groups:
+        low = 0
+        for f in reversed(members):  # the last feature of a word takes its lowest bits
+            shift[f] = low
+            low += bits[f]
+    return word, shift, len(groups)
 
 
 def pack_codes(codes: np.ndarray, cardinalities: Sequence[int]) -> np.ndarray:
@@ -169,6 +193,11 @@ class SparseCounts:
             raise ValueError("rows contain NaN or infinite counts")
         if rows.size and rows.min() < 0:
             raise ValueError("rows contain negative counts")
+        from bayes_featsel._validate import check_labels
+
+        for f, labels in self._values.items():
+            self._values[f] = check_labels(labels, f"values[{f!r}]")
+        self._actions = check_labels(self._actions, "actions")
         self._task_labels = None if tasks is None else list(task_labels or [])
         keys = pack_codes(codes, self.cardinalities)
         if tasks is not None:
@@ -382,7 +411,9 @@ class SparseCounts:
         """Add counts with the same features, labels and actions (tasks are united)."""
         if not isinstance(other, SparseCounts):
             return NotImplemented
-        if self._values != other._values or self._actions != other._actions:
+        if list(self._values.items()) != list(other._values.items()) or (
+            self._actions != other._actions
+        ):
             raise ValueError("counts to add must have the same features, labels and actions")
         if (self._task_labels is None) != (other._task_labels is None):
             raise ValueError("counts to add must both have a 'task' dim, or neither")
@@ -407,7 +438,7 @@ class SparseCounts:
         if not isinstance(other, SparseCounts):
             return NotImplemented
         return (
-            self._values == other._values
+            list(self._values.items()) == list(other._values.items())
             and self._actions == other._actions
             and self._task_labels == other._task_labels
             and np.array_equal(self.keys, other.keys)

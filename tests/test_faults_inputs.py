@@ -426,7 +426,7 @@ def test_dense_counts_past_the_budget_fail_fast_with_size_and_remedy():
         message = str(info.value)
         assert "dense counts of shape (4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 3, 6)" in message
         assert "9.0 GiB" in message and "memory budget of 1.0 GiB" in message
-        assert "bayes_featsel.keep" in message and "issue 8" in message
+        assert "bayes_featsel.keep" in message and "sparse=True" in message
         assert isinstance(info.value, ValueError)
         values = {f: list(range(k)) for f, k in _cards(14).items()}
         with pytest.raises(bfs.MemoryBudgetError, match=r"dense counts of shape .* 9\.0 GiB"):

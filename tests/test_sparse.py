@@ -162,3 +162,95 @@ def test_unknown_dims_and_labels_are_errors():
         sparse.transpose("x")
     with pytest.raises(ValueError, match="no 'task' dim"):
         sparse.task_index()
+
+
+# --------------------------------------------------------------- the public API on sparse counts
+import bayes_featsel as bfs  # noqa: E402
+from bayes_featsel.datasets import synthetic_policy  # noqa: E402
+
+METHODS = [
+    {"method": "plugin"},
+    {"method": "posterior"},
+    {"method": "posterior", "prior": 0.1},
+    {"method": "evidence"},
+    {"method": "evidence", "prior": 2.0},
+]
+
+
+@settings(max_examples=40, deadline=None)
+@given(dense_counts())
+def test_importance_and_entropy_equal_dense(dense):
+    dense = dense.copy()
+    dense.values.reshape(-1)[0] += 1.0  # some mass
+    sparse = SparseCounts.from_dataarray(dense)
+    for kw in METHODS:
+        ours = bfs.feature_importance(sparse, **kw)
+        theirs = bfs.feature_importance(dense, **kw)
+        xr.testing.assert_allclose(ours, theirs, rtol=1e-10, atol=1e-12)
+        assert ours.attrs["H_full"] == pytest.approx(theirs.attrs["H_full"], rel=1e-12)
+        assert {k: v for k, v in ours.attrs.items() if k != "H_full"} == {
+            k: v for k, v in theirs.attrs.items() if k != "H_full"
+        }
+        assert bfs.select_features(sparse, **kw) == bfs.select_features(dense, **kw)
+    for method in ("plugin", "posterior"):
+        xr.testing.assert_allclose(
+            bfs.conditional_entropy(sparse, method=method),
+            bfs.conditional_entropy(dense, method=method), rtol=1e-10, atol=1e-12,
+        )  # fmt: skip
+    xr.testing.assert_allclose(
+        bfs.posterior_entropy(sparse), bfs.posterior_entropy(dense), rtol=1e-10, atol=1e-14
+    )
+    features = [d for d in dense.dims if d not in ("task", "action")]
+    xr.testing.assert_equal(bfs.keep(sparse, features[:1]).to_dataarray(),
+                            bfs.keep(dense, features[:1]))  # fmt: skip
+
+
+def test_posterior_draws_equal_dense_for_the_same_seed():
+    obs, opt = synthetic_policy(300, {"x": 3, "y": 2, "z": 4}, ["x", "z"], seed=1)
+    dense = bfs.count_actions(obs, opt)
+    sparse = bfs.count_actions(obs, opt, sparse=True)
+    a = bfs.feature_importance(dense, method="posterior", draws=50, seed=3)
+    b = bfs.feature_importance(sparse, method="posterior", draws=50, seed=3)
+    xr.testing.assert_allclose(a, b, rtol=1e-10)
+
+
+def test_count_actions_sparse_equals_dense_and_adds_tasks():
+    obs, opt = synthetic_policy(400, {"x": 3, "y": 2, "z": 4}, ["x", "z"], seed=2)
+    dense = bfs.count_actions(obs, opt)
+    sparse = bfs.count_actions(obs, opt, sparse=True)
+    assert isinstance(sparse, SparseCounts) and sparse.attrs["n_policies"] == 1
+    xr.testing.assert_identical(sparse.to_dataarray(), dense)
+    # per-task counts, and a second policy added into them (Eq. 2 over tasks)
+    obs2, opt2 = synthetic_policy(300, {"x": 3, "y": 2, "z": 4}, ["y"], seed=3)
+    per_task = bfs.count_actions(obs, opt, task=1, sparse=True)
+    per_task = bfs.count_actions(obs2, opt2, counts=per_task, task=2)
+    expected = bfs.count_actions(obs2, opt2, counts=bfs.count_actions(obs, opt, task=1), task=2)
+    xr.testing.assert_identical(per_task.to_dataarray(), expected.drop_attrs()
+                                .assign_attrs(per_task.attrs))  # fmt: skip
+    assert per_task.attrs["n_policies"] == expected.attrs["n_policies"] == 2
+    with pytest.raises(ValueError, match="task= must be given exactly"):
+        bfs.count_actions(obs2, opt2, counts=per_task)
+
+
+def test_sparse_counts_far_past_any_dense_array():
+    """26 features of 4 values: 4^26 * 6 cells (about 2.7e16) would be 200 PB dense."""
+    rng = np.random.default_rng(0)
+    names = [f"c{j}" for j in range(26)]
+    codes = rng.integers(0, 4, size=(2000, 26))
+    relevant = codes[:, 0] + 2 * codes[:, 1]
+    opt = np.zeros((2000, 6), dtype=bool)
+    opt[np.arange(2000), relevant % 6] = True
+    obs = xr.DataArray(codes, dims=("state", "feature"), coords={"feature": names},
+                       attrs={"values": {f: list(range(4)) for f in names}})  # fmt: skip
+    with pytest.raises(bfs.MemoryBudgetError, match="dense counts"):
+        bfs.count_actions(obs, opt)
+    sparse = bfs.count_actions(obs, opt, sparse=True)
+    assert sparse.n_contexts == 4**26 and sparse.rows.sum() == 2000
+    imp = bfs.feature_importance(sparse)
+    top = imp["delta"].to_series().sort_values(ascending=False).index[:2].tolist()
+    assert sorted(top) == ["c0", "c1"]
+    assert np.isfinite(bfs.feature_importance(sparse, method="posterior")["delta_sd"]).all()
+    with pytest.raises(ValueError, match="joint model puts"):
+        bfs.feature_importance(sparse, method="posterior", model="joint")
+    with pytest.raises(bfs.MemoryBudgetError):
+        sparse.to_dataarray()
