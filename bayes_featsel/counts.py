@@ -277,45 +277,22 @@ def count_actions(
         if declared is not None:
             obs_label_map[f] = declared
 
-    base = counts if isinstance(counts, SparseCounts) else None
-    if base is not None:  # count into sparse counts: labels, actions and task rules as below
-        counts, sparse = None, True
-        fdims = base.features
-        if set(fdims) != set(names):
-            raise ValueError(
-                f"counts has features {fdims} but observations has {names}; "
-                "select the observation features first"
-            )
-        if ("task" in base.dims) != (task is not None):
-            raise ValueError(
-                "task= must be given exactly when counts has a 'task' dim "
-                f"(counts dims {list(base.dims)}, task={task!r})"
-            )
-        actions = base.coords["action"]
-        if opt.shape[1] != len(actions):
-            raise ValueError(
-                f"optimal has {opt.shape[1]} actions but counts has {len(actions)}: {actions}"
-            )
-        if opt_actions and opt_actions != actions:
-            if set(opt_actions) != set(actions):
-                raise ValueError(
-                    f"optimal's action labels {opt_actions} are not those of counts {actions}"
-                )
-            opt = opt[:, [opt_actions.index(a) for a in actions]]
-        target = {f: base.coords[f] for f in fdims}
-    elif counts is not None:
+    base = counts if isinstance(counts, SparseCounts) else None  # counting into sparse counts
+    if base is None and counts is not None:
         counts = check_counts(counts)
-        fdims = feature_dims(counts)
+    into = counts if base is None else base
+    if into is not None:
+        fdims = feature_dims(into)
         if set(fdims) != set(names):
             raise ValueError(
                 f"counts has features {fdims} but observations has {names}; "
                 "select the observation features first"
             )
-        if "task" in counts.dims and task is None:
+        if "task" in into.dims and task is None:
             raise ValueError("counts has a 'task' dim: pass task= to say which slice to add to")
-        if "task" not in counts.dims and task is not None:
+        if "task" not in into.dims and task is not None:
             raise ValueError("task= was given but counts has no 'task' dim")
-        actions = dim_labels(counts, "action")
+        actions = _dim_labels(into, "action")
         if opt.shape[1] != len(actions):
             raise ValueError(
                 f"optimal has {opt.shape[1]} actions but counts has {len(actions)}: {actions}"
@@ -328,7 +305,9 @@ def count_actions(
                     "1 and '1' differ)"
                 )
             opt = opt[:, [opt_actions.index(a) for a in actions]]
-        target = {f: dim_labels(counts, f) for f in fdims}
+        target = {f: _dim_labels(into, f) for f in fdims}
+        if base is not None:
+            counts, sparse = None, True
     else:
         fdims = names
         target = {}
@@ -421,6 +400,11 @@ def count_actions(
             out = xr.concat([counts, added.assign_coords(task=[task])], dim="task")
     out.attrs = attrs
     return out
+
+
+def _dim_labels(counts: xr.DataArray | SparseCounts, dim: Hashable) -> list:
+    """The labels of one dim of dense or sparse counts."""
+    return counts.coords[dim] if isinstance(counts, SparseCounts) else dim_labels(counts, dim)
 
 
 def _count_sparse(

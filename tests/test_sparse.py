@@ -228,7 +228,7 @@ def test_count_actions_sparse_equals_dense_and_adds_tasks():
     xr.testing.assert_identical(per_task.to_dataarray(), expected.drop_attrs()
                                 .assign_attrs(per_task.attrs))  # fmt: skip
     assert per_task.attrs["n_policies"] == expected.attrs["n_policies"] == 2
-    with pytest.raises(ValueError, match="task= must be given exactly"):
+    with pytest.raises(ValueError, match="counts has a 'task' dim: pass task="):
         bfs.count_actions(obs2, opt2, counts=per_task)
 
 
