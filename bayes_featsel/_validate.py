@@ -210,7 +210,8 @@ def check_prior(
             raise ValueError(f"{name} must have the single dim 'action', got {prior.dims}")
         if "action" in prior.coords and "action" in counts.coords:
             theirs = check_labels(prior.coords["action"].values, f"{name} coord 'action'")
-            ours = counts.coords["action"].values.tolist()
+            ours = counts.coords["action"]  # a list for SparseCounts
+            ours = ours if isinstance(ours, list) else ours.values.tolist()
             missing = [a for a in ours if a not in theirs]
             if missing:
                 raise ValueError(

@@ -523,14 +523,15 @@ def _theta(alpha: np.ndarray, a0: np.ndarray) -> np.ndarray:
 
 
 def prior_table(
-    counts: xr.DataArray, observations: xr.DataArray, *, prior: Any = 0.0
+    counts: xr.DataArray | SparseCounts, observations: xr.DataArray, *, prior: Any = 0.0
 ) -> np.ndarray:
     """Look up the action prior θ_φ(s) of every state, for the RL kernels (Algorithm 1).
 
     Parameters
     ----------
-    counts : xr.DataArray
-        Count tensor α over some features (a marginalised prior works as it is).
+    counts : xr.DataArray or SparseCounts
+        Count tensor α over some features (a marginalised prior works as it is); sparse
+        counts look the states' contexts up among their observed ones.
     observations : xr.DataArray
         Dims (``state``, ``feature``) of integer codes; features that ``counts`` lacks are
         ignored.  Codes go through ``observations.attrs["values"]`` labels when present.
@@ -543,7 +544,11 @@ def prior_table(
         Shape ``(n_states, n_actions)``, float64, rows summing to 1, actions in the order of
         ``counts.action``.
     """
-    counts = action_last(check_counts(counts))
+    sparse = isinstance(counts, SparseCounts)
+    if sparse:
+        counts = counts.sum("task") if "task" in counts.dims else counts
+    else:
+        counts = action_last(check_counts(counts))
     a0 = check_prior(prior, counts)
     obs = check_observations(observations)
     names = feature_names(obs)
@@ -560,10 +565,13 @@ def prior_table(
             f,
             codes[:, names.index(f)],
             _declared_labels(f, None, attrs_values),
-            dim_labels(counts, f),
+            _dim_labels(counts, f),
         )
         for f in fdims
     )
+    if sparse:  # the states' contexts looked up among the observed ones
+        codes = np.column_stack(positions) if fdims else np.zeros((obs.sizes["state"], 0), int)
+        return np.ascontiguousarray(_theta(counts.lookup(codes), a0))
     if not fdims:  # a prior over no features: the same row everywhere
         return np.tile(_theta(counts.values, a0), (obs.sizes["state"], 1))
     # θ of the states' contexts only: (n_states, |A|), never the whole dense table

@@ -15,10 +15,10 @@ equal keys is a sort plus ``np.add.reduceat``; ``np.unique(axis=0)`` on the code
 measured 60× slower.
 
 ``count_actions(..., sparse=True)`` makes this form, and ``marginalise``, ``keep``,
-``conditional_entropy``, ``posterior_entropy``, ``feature_importance`` and ``select_features``
-accept it (plug-in, per-context posterior and evidence; the joint model over every cell is
-refused), giving the dense path's numbers.  ``action_prior``, ``prior_table`` and the online
-selector do not take it yet.
+``prior_table`` (for ε-QPAP), ``conditional_entropy``, ``posterior_entropy``,
+``feature_importance`` and ``select_features`` accept it (plug-in, per-context posterior and
+evidence; the joint model over every cell is refused), giving the dense path's numbers.
+``action_prior`` (a dense θ by definition) and the online selector do not take it yet.
 """
 
 from __future__ import annotations
@@ -307,6 +307,40 @@ class SparseCounts:
         if self._task_labels is None:
             raise ValueError("these counts have no 'task' dim")
         return self.keys[:, -1].astype(np.int64)
+
+    def lookup(self, codes: np.ndarray) -> np.ndarray:
+        """The count rows of the given contexts (zeros where a context was never observed).
+
+        Parameters
+        ----------
+        codes : np.ndarray
+            ``(n, F)`` feature codes, columns in the order of :attr:`features`.
+
+        Returns
+        -------
+        np.ndarray
+            ``(n, |A|)`` float64.
+        """
+        if self._task_labels is not None:
+            raise ValueError("lookup needs counts without a 'task' dim: sum('task') first")
+        codes = np.asarray(codes)
+        if codes.ndim != 2 or codes.shape[1] != len(self._values):
+            raise ValueError(
+                f"codes must be (n, {len(self._values)}) (one column per feature), "
+                f"got {codes.shape}"
+            )
+        out = np.zeros((codes.shape[0], len(self._actions)))
+        if not self.n_observed or not codes.shape[0]:
+            return out
+        # big-endian bytes compare as the words do, word 0 first: one searchsorted over rows
+        width = np.dtype((np.void, 8 * self.keys.shape[1]))
+        ours = np.ascontiguousarray(self.keys.astype(">u8")).view(width).ravel()
+        wanted = pack_codes(codes, self.cardinalities)
+        theirs = np.ascontiguousarray(wanted.astype(">u8")).view(width).ravel()
+        at = np.minimum(np.searchsorted(ours, theirs), self.n_observed - 1)
+        found = ours[at] == theirs
+        out[found] = self.rows[at[found]]
+        return out
 
     def __repr__(self) -> str:
         sizes = ", ".join(f"{d}: {n}" for d, n in self.sizes.items())

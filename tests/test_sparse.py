@@ -254,3 +254,37 @@ def test_sparse_counts_far_past_any_dense_array():
         bfs.feature_importance(sparse, method="posterior", model="joint")
     with pytest.raises(bfs.MemoryBudgetError):
         sparse.to_dataarray()
+
+
+@pytest.mark.parametrize("prior", [0.0, 0.5, [1.0, 2.0, 0.0, 1.0]])
+def test_prior_table_equals_dense(prior):
+    obs, opt = synthetic_policy(300, {"x": 3, "y": 2, "z": 4}, ["x", "z"], seed=5)
+    train, test = obs.isel(state=slice(0, 150)), obs.isel(state=slice(150, None))
+    dense = bfs.count_actions(train, opt.isel(state=slice(0, 150)), task="t1")
+    sparse = bfs.count_actions(train, opt.isel(state=slice(0, 150)), task="t1", sparse=True)
+    # the test states include contexts the training states never saw
+    ours = bfs.prior_table(sparse, test, prior=prior)
+    np.testing.assert_allclose(ours, bfs.prior_table(dense, test, prior=prior), rtol=1e-15)
+    np.testing.assert_allclose(ours.sum(axis=1), 1.0, rtol=1e-12)
+    kept = bfs.keep(sparse, ["z", "x"])
+    np.testing.assert_allclose(
+        bfs.prior_table(kept, test, prior=prior),
+        bfs.prior_table(bfs.keep(dense, ["z", "x"]), test, prior=prior), rtol=1e-15,
+    )  # fmt: skip
+
+
+def test_lookup_across_two_key_words():
+    rng = np.random.default_rng(1)
+    cards = [4] * 30 + [1000]  # 60 + 10 bits: two words
+    codes = np.column_stack([rng.integers(0, k, 400) for k in cards])
+    rows = rng.integers(1, 5, size=(400, 3)).astype(float)
+    sparse = SparseCounts(codes, rows, {f"f{j}": list(range(k)) for j, k in enumerate(cards)},
+                          ["a", "b", "c"])  # fmt: skip
+    unseen = codes[:50].copy()
+    unseen[:, -1] = (unseen[:, -1] + 1) % 1000  # differs in the second word only
+    looked = sparse.lookup(np.vstack([codes[:50], unseen]))
+    expected = {}
+    for c, r in zip(map(tuple, codes.tolist()), rows, strict=True):  # a plain loop
+        expected[c] = expected.get(c, 0) + r
+    for c, got in zip(map(tuple, np.vstack([codes[:50], unseen]).tolist()), looked, strict=True):
+        np.testing.assert_array_equal(got, expected.get(c, np.zeros(3)))
