@@ -79,3 +79,20 @@ def pytest_unconfigure(config: pytest.Config) -> None:
     if storage is not None:
         hypothesis_configuration.set_hypothesis_home_dir(None)
         shutil.rmtree(storage, ignore_errors=True)
+
+
+def to_format_version_1(f) -> None:
+    """Make an opened checkpoint payload (h5py.File) what format_version 1 wrote: version 1
+    in the root and selector groups, and xarray's NaN ``_FillValue`` on float variables."""
+    import h5py
+    import numpy as np
+
+    for group in (f, f["selector"]):
+        if "format_version" in group.attrs:
+            group.attrs["format_version"] = np.int64(1)
+
+    def fill(name, obj):
+        if isinstance(obj, h5py.Dataset) and obj.dtype.kind == "f":
+            obj.attrs["_FillValue"] = np.float64("nan")
+
+    f.visititems(fill)

@@ -21,6 +21,7 @@ import h5py
 import numpy as np
 import pytest
 import xarray as xr
+from conftest import to_format_version_1
 
 import bayes_featsel as bfs
 from bayes_featsel import io, online_loop
@@ -275,19 +276,6 @@ def test_byte_flips_fail_at_load(checkpoint, tasks_computed):
 
 
 # ------------------------------------------------------------------ edited files
-def as_version_1(f):
-    """Make an opened payload what format_version 1 wrote: versions 1, NaN fills."""
-    for group in (f, f["selector"]):
-        if "format_version" in group.attrs:
-            group.attrs["format_version"] = np.int64(1)
-
-    def fill(name, obj):
-        if isinstance(obj, h5py.Dataset) and obj.dtype.kind == "f":
-            obj.attrs["_FillValue"] = np.float64("nan")
-
-    f.visititems(fill)
-
-
 def rewrite(path, edit, variant):
     """Edit the HDF5 payload of ``path`` with h5py; then keep the old header ("raw"),
     write a header for the edited payload ("signed", a forged edit), or none ("v1")."""
@@ -297,7 +285,7 @@ def rewrite(path, edit, variant):
     tmp.write_bytes(data[io.HEADER_SIZE :])
     with h5py.File(tmp, "r+") as f:
         if variant == "v1":
-            as_version_1(f)
+            to_format_version_1(f)
         edit(f)
     payload = tmp.read_bytes()
     tmp.unlink()

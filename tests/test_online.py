@@ -18,6 +18,7 @@ import h5py
 import numpy as np
 import pytest
 import xarray as xr
+from conftest import to_format_version_1
 
 import bayes_featsel as bfs
 from bayes_featsel import io
@@ -495,15 +496,7 @@ def as_version_1(path, edit=None):
     tmp = path.with_name(path.name + ".h5")
     tmp.write_bytes(path.read_bytes()[io.HEADER_SIZE :])
     with h5py.File(tmp, "r+") as f:
-        for group in (f, f["selector"]):
-            if "format_version" in group.attrs:
-                group.attrs["format_version"] = np.int64(1)
-
-        def fill(name, obj):
-            if isinstance(obj, h5py.Dataset) and obj.dtype.kind == "f":
-                obj.attrs["_FillValue"] = np.float64("nan")
-
-        f.visititems(fill)
+        to_format_version_1(f)
         if edit is not None:
             edit(f)
     tmp.replace(path)
