@@ -38,6 +38,7 @@ from bayes_featsel.entropy import conditional_entropy, entropy_moments, posterio
 from bayes_featsel.multitask import SolvedTask, learn_task, policy_counts, solve_task, task_prior
 from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
 from bayes_featsel.online_loop import CheckpointError, OnlineRun, run_online
+from bayes_featsel.predictive import task_predictive
 from bayes_featsel.rl import (
     QLearningResult,
     evaluate_greedy,
@@ -104,6 +105,7 @@ __all__ = [
     "select_from_importance",
     "set_memory_budget",
     "solve_task",
+    "task_predictive",
     "task_prior",
     "to_inference_data",
     "value_iteration",

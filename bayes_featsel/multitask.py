@@ -6,6 +6,8 @@ nothing of RL; this module joins them:
 - :func:`solve_task` — a task's policy: exact (value iteration, standing in for a learner that
   converged) or Q-learned (ε-greedy or ε-QPAP), with the states where it may be counted;
 - :func:`policy_counts` — one call from a set of tasks to α over any feature set φ1–φ4;
+- :func:`counts_and_states` — per-task counts and the states they were counted from, for the
+  task-level predictive (:func:`bayes_featsel.task_predictive`, exact when actions tie);
 - :func:`task_prior` — the per-state table θ_φ(s) of a new task, for ε-QPAP (Algorithm 1);
 - :func:`learn_task` — Algorithm 1 on a new task with the prior of some counts.
 """
@@ -30,12 +32,14 @@ from bayes_featsel.rl import (
     q_learning,
     value_iteration,
 )
+from bayes_featsel.sparse import SparseCounts
 
 __all__ = [
     "POLICIES",
     "STATES",
     "TIES",
     "SolvedTask",
+    "counts_and_states",
     "feature_list",
     "learn_task",
     "policy_counts",
@@ -207,12 +211,13 @@ def policy_counts(
     ties: str = "all",
     counts: xr.DataArray | None = None,
     task: Sequence[Hashable] | None = None,
+    sparse: bool = False,
     gamma: float = 0.99,
     atol: float = 1e-6,
     episodes: int | None = None,
     seed: SeedLike = None,
     **q_options: Any,
-) -> xr.DataArray:
+) -> xr.DataArray | SparseCounts:
     r"""Count the policies of a set of tasks into α over a feature set (Eq. 1–2).
 
     For each task, every action of the tie-aware arg-max set at every counted state adds +1
@@ -240,6 +245,10 @@ def policy_counts(
         Counts to add into (same features, e.g. from an earlier call).
     task : sequence of hashable, optional
         One label per task: the result gets a ``task`` dim with one slice per task.
+    sparse : bool, default False
+        Count into :class:`~bayes_featsel.SparseCounts` (observed contexts only): per-task
+        counts of φ4 over 30 tasks hold 1.4·10⁸ cells when dense.  Counting into a
+        ``SparseCounts`` ``counts=`` is sparse by itself.
     gamma, atol : float
         Discount of the solver; tie tolerance of the arg-max sets.
     episodes : int, optional
@@ -251,10 +260,63 @@ def policy_counts(
 
     Returns
     -------
-    xr.DataArray
+    xr.DataArray or SparseCounts
         α, dims ``(*feature_set, "action")`` (``("task", …)`` with ``task``), as
         :func:`bayes_featsel.count_actions` returns; ``attrs["n_policies"]`` counts the
         policies added.
+    """
+    features, task, observations, masks = _masks(
+        tasks, feature_set, policy=policy, states=states, ties=ties, task=task, gamma=gamma,
+        atol=atol, episodes=episodes, seed=seed, **q_options,
+    )  # fmt: skip
+    if task is not None:
+        for label, obs, mask in zip(task, observations, masks, strict=True):
+            counts = count_actions(obs, mask, counts=counts, task=label, sparse=sparse)
+    elif all(
+        all(o.attrs["values"][f] == observations[0].attrs["values"][f] for f in features)
+        for o in observations
+    ):
+        # Eq. 2 sums over states and policies alike: one count over all tasks' states at once
+        before = 0 if counts is None else int(counts.attrs.get("n_policies", 0))
+        stacked = xr.DataArray(
+            np.concatenate([o.values for o in observations]),
+            dims=("state", "feature"),
+            coords={"feature": features},
+            attrs={"values": {f: observations[0].attrs["values"][f] for f in features}},
+        )
+        optimal = xr.DataArray(
+            np.concatenate([m.values for m in masks]),
+            dims=("state", "action"),
+            coords={"action": masks[0]["action"].values},
+        )
+        counts = count_actions(stacked, optimal, counts=counts, sparse=sparse)
+        counts.attrs["n_policies"] = before + len(observations)
+    else:  # tasks with different Items definitions: labels map task by task
+        for obs, mask in zip(observations, masks, strict=True):
+            counts = count_actions(obs, mask, counts=counts, sparse=sparse)
+    counts.attrs["feature_set"] = feature_set if isinstance(feature_set, str) else "custom"
+    counts.attrs["states"] = states
+    return counts
+
+
+def _masks(
+    tasks: Any,
+    feature_set: str | Sequence[str],
+    *,
+    policy: str,
+    states: str,
+    ties: str,
+    task: Sequence[Hashable] | None,
+    gamma: float,
+    atol: float,
+    episodes: int | None,
+    seed: SeedLike,
+    **q_options: Any,
+) -> tuple[list[str], list | None, list[xr.DataArray], list[xr.DataArray]]:
+    """Check the arguments of :func:`policy_counts` and solve bare domains.
+
+    Returns the features, the task labels, and each task's observations over the features
+    and its counted optimal-action mask.
     """
     if isinstance(tasks, FactoryDomain | SolvedTask):
         tasks = [tasks]
@@ -290,34 +352,76 @@ def policy_counts(
             )
         observations.append(solved.domain.observations.sel(feature=features))
         masks.append(solved.optimal(states=states, ties=ties, atol=atol))
-    if task is not None:
-        for label, obs, mask in zip(task, observations, masks, strict=True):
-            counts = count_actions(obs, mask, counts=counts, task=label)
-    elif all(
-        all(o.attrs["values"][f] == observations[0].attrs["values"][f] for f in features)
-        for o in observations
-    ):
-        # Eq. 2 sums over states and policies alike: one count over all tasks' states at once
-        before = 0 if counts is None else int(counts.attrs.get("n_policies", 0))
-        stacked = xr.DataArray(
-            np.concatenate([o.values for o in observations]),
-            dims=("state", "feature"),
-            coords={"feature": features},
-            attrs={"values": {f: observations[0].attrs["values"][f] for f in features}},
-        )
-        optimal = xr.DataArray(
-            np.concatenate([m.values for m in masks]),
-            dims=("state", "action"),
-            coords={"action": masks[0]["action"].values},
-        )
-        counts = count_actions(stacked, optimal, counts=counts)
-        counts.attrs["n_policies"] = before + len(tasks)
-    else:  # tasks with different Items definitions: labels map task by task
-        for obs, mask in zip(observations, masks, strict=True):
-            counts = count_actions(obs, mask, counts=counts)
+    return features, task, observations, masks
+
+
+def counts_and_states(
+    tasks: FactoryDomain | SolvedTask | Sequence[FactoryDomain | SolvedTask],
+    feature_set: str | Sequence[str] = "phi4",
+    *,
+    task: Sequence[Hashable] | None = None,
+    sparse: bool = True,
+    policy: str = "optimal",
+    states: str = "all",
+    ties: str = "all",
+    gamma: float = 0.99,
+    atol: float = 1e-6,
+    episodes: int | None = None,
+    seed: SeedLike = None,
+    **q_options: Any,
+) -> tuple[xr.DataArray | SparseCounts, dict[Hashable, tuple[xr.DataArray, xr.DataArray]]]:
+    """Per-task counts and the states they were counted from, from one solve of each task.
+
+    What :func:`bayes_featsel.task_predictive` needs to score ties exactly: counts with a
+    ``task`` dim, and each task's observations and optimal masks (a context row ``[1, 1]``
+    of counts may be one state with a tie or two states; the masks say which).
+
+    Parameters
+    ----------
+    tasks : FactoryDomain, SolvedTask, or a sequence of them
+        As in :func:`policy_counts`.
+    feature_set : str or list of str, default "phi4"
+        The features counted (and kept in the observations).
+    task : sequence of hashable, optional
+        One label per task (default ``0 .. n-1``).
+    sparse : bool, default True
+        Counts as :class:`~bayes_featsel.SparseCounts` (observed contexts only).
+    policy, states, ties, gamma, atol, episodes, seed, **q_options
+        As in :func:`policy_counts`.
+
+    Returns
+    -------
+    counts : xr.DataArray or SparseCounts
+        α with a ``task`` dim, as ``policy_counts(tasks, feature_set, task=task, ...)``.
+    states : dict
+        Task label → ``(observations, optimal)``: the task's observations over
+        ``feature_set`` (value labels in ``attrs["values"]``) and the mask that was counted
+        (all-False rows at terminal and uncounted states).
+
+    Examples
+    --------
+    >>> import bayes_featsel as bfs
+    >>> from bayes_featsel.multitask import counts_and_states
+    >>> train, _ = counts_and_states(bfs.sample_tasks(3, 0, shape=(8, 8), n_components=2))
+    >>> _, held_out = counts_and_states(
+    ...     bfs.sample_tasks(2, 1, shape=(8, 8), n_components=2), task=["new0", "new1"]
+    ... )
+    >>> out = bfs.task_predictive(train, ["PosMM"], scheme="heldout", states=held_out)
+    >>> out["task"].values.tolist()
+    ['new0', 'new1']
+    """
+    n = 1 if isinstance(tasks, FactoryDomain | SolvedTask) else len(tasks)
+    labels = list(range(n)) if task is None else task
+    features, labels, observations, masks = _masks(
+        tasks, feature_set, policy=policy, states=states, ties=ties, task=labels, gamma=gamma,
+        atol=atol, episodes=episodes, seed=seed, **q_options,
+    )  # fmt: skip
+    counts = None
+    for label, obs, mask in zip(labels, observations, masks, strict=True):
+        counts = count_actions(obs, mask, counts=counts, task=label, sparse=sparse)
     counts.attrs["feature_set"] = feature_set if isinstance(feature_set, str) else "custom"
     counts.attrs["states"] = states
-    return counts
+    return counts, dict(zip(labels, zip(observations, masks, strict=True), strict=True))
 
 
 def task_prior(

@@ -1,0 +1,540 @@
+r"""Task-level predictive evidence: how well a feature set's action prior predicts a new task.
+
+States of one task share a layout, so they are not independent draws, and the state-level
+evidence of :func:`bayes_featsel.feature_importance` grows with every state counted (DESIGN §3:
+thousands of nats for every factory feature after 30 tasks).  What matters to an agent is the
+log probability that the exploration action it draws from the prior θ of *other* tasks is
+optimal in a new one:
+
+.. math::
+
+    \text{score}(t) = \frac{1}{|S_t|} \sum_{s \in S_t} \ln \sum_{a \in \mathrm{opt}(s)}
+    \theta_{\phi(s)}(a) \quad \text{(nats)},
+
+with θ the posterior mean (α + α⁰)/Σ(α + α⁰) of the counts of the other tasks (``"loo"``,
+leave one task out: totals minus that task's counts, linear in the number of tasks), of the
+earlier tasks (``"sequential"``: Algorithm 3's order; the first task has no score), or of all
+the counts, scored on tasks that were not counted (``"heldout"``).  Σ over the optimal set is
+the chance that an action drawn from θ is optimal (a tie is one state with several optimal
+actions, not several states).
+
+Per-state optimal *sets* cannot be recovered from counts when actions tie: a context row
+``[1, 1]`` may be one state with a tie or two states with one optimal action each.  So:
+
+- with ``states=`` (each task's observations and optimal masks, e.g. from
+  :func:`bayes_featsel.multitask.counts_and_states`) the score is exact, ties included;
+- from counts alone every counted (state, action) pair is scored as a state of its own, by
+  ln θ(a).  This is exact when every state has one optimal action, and below the exact score
+  when states tie (ln θ(a) ≤ ln Σ_{a' ∈ opt} θ(a')).  The result's ``attrs["ties"]`` says
+  which was computed.
+
+Everything works on the observed contexts only (:class:`~bayes_featsel.SparseCounts`, or dense
+counts reduced to theirs): per-task counts of the paper's φ4 over 30 tasks hold 1.4·10⁸ cells
+when dense, almost all zero.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable, Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel._checks import check_choice
+from bayes_featsel._shared import DEFAULT_PRIOR, prior_attr
+from bayes_featsel._validate import (
+    check_counts,
+    check_labels,
+    check_observations,
+    check_prior,
+    feature_names,
+)
+from bayes_featsel.sparse import SparseCounts, pack_codes
+
+__all__ = ["SCHEMES", "TaskStates", "task_predictive"]
+
+#: Which tasks' counts make the prior θ of a scored task (:func:`task_predictive`).
+SCHEMES: tuple[str, ...] = ("loo", "sequential", "heldout")
+
+#: Per-task states: task label → (observations, optimal) of the states counted for that task.
+TaskStates = Mapping[Hashable, tuple[xr.DataArray, Any]]
+
+
+def task_predictive(
+    counts: xr.DataArray | SparseCounts,
+    features: Hashable | Iterable[Hashable] | None = None,
+    *,
+    prior: Any = None,
+    scheme: str = "loo",
+    states: TaskStates | None = None,
+) -> xr.Dataset:
+    r"""Task-level log predictive probability of optimal actions under a feature set's prior.
+
+    For each scored task t, θ is the posterior-mean action prior over ``features`` (the other
+    features summed out) from the counts of other tasks, and the task's score is the mean over
+    its counted states of :math:`\ln \sum_{a \in \mathrm{opt}(s)} \theta_{\phi(s)}(a)` (nats;
+    see the module docstring for the schemes and for ties).
+
+    Parameters
+    ----------
+    counts : xr.DataArray or SparseCounts
+        Count tensor α with a ``task`` dim (one slice per task's policy; at least 2 tasks) for
+        ``"loo"`` and ``"sequential"``; any counts (a ``task`` dim is summed out) for
+        ``"heldout"``.
+    features : hashable or iterable of hashable, optional
+        The feature set φ whose prior is scored: a feature name, a list of names (``[]``: no
+        feature, one θ for every state), or None for every feature of ``counts``.
+    prior : float, array_like or object, optional
+        Hyperprior α⁰, > 0: a scalar per cell or pseudo-counts over ``action`` (default 0.5
+        per cell, DESIGN §4); a context no other task visited gets the normalised α⁰ (uniform
+        for a scalar).  Or any object with a ``table(observations)`` method returning θ per
+        state (``(n_states, |A|)``, actions in the order of ``counts``), such as a pooled
+        prior: θ then comes from it, ``features`` must be None (the object reads its own) and
+        ``scheme`` must be ``"heldout"`` (a fitted prior cannot leave a task out).
+    scheme : {"loo", "sequential", "heldout"}, default "loo"
+        ``"loo"``: θ from every other task (totals minus the task's counts);
+        ``"sequential"``: θ from the earlier tasks, in the order of the ``task`` dim (the
+        first task's score is NaN); ``"heldout"``: θ from all of ``counts``, scored on the
+        tasks of ``states``, which were not counted.
+    states : Mapping, optional
+        Task label → ``(observations, optimal)``: the task's observations (``state``,
+        ``feature``; value labels in ``attrs["values"]``, as the domain gives them) and its
+        optimal-action mask (``state``, ``action``; bool; rows that are all False, such as
+        terminal states, are not counted).  Required for ``"heldout"``; for ``"loo"`` and
+        ``"sequential"`` one entry per task of ``counts``, each with exactly that task's
+        counted total (checked).  Makes the score exact when actions tie.
+
+    Returns
+    -------
+    xr.Dataset
+        Dim ``task`` (the tasks of ``counts``, or of ``states`` for ``"heldout"``), variables
+
+        - ``score`` (``task``): the task's mean log predictive probability (nats); NaN for a
+          task with no score (the first under ``"sequential"``, or one with no counted
+          state);
+        - ``n_states`` (``task``): the states scored (from counts alone: the counted
+          (state, action) pairs);
+        - ``mean``, ``se``: scalars, the mean of the finite scores and its standard error
+          (sd with ddof=1 over √(tasks); NaN with fewer than two scores).
+
+        attrs: ``scheme``, ``prior``, ``units`` ("nats"), ``features``, ``ties`` (how tied
+        optimal actions were scored).
+
+    Raises
+    ------
+    ValueError
+        For an unknown scheme; ``"loo"``/``"sequential"`` on counts without a ``task`` dim or
+        with fewer than 2 tasks; a feature not in ``counts``; ``states`` that miss or add
+        tasks, lack a feature of ``counts``, or disagree with the counted totals; a prior
+        that is not > 0; ``"heldout"`` without ``states``.
+    TypeError
+        For counts, states or a prior of the wrong kind.
+
+    Examples
+    --------
+    >>> import bayes_featsel as bfs
+    >>> from bayes_featsel.multitask import counts_and_states
+    >>> counts, states = counts_and_states(
+    ...     bfs.sample_tasks(3, 0, shape=(8, 8), n_components=2), "phi2", task=[0, 1, 2]
+    ... )
+    >>> out = bfs.task_predictive(counts, bfs.FEATURE_SETS["phi2"], states=states)
+    >>> out["score"].sizes["task"], out.attrs["ties"].startswith("exact")
+    (3, True)
+    """
+    problem = PredictiveProblem(counts, prior=prior, scheme=scheme, states=states)
+    if problem.prior_object is not None:
+        if features is not None:
+            raise ValueError(
+                "features: a prior object reads its own features; pass features=None with "
+                f"prior={type(problem.prior_object).__name__}"
+            )
+        index = None
+    else:
+        index = problem.feature_index(features)
+    total, n = problem.log_predictive(index)
+    return problem.dataset(total, n, index)
+
+
+def _check_scheme(scheme: Any) -> str:
+    return check_choice(scheme, "scheme", SCHEMES)
+
+
+class PredictiveProblem:
+    """Counts and states prepared once, scored for any feature subset (for searches).
+
+    Parameters
+    ----------
+    counts, prior, scheme, states
+        As in :func:`task_predictive`.
+
+    Notes
+    -----
+    The counts are held as observed (context, task) entries.  For a subset of the features,
+    the entries are keyed by (context over the subset, task) and sorted, and a running sum of
+    each context's rows over tasks gives, at one ``searchsorted`` per state, the counts of
+    every earlier task (``"sequential"``), of every task (``"heldout"``) and of the state's
+    own task: ``"loo"`` is totals minus the own task's counts.
+    """
+
+    def __init__(
+        self,
+        counts: xr.DataArray | SparseCounts,
+        *,
+        prior: Any = None,
+        scheme: str = "loo",
+        states: TaskStates | None = None,
+    ):
+        self.scheme = _check_scheme(scheme)
+        sparse = _as_sparse(counts)
+        self.has_task = "task" in sparse.dims
+        self.features = list(sparse.features)
+        self.cardinalities = list(sparse.cardinalities)
+        self.actions = list(sparse.coords["action"])
+        self.coords = {f: list(sparse.coords[f]) for f in self.features}
+        if self.scheme in ("loo", "sequential"):
+            if not self.has_task:
+                raise ValueError(
+                    f"counts has no 'task' dim: scheme={self.scheme!r} scores each task under "
+                    "the prior of the other tasks, so it needs per-task counts (e.g. "
+                    "policy_counts(..., task=labels) or count_actions(..., task=label)); "
+                    "use scheme='heldout' with states= to score uncounted tasks"
+                )
+            if sparse.sizes["task"] < 2:
+                raise ValueError(
+                    f"counts has {sparse.sizes['task']} task(s): scheme={self.scheme!r} needs "
+                    "at least 2 (one to score, one to learn the prior from)"
+                )
+        self.counted_tasks = list(sparse.coords["task"]) if self.has_task else []
+        self.codes = sparse.codes()
+        self.rows = sparse.rows
+        self.entry_task = (
+            sparse.task_index() if self.has_task else np.zeros(sparse.n_observed, np.int64)
+        )
+        self.n_counted_tasks = len(self.counted_tasks) if self.has_task else 1
+        self.prior_object = None
+        self.a0: np.ndarray | None = None
+        if hasattr(prior, "table") and callable(prior.table):
+            if self.scheme != "heldout":
+                raise ValueError(
+                    f"prior: a prior object ({type(prior).__name__}) was fitted on some tasks "
+                    f"and cannot leave one out; use scheme='heldout' with states= of tasks it "
+                    f"was not fitted on (not scheme={self.scheme!r})"
+                )
+            self.prior_object = prior
+        else:
+            dummy = xr.DataArray(
+                np.zeros(len(self.actions)), dims=["action"], coords={"action": self.actions}
+            )
+            self.a0 = check_prior(
+                DEFAULT_PRIOR if prior is None else prior, dummy, "prior", positive=True
+            )
+        if self.scheme == "heldout" and states is None:
+            raise ValueError(
+                "states: scheme='heldout' scores tasks that were not counted, so it needs "
+                "their states (task label -> (observations, optimal))"
+            )
+        self.states = None if states is None else self._prepare_states(states)
+        if self.states is not None:
+            self.task_labels = self.states["labels"]
+        else:
+            self.task_labels = self.counted_tasks
+
+    # ------------------------------------------------------------------ preparation
+    def _prepare_states(self, states: Any) -> dict[str, Any]:
+        if not isinstance(states, Mapping):
+            raise TypeError(
+                "states must map task label -> (observations, optimal), got "
+                f"{type(states).__name__}"
+            )
+        labels = check_labels(list(states), "states: task labels")
+        if self.scheme in ("loo", "sequential"):
+            missing = [t for t in self.counted_tasks if t not in labels]
+            extra = [t for t in labels if t not in self.counted_tasks]
+            if missing or extra:
+                raise ValueError(
+                    f"states must hold exactly the tasks of counts {self.counted_tasks} for "
+                    f"scheme={self.scheme!r}: missing {missing}, not in counts {extra}"
+                )
+            labels = list(self.counted_tasks)  # scored in the counts' task order
+        positions, masks, owner, observations = [], [], [], []
+        for i, label in enumerate(labels):
+            item = states[label]
+            if not isinstance(item, tuple | list) or len(item) != 2:
+                raise TypeError(
+                    f"states[{label!r}] must be a pair (observations, optimal), got "
+                    f"{type(item).__name__}"
+                )
+            obs, opt = item
+            obs = check_observations(obs, f"states[{label!r}] observations")
+            mask = self._mask(opt, obs.sizes["state"], label)
+            counted = mask.any(axis=1)
+            if self.scheme in ("loo", "sequential"):
+                own = float(self.rows[self.entry_task == i].sum())
+                if float(mask.sum()) != own:
+                    raise ValueError(
+                        f"states[{label!r}] has {int(mask.sum())} optimal (state, action) "
+                        f"pairs but counts' task {label!r} holds {own:g}: states must be the "
+                        "states counted into that task (the same states=, ties= and policy)"
+                    )
+            if self.prior_object is None:
+                positions.append(self._positions(obs, label)[counted])
+            else:
+                observations.append(obs.isel(state=np.flatnonzero(counted)))
+            masks.append(mask[counted])
+            owner.append(np.full(int(counted.sum()), i, dtype=np.int64))
+        return {
+            "labels": labels,
+            "positions": np.concatenate(positions) if positions else None,
+            "masks": masks,
+            "mask": np.concatenate(masks) if masks else np.zeros((0, len(self.actions)), bool),
+            "owner": np.concatenate(owner) if owner else np.zeros(0, np.int64),
+            "observations": observations,
+        }
+
+    def _mask(self, optimal: Any, n_states: int, label: Hashable) -> np.ndarray:
+        name = f"states[{label!r}] optimal"
+        if isinstance(optimal, xr.DataArray):
+            if set(optimal.dims) != {"state", "action"}:
+                raise ValueError(f"{name} must have dims ('state', 'action'), got {optimal.dims}")
+            optimal = optimal.transpose("state", "action")
+            if "action" in optimal.coords:
+                theirs = check_labels(optimal.coords["action"].values, f"{name} coord 'action'")
+                if sorted(map(repr, theirs)) != sorted(map(repr, self.actions)):
+                    raise ValueError(
+                        f"{name} has actions {theirs}, the counts have {self.actions}"
+                    )
+                optimal = optimal.isel(action=[theirs.index(a) for a in self.actions])
+            optimal = optimal.values
+        arr = np.asarray(optimal)
+        if arr.shape != (n_states, len(self.actions)):
+            raise ValueError(
+                f"{name} must be (n_states, n_actions) = ({n_states}, {len(self.actions)}), "
+                f"got shape {arr.shape}"
+            )
+        if arr.dtype != np.bool_:
+            if arr.dtype.kind not in "biu" or not np.isin(arr, (0, 1)).all():
+                raise TypeError(f"{name} must be boolean (or 0/1), got dtype {arr.dtype}")
+            arr = arr.astype(bool)
+        return arr
+
+    def _positions(self, obs: xr.DataArray, label: Hashable) -> np.ndarray:
+        """Each state's code of every counts feature, as a position along the counts' dim."""
+        names = feature_names(obs)
+        missing = [f for f in self.features if f not in names]
+        if missing:
+            raise ValueError(
+                f"states[{label!r}] observations lack feature(s) {missing} of counts; they "
+                f"have {names}"
+            )
+        declared = obs.attrs.get("values") or {}
+        codes = obs.values.astype(np.int64, copy=False)
+        out = np.empty((codes.shape[0], len(self.features)), dtype=np.int64)
+        for j, f in enumerate(self.features):
+            col = codes[:, names.index(f)]
+            target = self.coords[f]
+            labels = list(declared[f]) if f in declared else None
+            n = len(target) if labels is None else len(labels)
+            if col.size and col.max() >= n:
+                raise ValueError(
+                    f"states[{label!r}] observations: code {int(col.max())} of feature {f!r} "
+                    f"is out of range for its {n} labels"
+                )
+            if labels is None:
+                out[:, j] = col
+                continue
+            index = {v: k for k, v in enumerate(target)}
+            unknown = [v for v in labels if v not in index]
+            if unknown:
+                raise ValueError(
+                    f"states[{label!r}] observations: labels {unknown} of feature {f!r} are "
+                    f"not values of the counts ({target})"
+                )
+            out[:, j] = np.array([index[v] for v in labels], dtype=np.int64)[col]
+        return out
+
+    def feature_index(self, features: Hashable | Iterable[Hashable] | None) -> list[int]:
+        """Positions of ``features`` among the counts' features (None: all), in dim order."""
+        if features is None:
+            return list(range(len(self.features)))
+        if isinstance(features, str) or not isinstance(features, Iterable):
+            features = [features]
+        features = list(features)
+        unknown = [f for f in features if f not in self.features]
+        if unknown:
+            raise ValueError(
+                f"features: unknown feature(s) {unknown}; counts has features {self.features}"
+            )
+        if len(set(features)) != len(features):
+            raise ValueError(f"features lists a feature more than once: {features}")
+        return [j for j, f in enumerate(self.features) if f in features]
+
+    # --------------------------------------------------------------------- scoring
+    def log_predictive(self, index: Sequence[int] | None) -> tuple[np.ndarray, np.ndarray]:
+        """Per scored task: the sum of the log predictive over its states, and their number.
+
+        ``index`` lists the positions of the feature subset (None with a prior object).
+        The first task of ``"sequential"`` gets a NaN sum.
+        """
+        n_out = len(self.task_labels)
+        if self.prior_object is not None:
+            return self._object_scores()
+        index = list(index)
+        cards = [self.cardinalities[j] for j in index]
+        # entries keyed by (context over the subset, task), sorted; equal keys merged
+        keys = _with_task(pack_codes(self.codes[:, index], cards), self.entry_task)
+        keys, rows = _merge(keys, self.rows)
+        context = _void(keys[:, :-1])
+        first = np.r_[True, context[1:] != context[:-1]] if len(keys) else np.zeros(0, bool)
+        group = np.cumsum(first) - 1
+        cum = np.cumsum(rows, axis=0)
+        start = np.flatnonzero(first)
+        # running sum of each context's rows over tasks, up to and including the entry
+        before = (cum[start] - rows[start])[group] if len(keys) else cum
+        running = cum - before
+        if self.states is None:  # count-only: each counted (state, action) pair is a state
+            last = np.r_[start[1:] - 1, len(keys) - 1] if len(keys) else start
+            total = running[last][group]
+            earlier = running - rows
+            fold = total - rows if self.scheme == "loo" else earlier
+            theta = _theta(np.maximum(fold, 0.0), self.a0)
+            per_entry = (rows * np.log(theta)).sum(axis=1)
+            task = keys[:, -1].astype(np.int64)
+            sums = np.bincount(task, weights=per_entry, minlength=n_out)
+            n = np.bincount(task, weights=rows.sum(axis=1), minlength=n_out)
+        else:
+            owner = self.states["owner"]
+            qctx = pack_codes(self.states["positions"][:, index], cards)
+            end = self.n_counted_tasks  # past every task: the prefix is the total
+            if self.scheme == "heldout":
+                fold = self._prefix(keys, running, qctx, np.full(len(owner), end))
+            elif self.scheme == "sequential":
+                fold = self._prefix(keys, running, qctx, owner)
+            else:
+                total = self._prefix(keys, running, qctx, np.full(len(owner), end))
+                own = self._prefix(keys, running, qctx, owner + 1) - self._prefix(
+                    keys, running, qctx, owner
+                )
+                fold = np.maximum(total - own, 0.0)
+            theta = _theta(fold, self.a0)
+            per_state = np.log(np.where(self.states["mask"], theta, 0.0).sum(axis=1))
+            sums = np.bincount(owner, weights=per_state, minlength=n_out)
+            n = np.bincount(owner, minlength=n_out).astype(np.float64)
+        if self.scheme == "sequential":
+            sums[0] = np.nan
+        return sums, n
+
+    def _prefix(
+        self, keys: np.ndarray, running: np.ndarray, qctx: np.ndarray, task: np.ndarray
+    ) -> np.ndarray:
+        """Rows of context ``qctx`` summed over the tasks before ``task`` (per query)."""
+        out = np.zeros((len(qctx), running.shape[1]))
+        if not len(keys) or not len(qctx):
+            return out
+        query = _with_task(qctx, task)
+        at = np.searchsorted(_void(keys), _void(query), side="left") - 1
+        ok = at >= 0
+        same = np.zeros(len(qctx), dtype=bool)
+        same[ok] = _void(keys[at[ok], :-1]) == _void(qctx[ok])
+        out[same] = running[at[same]]
+        return out
+
+    def _object_scores(self) -> tuple[np.ndarray, np.ndarray]:
+        n_out = len(self.task_labels)
+        sums, n = np.zeros(n_out), np.zeros(n_out)
+        for i, (obs, mask) in enumerate(
+            zip(self.states["observations"], self.states["masks"], strict=True)
+        ):
+            theta = np.asarray(self.prior_object.table(obs), dtype=np.float64)
+            if theta.shape != mask.shape:
+                raise ValueError(
+                    f"prior.table returned shape {theta.shape} for task "
+                    f"{self.task_labels[i]!r}; expected {mask.shape} (states, actions)"
+                )
+            sums[i] = np.log(np.where(mask, theta, 0.0).sum(axis=1)).sum()
+            n[i] = mask.shape[0]
+        return sums, n
+
+    def dataset(self, sums: np.ndarray, n: np.ndarray, index: Sequence[int] | None) -> xr.Dataset:
+        """The result of :func:`task_predictive` from per-task sums and state counts."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            score = np.where(n > 0, sums / np.where(n > 0, n, 1.0), np.nan)
+        mean, se = mean_se(score)
+        if self.prior_object is not None:
+            prior = f"object: {type(self.prior_object).__name__}"
+            features: list = []
+        else:
+            prior = prior_attr(self.a0)
+            features = [self.features[j] for j in index]
+        out = xr.Dataset(
+            {
+                "score": ("task", score),
+                "n_states": ("task", n.astype(np.int64) if np.all(n == np.round(n)) else n),
+                "mean": mean,
+                "se": se,
+            },
+            coords={"task": list(self.task_labels)},
+        )
+        out["score"].attrs = {"units": "nats", "description": "mean log P(optimal) per state"}
+        out.attrs = {
+            "scheme": self.scheme,
+            "prior": prior,
+            "units": "nats",
+            "features": features,
+            "ties": (
+                "exact: per-state optimal sets from states="
+                if self.states is not None
+                else "count-only: each counted (state, action) pair scored as a state (exact "
+                "when every state has one optimal action)"
+            ),
+        }
+        return out
+
+
+def mean_se(score: np.ndarray) -> tuple[float, float]:
+    """Mean of the finite per-task scores and its standard error (NaN below two scores)."""
+    finite = score[np.isfinite(score)]
+    mean = float(finite.mean()) if finite.size else math.nan
+    se = float(finite.std(ddof=1) / np.sqrt(finite.size)) if finite.size >= 2 else math.nan
+    return mean, se
+
+
+# ------------------------------------------------------------------------------ helpers
+def _as_sparse(counts: Any) -> SparseCounts:
+    """Counts as observed (context[, task]) entries: SparseCounts as they are, dense reduced."""
+    if isinstance(counts, SparseCounts):
+        return counts
+    if not isinstance(counts, xr.DataArray):
+        raise TypeError(
+            "counts must be an xarray.DataArray or a SparseCounts with an 'action' dim, got "
+            f"{type(counts).__name__}"
+        )
+    return SparseCounts.from_dataarray(check_counts(counts))
+
+
+def _theta(fold: np.ndarray, a0: np.ndarray) -> np.ndarray:
+    """Posterior mean (fold + α⁰)/Σ per row; α⁰ > 0, so an empty row gets α⁰/Σα⁰."""
+    post = fold + a0
+    return post / post.sum(axis=1, keepdims=True)
+
+
+def _with_task(context: np.ndarray, task: np.ndarray) -> np.ndarray:
+    return np.column_stack([context, np.asarray(task, dtype=np.int64).astype(np.uint64)])
+
+
+def _void(keys: np.ndarray) -> np.ndarray:
+    """Key rows as one comparable scalar each: big-endian words compare as the words do."""
+    keys = np.ascontiguousarray(np.asarray(keys, dtype=np.uint64).astype(">u8"))
+    return keys.view(np.dtype((np.void, 8 * keys.shape[1]))).ravel()
+
+
+def _merge(keys: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sort key rows lexicographically (word 0 first) and add up the rows of equal keys."""
+    if not len(keys):
+        return keys, rows
+    order = np.lexsort(keys.T[::-1])
+    keys, rows = keys[order], rows[order]
+    change = np.any(keys[1:] != keys[:-1], axis=1)
+    starts = np.flatnonzero(np.r_[True, change])
+    return keys[starts], np.add.reduceat(rows, starts, axis=0)
