@@ -17,36 +17,42 @@ marginalised out.  Three methods:
 ``"evidence"``
     the natural-log Bayes factor of the fine contexts Dir(α⁰·1) against the coarse contexts
     Dir(K_f·α⁰·1) (BDeu-consistent); log BF_f > 0 favours keeping f.
+
+Each method is one function of the reduced counts in the registry
+:data:`bayes_featsel._importance.METHODS` (keyed by ``(method, model)``), which
+:func:`feature_importance` dispatches to; each selection rule is one function in
+:data:`bayes_featsel._rules.RULES`, which :func:`apply_rule` (behind
+:func:`select_features` and :func:`select_from_importance`) dispatches to, and which also
+returns the threshold ω it used.  A new method or rule is one function and one line there.
 """
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from collections.abc import Hashable, Mapping
 from numbers import Real
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_real
-from bayes_featsel._kernels import sampling, tables
-from bayes_featsel._rng import make_seeds
+from bayes_featsel._importance import METHODS, Tables
+from bayes_featsel._rules import RULES, THRESHOLD, Rule, RuleInput
 from bayes_featsel._shared import (
     MODELS,
     check_base,
     check_draws,
-    check_joint_draws,
     coarse_tables,
     prepare,
     prior_attr,
     refuse_sparse_joint,
-    require_joint_mass,
-    require_mass,
     resolve_prior,
     units,
 )
 
 __all__ = [
+    "Selection",
+    "apply_rule",
     "feature_importance",
     "resolve_rule",
     "select_features",
@@ -54,7 +60,15 @@ __all__ = [
     "to_inference_data",
 ]
 
-IMPORTANCE_METHODS = ("plugin", "posterior", "evidence")
+
+def _method_names() -> tuple[str, ...]:
+    """The importance methods, in the order of their registry (read at each call)."""
+    return tuple(dict.fromkeys(name for name, _ in METHODS))
+
+
+#: The importance methods, in the order of their registry
+#: (:data:`bayes_featsel._importance.METHODS`).
+IMPORTANCE_METHODS = _method_names()
 
 
 def feature_importance(
@@ -104,66 +118,37 @@ def feature_importance(
         attrs: ``H_full`` (H(A|Φ) of the full set; the fine log evidence for ``"evidence"``),
         ``method``, ``model``, ``prior``, ``units``.
     """
-    check_choice(method, "method", IMPORTANCE_METHODS)
+    check_choice(method, "method", _method_names())
     check_choice(model, "model", MODELS)
-    if method != "posterior" and model != "context":
-        raise ValueError(f"model: method={method!r} has no posterior model; use model='context'")
+    entry = METHODS.get((method, model))
+    if entry is None:
+        models = [m for name, m in METHODS if name == method]
+        if models == ["context"]:
+            raise ValueError(
+                f"model: method={method!r} has no posterior model; use model='context'"
+            )
+        raise ValueError(f"model: method={method!r} has models {models}, not {model!r}")
     n_draws = check_draws(draws)
-    if n_draws and method != "posterior":
-        raise ValueError(f"draws: only method='posterior' has posterior draws, not {method!r}")
+    if n_draws and entry.draws is None:
+        with_draws = " or ".join(
+            repr(m) for m in dict.fromkeys(n for (n, _), e in METHODS.items() if e.draws)
+        )
+        raise ValueError(f"draws: only method={with_draws} has posterior draws, not {method!r}")
     hdi_prob = check_real(hdi_prob, "hdi_prob", 0.0, 1.0, closed="neither")
-    ln_base = 1.0 if method == "evidence" else check_base(base)
+    ln_base = 1.0 if entry.units else check_base(base)
     counts, fdims, table = prepare(counts)
     refuse_sparse_joint(counts, model)
     a0 = resolve_prior(prior, counts, method, table)
     shape = counts.shape[:-1]
-    coarse = coarse_tables(counts, table, fdims)
+    reduced = Tables(counts, fdims, table, coarse_tables(counts, table, fdims), a0, shape)
+    est = entry.estimate(reduced)
 
-    sd = None
-    if method == "plugin":
-        require_mass(table, "the plug-in H(A|Φ)")
-        full = tables.plugin_conditional_entropy(table.rows)
-        delta = np.array([tables.plugin_conditional_entropy(c.rows) for c in coarse]) - full
-        # Δ_f is a conditional mutual information, ≥ 0 exactly; clip rounding only (a larger
-        # negative value would be a bug, and stays visible)
-        delta = np.where(np.abs(delta) <= 1e-12 * max(1.0, abs(full)), np.abs(delta), delta)
-    elif method == "evidence":
-        full = tables.log_evidence(table.rows, a0)
-        delta = full - np.array(
-            [tables.log_evidence(c.rows, k * a0) for c, k in zip(coarse, shape, strict=True)]
-        )
-    elif model == "context":
-        require_mass(table, "the per-context weights n_i/N")
-        full, var_full = tables.context_posterior(table.rows, a0)
-        moments = np.array([tables.context_posterior(c.rows, a0) for c in coarse]).reshape(-1, 2)
-        delta = moments[:, 0] - full
-        sd = np.sqrt(moments[:, 1] + var_full)
-    else:
-        require_joint_mass(table, a0)
-        full, _ = tables.joint_posterior(table, a0, variance=False)
-        delta = (
-            np.array(
-                [
-                    tables.joint_posterior(c, k * a0, variance=False)[0]
-                    for c, k in zip(coarse, shape, strict=True)
-                ]
-            )
-            - full
-        )
-
-    data: dict[str, Any] = {"delta": ("feature", delta / ln_base)}
-    if sd is not None:
-        data["delta_sd"] = ("feature", sd / ln_base)
+    data: dict[str, Any] = {"delta": ("feature", est.delta / ln_base)}
+    if est.sd is not None:
+        data["delta_sd"] = ("feature", est.sd / ln_base)
     if n_draws:
-        rng, seeds = make_seeds(seed, n_draws)
-        if model == "context":
-            require_mass(table, "the per-context weights n_i/N")
-            h = sampling.table_draws([table.rows, *(c.rows for c in coarse)], a0, seeds)
-        else:
-            check_joint_draws(counts.shape)
-            h = sampling.joint_draws(counts.values + a0, n_draws, rng)
-        draws_delta = (h[:, 1:] - h[:, :1]) / ln_base
-        if model == "joint":
+        draws_delta = entry.draws(reduced, n_draws, seed) / ln_base
+        if est.sd is None:  # no closed form: the sd of the draws
             data["delta_sd"] = ("feature", draws_delta.std(axis=0, ddof=1))
         data["delta_draws"] = (("chain", "draw", "feature"), draws_delta[None])
     out = xr.Dataset(data, coords={"feature": list(fdims)})
@@ -171,11 +156,11 @@ def feature_importance(
         out = out.assign_coords(chain=[0], draw=np.arange(n_draws))
         out["delta_hdi"] = _hdi(out["delta_draws"], hdi_prob)
     out.attrs = {
-        "H_full": float(full / ln_base),
+        "H_full": float(est.full / ln_base),
         "method": method,
         "model": model,
         "prior": prior_attr(a0),
-        "units": "nats (log Bayes factor)" if method == "evidence" else units(base),
+        "units": entry.units or units(base),
     }
     return out
 
@@ -197,6 +182,18 @@ def _hdi(draws: xr.DataArray, hdi_prob: float) -> xr.DataArray:
     interval = interval.transpose("feature", "hdi").drop_attrs()
     interval.attrs["hdi_prob"] = float(hdi_prob)
     return interval
+
+
+class Selection(NamedTuple):
+    """The outcome of a selection rule (:func:`apply_rule`)."""
+
+    #: The kept features φ̃*, in the order of ``importance.feature``.
+    features: list[Hashable]
+    #: bool mask of the kept features over ``importance.feature``.
+    support: np.ndarray
+    #: The threshold ω the rule used: mean Δ_f for ``"mean"``, the float itself, 0 for
+    #: ``"evidence"`` (the boundary log BF_f = 0); NaN for ``"mean"`` without features.
+    omega: float
 
 
 def select_features(
@@ -226,7 +223,12 @@ def select_features(
         The kept features φ̃*, in the order of the counts' dims.
     """
     rule, method = resolve_rule(rule, method)
-    return select_from_importance(feature_importance(counts, method=method, **kwargs), rule)
+    importance = feature_importance(counts, method=method, **kwargs)
+    return apply_rule(importance, rule, counts=counts, options=kwargs).features
+
+
+def _rule_entry(rule: str | float) -> Rule:
+    return RULES[rule] if isinstance(rule, str) else THRESHOLD
 
 
 def resolve_rule(rule: Any, method: Any = None) -> tuple[str | float, str]:
@@ -237,7 +239,8 @@ def resolve_rule(rule: Any, method: Any = None) -> tuple[str | float, str]:
     rule : {"mean", "evidence"} or float
         See :func:`select_features`.
     method : str, optional
-        Importance method; None picks ``"plugin"``, or ``"evidence"`` for that rule.
+        Importance method; None picks the rule's default: ``"plugin"``, or ``"evidence"``
+        for that rule.
 
     Returns
     -------
@@ -245,23 +248,73 @@ def resolve_rule(rule: Any, method: Any = None) -> tuple[str | float, str]:
         ``rule`` as given (a float ω as float) and the resolved method.
     """
     if isinstance(rule, bool) or not isinstance(rule, str | Real):
-        raise TypeError(f"rule must be 'mean', 'evidence' or a float ω, got {rule!r}")
+        names = ", ".join(repr(name) for name in RULES)
+        raise TypeError(f"rule must be {names} or a float ω, got {rule!r}")
     if isinstance(rule, str):
-        check_choice(rule, "rule", ("mean", "evidence"))
+        check_choice(rule, "rule", tuple(RULES))
     elif not np.isfinite(rule):
         raise ValueError(f"rule: the threshold ω must be finite, got {rule}")
     else:
         rule = float(rule)
     if method is not None:
-        check_choice(method, "method", IMPORTANCE_METHODS)
-    if rule == "evidence":
-        if method not in (None, "evidence"):
+        check_choice(method, "method", _method_names())
+    entry = _rule_entry(rule)
+    if entry.method is not None:
+        if method not in (None, entry.method):
             raise ValueError(
-                f"rule='evidence' keeps log Bayes factors > 0 and needs method='evidence', "
+                f"rule={rule!r} {entry.reason} and needs method={entry.method!r}, "
                 f"not method={method!r}"
             )
-        return rule, "evidence"
-    return rule, "plugin" if method is None else method
+        return rule, entry.method
+    return rule, entry.default_method if method is None else method
+
+
+def apply_rule(
+    importance: xr.Dataset,
+    rule: str | float = "mean",
+    *,
+    counts: Any = None,
+    options: Mapping[str, Any] | None = None,
+) -> Selection:
+    """Apply a selection rule to Δ_f: the kept features, their mask and the threshold ω.
+
+    The one place where a rule is applied: :func:`select_features`,
+    :func:`select_from_importance`, the online selector's history and the experiments call
+    it (the rules are the functions of :data:`bayes_featsel._rules.RULES`).
+
+    Parameters
+    ----------
+    importance : xr.Dataset
+        A result of :func:`feature_importance`.
+    rule : {"mean", "evidence"} or float
+        As in :func:`select_features`; ``"evidence"`` needs an evidence result.
+    counts : xr.DataArray or SparseCounts, optional
+        The counts the importance came from, as the caller holds them (a ``task`` dim
+        kept); needed by rules that work on the counts, not only on Δ_f.
+    options : Mapping, optional
+        The options the importance was computed with (``prior``, ``model``, ...), for such
+        rules.
+
+    Returns
+    -------
+    Selection
+        ``features`` (in the order of ``importance.feature``), ``support`` (bool mask over
+        ``importance.feature``) and ``omega``.
+    """
+    if not isinstance(importance, xr.Dataset) or "delta" not in importance:
+        raise TypeError("importance must be the Dataset of feature_importance")
+    rule, _ = resolve_rule(rule, importance.attrs.get("method"))
+    entry = _rule_entry(rule)
+    if entry.needs_counts and counts is None:
+        raise ValueError(
+            f"rule={rule!r} works on the counts, not only on Δ_f: pass counts= (the counts "
+            "the importance came from)"
+        )
+    keep, omega = entry.select(RuleInput(importance, rule, counts, dict(options or {})))
+    keep = np.asarray(keep, dtype=bool)
+    features = importance["feature"].values.tolist()
+    kept = [f for f, k in zip(features, keep, strict=True) if k]
+    return Selection(kept, keep, float(omega))
 
 
 def select_from_importance(importance: xr.Dataset, rule: str | float = "mean") -> list[Hashable]:
@@ -279,19 +332,7 @@ def select_from_importance(importance: xr.Dataset, rule: str | float = "mean") -
     list
         The kept features, in the order of ``importance.feature``.
     """
-    if not isinstance(importance, xr.Dataset) or "delta" not in importance:
-        raise TypeError("importance must be the Dataset of feature_importance")
-    rule, _ = resolve_rule(rule, importance.attrs.get("method"))
-    delta = importance["delta"].values
-    features = importance["feature"].values.tolist()
-    if not features:
-        return []
-    if rule == "evidence":
-        keep = delta > 0
-    else:
-        omega = float(delta.mean()) if rule == "mean" else float(rule)
-        keep = delta >= omega
-    return [f for f, k in zip(features, keep, strict=True) if k]
+    return apply_rule(importance, rule).features
 
 
 def to_inference_data(importance: xr.Dataset):

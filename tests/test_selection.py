@@ -9,6 +9,9 @@ import pytest
 import xarray as xr
 
 import bayes_featsel as bfs
+from bayes_featsel import _importance as importance
+from bayes_featsel import _rules as rules
+from bayes_featsel import selection as select
 from bayes_featsel.datasets import synthetic_counts, synthetic_policy
 
 
@@ -153,3 +156,112 @@ def test_selection_bad_input(card):
             method="posterior",
             prior=xr.DataArray([1.0, 1.0], dims="action", coords={"action": ["a0", "zz"]}),
         )
+
+
+# ------------------------------------------------------------------ registries
+def test_each_rule_returns_the_omega_it_used(card):
+    counts = synthetic_counts(800, card, ["x", "z"], seed=6)
+    plug = bfs.feature_importance(counts)
+    ev = bfs.feature_importance(counts, method="evidence")
+    delta, ev_delta = plug["delta"].values, ev["delta"].values
+    # ω as online.py and experiments/paper.py computed it before the rule registry
+    cases = [
+        (plug, "mean", float(delta.mean()), delta >= delta.mean()),
+        (plug, 0.05, 0.05, delta >= 0.05),
+        (plug, 1, 1.0, delta >= 1.0),
+        (ev, "evidence", 0.0, ev_delta > 0),
+        (ev, "mean", float(ev_delta.mean()), ev_delta >= ev_delta.mean()),
+    ]
+    for imp, rule, omega, keep in cases:
+        out = select.apply_rule(imp, rule)
+        assert out.omega == omega and type(out.omega) is float, rule
+        np.testing.assert_array_equal(out.support, keep)
+        assert out.support.dtype == bool
+        assert out.features == [f for f, k in zip(card, keep, strict=True) if k]
+        assert out.features == bfs.select_from_importance(imp, rule)
+    assert select.apply_rule(plug).features == bfs.select_features(counts)
+
+
+def test_rules_without_features():
+    counts = bfs.empty_counts({}, [0, 1, 2]) + 1.0
+    imp = bfs.feature_importance(counts)
+    for rule in ("mean", 0.1):
+        out = select.apply_rule(imp, rule)
+        assert out.features == [] and out.support.shape == (0,)
+    assert np.isnan(select.apply_rule(imp, "mean").omega)
+    assert bfs.select_features(counts) == []
+
+
+def test_a_new_rule_is_one_function_and_one_line(monkeypatch, card):
+    seen = {}
+
+    def top2(given):  # the two largest Δ_f; the counts come as the caller holds them
+        seen["counts"], seen["options"] = given.counts, given.options
+        order = np.argsort(-given.delta, kind="stable")
+        keep = np.zeros(given.delta.size, dtype=bool)
+        keep[order[:2]] = True
+        return keep, float(given.delta[order[1]])
+
+    monkeypatch.setitem(rules.RULES, "top2", rules.Rule(top2, needs_counts=True))
+    tasks = [synthetic_counts(300, card, ["x", "z"], seed=s) for s in range(2)]
+    per_task = xr.concat(tasks, dim="task")
+    kept = bfs.select_features(per_task, rule="top2", method="posterior", prior=0.25)
+    assert kept == ["x", "z"]
+    assert seen["counts"] is per_task and "task" in seen["counts"].dims  # not summed out
+    assert seen["options"] == {"prior": 0.25}
+    imp = bfs.feature_importance(per_task)
+    with pytest.raises(ValueError, match="works on the counts"):
+        bfs.select_from_importance(imp, "top2")
+    out = select.apply_rule(imp, "top2", counts=per_task)
+    assert out.features == ["x", "z"]
+    assert out.omega == float(np.sort(imp["delta"].values)[-2])
+    with pytest.raises(ValueError, match=r"rule must be one of \['mean', 'evidence', 'top2'\]"):
+        bfs.select_features(per_task, rule="median")
+    with pytest.raises(TypeError, match="rule must be 'mean', 'evidence', 'top2' or a float"):
+        bfs.select_features(per_task, rule=None)
+
+
+def test_a_rule_that_needs_a_method(monkeypatch, card):
+    monkeypatch.setitem(
+        rules.RULES,
+        "strong",
+        rules.Rule(lambda g: (g.delta > 2.0, 2.0), method="evidence", reason="keeps log BF > 2"),
+    )
+    counts = synthetic_counts(1000, card, ["x", "z"], seed=1)
+    ev = bfs.feature_importance(counts, method="evidence")
+    assert bfs.select_features(counts, rule="strong") == [
+        f for f, d in zip(card, ev["delta"].values, strict=True) if d > 2.0
+    ]
+    with pytest.raises(ValueError, match="rule='strong' keeps log BF > 2 and needs method="):
+        bfs.select_features(counts, rule="strong", method="plugin")
+
+
+def test_a_new_method_is_one_function_and_one_line(monkeypatch, card):
+    def half_plugin(t):  # gets the reduced counts once: fine and coarse tables, α⁰, K_f
+        assert t.features == list(card) and t.shape == tuple(card.values())
+        assert t.a0 is not None and len(t.coarse) == len(card)
+        est = importance.plugin(t)
+        return importance.Estimate(est.delta / 2, np.full(len(card), 0.01), est.full)
+
+    def half_draws(t, n_draws, seed):
+        rng = np.random.default_rng(seed)
+        return rng.normal(0.1, 0.01, size=(n_draws, len(t.features)))
+
+    monkeypatch.setitem(importance.METHODS, ("half", "context"), importance.Method(half_plugin))
+    monkeypatch.setitem(
+        importance.METHODS, ("half", "joint"), importance.Method(half_plugin, draws=half_draws)
+    )
+    counts = synthetic_counts(500, card, ["x", "z"], seed=3)
+    plug = bfs.feature_importance(counts)
+    half = bfs.feature_importance(counts, method="half", prior=0.5, base=np.e)
+    np.testing.assert_allclose(half["delta"].values, plug["delta"].values * np.log(2) / 2)
+    np.testing.assert_allclose(half["delta_sd"].values, 0.01)
+    assert half.attrs["method"] == "half" and half.attrs["units"] == "nats"
+    with pytest.raises(ValueError, match="only method='posterior' or 'half' has posterior"):
+        bfs.feature_importance(counts, method="half", draws=10)
+    drawn = bfs.feature_importance(counts, method="half", model="joint", draws=20, seed=1)
+    assert drawn["delta_draws"].shape == (1, 20, len(card))
+    np.testing.assert_allclose(drawn["delta_sd"].values, 0.01 / np.log(2))  # its own sd kept
+    assert bfs.select_features(counts, method="half") == bfs.select_features(counts)
+    with pytest.raises(ValueError, match="method must be one of"):
+        bfs.feature_importance(counts, method="mi")

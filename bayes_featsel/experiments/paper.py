@@ -25,7 +25,7 @@ from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.multitask import POLICIES, policy_counts, task_prior
 from bayes_featsel.online_loop import LEARNERS
 from bayes_featsel.rl import q_learning
-from bayes_featsel.selection import feature_importance
+from bayes_featsel.selection import apply_rule, feature_importance
 
 __all__ = [
     "LEARNERS",
@@ -212,7 +212,7 @@ def fig3(
                     "plugin": plug["delta"],
                     "posterior": post["delta"],
                     "posterior_sd": post["delta_sd"],
-                    "selected": plug["delta"] >= plug["delta"].mean(),  # Algorithm 2, ω = mean
+                    "selected": ("feature", apply_rule(plug, "mean").support),  # Algorithm 2
                 }
             )
         )

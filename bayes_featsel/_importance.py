@@ -1,0 +1,164 @@
+r"""The importance methods of :func:`~bayes_featsel.selection.feature_importance`, one each.
+
+Each method is one function of the reduced counts (:class:`Tables`) that returns an
+:class:`Estimate` (Δ_f per feature, its posterior sd or None, and the value of the full set),
+all in nats; a method with posterior draws has a second function that returns the draws of
+Δ_f.  :data:`METHODS` maps ``(method, model)`` to them, and ``feature_importance`` does the
+rest once for every method: it checks the arguments, reduces the counts, scales to ``base``,
+takes the sd from the draws where the method has no other, adds the HDI and the attrs.
+
+Adding a method is one function here and one line in :data:`METHODS`; its name becomes a
+choice of ``method=`` (and of ``select_features(method=...)``) by that line alone.  The
+prior's default follows the name (:func:`bayes_featsel._shared.resolve_prior`: ``"plugin"``
+takes none, ``"evidence"`` needs α⁰ > 0, any other name gets α⁰ = 0.5 per cell).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel._kernels import sampling, tables
+from bayes_featsel._rng import make_seeds
+from bayes_featsel._shared import check_joint_draws, require_joint_mass, require_mass
+from bayes_featsel.sparse import SparseCounts
+
+__all__ = ["METHODS", "Estimate", "Method", "Tables"]
+
+
+@dataclass(frozen=True)
+class Tables:
+    """The counts as every method gets them, reduced once by ``feature_importance``.
+
+    Attributes
+    ----------
+    counts : xr.DataArray or SparseCounts
+        Validated, ``task`` summed out, ``action`` last (a method that needs more than the
+        observed contexts, e.g. which fine contexts share a coarse one, starts here: the
+        keys of a sparse table are positions, those of a dense one flat indices).
+    features : list
+        The feature dims, in order (one Δ_f each).
+    table : tables.Table
+        The observed contexts of the full set Φ.
+    coarse : list of tables.Table
+        The observed contexts of Φ−f, one per feature, in order.
+    a0 : np.ndarray or None
+        α⁰ per action (None for the plug-in).
+    shape : tuple of int
+        K_f per feature.
+    cache : dict
+        Work that a method's estimate and its draws share within one call (e.g. the fine
+        contexts grouped by their coarse context); empty at first.
+    """
+
+    counts: xr.DataArray | SparseCounts
+    features: list[Hashable]
+    table: tables.Table
+    coarse: list[tables.Table]
+    a0: np.ndarray | None
+    shape: tuple[int, ...]
+    cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+
+class Estimate(NamedTuple):
+    """What a method returns, in nats (``feature_importance`` scales it to ``base``)."""
+
+    #: Δ_f per feature, ``(F,)``.
+    delta: np.ndarray
+    #: The posterior sd of Δ_f, ``(F,)``; None where the method has no closed form (the
+    #: sd then comes from the draws, when there are draws, and is absent otherwise).
+    sd: np.ndarray | None
+    #: ``attrs["H_full"]``: H(A|Φ) of the full set (the fine log evidence for the evidence).
+    full: float
+
+
+#: Draws of Δ_f of a posterior method: ``(tables, n_draws, seed) -> (n_draws, F)`` in nats,
+#: from the generator that ``seed`` makes (``make_seeds(seed, n_draws)`` first, so that
+#: every model uses the caller's stream alike).
+DrawsFn = Callable[[Tables, int, Any], np.ndarray]
+
+
+class Method(NamedTuple):
+    """A registered importance method: its estimate, its draws and its units."""
+
+    estimate: Callable[[Tables], Estimate]
+    draws: DrawsFn | None = None
+    #: Fixed units (the value is not an entropy, so ``base`` does not apply); None: the
+    #: entropy units of ``base``.
+    units: str | None = None
+
+
+# ----------------------------------------------------------------------------- estimates
+def plugin(t: Tables) -> Estimate:
+    """Eq. 5: the plug-in H(A|Φ−f) − H(A|Φ), a conditional mutual information ≥ 0."""
+    require_mass(t.table, "the plug-in H(A|Φ)")
+    full = tables.plugin_conditional_entropy(t.table.rows)
+    delta = np.array([tables.plugin_conditional_entropy(c.rows) for c in t.coarse]) - full
+    # Δ_f is a conditional mutual information, ≥ 0 exactly; clip rounding only (a larger
+    # negative value would be a bug, and stays visible)
+    delta = np.where(np.abs(delta) <= 1e-12 * max(1.0, abs(full)), np.abs(delta), delta)
+    return Estimate(delta, None, full)
+
+
+def evidence(t: Tables) -> Estimate:
+    """Log Bayes factor of fine contexts Dir(α⁰·1) against coarse Dir(K_f·α⁰·1) (BDeu)."""
+    full = tables.log_evidence(t.table.rows, t.a0)
+    coarse = [
+        tables.log_evidence(c.rows, k * t.a0) for c, k in zip(t.coarse, t.shape, strict=True)
+    ]
+    return Estimate(full - np.array(coarse), None, full)
+
+
+def posterior_context(t: Tables) -> Estimate:
+    """Per-context posteriors of the fine and the coarse table, independent of each other.
+
+    Both tables' rows are Dir(n_i + α⁰) with weights n_i/N, so Var[Δ_f] = Var_coarse +
+    Var_fine in closed form.
+    """
+    require_mass(t.table, "the per-context weights n_i/N")
+    full, var_full = tables.context_posterior(t.table.rows, t.a0)
+    moments = np.array([tables.context_posterior(c.rows, t.a0) for c in t.coarse]).reshape(-1, 2)
+    return Estimate(moments[:, 0] - full, np.sqrt(moments[:, 1] + var_full), full)
+
+
+def posterior_joint(t: Tables) -> Estimate:
+    """p(φ, a) ~ Dir(n + α⁰): the coarse table is Dir(n.sum(f) + K_f·α⁰) by aggregation."""
+    require_joint_mass(t.table, t.a0)
+    full, _ = tables.joint_posterior(t.table, t.a0, variance=False)
+    coarse = [
+        tables.joint_posterior(c, k * t.a0, variance=False)[0]
+        for c, k in zip(t.coarse, t.shape, strict=True)
+    ]
+    return Estimate(np.array(coarse) - full, None, full)
+
+
+# ----------------------------------------------------------------------------- draws
+def context_draws(t: Tables, n_draws: int, seed: Any) -> np.ndarray:
+    """Draws of Δ_f under :func:`posterior_context`: one seed per draw, every table drawn."""
+    _, seeds = make_seeds(seed, n_draws)
+    require_mass(t.table, "the per-context weights n_i/N")
+    h = sampling.table_draws([t.table.rows, *(c.rows for c in t.coarse)], t.a0, seeds)
+    return h[:, 1:] - h[:, :1]
+
+
+def joint_draws(t: Tables, n_draws: int, seed: Any) -> np.ndarray:
+    """Draws of Δ_f under :func:`posterior_joint`: every cell of the dense table per draw."""
+    rng, _ = make_seeds(seed, n_draws)
+    check_joint_draws(t.counts.shape)
+    h = sampling.joint_draws(t.counts.values + t.a0, n_draws, rng)
+    return h[:, 1:] - h[:, :1]
+
+
+#: ``(method, model)`` → its functions.  The plug-in and the evidence have no posterior
+#: model: they are registered under the default ``"context"``, which their results record.
+#: ``method=`` offers the methods in the order of their first line here.
+METHODS: dict[tuple[str, str], Method] = {
+    ("plugin", "context"): Method(plugin),
+    ("posterior", "context"): Method(posterior_context, draws=context_draws),
+    ("posterior", "joint"): Method(posterior_joint, draws=joint_draws),
+    ("evidence", "context"): Method(evidence, units="nats (log Bayes factor)"),
+}

@@ -1,0 +1,93 @@
+r"""The selection rules of :func:`~bayes_featsel.selection.select_features`, one function each.
+
+A rule takes a :class:`RuleInput` (the importance Dataset of
+:func:`~bayes_featsel.selection.feature_importance`, the rule as given, and the counts and
+importance options when the caller has them) and returns the bool mask of the kept
+features over ``importance.feature`` and the threshold ω it used (Algorithm 2, line 7).  A
+:class:`Rule` record says which importance method the rule needs; :data:`RULES` names them,
+and a float rule is :data:`THRESHOLD` with that ω.
+
+Adding a rule is one function here and one line in :data:`RULES`: the name then becomes a
+choice of ``rule=`` in ``select_features``, ``select_from_importance``,
+:func:`~bayes_featsel.selection.apply_rule` and ``OnlineFeatureSelector``, and the selector's
+history records the ω it returns.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
+
+import numpy as np
+import xarray as xr
+
+__all__ = ["RULES", "THRESHOLD", "Rule", "RuleInput"]
+
+
+class RuleInput(NamedTuple):
+    """What a rule gets."""
+
+    #: The result of ``feature_importance`` (``delta`` over ``feature``, its attrs).
+    importance: xr.Dataset
+    #: The rule as resolved: its name, or the float ω of a threshold.
+    rule: str | float
+    #: The counts as the caller holds them (a ``task`` dim kept, which ``feature_importance``
+    #: sums out), or None where the caller has only the importance (see ``Rule.needs_counts``).
+    counts: Any
+    #: The importance options the caller used (``prior``, ``model``, ``base``, ...).
+    options: Mapping[str, Any]
+
+    @property
+    def delta(self) -> np.ndarray:
+        """Δ_f per feature, in the order of ``importance.feature``."""
+        return self.importance["delta"].values
+
+
+#: A rule: ``RuleInput -> (keep, omega)``, ``keep`` a bool mask over ``importance.feature``
+#: and ``omega`` the threshold ω used, a finite float the selector's history records (a
+#: threshold-free rule returns the boundary its criterion has, as the evidence's 0).
+RuleFn = Callable[[RuleInput], tuple[np.ndarray, float]]
+
+
+class Rule(NamedTuple):
+    """A registered rule: its function and what it needs from the caller."""
+
+    select: RuleFn
+    #: The importance method the rule needs (asking for another is an error); None: any.
+    method: str | None = None
+    #: What the rule does, for that error: ``rule='evidence' <reason> and needs ...``.
+    reason: str = ""
+    #: The method used when the caller names none (and ``method`` is None).
+    default_method: str = "plugin"
+    #: Whether the rule works on the counts (e.g. a subset search), not only on Δ_f:
+    #: ``select_from_importance`` / ``apply_rule`` then need ``counts=``.
+    needs_counts: bool = False
+
+
+def mean(given: RuleInput) -> tuple[np.ndarray, float]:
+    """Algorithm 2, line 7: the paper's automatic ω = mean Δ_f, keep Δ_f ≥ ω."""
+    delta = given.delta
+    omega = float(delta.mean()) if delta.size else math.nan  # no feature: nothing to keep
+    return delta >= omega, omega
+
+
+def threshold(given: RuleInput) -> tuple[np.ndarray, float]:
+    """A given ω (the float rule): keep Δ_f ≥ ω."""
+    omega = float(given.rule)
+    return given.delta >= omega, omega
+
+
+def evidence(given: RuleInput) -> tuple[np.ndarray, float]:
+    """Keep log BF_f > 0: the evidence favours keeping f (its boundary ω = 0)."""
+    return given.delta > 0, 0.0
+
+
+#: Rule name → its record; ``rule=`` offers them in this order, and a float besides.
+RULES: dict[str, Rule] = {
+    "mean": Rule(mean),
+    "evidence": Rule(evidence, method="evidence", reason="keeps log Bayes factors > 0"),
+}
+
+#: The rule of a float ω.
+THRESHOLD = Rule(threshold)
