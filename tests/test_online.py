@@ -183,6 +183,108 @@ def test_storage_figure_four_of_ten_features():
     assert round(100 * fraction, 3) == 0.033  # the paper's "about 0.033 % of the storage"
 
 
+# ------------------------------------------------------------------ scikit-learn shape
+def test_sklearn_fitted_support_and_feature_names(tasks, card):
+    sel = OnlineFeatureSelector()
+    assert sel.__sklearn_is_fitted__() is False and not sel.is_fitted
+    for method in (sel.get_feature_names_out, sel.get_support):
+        with pytest.raises(NotFittedError, match="partial_fit"):
+            method()
+    obs, opt = tasks(1)[0]
+    with pytest.raises(NotFittedError, match="transform: .* has seen no task"):
+        sel.transform(obs)
+    for obs, opt in tasks(2, 600):
+        sel.partial_fit(obs, opt)
+    assert sel.__sklearn_is_fitted__() is True and sel.is_fitted
+    assert sel.selected_ == ["x", "z"]  # a strict subset, so the mask matters
+    np.testing.assert_array_equal(sel.get_support(), sel._get_support_mask())
+    np.testing.assert_array_equal(sel.get_support(), sel.support_)
+    assert sel.get_support() is not sel.support_  # a copy
+    np.testing.assert_array_equal(sel.get_support(indices=True), np.flatnonzero(sel.support_))
+    names = sel.get_feature_names_out()
+    assert isinstance(names, np.ndarray) and names.tolist() == sel.selected_
+    assert sel.get_feature_names_out(list(card)).tolist() == sel.selected_
+    with pytest.raises(ValueError, match="input_features"):
+        sel.get_feature_names_out(["z", "y", "x", "w"])
+
+
+def test_transform_keeps_the_selected_columns_in_order(tasks, card):
+    sel = OnlineFeatureSelector()
+    for obs, opt in tasks(2, 600):
+        sel.partial_fit(obs, opt)
+    obs = tasks(1, 50, seed=4)[0][0]
+    obs.attrs["note"] = "kept"
+    out = sel.transform(obs)
+    kept = sel.selected_
+    assert kept == ["x", "z"]
+    assert out.dims == ("state", "feature")
+    assert out["feature"].values.tolist() == kept
+    np.testing.assert_array_equal(out.values, obs.values[:, sel.get_support(indices=True)])
+    assert list(out.attrs["values"]) == kept
+    assert all(out.attrs["values"][f] == obs.attrs["values"][f] for f in kept)
+    assert out.attrs["note"] == "kept" and list(obs.attrs["values"]) == list(card)  # no edit
+    xr.testing.assert_identical(sel.transform(obs.transpose("feature", "state")), out)
+    # the transformed observations give the marginalised prior θ^t directly
+    np.testing.assert_array_equal(
+        bfs.prior_table(sel.marginal_counts(), out), sel.prior_table(obs)
+    )
+    with pytest.raises(ValueError, match="features seen in partial_fit"):
+        sel.transform(obs.sel(feature=["w", "z", "y", "x"]))
+    with pytest.raises(ValueError, match="features seen in partial_fit"):
+        sel.transform(out)
+    with pytest.raises(TypeError, match="observations"):
+        sel.transform(obs.values)
+
+
+def test_parameters_come_from_the_init_signature(tmp_path, tasks):
+    assert list(OnlineFeatureSelector().get_params()) == [
+        "rule", "method", "model", "prior", "draws", "hdi_prob", "base", "table_prior", "seed"
+    ]  # fmt: skip
+
+    class Wider(OnlineFeatureSelector):
+        def __init__(self, rule="mean", *, patience=3, **_none):
+            super().__init__(rule)
+            self.patience = patience
+
+    with pytest.raises(RuntimeError, match="explicit"):
+        Wider().get_params()
+
+    class Wide(OnlineFeatureSelector):  # one more parameter, and no list to edit
+        def __init__(self, rule="mean", *, method=None, patience=3, seed=None):
+            super().__init__(rule, method=method, seed=seed)
+            self.patience = patience
+
+    sel = Wide(patience=5)
+    assert sel.get_params() == {"rule": "mean", "method": None, "patience": 5, "seed": None}
+    assert repr(sel) == "Wide(patience=5)" and repr(Wide()) == "Wide()"
+    assert sel.set_params(patience=7, rule=0.1) is sel and sel.patience == 7
+    with pytest.raises(ValueError, match=r"parameters are \['rule', 'method', 'patience'"):
+        sel.set_params(draws=10)
+    sel.set_params(seed=2)
+    sel.partial_fit(*tasks(1)[0])
+    back = Wide.load(sel.save(tmp_path / "wide.nc"))
+    assert back.get_params() == sel.get_params()
+    xr.testing.assert_identical(back.history_, sel.history_)
+    with pytest.raises(io.InvalidFileError, match="must name exactly the parameters"):
+        OnlineFeatureSelector.load(tmp_path / "wide.nc")
+
+
+def test_history_records_the_omega_of_the_rule(tasks):
+    data = tasks(2)
+    for params in ({}, {"rule": 0.03}, {"rule": "evidence"}, {"method": "evidence"}):
+        sel = OnlineFeatureSelector(**params)
+        total = None
+        for t, (obs, opt) in enumerate(data, start=1):
+            sel.partial_fit(obs, opt)
+            one = bfs.count_actions(obs, opt)
+            total = one if total is None else total + one
+            rule, method = bfs.selection.resolve_rule(sel.rule, sel.method)
+            imp = bfs.feature_importance(total, method=method)
+            expect = bfs.selection.apply_rule(imp, rule)
+            assert float(sel.history_["omega"].sel(task=t)) == expect.omega
+            np.testing.assert_array_equal(sel.history_["selected"].sel(task=t), expect.support)
+
+
 # ------------------------------------------------------------------ persistence
 def test_save_load_round_trip_exact(tmp_path, tasks):
     params = {"method": "posterior", "model": "joint", "draws": 30, "seed": 5, "table_prior": 0.5}

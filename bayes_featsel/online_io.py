@@ -1,0 +1,327 @@
+r"""Saving and loading the online selector: its netCDF groups, written and validated.
+
+The selector's whole state (counts, history, parameters and random state) saves to one
+netCDF file, encoded in memory and written atomically through :mod:`bayes_featsel.io`,
+behind a header with its SHA-256; loading it verifies the checksum first and validates
+every group, variable and attribute as user input.  ``OnlineFeatureSelector.to_groups``,
+``from_groups``, ``save`` and ``load`` are these functions; a run checkpoint
+(:mod:`bayes_featsel.online_loop`) holds the same groups below its root.
+
+Layout: group :data:`GROUP` (attributes ``format``, ``format_version``, ``params`` (JSON),
+``n_tasks``, ``rng_state`` (JSON) once fitted), ``GROUP/counts``, ``GROUP/history`` once
+fitted (:func:`bayes_featsel.online_history.read_history` validates it), and the optional
+groups of :data:`OPTIONAL_GROUPS` (format_version 2 and later).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel import io
+from bayes_featsel._validate import check_counts
+from bayes_featsel.online_history import is_real, read_history, real_or_list
+
+__all__ = [
+    "CONTAINERS",
+    "FORMAT",
+    "FORMAT_VERSION",
+    "GROUP",
+    "OPTIONAL_GROUPS",
+    "PARAM_TYPES",
+    "READ_VERSIONS",
+    "load",
+    "read_selector",
+    "save",
+    "to_groups",
+    "warn_legacy",
+]
+
+#: ``format`` attribute of a saved selector's group (and the format of a selector file).
+FORMAT = "bayes_featsel.OnlineFeatureSelector"
+#: Version written: 2, a checked file (the 512-byte header with the payload's SHA-256,
+#: :mod:`bayes_featsel.io`) that may hold the optional groups of :data:`OPTIONAL_GROUPS`.
+FORMAT_VERSION = 2
+#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`) and 2.
+READ_VERSIONS = (1, 2)
+#: Formats of the files that hold a selector group: a selector file and a run checkpoint.
+CONTAINERS = (FORMAT, "bayes_featsel.run_online")
+#: Group of a netCDF file that holds a selector (its counts and history below it).
+GROUP = "selector"
+
+
+# --------------------------------------------------------------------------- writing
+def to_groups(selector: Any, group: str = GROUP) -> dict[str, xr.Dataset]:
+    """The selector's state as netCDF groups (``OnlineFeatureSelector.to_groups``)."""
+    fitted = selector.is_fitted
+    attrs: dict[str, Any] = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "params": json.dumps(io.params_to_json(selector.get_params())),
+        "n_tasks": np.int64(selector.n_tasks_ if fitted else 0),
+    }
+    if fitted:
+        attrs["rng_state"] = io.generator_state(selector.rng_)
+    groups = {group: xr.Dataset(attrs=attrs)}
+    if fitted:
+        groups[f"{group}/counts"] = selector.counts_.to_dataset(name="counts")
+        groups[f"{group}/history"] = selector.history_
+        task_counts = getattr(selector, "task_counts_", None)
+        if task_counts is not None:
+            groups[f"{group}/task_counts"] = task_counts.to_dataset(name="counts")
+    return groups
+
+
+def save(selector: Any, path: io.PathLike) -> Any:
+    """Write the selector's groups as a checked file (``OnlineFeatureSelector.save``)."""
+    return io.save_groups(
+        path, to_groups(selector), format_name=FORMAT, format_version=FORMAT_VERSION
+    )
+
+
+# --------------------------------------------------------------------------- reading files
+def warn_legacy(path: Any, stacklevel: int = 2) -> None:
+    """Warn that ``path`` is a format_version 1 file (no checksum header)."""
+    warnings.warn(
+        f"{str(path)!r} is a format_version 1 file: it was validated, but it has no checksum, "
+        "so a corrupted byte in it may go unnoticed; save it again to write format_version 2",
+        io.FormatWarning,
+        stacklevel=stacklevel + 1,
+    )
+
+
+def load(cls: type, path: io.PathLike) -> Any:
+    """Load a selector file or a run checkpoint's selector (``OnlineFeatureSelector.load``)."""
+    path = io.check_path(path)
+    checked = io.load_checked(path, {fmt: (FORMAT_VERSION,) for fmt in CONTAINERS})
+    with io.invalid_file(path):
+        if _container(checked) == FORMAT:
+            _check_selector_file(checked.groups)
+        selector = cls.from_groups(checked.groups, version=_version(checked))
+    if checked.header is None:
+        warn_legacy(path, stacklevel=3)  # the caller of OnlineFeatureSelector.load
+    return selector
+
+
+def _container(checked: io.CheckedFile) -> str:
+    """The format of the file that holds the selector (from its header, else its root)."""
+    if checked.header is not None:
+        return checked.header.format
+    root = checked.groups.get("/")
+    fmt = None if root is None else root.attrs.get("format")
+    return fmt if fmt in CONTAINERS else FORMAT
+
+
+def _version(checked: io.CheckedFile) -> int:
+    return 1 if checked.header is None else checked.header.format_version
+
+
+def _check_selector_file(groups: Mapping[str, xr.Dataset]) -> None:
+    """A selector file holds an empty root group and the selector's groups, nothing else."""
+    key = "/" + GROUP
+    other = sorted(k for k in groups if k != "/" and k != key and not k.startswith(key + "/"))
+    if other:
+        raise ValueError(f"group(s) {other} are not allowed in a selector file")
+    root = groups.get("/")
+    if root is not None and (root.attrs or root.variables):
+        raise ValueError(
+            f"the root group of a selector file holds nothing; it has attributes "
+            f"{sorted(root.attrs)} and variables {sorted(map(str, root.variables))}"
+        )
+
+
+# --------------------------------------------------------------------------- parameters
+def _tagged(value: Any, tag: str) -> bool:
+    return isinstance(value, dict) and set(value) == {tag}
+
+
+#: What each constructor parameter may be in a file (JSON types; tagged values are rebuilt
+#: by io.params_from_json, which checks them), as scikit-learn declares
+#: ``_parameter_constraints``.  A parameter without an entry is any JSON value that
+#: io.params_from_json rebuilds; as for every parameter, its value is validated when it is
+#: used (``partial_fit``).
+PARAM_TYPES: dict[str, tuple[str, Any]] = {
+    "rule": ("a string or a number", lambda v: isinstance(v, str) or is_real(v)),
+    "method": ("null or a string", lambda v: v is None or isinstance(v, str)),
+    "model": ("a string", lambda v: isinstance(v, str)),
+    "prior": (
+        "null, a number, a list of numbers or a DataArray",
+        lambda v: v is None or real_or_list(v) or _tagged(v, "__dataarray__"),
+    ),
+    "draws": ("an integer", lambda v: isinstance(v, int) and not isinstance(v, bool)),
+    "hdi_prob": ("a number", is_real),
+    "base": ("a number", is_real),
+    "table_prior": (
+        "a number, a list of numbers or a DataArray",
+        lambda v: real_or_list(v) or _tagged(v, "__dataarray__"),
+    ),
+    "seed": (
+        "null, an integer or a generator",
+        lambda v: (
+            v is None
+            or (isinstance(v, int) and not isinstance(v, bool))
+            or _tagged(v, "__generator__")
+        ),
+    ),
+}
+
+
+def _params_record(names: list[str]) -> Any:
+    """A validator of the JSON record of the parameters ``names``: every one, of its type."""
+
+    def check(record: Any, where: str) -> dict[str, Any]:
+        if not isinstance(record, dict):
+            raise TypeError(f"{where} must be a JSON object, got {type(record).__name__}")
+        if set(record) != set(names):
+            raise ValueError(
+                f"{where} must name exactly the parameters {names}; got {sorted(record)}"
+            )
+        for name in names:
+            if name in PARAM_TYPES:
+                kind, ok = PARAM_TYPES[name]
+                if not ok(record[name]):
+                    raise TypeError(
+                        f"{where}: parameter {name!r} must be {kind}, got {record[name]!r}"
+                    )
+        return io.params_from_json(record)
+
+    return check
+
+
+# --------------------------------------------------------------------------- counts
+def _label_kinds(var: xr.Variable, where: str) -> list:
+    labels = var.values.tolist()
+    if var.dtype.kind == "f" and not np.isfinite(var.values).all():
+        raise ValueError(f"{where}: value labels must be finite")
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"{where}: value labels repeat ({labels})")
+    return labels
+
+
+def _read_counts(ds: xr.Dataset, where: str, *, lead: tuple[str, ...] = ()) -> xr.DataArray:
+    """A count tensor group (variable ``counts`` and its coords), validated as user input."""
+    if "counts" not in ds.variables:
+        raise ValueError(f"{where}: no variable 'counts'")
+    dims = tuple(str(d) for d in ds.variables["counts"].dims)
+    features = dims[len(lead) : -1]
+    if dims[: len(lead)] != lead or not dims or dims[-1] != "action" or "action" in features:
+        raise ValueError(
+            f"{where}: counts must have dims ({', '.join(lead + ('*features',))}, 'action'), "
+            f"got {dims}"
+        )
+    spec: dict[str, io.Var] = {
+        "counts": io.Var(dims, "f", {"n_policies": io.attr_int(0)}),
+        **{d: io.Var((d,), "Uiufb", itemsize=None) for d in dims},
+    }
+    if lead == ("task",):
+        spec["task"] = io.Var(("task",), "i")
+        spec["counts"] = io.Var(dims, "f", {"description": io.attr_str()})
+    if ds.attrs:
+        raise ValueError(f"{where}: attribute(s) {sorted(ds.attrs)} are not allowed")
+    variables = io.check_variables(ds, spec, where)
+    coords = {d: (d, _label_kinds(variables[d], f"{where}, coord {d!r}")) for d in dims}
+    counts = variables["counts"]
+    out = xr.DataArray(counts.values, dims=dims, coords=coords, attrs=dict(counts.attrs))
+    out.coords["action"].attrs = dict(variables["action"].attrs)
+    return check_counts(out, f"{where}, variable 'counts'")
+
+
+def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> xr.DataArray:
+    """Per-task counts (dims ``("task", *features, "action")``) as ``task_counts_``.
+
+    Their feature and action labels are the counts' own, their tasks a strictly increasing
+    subset of 1..n_tasks_, every value finite and >= 0; when every task is there, they sum
+    to the counts.
+    """
+    per_task = _read_counts(ds, where, lead=("task",))
+    counts = selector.counts_
+    if per_task.dims[1:] != counts.dims or any(
+        per_task[d].values.tolist() != counts[d].values.tolist() for d in counts.dims
+    ):
+        raise ValueError(f"{where}: its features and labels are not those of the counts")
+    tasks = per_task["task"].values
+    n = selector.n_tasks_
+    if tasks.size and (tasks[0] < 1 or tasks[-1] > n or (np.diff(tasks) <= 0).any()):
+        raise ValueError(f"{where}: the tasks must increase within 1..{n}, got {tasks.tolist()}")
+    if tasks.size == n and not np.allclose(
+        per_task.values.sum(axis=0), counts.values, rtol=1e-12, atol=0
+    ):
+        raise ValueError(f"{where}: the per-task counts do not sum to the counts")
+    return per_task
+
+
+#: Optional groups below the selector's group (format_version 2 and later), each read by
+#: its validator into an attribute of the selector: a new kind of state is one function
+#: and one line here, never free-form content.
+OPTIONAL_GROUPS: dict[str, tuple[str, Any]] = {
+    "task_counts": ("task_counts_", _read_task_counts),
+}
+
+
+# --------------------------------------------------------------------------- the selector
+def read_selector(
+    cls: type, groups: Mapping[str, xr.Dataset], group: str, version: int | None
+) -> Any:
+    """Validate a selector's groups and rebuild it (``OnlineFeatureSelector.from_groups``)."""
+    if not isinstance(groups, Mapping):
+        raise TypeError(f"groups must map group paths to Datasets, got {type(groups).__name__}")
+    if not isinstance(group, str):
+        raise TypeError(f"group must be a str, got {type(group).__name__}")
+    key = "/" + group.strip("/")
+    groups = {("/" + str(k).strip("/")): v for k, v in groups.items()}
+    if key not in groups:
+        raise ValueError(f"no selector group {key!r} in the file; groups: {sorted(groups)}")
+    known = READ_VERSIONS if version is None else (version,)
+    where = f"group {key!r}"
+    ds = groups[key]
+    if ds.variables:
+        raise ValueError(f"{where} holds no variables, got {sorted(map(str, ds.variables))}")
+    attrs = io.check_attrs(
+        ds.attrs,
+        {
+            "format": io.attr_str(choices=(FORMAT,)),
+            "format_version": lambda value, at: io.check_version(value, known, at),
+            "params": io.attr_json(_params_record(cls._get_param_names())),
+            "n_tasks": io.attr_int(0),
+            "rng_state": lambda value, at: io.generator_from_state(io._scalar(value)),
+        },
+        where,
+        optional=("rng_state",),
+    )
+    n_tasks = int(attrs["n_tasks"])
+    below = {k[len(key) + 1 :] for k in groups if k.startswith(key + "/")}
+    optional = set(OPTIONAL_GROUPS) if attrs["format_version"] >= 2 else set()
+    required = {"counts", "history"} if n_tasks else set()
+    unknown = sorted(below - required - (optional if n_tasks else set()))
+    if unknown:
+        raise ValueError(f"{where}: group(s) {unknown} are not allowed below it")
+    missing = sorted(required - below)
+    if missing:
+        raise ValueError(f"{where}: group(s) {missing} are missing (n_tasks={n_tasks})")
+    if n_tasks and "rng_state" not in attrs:
+        raise ValueError(f"{where}: attribute 'rng_state' is missing (n_tasks={n_tasks})")
+    if not n_tasks and "rng_state" in attrs:
+        raise ValueError(f"{where}: an unfitted selector has no 'rng_state'")
+    selector = cls(**attrs["params"])
+    if not n_tasks:
+        return selector
+    counts = _read_counts(groups[f"{key}/counts"], f"group {key + '/counts'!r}")
+    if int(counts.attrs.get("n_policies", -1)) != n_tasks:
+        raise ValueError(
+            f"group {key + '/counts'!r}: n_policies {counts.attrs.get('n_policies')} is not "
+            f"n_tasks {n_tasks}"
+        )
+    history = read_history(
+        groups[f"{key}/history"], counts, n_tasks, f"group {key + '/history'!r}"
+    )
+    selector._set_state(counts, history, attrs["rng_state"])
+    for name in sorted(below & optional):
+        attribute, read = OPTIONAL_GROUPS[name]
+        value = read(groups[f"{key}/{name}"], selector, f"group {key + '/' + name!r}")
+        setattr(selector, attribute, value)
+    return selector
