@@ -47,6 +47,7 @@ from bayes_featsel.rl import (
     q_learning,
     value_iteration,
 )
+from bayes_featsel.search import search_features
 from bayes_featsel.selection import (
     feature_importance,
     select_features,
@@ -101,6 +102,7 @@ __all__ = [
     "run_online",
     "sample_task",
     "sample_tasks",
+    "search_features",
     "select_features",
     "select_from_importance",
     "set_memory_budget",
