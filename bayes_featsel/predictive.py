@@ -173,9 +173,10 @@ class PredictiveProblem:
     -----
     The counts are held as observed (context, task) entries.  For a subset of the features,
     the entries are keyed by (context over the subset, task) and sorted, and a running sum of
-    each context's rows over tasks gives, at one ``searchsorted`` per state, the counts of
+    each context's rows over tasks gives, at a ``searchsorted`` per state, the counts of
     every earlier task (``"sequential"``), of every task (``"heldout"``) and of the state's
-    own task: ``"loo"`` is totals minus the own task's counts.
+    own task: ``"loo"`` is totals minus the own task's counts.  Each state's context is looked
+    up once; the task is then searched on one int64 key, group·(T+1) + task.
     """
 
     def __init__(
@@ -385,19 +386,16 @@ class PredictiveProblem:
         # entries keyed by (context over the subset, task), sorted; equal keys merged
         keys = _with_task(pack_codes(self.codes[:, index], cards), self.entry_task)
         keys, rows = _merge(keys, self.rows)
-        context = _void(keys[:, :-1])
+        context = _comparable(keys[:, :-1])
         first = np.r_[True, context[1:] != context[:-1]] if len(keys) else np.zeros(0, bool)
         group = np.cumsum(first) - 1
-        cum = np.cumsum(rows, axis=0)
         start = np.flatnonzero(first)
+        cum = np.cumsum(rows, axis=0)
         # running sum of each context's rows over tasks, up to and including the entry
-        before = (cum[start] - rows[start])[group] if len(keys) else cum
-        running = cum - before
+        running = cum - (cum[start] - rows[start])[group] if len(keys) else cum
         if self.states is None:  # count-only: each counted (state, action) pair is a state
             last = np.r_[start[1:] - 1, len(keys) - 1] if len(keys) else start
-            total = running[last][group]
-            earlier = running - rows
-            fold = total - rows if self.scheme == "loo" else earlier
+            fold = running[last][group] - rows if self.scheme == "loo" else running - rows
             theta = _theta(np.maximum(fold, 0.0), self.a0)
             per_entry = (rows * np.log(theta)).sum(axis=1)
             task = keys[:, -1].astype(np.int64)
@@ -405,18 +403,32 @@ class PredictiveProblem:
             n = np.bincount(task, weights=rows.sum(axis=1), minlength=n_out)
         else:
             owner = self.states["owner"]
-            qctx = pack_codes(self.states["positions"][:, index], cards)
-            end = self.n_counted_tasks  # past every task: the prefix is the total
+            # each state's context among the observed ones (once), then (group, task) as one
+            # int64 key: group·(T+1) + task, ascending in the entries' order
+            wanted = _comparable(pack_codes(self.states["positions"][:, index], cards))
+            uniq = context[start]
+            g = np.searchsorted(uniq, wanted) if len(uniq) else np.zeros(len(wanted), int)
+            found = g < len(uniq)
+            found[found] = uniq[g[found]] == wanted[found]
+            width = self.n_counted_tasks + 1
+            code = group * width + keys[:, -1].astype(np.int64)
+
+            def prefix(task: np.ndarray) -> np.ndarray:
+                """Rows of each state's context summed over the tasks before ``task``."""
+                out = np.zeros((len(owner), rows.shape[1]))
+                at = np.searchsorted(code, g * width + task, side="left") - 1
+                ok = found & (at >= 0)
+                ok[ok] = group[at[ok]] == g[ok]
+                out[ok] = running[at[ok]]
+                return out
+
+            end = np.full(len(owner), self.n_counted_tasks)  # past every task: the total
             if self.scheme == "heldout":
-                fold = self._prefix(keys, running, qctx, np.full(len(owner), end))
+                fold = prefix(end)
             elif self.scheme == "sequential":
-                fold = self._prefix(keys, running, qctx, owner)
-            else:
-                total = self._prefix(keys, running, qctx, np.full(len(owner), end))
-                own = self._prefix(keys, running, qctx, owner + 1) - self._prefix(
-                    keys, running, qctx, owner
-                )
-                fold = np.maximum(total - own, 0.0)
+                fold = prefix(owner)
+            else:  # totals minus the own task's counts
+                fold = np.maximum(prefix(end) - (prefix(owner + 1) - prefix(owner)), 0.0)
             theta = _theta(fold, self.a0)
             per_state = np.log(np.where(self.states["mask"], theta, 0.0).sum(axis=1))
             sums = np.bincount(owner, weights=per_state, minlength=n_out)
@@ -424,21 +436,6 @@ class PredictiveProblem:
         if self.scheme == "sequential":
             sums[0] = np.nan
         return sums, n
-
-    def _prefix(
-        self, keys: np.ndarray, running: np.ndarray, qctx: np.ndarray, task: np.ndarray
-    ) -> np.ndarray:
-        """Rows of context ``qctx`` summed over the tasks before ``task`` (per query)."""
-        out = np.zeros((len(qctx), running.shape[1]))
-        if not len(keys) or not len(qctx):
-            return out
-        query = _with_task(qctx, task)
-        at = np.searchsorted(_void(keys), _void(query), side="left") - 1
-        ok = at >= 0
-        same = np.zeros(len(qctx), dtype=bool)
-        same[ok] = _void(keys[at[ok], :-1]) == _void(qctx[ok])
-        out[same] = running[at[same]]
-        return out
 
     def _object_scores(self) -> tuple[np.ndarray, np.ndarray]:
         n_out = len(self.task_labels)
@@ -523,9 +520,16 @@ def _with_task(context: np.ndarray, task: np.ndarray) -> np.ndarray:
     return np.column_stack([context, np.asarray(task, dtype=np.int64).astype(np.uint64)])
 
 
-def _void(keys: np.ndarray) -> np.ndarray:
-    """Key rows as one comparable scalar each: big-endian words compare as the words do."""
-    keys = np.ascontiguousarray(np.asarray(keys, dtype=np.uint64).astype(">u8"))
+def _comparable(keys: np.ndarray) -> np.ndarray:
+    """Key rows as one sortable scalar each, in the rows' lexicographic order.
+
+    One word is itself (uint64, fast to search); several are viewed as big-endian bytes,
+    which compare as the words do, word 0 first.
+    """
+    keys = np.asarray(keys, dtype=np.uint64)
+    if keys.shape[1] == 1:
+        return keys[:, 0].copy()
+    keys = np.ascontiguousarray(keys.astype(">u8"))
     return keys.view(np.dtype((np.void, 8 * keys.shape[1]))).ravel()
 
 
