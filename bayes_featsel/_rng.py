@@ -19,6 +19,12 @@ def kernel_seed(rng: np.random.Generator) -> int:
 
 
 def make_seeds(seed: SeedLike, n: int) -> tuple[np.random.Generator, np.ndarray]:
-    """A Generator from ``seed`` (int, Generator or None) and ``n`` uint32 per-draw seeds."""
+    """A Generator from ``seed`` (int, Generator or None) and ``n`` per-draw kernel seeds.
+
+    The seeds are uint64, drawn from the Generator (one 64-bit word each, so the first ``k``
+    of ``n`` seeds are those of ``make_seeds(seed, k)``); a kernel gives draw ``d`` the
+    stream ``bayes_featsel._kernels.rng.stream(seeds[d], d)``, distinct for distinct ``d``
+    even if two seeds were equal.
+    """
     rng = check_seed(seed, "seed")
-    return rng, rng.integers(0, 2**32, size=n, dtype=np.uint32)
+    return rng, rng.integers(0, 2**64, size=n, dtype=np.uint64)

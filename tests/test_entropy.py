@@ -10,7 +10,7 @@ from scipy import integrate, stats
 from scipy.special import digamma, polygamma
 
 import bayes_featsel as bfs
-from bayes_featsel._kernels import sampling
+from bayes_featsel._kernels import rng
 from bayes_featsel._kernels.special import digamma as kernel_digamma
 from bayes_featsel._kernels.special import trigamma
 from bayes_featsel.datasets import synthetic_counts
@@ -222,11 +222,11 @@ def test_gamma_kernel_moments():
 
     @numba.njit
     def draw(a, n, seed):
-        np.random.seed(seed)  # noqa: NPY002 (numba kernel: its own seeded generator)
+        state = rng.stream(seed, 0)
         out = np.empty((n, a.shape[0]))
         for i in range(n):
             for k in range(a.shape[0]):
-                out[i, k] = sampling._gamma(a[k])
+                out[i, k] = rng.gamma(a[k], state)
         return out
 
     g = draw(alpha[0], 200_000, 5)

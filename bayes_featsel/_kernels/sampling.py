@@ -1,18 +1,16 @@
 """Posterior draws of conditional entropies (floor 0: numba and numpy on plain arrays).
 
 Per-context model: each context row θ_i ~ Dir(α_i) is drawn through Gamma variates and
-contributes w_i H(θ_i).  Draw ``d`` reseeds numba's per-thread generator with ``seeds[d]``
-before it starts, so a draw's value does not depend on which thread ran it nor on how many
-threads there are.  Rows holding an α below :data:`LOG_SPACE_BELOW` are drawn in log space,
-log G = log Gamma(α+1) + log(U)/α, since plain Gamma(α) underflows to exactly 0 for α ≈ 1e-3.
-All entropies here are in nats.
+contributes w_i H(θ_i).  Draw ``d`` takes its variates from its own 64-bit stream
+:func:`bayes_featsel._kernels.rng.stream` ``(seeds[d], d)`` (xoshiro256** keyed by SplitMix64),
+so a draw's value depends only on its seed and index, not on which thread ran it nor on how
+many threads there are.  Rows holding an α below :data:`LOG_SPACE_BELOW` are drawn in log
+space, log G = log Gamma(α+1) + log(U)/α (:func:`bayes_featsel._kernels.rng.log_gamma`),
+since plain Gamma(α) underflows to exactly 0 for α ≈ 1e-3.  All entropies here are in nats.
 
-The Gamma variates come from a sampler of our own (Marsaglia & Tsang 2000) rather than numba's
-``np.random.gamma``, because the kernels need a 64-bit generator of their own keyed by
-(seed, draw): numba's ``np.random.seed`` truncates a seed to 32 bits, so among 10⁵ per-draw
-seeds some repeat and give identical draws.  The sampler only asks its generator for normals
-and uniforms, so moving those onto a 64-bit stream (SplitMix64, as the Q-learning kernel
-uses) leaves it unchanged; today they still come from numba's reseeded generator.
+The Gamma sampler and its generator are our own (:mod:`bayes_featsel._kernels.rng`) rather
+than numba's ``np.random``, whose ``np.random.seed`` truncates a seed to 32 bits: among 10⁵
+per-draw seeds some then repeat and give identical draws.
 """
 
 from __future__ import annotations
@@ -20,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from bayes_featsel._kernels.rng import gamma, log_gamma, stream
 from bayes_featsel._kernels.tables import plugin_conditional_entropy
 
 #: Rows with some 0 < α < this are drawn in log space.
@@ -27,36 +26,8 @@ LOG_SPACE_BELOW = 0.1
 
 
 @njit(cache=True)
-def _gamma_big(a: float) -> float:
-    """Gamma(a) for a >= 1 (Marsaglia & Tsang 2000, squeeze and exact log test)."""
-    d = a - 1.0 / 3.0
-    c = 1.0 / np.sqrt(9.0 * d)
-    while True:
-        x = np.random.standard_normal()
-        v = 1.0 + c * x
-        if v <= 0.0:
-            continue
-        v = v * v * v
-        u = np.random.random()
-        if u < 1.0 - 0.0331 * (x * x) * (x * x):
-            return d * v
-        if np.log(u) < 0.5 * x * x + d * (1.0 - v + np.log(v)):
-            return d * v
-
-
-@njit(cache=True)
-def _gamma(a: float) -> float:
-    """Gamma(a) for a > 0: Z²/2 for a = 1/2, Marsaglia–Tsang, boosted by U^(1/a) below 1."""
-    if a == 0.5:  # the default α⁰ in an empty cell; Gamma(1/2) = χ²₁ / 2
-        z = np.random.standard_normal()
-        return 0.5 * z * z
-    if a >= 1.0:
-        return _gamma_big(a)
-    return _gamma_big(a + 1.0) * (1.0 - np.random.random()) ** (1.0 / a)
-
-
-@njit(cache=True)
-def _row_entropy(alpha: np.ndarray, buf: np.ndarray) -> float:
+def _row_entropy(alpha: np.ndarray, buf: np.ndarray, state: np.ndarray) -> float:
+    """H(θ) (nats) of one draw θ ~ Dir(alpha), variates from ``state``."""
     n = alpha.shape[0]
     small = False
     for k in range(n):
@@ -65,7 +36,7 @@ def _row_entropy(alpha: np.ndarray, buf: np.ndarray) -> float:
     if not small:
         total = 0.0
         for k in range(n):
-            g = _gamma(alpha[k]) if alpha[k] > 0.0 else 0.0
+            g = gamma(alpha[k], state) if alpha[k] > 0.0 else 0.0
             buf[k] = g
             total += g
         if total > 0.0:
@@ -78,8 +49,7 @@ def _row_entropy(alpha: np.ndarray, buf: np.ndarray) -> float:
     top = -np.inf
     for k in range(n):
         if alpha[k] > 0.0:
-            u = 1.0 - np.random.random()  # in (0, 1]
-            lg = np.log(_gamma_big(alpha[k] + 1.0)) + np.log(u) / alpha[k]
+            lg = log_gamma(alpha[k], state)
             buf[k] = lg
             if lg > top:
                 top = lg
@@ -111,8 +81,9 @@ def context_draws(
         Group of each row (e.g. 0 = fine table, 1 + f = table without feature f).
     n_groups : int
         Number of groups.
-    seeds : (D,) uint32
-        One seed per draw.
+    seeds : (D,) uint64
+        One 64-bit seed per draw (:func:`bayes_featsel._rng.make_seeds`); draw ``d`` uses
+        the stream ``rng.stream(seeds[d], d)``.
 
     Returns
     -------
@@ -122,11 +93,11 @@ def context_draws(
     n_rows, n_actions = alpha.shape
     out = np.zeros((n_draws, n_groups))
     for d in prange(n_draws):
-        np.random.seed(seeds[d])
+        state = stream(seeds[d], d)
         buf = np.empty(n_actions)
         acc = np.zeros(n_groups)
         for r in range(n_rows):
-            acc[group[r]] += weights[r] * _row_entropy(alpha[r], buf)
+            acc[group[r]] += weights[r] * _row_entropy(alpha[r], buf, state)
         out[d, :] = acc
     return out
 
