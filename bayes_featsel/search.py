@@ -117,15 +117,15 @@ def search_features(
         Dims ``step`` (0: the starting set; one move per step after it, until no feature
         is left to move) and ``feature`` (the counts' features).  Variables:
 
-        - ``moved`` (``step``): the feature that left (backward) or joined (forward); None
-          at step 0;
+        - ``moved`` (``step``, object): the feature that left (backward) or joined
+          (forward); NaN at step 0 (xarray stores a missing object as NaN);
         - ``delta`` (``step``): the moved feature's score in the larger of the two sets (Δ_f,
           log BF, or predictive gain); ``delta > 0`` says it helps;
         - ``score`` (``step``): the set's score after the step: H(A|Φ) for plugin and
           posterior, the log evidence relative to the starting set (the sum of the moves'
           log Bayes factors) for the evidence, the mean task predictive for the predictive;
         - ``runner_up`` and ``gap`` (``step``): the second-best move and how far behind the
-          chosen one it was, in ``delta`` (≥ 0; NaN/None with a single candidate);
+          chosen one it was, in ``delta`` (≥ 0); NaN at step 0 and with a single candidate;
         - ``delta_sd`` (``step``): the posterior sd of Δ_f (``"posterior"``, when
           :func:`~bayes_featsel.feature_importance` gives one);
         - ``delta_se``, ``score_se`` (``step``): standard errors over tasks of the paired
