@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._delta import Partition, delta_draws, delta_moments, partitions
 from bayes_featsel._kernels import sampling, tables
 from bayes_featsel._rng import make_seeds
 from bayes_featsel._shared import check_joint_draws, require_joint_mass, require_mass
@@ -113,16 +114,27 @@ def evidence(t: Tables) -> Estimate:
     return Estimate(full - np.array(coarse), None, full)
 
 
-def posterior_context(t: Tables) -> Estimate:
-    """Per-context posteriors of the fine and the coarse table, independent of each other.
+def _parts(t: Tables) -> list[Partition]:
+    """The fine contexts grouped by coarse context, once per call (estimate and draws)."""
+    if "parts" not in t.cache:
+        t.cache["parts"] = partitions(t.counts, t.table, t.features)
+    return t.cache["parts"]
 
-    Both tables' rows are Dir(n_i + α⁰) with weights n_i/N, so Var[Δ_f] = Var_coarse +
-    Var_fine in closed form.
+
+def posterior_context(t: Tables) -> Estimate:
+    """Model (b): the posterior of Δ_f = Σ_c w_c I_c(A; F), one Dirichlet per coarse context.
+
+    Within each coarse context c of Φ−f, the K_f·|A| fine cells (every value of f, observed
+    or not) are Dir(n_c·· + α⁰); Δ_f is then a conditional mutual information, ≥ 0 in every
+    draw, with closed-form mean and variance (:mod:`bayes_featsel._kernels.mutual`).  The
+    value of the full set is the per-context posterior mean of H(A|Φ) (θ_i ~ Dir(n_i + α⁰),
+    weights n_i/N), as :func:`bayes_featsel.posterior_entropy` gives it; model (b) has no
+    single fine table (each feature its own partition), so Δ_f is not H(A|Φ−f) minus it.
     """
     require_mass(t.table, "the per-context weights n_i/N")
-    full, var_full = tables.context_posterior(t.table.rows, t.a0)
-    moments = np.array([tables.context_posterior(c.rows, t.a0) for c in t.coarse]).reshape(-1, 2)
-    return Estimate(moments[:, 0] - full, np.sqrt(moments[:, 1] + var_full), full)
+    full, _ = tables.context_posterior(t.table.rows, t.a0)
+    mean, var = delta_moments(_parts(t), t.a0)
+    return Estimate(mean, np.sqrt(var), full)
 
 
 def posterior_joint(t: Tables) -> Estimate:
@@ -138,11 +150,15 @@ def posterior_joint(t: Tables) -> Estimate:
 
 # ----------------------------------------------------------------------------- draws
 def context_draws(t: Tables, n_draws: int, seed: Any) -> np.ndarray:
-    """Draws of Δ_f under :func:`posterior_context`: one seed per draw, every table drawn."""
+    """Draws of Δ_f under :func:`posterior_context` (model (b)), one stream per draw.
+
+    Every draw of feature f draws each coarse context's cells once; two features' draws use
+    different partitions of the same counts, so a row of draws is not one joint draw of all
+    Δ_f (compare features by their own posteriors, not draw by draw).
+    """
     _, seeds = make_seeds(seed, n_draws)
     require_mass(t.table, "the per-context weights n_i/N")
-    h = sampling.table_draws([t.table.rows, *(c.rows for c in t.coarse)], t.a0, seeds)
-    return h[:, 1:] - h[:, :1]
+    return delta_draws(_parts(t), t.a0, seeds)
 
 
 def joint_draws(t: Tables, n_draws: int, seed: Any) -> np.ndarray:

@@ -7,13 +7,26 @@ marginalised out.  Three methods:
     Eq. 5 as the paper computes it; Δ_f is then the plug-in conditional mutual information
     I(A; F | Φ−f) ≥ 0.
 ``"posterior"``
-    the posterior mean of Δ_f (model ``"context"``: fine and coarse tables are independent
-    per-context models with the same α⁰ per cell, so Var[Δ_f] = Var_coarse + Var_fine in
-    closed form; model ``"joint"``: the coarse table is the sum of the fine one, sd from draws).
-    The joint model puts α⁰ on every cell, observed or not: on a sparse table (the paper's φ4
-    has 4.7 M cells) its K_Φ·|A|·α⁰ pseudo-counts swamp the data and Δ_f tends to the prior's
-    own value, about the same for every feature; give it a small ``prior`` (e.g. 1e-3) there.
-    Its draws cost O(cells) each.
+    the posterior of Δ_f under one named model, so that every draw of H(A|Φ−f) and H(A|Φ)
+    comes from the same draw and Δ_f = I(A; F | Φ−f) ≥ 0 in each.  Model ``"context"``
+    (model (b) of DESIGN §3): within each coarse context c of Φ−f, one Dirichlet over its
+    K_f·|A| fine (value, action) cells, Dir(n_c·· + α⁰), observed values or not; by
+    aggregation the coarse row is Dir(n_c· + K_f·α⁰), the evidence's prior mass, and
+    Δ_f = Σ_c (n_c/N) I_c.  Its mean and sd are closed forms (exact; for contexts with more
+    than 10⁵ counts the variance is Hutter & Zaffalon's second-order expansion), tested
+    against an independent Monte Carlo of the model; the draws come from the same model.
+    Each feature has its own coarse partition, so the Δ_f of two features are not one joint
+    draw.  Model ``"joint"``: p(φ, a) ~ Dir(n + α⁰) over every cell, the coarse table the
+    sum of the same draw (sd from draws).  The joint model puts α⁰ on every cell: on a sparse
+    table (the paper's φ4 has 4.7 M cells) its K_Φ·|A|·α⁰ pseudo-counts swamp the data and
+    Δ_f tends to the prior's own value; give it a small ``prior`` (e.g. 1e-3) there.  Its
+    draws cost O(cells) each.
+
+    A posterior of Δ_f ≥ 0 is an uncertainty band, not a test: where data are thin its mean
+    is mostly the prior's (it grows with K_f), so select with the evidence, the task-level
+    predictive or a search on them.  (An earlier version drew the coarse table independently
+    of the fine one; that difference is not a posterior of Δ_f, its sd was ≈ 4.8× too wide
+    for irrelevant features and its sign came from the prior, and it is gone.)
 ``"evidence"``
     the natural-log Bayes factor of the fine contexts Dir(α⁰·1) against the coarse contexts
     Dir(K_f·α⁰·1) (BDeu-consistent); log BF_f > 0 favours keeping f.
@@ -110,13 +123,19 @@ def feature_importance(
         Dim ``feature`` (one entry per feature dim, in order) and variables
 
         - ``delta``: Δ_f (plug-in value, posterior mean, or log BF for ``"evidence"``);
-        - ``delta_sd``: posterior sd (closed form for the per-context model, from the draws for
+        - ``delta_sd``: posterior sd (closed form for model ``"context"``, from the draws for
           the joint model; absent where neither is available);
         - ``delta_hdi`` (``feature``, ``hdi``) and ``delta_draws`` (``chain``, ``draw``,
-          ``feature``), when ``draws > 0``.
+          ``feature``), when ``draws > 0``.  Under model ``"context"`` each feature's draws
+          come from its own partition of the counts: compare two features by their own
+          posteriors, not draw by draw.
 
-        attrs: ``H_full`` (H(A|Φ) of the full set; the fine log evidence for ``"evidence"``),
-        ``method``, ``model``, ``prior``, ``units``.
+        attrs: ``H_full`` (H(A|Φ) of the full set: the plug-in value, the posterior mean
+        under the model, or the fine log evidence for ``"evidence"``; for model
+        ``"context"`` it is the per-context posterior mean of :func:`posterior_entropy`,
+        θ_i ~ Dir(n_i + α⁰) weighted by n_i/N, and not a quantity of model (b), which has
+        no single fine table, so Δ_f is not H(A|Φ−f) minus it), ``method``, ``model``,
+        ``prior``, ``units``.
     """
     check_choice(method, "method", _method_names())
     check_choice(model, "model", MODELS)
@@ -343,6 +362,12 @@ def to_inference_data(importance: xr.Dataset):
     Monte Carlo (one chain): arviz's r_hat is NaN there by nature, and ``arviz.summary``
     logs a warning about the single chain unless called with ``kind="stats"``.
 
+    Under model ``"context"`` (model (b)) each feature's draws come from its own partition
+    of the counts into coarse contexts, so the draws of two features are not one joint draw:
+    per-feature summaries (mean, sd, HDI, forest plots) are right, but a difference of two
+    features' draws, or their correlation, is not a posterior quantity.  The attrs say so
+    (``joint_across_features``).
+
     Parameters
     ----------
     importance : xr.Dataset
@@ -366,4 +391,6 @@ def to_inference_data(importance: xr.Dataset):
 
     posterior = xr.Dataset({"delta": importance["delta_draws"]})
     posterior.attrs = dict(importance.attrs)
+    # the joint model draws every Δ_f from one draw of θ; model (b) does not
+    posterior.attrs["joint_across_features"] = int(importance.attrs.get("model") == "joint")
     return az.InferenceData(posterior=posterior)

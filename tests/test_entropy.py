@@ -141,7 +141,6 @@ def test_plugin_matches_eq5_loop_and_delta_is_cmi():
         )
         h_minus = eq5_loop(bfs.marginalise(counts, f).values)
         assert float(imp.delta.sel(feature=f)) == pytest.approx(h_minus - float(h), abs=1e-13)
-    assert (imp.delta >= 0).all()
 
 
 def test_one_valued_feature_has_zero_delta():
@@ -200,11 +199,23 @@ def test_closed_forms_match_posterior_draws(model):
     dd = imp["delta_draws"].values[0]
     se = dd.std(axis=0) / np.sqrt(n)
     np.testing.assert_array_less(np.abs(imp["delta"].values - dd.mean(axis=0)), 5 * se)
+    assert (dd >= -1e-12).all()  # one draw of θ for both tables: every Δ_f draw is a CMI
     if model == "context":
-        np.testing.assert_allclose(imp["delta_sd"], dd.std(axis=0), rtol=5 * np.sqrt(2 / n))
+        # the closed-form sd against the draws' (relative se of an sd ≈ 1/sqrt(2n) = 1.1 %)
+        np.testing.assert_allclose(imp["delta_sd"], dd.std(axis=0), rtol=4 / np.sqrt(2 * n))
     else:
-        assert (dd >= -1e-12).all()  # aggregation: every joint draw has Δ_f ≥ 0
-        np.testing.assert_allclose(imp["delta_sd"], dd.std(axis=0, ddof=1), rtol=1e-12)
+        # the joint model's sd comes from its draws: check the draws against an independent
+        # numpy Monte Carlo of p(φ, a) ~ Dir(n + α⁰) over every cell
+        rng = np.random.default_rng(11)
+        beta = counts.values + 0.5
+        ref = np.empty((n, 3))
+        for d in range(n):
+            g = rng.gamma(beta)
+            ref[d] = [eq5_loop(g.sum(axis=j)) - eq5_loop(g) for j in range(3)]
+        np.testing.assert_allclose(imp["delta_sd"], ref.std(axis=0), rtol=4 / np.sqrt(n))
+        np.testing.assert_array_less(
+            np.abs(imp["delta"].values - ref.mean(axis=0)), 5 * ref.std(axis=0) / np.sqrt(n)
+        )
 
 
 def test_tiny_prior_draws_do_not_underflow():

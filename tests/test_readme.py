@@ -25,7 +25,9 @@ assert bfs.select_features(counts, rule="evidence") == ["north", "east"]
 plug = bfs.feature_importance(counts)["delta"]
 assert abs(float(plug.sel(feature="noise")) - 0.44) < 0.005
 assert float(plug.sel(feature="noise")) >= float(plug.mean())      # ω = mean Δ_f keeps it
-assert (imp["delta"].sel(feature=["here", "items", "noise"]) < 0).all()
+assert (imp["delta_draws"] > 0).all()                               # a band, not a test
+assert str(imp["delta"].idxmax().values) == "noise"
+assert abs(float(imp["delta"].sel(feature="noise")) - 0.70) < 0.005
 """,
     "bfs.learn_task(": """
 assert bfs.evaluate_greedy(task, Q).completed.all()

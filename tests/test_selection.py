@@ -71,6 +71,7 @@ def test_importance_dataset_layout_and_arviz(card):
     lo, hi = imp["delta_hdi"].sel(hdi="lower"), imp["delta_hdi"].sel(hdi="higher")
     assert (lo <= hi).all()
     idata = bfs.to_inference_data(imp)
+    assert idata.posterior.attrs["joint_across_features"] == 0  # model (b): own partitions
     summary = az.summary(idata, hdi_prob=0.9, kind="stats")
     assert summary.shape[0] == len(card)
     np.testing.assert_allclose(
@@ -101,17 +102,19 @@ def test_relevant_features_rank_highest_and_get_selected(card):
     assert bfs.select_features(counts, rule=omega) == bfs.select_features(counts)
 
 
-def test_posterior_delta_penalises_thin_splits():
-    # an irrelevant 30-valued feature: the plug-in Δ_f is biased upward (DESIGN §3), the
-    # per-context posterior Δ_f turns negative, and the evidence rejects it
+def test_thin_splits_posterior_is_a_band_and_evidence_rejects():
+    # an irrelevant 30-valued feature: the plug-in Δ_f is biased upward (DESIGN §3); the
+    # coherent posterior of Δ_f is a mutual information, > 0 in every draw, so its sign says
+    # nothing (it is a band, not a test); the evidence rejects the feature
     obs, opt = synthetic_policy(400, {"x": 3, "noise": 30}, ["x"], n_actions=4, seed=5)
     counts = bfs.count_actions(obs, opt)
     plug = bfs.feature_importance(counts).delta.sel(feature="noise")
-    post = bfs.feature_importance(counts, method="posterior").delta.sel(feature="noise")
+    post = bfs.feature_importance(counts, method="posterior", draws=200, seed=0)
     ev = bfs.feature_importance(counts, method="evidence").delta.sel(feature="noise")
     assert float(plug) > 0.1
-    assert float(post) < 0
+    assert float(post.delta_draws.sel(feature="noise").min()) > 0
     assert float(ev) < 0
+    assert bfs.select_features(counts, rule="evidence") == ["x"]
 
 
 def test_selection_bad_input(card):
