@@ -224,9 +224,9 @@ def many_valued_distractors(
 ) -> tuple[xr.DataArray, xr.DataArray]:
     """Two relevant features of 2 and 3 values, two irrelevant ones of 12 and 20 values.
 
-    The plug-in Δ_f of an irrelevant feature is biased upwards by ≈ (K_f−1)(|A|−1)|C| /
-    (2N ln 2) bits (DESIGN §3), so with little data the paper's ω = mean(Δ) rule keeps the
-    many-valued distractors.
+    The plug-in Δ_f of an irrelevant feature is biased upwards by
+    ≈ ``(K_f−1)(|A|−1)|C| / (2N ln 2)`` bits (DESIGN §3), so with little data the paper's
+    ω = mean(Δ) rule keeps the many-valued distractors.
 
     Relevant by construction: ``r0`` (2 values), ``r1`` (3); irrelevant: ``d0`` (12),
     ``d1`` (20).  The preferred action is a random table over (r0, r1) in which both matter

@@ -25,7 +25,7 @@ The score of moving f, ``delta``, is always the importance of f in the larger of
       ``feature_importance(keep(counts, larger), method="evidence")``: a backward search stops
       at the first set in which ``select_features(rule="evidence")`` keeps every feature;
     - ``"counts"``: one log evidence per set, α⁰·∏_{f∉S} K_f per cell of a set S (α⁰ on the
-      counts' full set; the total prior mass α⁰·|A|·∏_f K_f is the same for every set).
+      counts' full set; the total prior mass ``α⁰·|A|·∏_f K_f`` is the same for every set).
       Its equivalent sample size grows with every feature the counts hold (1.4·10⁶
       pseudo-counts for 10 features of 2–5 values and 5 actions), so with less data than that
       the prior dominates the small sets: their contexts are smoothed towards uniform, and
