@@ -83,10 +83,47 @@ def evidence(given: RuleInput) -> tuple[np.ndarray, float]:
     return given.delta > 0, 0.0
 
 
+def bayes_criterion(counts: Any) -> str:
+    """The score ``rule="bayes"`` searches on: task-level with ≥ 2 tasks, else state-level."""
+    sizes = getattr(counts, "sizes", {})
+    return "predictive" if sizes.get("task", 0) >= 2 else "evidence"
+
+
+def bayes(given: RuleInput) -> tuple[np.ndarray, float]:
+    r"""Threshold-free: a backward subset search that stops where no removal improves.
+
+    With a ``task`` dim of at least two tasks, the score of a feature set is the task-level
+    predictive (:func:`~bayes_featsel.predictive.task_predictive`, leave one task out: the
+    mean over tasks of the mean log probability, under the other tasks' posterior-mean
+    prior, that an action drawn from it is optimal).  States of one task share a layout and
+    are not independent draws, so this is the measure that counts for a new task.  Without
+    one (or with a single task) it is the state-level Dirichlet–multinomial evidence, each
+    move's log Bayes factor within the current set (α⁰ per fine cell, K_f·α⁰ per coarse;
+    BDeu-consistent).  The search starts from every feature and removes, at each step, the
+    feature whose removal raises the score most, until none does; features that matter only
+    jointly (XOR-like) stay together, which a forward search from nothing cannot see.  Its
+    path is :func:`~bayes_featsel.search.search_features` with the same score.  Defaults:
+    α⁰ = 0.5 per cell (``prior=``).  ω is 0, the boundary of a log Bayes factor or of a
+    score gain.
+    """
+    from bayes_featsel.search import search_features  # floor above this module
+
+    path = search_features(
+        given.counts,
+        direction="backward",
+        score=bayes_criterion(given.counts),
+        prior=given.options.get("prior"),
+    )
+    kept = set(path.attrs["selected"])
+    features = given.importance["feature"].values.tolist()
+    return np.array([f in kept for f in features], dtype=bool), 0.0
+
+
 #: Rule name → its record; ``rule=`` offers them in this order, and a float besides.
 RULES: dict[str, Rule] = {
     "mean": Rule(mean),
     "evidence": Rule(evidence, method="evidence", reason="keeps log Bayes factors > 0"),
+    "bayes": Rule(bayes, default_method="evidence", needs_counts=True),
 }
 
 #: The rule of a float ω.

@@ -16,6 +16,9 @@ DEMO_FEATURES = {"north": 4, "east": 4, "here": 4, "items": 3, "noise": 12}
 def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
     """Rank the demo features by Δ_f (plug-in, posterior mean ± sd with HDI, log BF).
 
+    The rows are ordered by the log Bayes factor (the posterior of Δ_f is a band, not a
+    ranking: on thin counts its mean follows K_f).
+
     Parameters
     ----------
     n_states : int
@@ -46,7 +49,7 @@ def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
         f"{'feature':>8} {'plug-in Δ':>10} {'posterior Δ':>12} {'sd':>7} "
         f"{'94% HDI':>17} {'log BF':>9}",
     ]
-    order = np.argsort(-post["delta"].values)
+    order = np.argsort(-ev["delta"].values)
     for j in order:
         f = post.feature.values[j]
         if "delta_hdi" in post:
@@ -63,7 +66,9 @@ def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
         "",
         "(Δ_f in bits; log BF in nats.)",
         f"Algorithm 2, ω = mean plug-in Δ_f:  {select_features(counts)}",
-        f"ω = mean posterior Δ_f:             {select_features(counts, method='posterior')}",
         f"Bayes factor rule (log BF > 0):     {select_features(counts, rule='evidence')}",
+        f"rule='bayes' (evidence search):     {select_features(counts, rule='bayes')}",
+        "The posterior Δ_f (model (b)) is ≥ 0 in every draw: a band, not a test; on thin",
+        "counts its mean is mostly the prior's and grows with K_f.",
     ]
     return "\n".join(lines)

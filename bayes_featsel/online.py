@@ -64,7 +64,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
 
     Parameters
     ----------
-    rule : {"mean", "evidence"} or float, default "mean"
+    rule : {"mean", "evidence", "bayes"} or float, default "mean"
         Selection rule of :func:`~bayes_featsel.selection.select_features` (Algorithm 2,
         line 7): ``"mean"`` keeps Δ_f ≥ ω with the paper's ω = mean of the Δ_f; a float is
         ω itself; ``"evidence"`` keeps log BF_f > 0.

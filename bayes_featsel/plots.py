@@ -269,7 +269,8 @@ def plot_importance(ds: xr.Dataset, ax: Any = None, *, variable: str = "plugin")
     ax : matplotlib.axes.Axes, optional
         Where to draw.
     variable : {"plugin", "posterior"}
-        The paper's plug-in Δ_f, or the posterior mean with ±1 sd error bars.
+        The paper's plug-in Δ_f, or the mean of the coherent posterior of Δ_f (model (b))
+        with ±1 sd error bars: an uncertainty band (every draw is ≥ 0), not a test.
     """
     ax = _axes(ax, (8.0, 4.2))
     sets = ds["feature_set"].values.tolist()
@@ -284,7 +285,7 @@ def plot_importance(ds: xr.Dataset, ax: Any = None, *, variable: str = "plugin")
     ax.axhline(0, color="0.3", linewidth=0.8)
     ax.set_xticks(x, features, rotation=45, ha="right")
     ax.set_ylabel("Δ_f (bits)")
-    title = "plug-in Δ_f (Eq. 5)" if variable == "plugin" else "posterior Δ_f ± 1 sd"
+    title = "plug-in Δ_f (Eq. 5)" if variable == "plugin" else "posterior Δ_f ± 1 sd (model (b))"
     ax.set_title(f"Feature importance: {title}")
     ax.legend(title="feature set")
     return ax

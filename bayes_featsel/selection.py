@@ -226,13 +226,20 @@ def select_features(
 
     Parameters
     ----------
-    counts : xr.DataArray
-        Count tensor α.
-    rule : {"mean", "evidence"} or float
+    counts : xr.DataArray or SparseCounts
+        Count tensor α (``rule="bayes"`` uses a ``task`` dim when it has one).
+    rule : {"mean", "evidence", "bayes"} or float
         ``"mean"``: the paper's automatic threshold ω = mean Δ_f, keep Δ_f ≥ ω;
-        a float: that ω; ``"evidence"``: keep log BF_f > 0 (forces ``method="evidence"``).
+        a float: that ω; ``"evidence"``: keep log BF_f > 0 (forces ``method="evidence"``),
+        judging each feature alone; ``"bayes"``: threshold-free, a backward subset search
+        that stops where no removal improves the score — the task-level predictive
+        (:func:`~bayes_featsel.predictive.task_predictive`, leave one task out) when the
+        counts have a ``task`` dim of ≥ 2 tasks, else the state-level evidence; its path is
+        :func:`~bayes_featsel.search.search_features` with that score (see
+        :func:`bayes_featsel._rules.bayes`).
     method : str, optional
-        Importance method (default ``"plugin"``, or ``"evidence"`` for that rule).
+        Importance method (default ``"plugin"``, or ``"evidence"`` for the evidence and
+        bayes rules).
     **kwargs
         Passed to :func:`feature_importance` (``prior``, ``model``, ...).
 
@@ -255,7 +262,7 @@ def resolve_rule(rule: Any, method: Any = None) -> tuple[str | float, str]:
 
     Parameters
     ----------
-    rule : {"mean", "evidence"} or float
+    rule : {"mean", "evidence", "bayes"} or float
         See :func:`select_features`.
     method : str, optional
         Importance method; None picks the rule's default: ``"plugin"``, or ``"evidence"``
@@ -305,7 +312,7 @@ def apply_rule(
     ----------
     importance : xr.Dataset
         A result of :func:`feature_importance`.
-    rule : {"mean", "evidence"} or float
+    rule : {"mean", "evidence", "bayes"} or float
         As in :func:`select_features`; ``"evidence"`` needs an evidence result.
     counts : xr.DataArray or SparseCounts, optional
         The counts the importance came from, as the caller holds them (a ``task`` dim
@@ -343,7 +350,7 @@ def select_from_importance(importance: xr.Dataset, rule: str | float = "mean") -
     ----------
     importance : xr.Dataset
         A result of :func:`feature_importance`.
-    rule : {"mean", "evidence"} or float
+    rule : {"mean", "evidence", "bayes"} or float
         As in :func:`select_features`; ``"evidence"`` needs an evidence result.
 
     Returns

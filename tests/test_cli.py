@@ -15,7 +15,7 @@ def test_demo_ranks_the_relevant_features(capsys):
     # features the action depends on
     assert main(["demo", "--states", "800", "--draws", "50", "--seed", "1"]) == 0
     out = capsys.readouterr().out
-    assert "ω = mean posterior Δ_f:             ['north', 'east']" in out
+    assert "rule='bayes' (evidence search):     ['north', 'east']" in out
     assert "Bayes factor rule (log BF > 0):     ['north', 'east']" in out
 
 

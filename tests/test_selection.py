@@ -11,6 +11,7 @@ import xarray as xr
 import bayes_featsel as bfs
 from bayes_featsel import _importance as importance
 from bayes_featsel import _rules as rules
+from bayes_featsel import datasets
 from bayes_featsel import selection as select
 from bayes_featsel.datasets import synthetic_counts, synthetic_policy
 
@@ -218,9 +219,10 @@ def test_a_new_rule_is_one_function_and_one_line(monkeypatch, card):
     out = select.apply_rule(imp, "top2", counts=per_task)
     assert out.features == ["x", "z"]
     assert out.omega == float(np.sort(imp["delta"].values)[-2])
-    with pytest.raises(ValueError, match=r"rule must be one of \['mean', 'evidence', 'top2'\]"):
+    names = r"'mean', 'evidence', 'bayes', 'top2'"
+    with pytest.raises(ValueError, match=rf"rule must be one of \[{names}\]"):
         bfs.select_features(per_task, rule="median")
-    with pytest.raises(TypeError, match="rule must be 'mean', 'evidence', 'top2' or a float"):
+    with pytest.raises(TypeError, match=f"rule must be {names} or a float"):
         bfs.select_features(per_task, rule=None)
 
 
@@ -268,3 +270,40 @@ def test_a_new_method_is_one_function_and_one_line(monkeypatch, card):
     assert bfs.select_features(counts, method="half") == bfs.select_features(counts)
     with pytest.raises(ValueError, match="method must be one of"):
         bfs.feature_importance(counts, method="mi")
+
+
+@pytest.mark.parametrize("name", sorted(datasets.STRUCTURAL))
+def test_rule_bayes_recovers_every_structural_case(name):
+    # many-valued and fresh-noise distractors, XOR-like pairs, features that identify the
+    # state only together, a small effect, and the pinned case where the plug-in bias
+    # decides: the threshold-free rule keeps exactly the relevant set in each
+    counts = datasets.structural_counts(name, seed=1)
+    kept = bfs.select_features(counts, rule="bayes")
+    assert sorted(kept) == sorted(counts.attrs["relevant"]), (name, kept)
+
+
+def test_rule_bayes_is_the_backward_search_and_task_level_with_tasks():
+    from bayes_featsel._rules import bayes_criterion
+    from bayes_featsel.search import search_features
+
+    counts = datasets.structural_counts("plugin_bias", 4000, seed=2)
+    path = search_features(counts, direction="backward", score="evidence")
+    assert bfs.select_features(counts, rule="bayes") == [
+        f for f in counts.dims if f in path.attrs["selected"]
+    ]
+    assert bayes_criterion(counts) == "evidence"
+    # per-task counts: the task-level predictive decides (a single task falls back)
+    obs, opt = datasets.plugin_bias(4000, seed=3)
+    tasks = np.arange(4000) % 5
+    per_task = None
+    for t in range(5):
+        rows = tasks == t
+        per_task = bfs.count_actions(obs[rows], opt[rows], counts=per_task, task=t)
+    assert bayes_criterion(per_task) == "predictive"
+    assert bayes_criterion(per_task.isel(task=[0])) == "evidence"
+    predictive = search_features(per_task, direction="backward", score="predictive")
+    assert bfs.select_features(per_task, rule="bayes") == [
+        f for f in per_task.dims if f in predictive.attrs["selected"]
+    ]
+    with pytest.raises(ValueError, match="works on the counts"):
+        bfs.select_from_importance(bfs.feature_importance(counts, method="evidence"), "bayes")

@@ -300,8 +300,14 @@ def mutual_information_moments(
                 total_n += x
             rho[i] = rho_i
         b = total_n + n_values * a0sum
+        n_cols = 0
         for a in range(n_act):
             gam[a] = ncol[a] + n_values * a0[a]
+            if gam[a] > 0.0:
+                n_cols += 1
+        n_rows = r + (n_values - r if a0sum > 0.0 else 0)
+        if n_cols <= 1 or n_rows <= 1:
+            continue  # one action or one value with mass: I_c = 0 in every draw, exactly
         psi_b1 = _digamma(b + 1.0)
         # mean: ψ(B+1) + [Σ β ψ(β+1) − Σ ρ ψ(ρ+1) − Σ γ ψ(γ+1)] / B
         acc = 0.0

@@ -188,13 +188,14 @@ def fig3(
     states : {"all", "visited"}
         Which states are counted.
     prior : float
-        α⁰ of the per-context posterior.
+        α⁰ of the posterior of Δ_f (model (b), on every cell).
 
     Returns
     -------
     xr.Dataset
         Dims (``feature_set``, ``feature``) over all ten features: ``plugin`` (the paper's
-        Δ_f), ``posterior`` and ``posterior_sd`` (per-context model), ``member`` (bool: the
+        Δ_f), ``posterior`` and ``posterior_sd`` (mean and sd of the coherent posterior of
+        Δ_f, model (b): ≥ 0 in every draw, a band rather than a test), ``member`` (bool: the
         feature is in the set; other cells are NaN), ``selected`` (Algorithm 2, ω = mean).
     """
     training_policies = check_int(training_policies, "training_policies", 1)
@@ -223,7 +224,10 @@ def fig3(
     ds["selected"] = ds["selected"].fillna(False).astype(bool)
     ds = ds[["plugin", "posterior", "posterior_sd", "member", "selected"]]
     ds["plugin"].attrs = {"long_name": "plug-in Δ_f (Eq. 5)", "units": "bits"}
-    ds["posterior"].attrs = {"long_name": "posterior mean Δ_f (per-context)", "units": "bits"}
+    ds["posterior"].attrs = {
+        "long_name": "posterior mean Δ_f (model (b): one Dirichlet per coarse context)",
+        "units": "bits",
+    }
     ds["posterior_sd"].attrs = {"long_name": "posterior sd of Δ_f", "units": "bits"}
     ds.attrs = {
         "figure": "fig3",
