@@ -56,7 +56,7 @@ def main():
     rows = [
         ("plug-in (method='plugin')", lambda: bfs.feature_importance(counts)),
         (
-            "posterior closed form (draws=0)",
+            "posterior closed form, model (b) (draws=0)",
             lambda: bfs.feature_importance(counts, method="posterior"),
         ),
         ("evidence", lambda: bfs.feature_importance(counts, method="evidence")),
@@ -72,9 +72,19 @@ def main():
     if args.draws:
         bfs.feature_importance(counts, method="posterior", draws=2, seed=0)  # compile
         t0 = time.perf_counter()
-        bfs.feature_importance(counts, method="posterior", draws=args.draws, seed=0)
+        post = bfs.feature_importance(counts, method="posterior", draws=args.draws, seed=0)
         t = time.perf_counter() - t0
-        print(f"{f'posterior, {args.draws} per-context draws':42s} {t:8.4f} s   {t / base:5.1f}x")
+        print(f"{f'posterior, {args.draws} model-(b) draws':42s} {t:8.4f} s   {t / base:5.1f}x")
+        # the closed forms against the draws of the same model (an independent code path)
+        d = post["delta_draws"].values[0]
+        se = d.std(axis=0, ddof=1) / np.sqrt(len(d))
+        z = np.abs(post["delta"].values - d.mean(axis=0)) / se
+        ratio = post["delta_sd"].values / d.std(axis=0, ddof=1)
+        print(
+            f"closed form vs draws: |mean diff| ≤ {z.max():.2f} MC se; sd ratio "
+            f"{ratio.min():.4f}..{ratio.max():.4f} (MC relative se of an sd ≈ "
+            f"{1 / np.sqrt(2 * len(d)):.3f}); min draw {d.min():.4g} bits"
+        )
 
 
 if __name__ == "__main__":

@@ -29,6 +29,11 @@ assert (imp["delta_draws"] > 0).all()                               # a band, no
 assert str(imp["delta"].idxmax().values) == "noise"
 assert abs(float(imp["delta"].sel(feature="noise")) - 0.70) < 0.005
 """,
+    'structural_counts("plugin_bias"': """
+assert bfs.select_features(counts) == ["d1", "d3", "d5", "d6"]
+assert bfs.select_features(counts, rule="bayes") == ["r0", "r1", "r2"]
+assert path.attrs["selected"] == ["r0", "r1", "r2"] and path.attrs["stop"] == 7
+""",
     "bfs.learn_task(": """
 assert bfs.evaluate_greedy(task, Q).completed.all()
 assert with_prior.returns[:10].mean() > without.returns[:10].mean()
