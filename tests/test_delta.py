@@ -29,25 +29,48 @@ from bayes_featsel.datasets import synthetic_counts
 N_MC = 60_000
 
 
-def model_b_monte_carlo(counts: xr.DataArray, a0: float, n: int, seed: int) -> np.ndarray:
-    """(n, F) draws of Δ_f under model (b), in nats, straight from the dense array."""
+def context_draws_numpy(beta: np.ndarray, n: int, rng) -> np.ndarray:
+    """``n`` draws of I(V; A) for p ~ Dir(beta) over a (K_f, |A|) table, plainly in numpy."""
+    p = rng.gamma(beta, size=(n, *beta.shape))
+    p /= p.sum(axis=(1, 2), keepdims=True)
+    rows, cols = p.sum(axis=2), p.sum(axis=1)
+    cells = xlogy(p, p).sum(axis=(1, 2))
+    return cells - xlogy(rows, rows).sum(1) - xlogy(cols, cols).sum(1)
+
+
+def model_b_monte_carlo(counts: xr.DataArray, a0: float, n: int, seed: int):
+    """Monte Carlo mean, sd and standard error of the mean of every Δ_f (nats).
+
+    Straight from the dense array: for feature f, every coarse context of Φ−f with mass is
+    one Dirichlet over its (K_f, |A|) cells; contexts are independent, so Var[Δ_f] =
+    Σ_c w_c² Var[I_c].  Contexts with the same count matrix up to a permutation of rows
+    and columns (α⁰ is the same for every action) have the same I_c distribution and share
+    one set of ``n`` draws; the standard error of the mean adds up per shared set.
+    """
     rng = np.random.default_rng(seed)
     features = [d for d in counts.dims if d != "action"]
     arr = counts.transpose(*features, "action").values.astype(float)
     total = arr.sum()
-    out = np.zeros((n, len(features)))
+    mean, sd, se = (np.zeros(len(features)) for _ in range(3))
     for j in range(len(features)):
         moved = np.moveaxis(arr, j, -2)
         groups = moved.reshape(-1, moved.shape[-2], moved.shape[-1])
         mass = groups.sum(axis=(1, 2))
+        seen: dict[tuple, list] = {}
         for g, m in zip(groups[mass > 0], mass[mass > 0], strict=True):
-            p = rng.gamma(g + a0, size=(n, *g.shape))
-            p /= p.sum(axis=(1, 2), keepdims=True)
-            rows, cols = p.sum(axis=2), p.sum(axis=1)
-            cells = xlogy(p, p).sum(axis=(1, 2))
-            info = cells - xlogy(rows, rows).sum(1) - xlogy(cols, cols).sum(1)
-            out[:, j] += (m / total) * info
-    return out
+            key = g[np.lexsort(g.T[::-1])]
+            key = key[:, np.lexsort(key[::-1])]
+            entry = seen.setdefault(key.tobytes(), [g, 0.0, 0.0])
+            entry[1] += m / total
+            entry[2] += (m / total) ** 2
+        var = se2 = 0.0
+        for g, w, w2 in seen.values():
+            draws = context_draws_numpy(g + a0, n, rng)
+            mean[j] += w * draws.mean()
+            var += w2 * draws.var(ddof=1)
+            se2 += w * w * draws.var(ddof=1) / n
+        sd[j], se[j] = np.sqrt(var), np.sqrt(se2)
+    return mean, sd, se
 
 
 def closed_form(counts, a0):
@@ -57,10 +80,9 @@ def closed_form(counts, a0):
 
 def check_against_mc(counts, a0, seed=1):
     mean, var = closed_form(counts, a0)
-    mc = model_b_monte_carlo(counts, a0, N_MC, seed)
-    se = mc.std(axis=0, ddof=1) / np.sqrt(N_MC)
-    assert np.all(np.abs(mean - mc.mean(axis=0)) <= 3 * se + 1e-12), (mean, mc.mean(0), se)
-    ratio = np.sqrt(var) / mc.std(axis=0, ddof=1)
+    mc_mean, mc_sd, se = model_b_monte_carlo(counts, a0, N_MC, seed)
+    assert np.all(np.abs(mean - mc_mean) <= 3 * se + 1e-12), (mean, mc_mean, se)
+    ratio = np.sqrt(var) / mc_sd
     assert np.all(np.abs(ratio - 1) < 0.02), ratio
     return ratio
 
