@@ -51,8 +51,9 @@ def check(name: str, counts, a0: float, n: int, seed: int) -> tuple[float, float
     worst_z, worst_ratio = 0.0, 1.0
     for j, part in enumerate(partitions(c, table, features)):
         w = part.weights
-        cache: dict[tuple, tuple[float, float, float]] = {}
-        mean = var = se2 = 0.0
+        cache: dict[tuple, tuple[float, float]] = {}
+        weight: dict[tuple, float] = {}
+        mean = var = 0.0
         for g in range(len(part.starts) - 1):
             rows = part.rows[part.starts[g] : part.starts[g + 1]]
             # the matrix after sorting its rows, then its columns: a permutation of it, so
@@ -61,12 +62,14 @@ def check(name: str, counts, a0: float, n: int, seed: int) -> tuple[float, float
             m = m[:, np.lexsort(m[::-1])]
             key = (m.shape, m.tobytes())
             if key not in cache:
-                m, v = context_mc(rows, part.n_values, a0, n, rng)
-                cache[key] = (m, v, v / n)
-            m, v, s2 = cache[key]
+                cache[key] = context_mc(rows, part.n_values, a0, n, rng)
+                weight[key] = 0.0
+            m, v = cache[key]
             mean += w[g] * m
             var += w[g] ** 2 * v
-            se2 += w[g] ** 2 * s2  # contexts sharing a key share their draws: bound, not sum
+            weight[key] += w[g]
+        # contexts sharing a key share their draws: the MC error of the mean adds up per key
+        se2 = sum(weight[k] ** 2 * cache[k][1] / n for k in cache)
         z = abs(float(imp["delta"][j]) - mean) / np.sqrt(se2)
         ratio = float(imp["delta_sd"][j]) / np.sqrt(var)
         worst_z = max(worst_z, z)
