@@ -10,15 +10,15 @@ is intact and the process goes on.  A write killed mid-way may leave a temporary
 ``.<name>.XXXXXXXX.tmp`` beside the destination; it is never read, and
 :func:`remove_orphans` deletes those of one destination.
 
-**Checked files.** Selector files and run checkpoints (``format_version`` 2) start with a
-512-byte header, an HDF5 *userblock* (HDF5 looks for its signature at bytes 0, 512, 1024,
-…, so h5py, h5netcdf and xarray read such a file as it is)::
+**Checked files.** Selector files and run checkpoints (``format_version`` 2 and 3) start
+with a 512-byte header, an HDF5 *userblock* (HDF5 looks for its signature at bytes 0, 512,
+1024, …, so h5py, h5netcdf and xarray read such a file as it is)::
 
     bytes 0-17   magic b"\x89BAYES-FEATSEL\r\n\x1a\n"  (as PNG's: it catches text-mode
                  and 7-bit transfers)
     then four ASCII lines, in this order:
       format: <name>\n            e.g. bayes_featsel.run_online
-      format_version: <int>\n     2
+      format_version: <int>\n     2 or 3
       payload_bytes: <int>\n      length of the HDF5 payload that follows the header
       payload_sha256: <hex>\n     SHA-256 of the payload, 64 lower-case hex digits
     then NUL bytes up to byte 512, where the HDF5 payload starts.

@@ -14,6 +14,11 @@ signature (``get_params`` / ``set_params``), and ``get_support``, ``transform`` 
 ``get_feature_names_out`` from its support mask (the mixins of ``bayes_featsel._estimator``).
 The history's rows are built in :mod:`bayes_featsel.online_history`.
 
+With ``rule="bayes"`` it selects by the task-level predictive of the per-task counts it
+keeps (``task_counts_``, one task per :meth:`~OnlineFeatureSelector.partial_fit` call, over
+observed contexts), from the second task on; after the first task, which has no other task
+to predict it, by the state-level evidence (:func:`bayes_featsel._rules.bayes_criterion`).
+
 The selector's whole state (counts, history, parameters and random state) saves to one
 netCDF file (:meth:`~OnlineFeatureSelector.save`), encoded in memory and written
 atomically through :mod:`bayes_featsel.io`, behind a header with its SHA-256; loading it
@@ -33,9 +38,17 @@ import xarray as xr
 from bayes_featsel import io, online_io
 from bayes_featsel._checks import check_choice, check_int, check_seed
 from bayes_featsel._estimator import NotFittedError, ParamsMixin, SelectorMixin, check_is_fitted
+from bayes_featsel._rules import bayes_criterion
 from bayes_featsel._shared import MODELS
+from bayes_featsel._validate import dim_labels, feature_dims
 from bayes_featsel.counts import count_actions, empty_counts, keep, prior_table
-from bayes_featsel.online_history import append_row, history_row, n_configurations
+from bayes_featsel.online_history import (
+    NO_CRITERION,
+    Criterion,
+    append_row,
+    history_row,
+    n_configurations,
+)
 
 # the selector file's constants lived here before online_io: bayes_featsel.online.GROUP etc.
 from bayes_featsel.online_io import (  # noqa: F401
@@ -45,9 +58,13 @@ from bayes_featsel.online_io import (  # noqa: F401
     GROUP,
     OPTIONAL_GROUPS,
     READ_VERSIONS,
+    no_task_counts_message,
     warn_legacy,
 )
+from bayes_featsel.predictive import task_predictive
+from bayes_featsel.search import search_features
 from bayes_featsel.selection import apply_rule, feature_importance, resolve_rule
+from bayes_featsel.sparse import SparseCounts
 
 __all__ = ["NotFittedError", "OnlineFeatureSelector", "n_configurations"]
 
@@ -67,7 +84,10 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
     rule : {"mean", "evidence", "bayes"} or float, default "mean"
         Selection rule of :func:`~bayes_featsel.selection.select_features` (Algorithm 2,
         line 7): ``"mean"`` keeps Δ_f ≥ ω with the paper's ω = mean of the Δ_f; a float is
-        ω itself; ``"evidence"`` keeps log BF_f > 0.
+        ω itself; ``"evidence"`` keeps log BF_f > 0; ``"bayes"`` (threshold-free) is a
+        backward subset search on ``task_counts_``: by the task-level predictive (leave one
+        task out) from task 2 on, by the state-level evidence after task 1.  Its value at
+        the stop is the history's ``criterion``.
     method : {"plugin", "posterior", "evidence"}, optional
         How Δ_f is computed (default: plug-in Eq. 5, or the evidence for that rule).
     model : {"context", "joint"}, default "context"
@@ -102,6 +122,13 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         Δ_f of every feature after the last task.
     feature_names_in_ : np.ndarray
         The features of φ_full, in order.
+    task_counts_ : SparseCounts or None
+        The counts of each task over its observed contexts, dims ``("task", *features,
+        "action")`` with tasks 1…t; they sum to ``counts_``.  Kept for every rule (a few
+        rows per observed context and task, far below the dense ``counts_``), so that the
+        task-level criterion can be asked of any run; None for a selector read from a
+        format_version 1 or 2 file, which did not keep them (``rule="bayes"`` then refuses to
+        go on: it needs every task's counts).
     n_tasks_ : int
         Tasks seen (t).
     history_ : xr.Dataset
@@ -109,8 +136,13 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         ``selected`` (bool), ``delta`` (Δ_f), ``delta_sd`` (where the method gives one,
         NaN for tasks where it did not); per task ``omega`` (the threshold ω; 0 for the
         evidence rule), ``H_full`` (H(A|Φ_full), the fine log evidence for the evidence),
-        ``n_configurations`` (∏ K_f over the kept features) and ``storage_fraction``
-        (that over ∏ K_f of all features: 256 / 4⁹·3 ≈ 0.033 % in the paper).
+        ``n_configurations`` (∏ K_f over the kept features), ``storage_fraction``
+        (that over ∏ K_f of all features: 256 / 4⁹·3 ≈ 0.033 % in the paper), and what
+        ``rule="bayes"`` selected by: ``criterion`` (nats; the search's score at its stop:
+        the mean leave-one-task-out log predictive of the selected set, or with one task its
+        log evidence relative to the full set), ``criterion_se`` (its standard error over
+        tasks, predictive only) and ``criterion_name`` (``"predictive"``, ``"evidence"``;
+        ``"none"`` and NaN for the other rules).
     rng_ : np.random.Generator
         The generator of the posterior draws.
 
@@ -163,12 +195,17 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         return self.support_
 
     def _set_state(
-        self, counts: xr.DataArray, history: xr.Dataset, rng: np.random.Generator
+        self,
+        counts: xr.DataArray,
+        history: xr.Dataset,
+        rng: np.random.Generator,
+        task_counts: SparseCounts | None,
     ) -> None:
         last = history.isel(task=-1)
         names = history["feature"].values.tolist()
         support = np.asarray(last["selected"].values, dtype=bool)
         self.counts_ = counts
+        self.task_counts_ = task_counts
         self.rng_ = rng
         self.history_ = history
         self.feature_names_in_ = np.array(names, dtype=object)
@@ -189,9 +226,10 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
 
         Line 6: every action of the optimal set of every state adds +1 to
         :math:`\alpha_{\phi(s)}(a)` (Eq. 1, by :func:`~bayes_featsel.counts.count_actions`);
-        line 7: φ^t by :func:`~bayes_featsel.selection.select_features` on θ_full^t; line 8
-        (the marginalised θ^t) is :meth:`prior_table`.  The first call creates the state.
-        Nothing changes when the call fails.
+        line 7: φ^t by :func:`~bayes_featsel.selection.select_features` on θ_full^t (for
+        ``rule="bayes"``, on the per-task counts ``task_counts_``, this task's added as task
+        t); line 8 (the marginalised θ^t) is :meth:`prior_table`.  The first call creates
+        the state.  Nothing changes when the call fails.
 
         Parameters
         ----------
@@ -220,10 +258,15 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 "optimal: no action is optimal at any state of this task, so it adds nothing "
                 "to θ_full (are all rows all False?)"
             )
+        bayes = self.rule == "bayes"
+        if bayes and fitted and self.task_counts_ is None:
+            raise ValueError(no_task_counts_message())
+        t = self.n_tasks_ + 1 if fitted else 1
         if fitted:
             counts = count_actions(observations, optimal, values=values, counts=self.counts_)
         else:
             counts = count_actions(observations, optimal, values=values)
+        task_counts = self._task_counts(observations, optimal, counts, t)
         rng = self.rng_ if fitted else check_seed(self.seed, "seed")
         state = rng.bit_generator.state
         try:
@@ -231,14 +274,27 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 counts, method=method, draws=self.draws, hdi_prob=self.hdi_prob, seed=rng,
                 **options,
             )  # fmt: skip
-            selection = apply_rule(imp, self.rule, counts=counts, options=options)
+            given = task_counts if bayes else counts
+            selection = apply_rule(imp, self.rule, counts=given, options=options)
+            criterion = _criterion(task_counts, selection, self.prior) if bayes else None
         except BaseException:
             rng.bit_generator.state = state  # leave the stream where it was
             raise
-        t = self.n_tasks_ + 1 if fitted else 1
-        row = history_row(counts, imp, selection, self.rule, t)
-        self._set_state(counts, append_row(self.history_, row) if fitted else row, rng)
+        row = history_row(counts, imp, selection, self.rule, t, criterion or NO_CRITERION)
+        history = append_row(self.history_, row) if fitted else row
+        self._set_state(counts, history, rng, task_counts)
         return self
+
+    def _task_counts(
+        self, observations: xr.DataArray, optimal: Any, counts: xr.DataArray, t: int
+    ) -> SparseCounts | None:
+        """``task_counts_`` with this task's counts added as task ``t`` (None: not kept)."""
+        if not self.is_fitted:  # the labels the dense counts resolved, so none is guessed twice
+            labels = {f: dim_labels(counts, f) for f in feature_dims(counts)}
+            return count_actions(observations, optimal, values=labels, sparse=True, task=t)
+        if self.task_counts_ is None:  # read from a file that did not keep them
+            return None
+        return count_actions(observations, optimal, counts=self.task_counts_, task=t)
 
     # ----------------------------------------------------------------- using
     def marginal_counts(self, features: Iterable[Hashable] | None = None) -> xr.DataArray:
@@ -377,8 +433,9 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         fit netCDF integers): group ``selector`` holds the parameters and the rng state as
         attributes, ``selector/counts`` the counts, ``selector/history`` the history (e.g.
         ``xr.open_dataset(path, group="selector/counts", engine="h5netcdf")``).  It is a
-        checked file of format ``bayes_featsel.OnlineFeatureSelector``, version 2: a
-        512-byte header with the SHA-256 of the rest comes first (:mod:`bayes_featsel.io`).
+        checked file of format ``bayes_featsel.OnlineFeatureSelector``, version 3: a
+        512-byte header with the SHA-256 of the rest comes first (:mod:`bayes_featsel.io`);
+        ``selector/task_counts`` holds ``task_counts_`` (:mod:`bayes_featsel.online_io`).
 
         Parameters
         ----------
@@ -423,6 +480,22 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             The file cannot be read.
         """
         return online_io.load(cls, path)
+
+
+def _criterion(task_counts: SparseCounts, selection: Any, prior: Any) -> Criterion:
+    """What ``rule="bayes"`` selected by: the score of its search at the stop.
+
+    With two tasks or more, the mean leave-one-task-out predictive of the selected set (the
+    search's score at its stop is that set's ``task_predictive``, one evaluation of the ~F²/2
+    the search made); with one, the evidence search's score at its stop (its log evidence
+    relative to the full set), rerun here: with one task it is cheap.
+    """
+    name = bayes_criterion(task_counts)
+    if name == "predictive":
+        score = task_predictive(task_counts, selection.features, prior=prior)
+        return Criterion(name, float(score["mean"]), float(score["se"]))
+    path = search_features(task_counts, direction="backward", score=name, prior=prior)
+    return Criterion(name, float(path["score"].isel(step=path.attrs["stop"])), np.nan)
 
 
 def _action_labels(actions: Any) -> list:

@@ -4,15 +4,18 @@ What a row holds (:func:`history_row`) and what a stored history must hold
 (:func:`read_history`) live side by side, so that a new per-task value is added to both at
 once.  The rows are those of ``OnlineFeatureSelector.history_``: dim ``task`` (1…t, as in
 the paper) over ``feature``, with ``selected``, ``delta``, optional ``delta_sd``, and per
-task ``omega`` (the threshold ω the rule returned), ``H_full``, ``n_configurations`` and
-``storage_fraction``.
+task ``omega`` (the threshold ω the rule returned), ``H_full``, ``n_configurations``,
+``storage_fraction`` and the criterion of ``rule="bayes"`` (:class:`Criterion`:
+``criterion``, ``criterion_se``, ``criterion_name``; NaN, NaN, ``"none"`` for the other
+rules).  Histories of format_version ≤ 2 files have no criterion: they are read with NaN and
+``"none"`` in its place (:func:`read_history`), so that every history in memory has it.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Hashable, Iterable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -21,7 +24,39 @@ from bayes_featsel import io
 from bayes_featsel._validate import feature_dims
 from bayes_featsel.selection import Selection
 
-__all__ = ["append_row", "history_row", "n_configurations", "read_history"]
+__all__ = [
+    "CRITERIA",
+    "NO_CRITERION",
+    "Criterion",
+    "append_row",
+    "history_row",
+    "n_configurations",
+    "read_history",
+]
+
+#: ``criterion_name`` values: the two scores of ``rule="bayes"``, and ``"none"`` (other rules,
+#: or a task of a format_version ≤ 2 file, which did not record it).
+CRITERIA: tuple[str, ...] = ("predictive", "evidence", "none")
+
+
+class Criterion(NamedTuple):
+    """What ``rule="bayes"`` selected by, after one task (a history row's criterion).
+
+    ``name`` is ``"predictive"`` (from the second task on: the mean over tasks of the
+    leave-one-task-out log predictive of the selected set, :func:`~bayes_featsel.task_predictive`,
+    which is the search's score at its stop), ``"evidence"`` (with one task: the search's score
+    at its stop, the log evidence of the selected set relative to the full set, ≥ 0), or
+    ``"none"`` (other rules).  ``se`` is the standard error over tasks of the predictive (NaN
+    for the evidence).  Both in nats.
+    """
+
+    name: str
+    value: float
+    se: float
+
+
+#: The criterion of rules that have none.
+NO_CRITERION = Criterion("none", math.nan, math.nan)
 
 
 def n_configurations(
@@ -63,13 +98,29 @@ _VAR_ATTRS: dict[str, dict[str, str]] = {
     "delta_sd": {"description": "posterior sd of Delta_f"},
     "omega": {"description": "selection threshold omega"},
     "H_full": {"description": "H(A|Phi_full) (the fine log evidence for method='evidence')"},
+    "criterion": {
+        "description": "score of rule='bayes' at its stop: mean leave-one-task-out log "
+        "predictive of the selected set (criterion_name 'predictive') or its log evidence "
+        "relative to the full set ('evidence'); NaN for other rules",
+        "units": "nats",
+    },
+    "criterion_se": {
+        "description": "standard error over tasks of the predictive criterion (else NaN)",
+        "units": "nats",
+    },
+    "criterion_name": {"description": "what criterion holds: predictive, evidence or none"},
 }
 
 
 def history_row(
-    counts: xr.DataArray, importance: xr.Dataset, selection: Selection, rule: Any, t: int
+    counts: xr.DataArray,
+    importance: xr.Dataset,
+    selection: Selection,
+    rule: Any,
+    t: int,
+    criterion: Criterion = NO_CRITERION,
 ) -> xr.Dataset:
-    """The history row of task ``t``: its importance, the rule's selection and its ω.
+    """The history row of task ``t``: its importance, the rule's selection, ω and criterion.
 
     Parameters
     ----------
@@ -83,6 +134,8 @@ def history_row(
         The selector's rule, recorded in the attrs.
     t : int
         The task (1, 2, ...).
+    criterion : Criterion, optional
+        What ``rule="bayes"`` selected by (default: none).
 
     Returns
     -------
@@ -104,9 +157,12 @@ def history_row(
         "H_full": ((), float(importance.attrs["H_full"])),
         "n_configurations": ((), np.int64(kept)),
         "storage_fraction": ((), kept / full),
+        "criterion": ((), float(criterion.value)),
+        "criterion_se": ((), float(criterion.se)),
+        "criterion_name": ((), np.str_(criterion.name)),
     }
     row = xr.Dataset(data, coords={"feature": features}).expand_dims(task=[t])
-    for name in ("selected", "delta", "delta_sd", "omega", "H_full"):
+    for name in _VAR_ATTRS:
         if name in row:
             row[name].attrs = dict(_VAR_ATTRS[name])
     row["delta"].attrs["units"] = importance.attrs["units"]
@@ -169,9 +225,19 @@ def _history_rule(value: Any, where: str) -> Any:
     raise TypeError(f"{where} must be a rule name or a number, got {value!r}")
 
 
-def read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str) -> xr.Dataset:
-    """The history group, its values consistent with the counts and with ``n_tasks``."""
+def read_history(
+    ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str, *, version: int = 3
+) -> xr.Dataset:
+    """The history group, its values consistent with the counts and with ``n_tasks``.
+
+    From format_version 3 the criterion (``criterion``, ``criterion_se``,
+    ``criterion_name``) is required and checked: ``"none"`` exactly where ``criterion`` is
+    NaN, ``"predictive"`` only from task 2 on and with a standard error.  Older histories
+    have none: it is filled in as NaN and ``"none"``.
+    """
     desc = {"description": io.attr_str()}
+    nats = {**desc, "units": io.attr_str(choices=("nats",))}
+    legacy = version < 3
     full = n_configurations(counts)
     spec = {
         "task": io.Var(("task",), "i", desc),
@@ -184,6 +250,12 @@ def read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str)
         "n_configurations": io.Var(("task",), "i", {**desc, "full": io.attr_int(full, full)}),
         "storage_fraction": io.Var(("task",), "f", desc),
     }
+    if not legacy:
+        spec |= {
+            "criterion": io.Var(("task",), "f", nats),
+            "criterion_se": io.Var(("task",), "f", nats),
+            "criterion_name": io.Var(("task",), "U", desc, itemsize=None),
+        }
     attrs = io.check_attrs(
         ds.attrs,
         {
@@ -220,5 +292,43 @@ def read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str)
         raise ValueError(f"{where}: n_configurations disagrees with the features selected")
     if not np.allclose(v["storage_fraction"].values, np.array(expect) / full, rtol=1e-12, atol=0):
         raise ValueError(f"{where}: storage_fraction disagrees with n_configurations")
+    if legacy:
+        return _with_no_criterion(v, attrs)
+    _check_criterion(v, where)
     coords = {"task": v.pop("task"), "feature": v.pop("feature")}
     return xr.Dataset(v, coords=coords, attrs=attrs)
+
+
+def _check_criterion(v: dict[str, xr.Variable], where: str) -> None:
+    names = v["criterion_name"].values
+    value, se = v["criterion"].values, v["criterion_se"].values
+    unknown = sorted(set(names.tolist()) - set(CRITERIA))
+    if unknown:
+        raise ValueError(f"{where}, variable 'criterion_name': {unknown} not in {list(CRITERIA)}")
+    none = names == "none"
+    if np.isinf(value).any() or not np.array_equal(np.isnan(value), none):
+        raise ValueError(
+            f"{where}, variable 'criterion': NaN exactly where criterion_name is 'none', "
+            "finite elsewhere"
+        )
+    predictive = names == "predictive"
+    if predictive.size and predictive[0]:
+        raise ValueError(f"{where}: task 1 cannot have a predictive criterion (one task)")
+    if np.isinf(se).any() or (se < 0).any() or not np.isfinite(se[predictive]).all():
+        raise ValueError(
+            f"{where}, variable 'criterion_se': finite and >= 0 for the predictive, NaN or "
+            ">= 0 elsewhere"
+        )
+
+
+def _with_no_criterion(v: dict[str, xr.Variable], attrs: dict[str, Any]) -> xr.Dataset:
+    """A format_version ≤ 2 history with the criterion it did not record: NaN, ``"none"``."""
+    coords = {"task": v.pop("task"), "feature": v.pop("feature")}
+    out = xr.Dataset(v, coords=coords, attrs=attrs)
+    n = out.sizes["task"]
+    out["criterion"] = ("task", np.full(n, np.nan))
+    out["criterion_se"] = ("task", np.full(n, np.nan))
+    out["criterion_name"] = ("task", np.full(n, "none"))
+    for name in ("criterion", "criterion_se", "criterion_name"):
+        out[name].attrs = dict(_VAR_ATTRS[name])
+    return out

@@ -11,11 +11,31 @@ Layout: group :data:`GROUP` (attributes ``format``, ``format_version``, ``params
 ``n_tasks``, ``rng_state`` (JSON) once fitted), ``GROUP/counts``, ``GROUP/history`` once
 fitted (:func:`bayes_featsel.online_history.read_history` validates it), and the optional
 groups of :data:`OPTIONAL_GROUPS` (format_version 2 and later).
+
+Versions:
+
+- 1: no checksum header (read with a :class:`~bayes_featsel.io.FormatWarning`), no optional
+  group;
+- 2: the header; an optional ``GROUP/task_counts`` of dense per-task counts (no release wrote
+  one: the selector did not keep them yet);
+- 3 (written): the history holds the criterion of ``rule="bayes"`` (``criterion``,
+  ``criterion_se``, ``criterion_name``), and ``GROUP/task_counts`` holds the per-task counts
+  over observed contexts (:meth:`~bayes_featsel.SparseCounts.to_dataset`: ``codes``
+  (entry, feature), ``rows`` (entry, action), ``task_index`` (entry), the labels, attributes
+  ``sparse_counts``, ``n_features``, ``n_policies``), one task per ``partial_fit`` (1…t),
+  summing to the counts.
+
+A selector read from a version 1 or 2 file has no per-task counts (``task_counts_`` is None)
+and its history no criterion (NaN, ``"none"``).  It loads, and goes on with every rule but
+``rule="bayes"``, whose task-level criterion needs each task's counts: with that rule,
+loading warns (:class:`~bayes_featsel.io.FormatWarning`) and ``partial_fit`` refuses to go
+on (refit it from the tasks' policies).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -26,6 +46,7 @@ import xarray as xr
 from bayes_featsel import io
 from bayes_featsel._validate import check_counts
 from bayes_featsel.online_history import is_real, read_history, real_or_list
+from bayes_featsel.sparse import SparseCounts
 
 __all__ = [
     "CONTAINERS",
@@ -36,6 +57,7 @@ __all__ = [
     "PARAM_TYPES",
     "READ_VERSIONS",
     "load",
+    "no_task_counts_message",
     "read_selector",
     "save",
     "to_groups",
@@ -44,11 +66,15 @@ __all__ = [
 
 #: ``format`` attribute of a saved selector's group (and the format of a selector file).
 FORMAT = "bayes_featsel.OnlineFeatureSelector"
-#: Version written: 2, a checked file (the 512-byte header with the payload's SHA-256,
-#: :mod:`bayes_featsel.io`) that may hold the optional groups of :data:`OPTIONAL_GROUPS`.
-FORMAT_VERSION = 2
-#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`) and 2.
-READ_VERSIONS = (1, 2)
+#: Version written: 3, a checked file (the 512-byte header with the payload's SHA-256,
+#: :mod:`bayes_featsel.io`) whose history holds the criterion and which holds the per-task
+#: counts over observed contexts (module docstring).
+FORMAT_VERSION = 3
+#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`), 2
+#: (no criterion, no sparse per-task counts) and 3.
+READ_VERSIONS = (1, 2, 3)
+#: Versions that carry the checksum header.
+HEADER_VERSIONS = (2, 3)
 #: Formats of the files that hold a selector group: a selector file and a run checkpoint.
 CONTAINERS = (FORMAT, "bayes_featsel.run_online")
 #: Group of a netCDF file that holds a selector (its counts and history below it).
@@ -73,7 +99,7 @@ def to_groups(selector: Any, group: str = GROUP) -> dict[str, xr.Dataset]:
         groups[f"{group}/history"] = selector.history_
         task_counts = getattr(selector, "task_counts_", None)
         if task_counts is not None:
-            groups[f"{group}/task_counts"] = task_counts.to_dataset(name="counts")
+            groups[f"{group}/task_counts"] = task_counts.to_dataset()
     return groups
 
 
@@ -98,14 +124,47 @@ def warn_legacy(path: Any, stacklevel: int = 2) -> None:
 def load(cls: type, path: io.PathLike) -> Any:
     """Load a selector file or a run checkpoint's selector (``OnlineFeatureSelector.load``)."""
     path = io.check_path(path)
-    checked = io.load_checked(path, {fmt: (FORMAT_VERSION,) for fmt in CONTAINERS})
+    checked = io.load_checked(path, {fmt: HEADER_VERSIONS for fmt in CONTAINERS})
     with io.invalid_file(path):
         if _container(checked) == FORMAT:
             _check_selector_file(checked.groups)
         selector = cls.from_groups(checked.groups, version=_version(checked))
     if checked.header is None:
         warn_legacy(path, stacklevel=3)  # the caller of OnlineFeatureSelector.load
+    warn_no_task_counts(selector, path, _version(checked), stacklevel=3)
     return selector
+
+
+def no_task_counts_message(version: int | None = None) -> str:
+    """Why a ``rule="bayes"`` selector without per-task counts cannot go on, and what to do."""
+    origin = (
+        "it was read from a format_version {version} file, which holds no per-task counts"
+        if version is not None
+        else "it holds no per-task counts (task_counts_ is None: it was read from a "
+        "format_version 1 or 2 file)"
+    ).format(version=version)
+    return (
+        f"rule='bayes' selects by the task-level predictive, which needs each task's counts, "
+        f"but {origin}; it can be inspected (counts_, history_, prior_table), and it goes "
+        "on with another rule (set_params(rule='evidence') for the state-level criterion), "
+        "or refit a new selector from the tasks' policies"
+    )
+
+
+def warn_no_task_counts(
+    selector: Any, path: Any, version: int | None, stacklevel: int = 2
+) -> None:
+    """Warn when a ``rule="bayes"`` selector was loaded without per-task counts."""
+    if (
+        selector.is_fitted
+        and selector.rule == "bayes"
+        and getattr(selector, "task_counts_", None) is None
+    ):
+        warnings.warn(
+            f"{str(path)!r}: " + no_task_counts_message(version),
+            io.FormatWarning,
+            stacklevel=stacklevel + 1,
+        )
 
 
 def _container(checked: io.CheckedFile) -> str:
@@ -231,12 +290,11 @@ def _read_counts(ds: xr.Dataset, where: str, *, lead: tuple[str, ...] = ()) -> x
     return check_counts(out, f"{where}, variable 'counts'")
 
 
-def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> xr.DataArray:
-    """Per-task counts (dims ``("task", *features, "action")``) as ``task_counts_``.
+def _read_task_counts_dense(ds: xr.Dataset, selector: Any, where: str) -> SparseCounts:
+    """Version 2: dense per-task counts (dims ``("task", *features, "action")``).
 
-    Their feature and action labels are the counts' own, their tasks a strictly increasing
-    subset of 1..n_tasks_, every value finite and >= 0; when every task is there, they sum
-    to the counts.
+    Their feature and action labels are the counts' own, their tasks 1..n_tasks_, every value
+    finite and >= 0, summing to the counts; they are kept over their observed contexts.
     """
     per_task = _read_counts(ds, where, lead=("task",))
     counts = selector.counts_
@@ -244,12 +302,85 @@ def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> xr.DataArray
         per_task[d].values.tolist() != counts[d].values.tolist() for d in counts.dims
     ):
         raise ValueError(f"{where}: its features and labels are not those of the counts")
-    tasks = per_task["task"].values
-    n = selector.n_tasks_
-    if tasks.size and (tasks[0] < 1 or tasks[-1] > n or (np.diff(tasks) <= 0).any()):
-        raise ValueError(f"{where}: the tasks must increase within 1..{n}, got {tasks.tolist()}")
-    if tasks.size == n and not np.allclose(
-        per_task.values.sum(axis=0), counts.values, rtol=1e-12, atol=0
+    _check_tasks(per_task["task"].values, selector.n_tasks_, where)
+    if not np.allclose(per_task.values.sum(axis=0), counts.values, rtol=1e-12, atol=0):
+        raise ValueError(f"{where}: the per-task counts do not sum to the counts")
+    out = SparseCounts.from_dataarray(per_task)
+    out.attrs = {"n_policies": int(selector.n_tasks_)}
+    return out
+
+
+def _check_tasks(tasks: np.ndarray, n: int, where: str) -> None:
+    if tasks.tolist() != list(range(1, n + 1)):
+        raise ValueError(
+            f"{where}: the tasks must be 1..{n} (one per task seen), got {tasks.tolist()}"
+        )
+
+
+def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> SparseCounts:
+    """Version 3: per-task counts over observed contexts, as ``task_counts_``.
+
+    The layout of :meth:`~bayes_featsel.SparseCounts.to_dataset`: ``codes`` (entry,
+    feature) and ``task_index`` (entry) int64, ``rows`` (entry, action) float64, coords
+    ``feature``, ``action``, ``task`` and ``values_<j>`` (the labels of feature j).  The
+    features, their labels and the actions are the counts' own, in order; the tasks are
+    1..n_tasks_, each holding counts; the entries are distinct (context, task) pairs, every
+    code within its feature's labels, every count finite and >= 0; and they sum over the
+    tasks to the counts.
+    """
+    counts = selector.counts_
+    n, names = int(selector.n_tasks_), [str(d) for d in counts.dims[:-1]]
+    labels = "Uiufb"
+    spec: dict[str, io.Var] = {
+        "codes": io.Var(("entry", "feature"), "i"),
+        "rows": io.Var(("entry", "action"), "f"),
+        "task_index": io.Var(("entry",), "i"),
+        "feature": io.Var(("feature",), "U", itemsize=None),
+        "action": io.Var(("action",), labels, itemsize=None),
+        "task": io.Var(("task",), "i"),
+    }
+    for j in range(len(names)):
+        spec[f"values_{j}"] = io.Var((f"values_{j}",), labels, itemsize=None)
+    io.check_attrs(
+        ds.attrs,
+        {
+            "sparse_counts": io.attr_int(1, 1),
+            "n_features": io.attr_int(len(names), len(names)),
+            "n_policies": io.attr_int(n, n),
+        },
+        where,
+    )
+    v = io.check_variables(ds, spec, where)
+    if v["feature"].values.tolist() != names:
+        raise ValueError(
+            f"{where}: the features {v['feature'].values.tolist()} are not the counts' {names}"
+        )
+    for j, f in enumerate(counts.dims[:-1]):
+        got = _label_kinds(v[f"values_{j}"], f"{where}, coord 'values_{j}'")
+        if got != counts[f].values.tolist():
+            raise ValueError(f"{where}: the labels of {f!r} are not those of the counts")
+    if _label_kinds(v["action"], f"{where}, coord 'action'") != counts["action"].values.tolist():
+        raise ValueError(f"{where}: the actions are not those of the counts")
+    _check_tasks(v["task"].values, n, where)
+    codes, rows, index = v["codes"].values, v["rows"].values, v["task_index"].values
+    try:
+        per_task = SparseCounts(
+            codes, rows, {f: counts[f].values.tolist() for f in counts.dims[:-1]},
+            counts["action"].values.tolist(), tasks=index, task_labels=list(range(1, n + 1)),
+            attrs={"n_policies": n},
+        )  # fmt: skip
+    except (ValueError, TypeError) as err:  # codes, counts or task indices out of range
+        raise type(err)(f"{where}: {err}") from err
+    if per_task.n_observed != codes.shape[0]:
+        raise ValueError(f"{where}: entries repeat a (context, task) pair")
+    if np.unique(index).size != n:
+        raise ValueError(f"{where}: every task must hold counts (one per partial_fit)")
+    total = per_task.sum("task")
+    dense = counts.values.reshape(-1, counts.sizes["action"])
+    flat = np.ravel_multi_index(tuple(total.codes().T), counts.shape[:-1]) if names else 0
+    if not (
+        np.array_equal(dense[flat].reshape(total.rows.shape), total.rows)
+        and math.fsum(total.rows.ravel()) == math.fsum(dense.ravel())
     ):
         raise ValueError(f"{where}: the per-task counts do not sum to the counts")
     return per_task
@@ -260,6 +391,10 @@ def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> xr.DataArray
 #: and one line here, never free-form content.
 OPTIONAL_GROUPS: dict[str, tuple[str, Any]] = {
     "task_counts": ("task_counts_", _read_task_counts),
+}
+#: The readers of the optional groups of format_version 2 files.
+_OPTIONAL_GROUPS_2: dict[str, tuple[str, Any]] = {
+    "task_counts": ("task_counts_", _read_task_counts_dense),
 }
 
 
@@ -316,12 +451,15 @@ def read_selector(
             f"group {key + '/counts'!r}: n_policies {counts.attrs.get('n_policies')} is not "
             f"n_tasks {n_tasks}"
         )
+    version = attrs["format_version"]
     history = read_history(
-        groups[f"{key}/history"], counts, n_tasks, f"group {key + '/history'!r}"
-    )
-    selector._set_state(counts, history, attrs["rng_state"])
+        groups[f"{key}/history"], counts, n_tasks, f"group {key + '/history'!r}",
+        version=version,
+    )  # fmt: skip
+    selector._set_state(counts, history, attrs["rng_state"], None)
+    readers = OPTIONAL_GROUPS if version >= 3 else _OPTIONAL_GROUPS_2
     for name in sorted(below & optional):
-        attribute, read = OPTIONAL_GROUPS[name]
+        attribute, read = readers[name]
         value = read(groups[f"{key}/{name}"], selector, f"group {key + '/' + name!r}")
         setattr(selector, attribute, value)
     return selector

@@ -48,6 +48,7 @@ from bayes_featsel._checks import check_choice, check_int, check_seed
 from bayes_featsel.domains import sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
 from bayes_featsel.online import GROUP, OnlineFeatureSelector, warn_legacy
+from bayes_featsel.online_io import HEADER_VERSIONS, no_task_counts_message, warn_no_task_counts
 
 __all__ = ["LEARNERS", "CheckpointError", "OnlineRun", "run_online"]
 
@@ -55,11 +56,14 @@ __all__ = ["LEARNERS", "CheckpointError", "OnlineRun", "run_online"]
 LEARNERS: tuple[str, ...] = ("uniform", "full", "adaptive")
 #: ``format`` attribute of a run checkpoint's root group (and the format of its header).
 FORMAT = "bayes_featsel.run_online"
-#: Version written: 2, a checked file (header with the SHA-256, :mod:`bayes_featsel.io`)
-#: holding a format_version 2 selector.
-FORMAT_VERSION = 2
-#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`) and 2.
-READ_VERSIONS = (1, 2)
+#: Version written: 3, a checked file (header with the SHA-256, :mod:`bayes_featsel.io`)
+#: holding a format_version 3 selector (per-task counts, the history's criterion); a
+#: checkpoint and the selector in it always have the same version.
+FORMAT_VERSION = 3
+#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`), 2 and
+#: 3.  A version 1 or 2 checkpoint resumes, but its selector has no per-task counts: with
+#: ``rule="bayes"`` it is refused before any task is computed (that rule needs them).
+READ_VERSIONS = (1, 2, 3)
 #: q_learning options that run_online sets itself.
 _RESERVED_LEARNING = ("prior", "seed", "episodes", "gamma", "domain")
 
@@ -245,7 +249,7 @@ def _empty_results(learners: list[str]) -> xr.Dataset:
 
 # --------------------------------------------------------------------------- checkpoints
 def _save_checkpoint(path: Path, run: OnlineRun, params: Mapping[str, Any]) -> None:
-    """Write the run's whole state as a checked file (format_version 2), atomically."""
+    """Write the run's whole state as a checked file (format_version 3), atomically."""
     root = xr.Dataset(
         attrs={
             "format": FORMAT,
@@ -386,7 +390,7 @@ def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
     excepted); the results' dims, dtypes and coords (tasks 1..n, the run's learners and
     episodes), finite returns; and the same number of tasks everywhere.
     """
-    checked = io.load_checked(path, {FORMAT: (FORMAT_VERSION,)})
+    checked = io.load_checked(path, {FORMAT: HEADER_VERSIONS})
     legacy = checked.header is None
     groups = checked.groups
     selector_key = "/" + GROUP
@@ -506,7 +510,7 @@ def run_online(
         Options of :func:`~bayes_featsel.rl.q_learning` (``epsilon``, ``learning_rate``,
         ``max_steps``, ...).
     checkpoint : str or os.PathLike, optional
-        netCDF file of the run's whole state (format_version 2: a checksum header, then
+        netCDF file of the run's whole state (format_version 3: a checksum header, then
         HDF5), rewritten atomically.  When it exists, the run resumes from its last
         checkpointed task.  The settings must be the same, ``n_tasks`` and
         ``checkpoint_every`` excepted (a finished run can be extended); so must the
@@ -514,7 +518,10 @@ def run_online(
         (the template's when it is an int, else an int drawn from the run's generator).
         The file is verified (checksum) and validated whole before any task is computed;
         a format_version 1 file still resumes, with a
-        :class:`~bayes_featsel.io.FormatWarning`.  The run holds the advisory lock
+        :class:`~bayes_featsel.io.FormatWarning`, and so does a version 2 file, except for a
+        ``rule="bayes"`` selector: those files hold no per-task counts, which that rule
+        needs, so resuming one with tasks left to do is a ``ValueError`` before any task
+        is computed (a finished one loads with a warning).  The run holds the advisory lock
         ``<checkpoint>.lock`` from start to end (a second run on the file fails at once,
         naming the holder's pid), and removes the temporary files that killed writes of
         this checkpoint left beside it.
@@ -625,6 +632,11 @@ def _run(
                 f"n_tasks={n_tasks} but checkpoint {str(path)!r} already holds "
                 f"{run.n_tasks} finished tasks"
             )
+        sel = run.selector
+        if sel.rule == "bayes" and sel.is_fitted and sel.task_counts_ is None:
+            if run.n_tasks < n_tasks:
+                raise ValueError(f"checkpoint {str(path)!r}: " + no_task_counts_message())
+            warn_no_task_counts(sel, path, None, stacklevel=4)
     else:
         rng = check_seed(seed, "seed")
         # Line 2: θ_full^0 holds no counts; the selector's own draws get a seed from the top.

@@ -343,6 +343,13 @@ def _as_version_1(f) -> None:
     for group in (f, f["selector"]):
         if "format_version" in group.attrs:
             group.attrs["format_version"] = np.int64(1)
+    if "task_counts" in f["selector"]:  # what format_version 3 added: version 1 had none
+        del f["selector/task_counts"]
+    history = f["selector"].get("history")
+    for name in ("criterion", "criterion_se", "criterion_name"):
+        if history is not None and name in history:
+            history[name].dims[0].detach_scale(history["task"])
+            del history[name]
 
     def fill(name, obj):
         if isinstance(obj, h5py.Dataset) and obj.dtype.kind == "f":

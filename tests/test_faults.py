@@ -35,6 +35,8 @@ SMALL = {
     "task_options": {"shape": (7, 7), "n_types": 3, "n_components": 2},
 }
 SEED = 13
+#: Files written by earlier versions of the package.
+DATA = Path(__file__).parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -357,7 +359,8 @@ ORIGIN = (0,) * 7  # the first cell of the phi3 counts (6 features and the actio
 EDITS = {
     "rule=0.5 in the selector": set_json("selector", "params", ["rule"], 0.5),
     "format_version=1.9": set_attr("/", "format_version", 1.9),
-    "selector format_version=3": set_attr("selector", "format_version", np.int64(3)),
+    "selector format_version=4": set_attr("selector", "format_version", np.int64(4)),
+    "selector format_version=2": set_attr("selector", "format_version", np.int64(2)),
     "nested JSON rng_state": set_attr("/", "rng_state", "[" * 5000 + "]" * 5000),
     "nested JSON params": set_attr("selector", "params", '{"a": ' * 3000 + "1" + "}" * 3000),
     "NaN in JSON": set_json("/", "run_params", ["gamma"], float("nan")),
@@ -429,7 +432,7 @@ def test_rule_edit_message_names_the_parameter(checkpoint, tasks_computed):
 
 def test_header_and_attributes_must_agree(checkpoint, tasks_computed, base):
     rewrite(checkpoint, set_attr("/", "format_version", np.int64(1)), "signed")
-    assert_refused(checkpoint, tasks_computed, match="header says 2")
+    assert_refused(checkpoint, tasks_computed, match="header says 3")
     checkpoint.write_bytes(base["bytes"][io.HEADER_SIZE :])  # version 2 without its header
     assert_refused(checkpoint, tasks_computed, match="has no header")
 
@@ -443,7 +446,7 @@ def test_version_1_file_still_resumes_with_a_warning(checkpoint, base):
     with pytest.warns(io.FormatWarning, match="format_version 1"):
         resumed = run_online(3, seed=SEED, checkpoint=checkpoint, **SMALL)
     assert_same_run(resumed, base["straight"])
-    assert io.split_header(checkpoint.read_bytes(), checkpoint)[0].format_version == 2
+    assert io.split_header(checkpoint.read_bytes(), checkpoint)[0].format_version == 3
 
 
 # ------------------------------------------------------------------ selector files
@@ -473,35 +476,71 @@ def test_selector_file_edits_and_corruption_fail_naming_it(selector_file):
         OnlineFeatureSelector.load(path)
 
 
-def test_selector_keeps_valid_per_task_counts(selector_file, card, tmp_path):
-    sel, _ = selector_file
-    per_task = [
-        bfs.count_actions(*synthetic_policy(300, card, ["x", "z"], ties=0.2, seed=t))
-        for t in range(2)
-    ]
-    stacked = xr.concat(per_task, dim="task").assign_coords(task=[1, 2])
-    stacked = stacked.transpose("task", *sel.counts_.dims)
-    stacked.attrs = {}
-    sel.task_counts_ = stacked
-    path = sel.save(tmp_path / "per_task.nc")
+def test_selector_keeps_valid_per_task_counts(selector_file, tmp_path):
+    sel, path = selector_file
+    assert sel.task_counts_.sizes["task"] == 2  # kept for every rule, one task per call
     back = OnlineFeatureSelector.load(path)
-    xr.testing.assert_identical(back.task_counts_, stacked)
+    assert back.task_counts_ == sel.task_counts_
+    assert back.task_counts_.attrs == sel.task_counts_.attrs == {"n_policies": 2}
     xr.testing.assert_identical(back.counts_, sel.counts_)
+    group = "selector/task_counts"
+    first = sel.task_counts_.rows[0]  # the first entry's row
     edits = {
-        "tasks beyond n_tasks": set_values("selector/task_counts/task", slice(None), [1, 5]),
-        "NaN": set_values("selector/task_counts/counts", (0, 0, 0, 0, 0, 0), np.nan),
-        "not the counts' sum": set_values("selector/task_counts/counts", (0, 0, 0, 0, 0, 0), 9),
+        "tasks beyond n_tasks": (set_values(f"{group}/task", slice(None), [1, 5]), "1..2"),
+        "tasks 2, 1": (set_values(f"{group}/task", slice(None), [2, 1]), "1..2"),
+        "NaN": (set_values(f"{group}/rows", (0, 0), np.nan), "NaN or infinite"),
+        "negative": (set_values(f"{group}/rows", (0, 0), -1.0), "negative"),
+        "not the counts' sum": (
+            set_values(f"{group}/rows", (0, 0), first[0] + 1), "do not sum to the counts"
+        ),
+        "code out of range": (set_values(f"{group}/codes", (0, 0), 99), "codes of feature"),
+        "task index out of range": (set_values(f"{group}/task_index", 0, 7), "task_labels"),
+        "a task without counts": (
+            set_values(f"{group}/task_index", slice(None), 0), "every task must hold|repeat"
+        ),
+        "labels renamed": (set_values(f"{group}/values_0", 0, 99), "labels of 'x'"),
+        "actions renamed": (set_values(f"{group}/action", 0, "zz"), "actions"),
+        "features renamed": (set_values(f"{group}/feature", 0, "q"), "features"),
+        "unknown attribute": (set_attr(group, "note", "hello"), "not allowed"),
+        "n_policies": (set_attr(group, "n_policies", np.int64(3)), "n_policies"),
+        "float codes": (
+            lambda f: (f[group].__delitem__("task_index"),
+                       f[group].create_dataset("task_index", data=np.zeros(3))),
+            "task_index",
+        ),  # fmt: skip
+        "extra variable": (
+            lambda f: f[group].create_dataset("extra", data=np.zeros(2)), "not allowed"
+        ),
+        "group removed": (lambda f: f.__delitem__(group), None),
     }
     data = path.read_bytes()
-    for edit in edits.values():
+    for name, (edit, match) in edits.items():
         path.write_bytes(data)
         rewrite(path, edit, "signed")
-        with pytest.raises(io.InvalidFileError, match="task_counts"):
+        if match is None:  # a version 3 file without per-task counts loads: none kept
+            assert OnlineFeatureSelector.load(path).task_counts_ is None
+            continue
+        with pytest.raises(io.InvalidFileError, match="task_counts") as err:
             OnlineFeatureSelector.load(path)
+        assert str(path) in str(err.value)
+        assert any(m in str(err.value) for m in match.split("|")), (name, str(err.value))
     path.write_bytes(data)
-    rewrite(path, lambda f: None, "v1")  # version 1 has no optional groups
+    rewrite(path, lambda f: f.create_group(group), "v1")  # version 1 has no optional groups
     with pytest.raises(io.InvalidFileError, match="not allowed"):
         OnlineFeatureSelector.load(path)
+
+
+def test_version_2_per_task_counts_are_read_dense():
+    """A format_version 2 selector file with the dense per-task counts that version allowed
+    (written by the version 2 code: ``task_counts_`` set by hand, as no release kept them);
+    they are kept over their observed contexts."""
+    path = DATA / "selector_v2_task_counts.nc"
+    sel = OnlineFeatureSelector.load(path)
+    assert isinstance(sel.task_counts_, bfs.SparseCounts)
+    assert sel.task_counts_.coords["task"] == [1, 2]
+    dense = sel.task_counts_.to_dataarray()
+    np.testing.assert_array_equal(dense.sum("task").values, sel.counts_.values)
+    assert (sel.history_["criterion_name"] == "none").all()
 
 
 # ------------------------------------------------------------------ the reading layer

@@ -24,7 +24,7 @@ import bayes_featsel as bfs
 from bayes_featsel import io
 from bayes_featsel.datasets import synthetic_policy
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, TERRAIN, sample_task
-from bayes_featsel.multitask import SolvedTask
+from bayes_featsel.multitask import SolvedTask, solve_task
 from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
 from bayes_featsel.online_loop import run_online
 from bayes_featsel.rl import optimal_actions, q_learning, value_iteration
@@ -385,7 +385,7 @@ def test_saved_file_is_checked_and_readable_by_xarray(tmp_path, tasks):
     data = path.read_bytes()
     header, payload = io.split_header(data, path)
     assert header.format == "bayes_featsel.OnlineFeatureSelector"
-    assert header.format_version == 2 and header.payload_bytes == len(data) - 512
+    assert header.format_version == 3 and header.payload_bytes == len(data) - 512
     assert data[512:520] == io.HDF5_SIGNATURE  # an HDF5 userblock: plain readers skip it
     counts = xr.open_dataset(path, group="selector/counts", engine="h5netcdf")["counts"]
     assert counts.sum() == OnlineFeatureSelector.load(path).counts_.sum()
@@ -625,7 +625,7 @@ def test_checkpoint_records_ties_and_reads_older_files(tmp_path):
         resumed = run_online(2, seed=8, checkpoint=old, **SMALL)
     straight = run_online(2, seed=8, **SMALL)
     xr.testing.assert_identical(resumed.results, straight.results)
-    assert io.split_header(old.read_bytes(), old)[0].format_version == 2  # rewritten as v2
+    assert io.split_header(old.read_bytes(), old)[0].format_version == 3  # rewritten as v3
     with pytest.raises(ValueError, match="directory"):
         run_online(1, seed=8, checkpoint=tmp_path, **SMALL)
 
@@ -719,3 +719,155 @@ def test_checkpoint_from_before_the_learner_rename_resumes_exactly(tmp_path):
     assert resumed.results["returns"].dims == ("task", "learner", "phase")
     xr.testing.assert_identical(resumed.results, straight.results)
     xr.testing.assert_identical(resumed.selector.history_, straight.selector.history_)
+
+
+# ------------------------------------------------------------------ rule="bayes"
+def test_bayes_rule_evidence_after_task_1_then_the_task_level_predictive(tasks, card):
+    """The selector keeps each task's counts and selects as select_features(rule="bayes")
+    on them: by the state-level evidence with one task, by the predictive from task 2 on;
+    the history's criterion is the search's score at its stop."""
+    data = tasks(4, n_states=300)
+    sel = OnlineFeatureSelector(rule="bayes", prior=0.7)
+    plain = None
+    for t, (obs, opt) in enumerate(data, start=1):
+        sel.partial_fit(obs, opt)
+        plain = bfs.count_actions(obs, opt, counts=plain, task=t)  # dense, task dim
+        assert sel.task_counts_.coords["task"] == list(range(1, t + 1))
+        np.testing.assert_array_equal(sel.task_counts_.to_dataarray().values, plain.values)
+        expect = bfs.select_features(plain, rule="bayes", prior=0.7)
+        assert sel.selected_ == expect == bfs.select_features(sel.task_counts_, rule="bayes",
+                                                              prior=0.7)  # fmt: skip
+        row = sel.history_.sel(task=t)
+        name = "evidence" if t == 1 else "predictive"
+        assert str(row["criterion_name"].values) == name
+        path = bfs.search_features(plain, score=name, prior=0.7)
+        assert path.attrs["selected"] == sel.selected_
+        assert float(row["criterion"]) == pytest.approx(
+            float(path["score"].isel(step=path.attrs["stop"])), rel=1e-12, abs=1e-12
+        )
+        if t > 1:
+            pred = bfs.task_predictive(plain, sel.selected_, prior=0.7)
+            assert float(row["criterion_se"]) == pytest.approx(float(pred["se"]), rel=1e-12)
+        else:
+            assert np.isnan(float(row["criterion_se"]))
+    assert sel.history_["criterion"].attrs["units"] == "nats"
+
+
+def test_bayes_rule_uses_the_tasks_where_the_summed_evidence_keeps_everything():
+    """The factory's point (issue 9): with tasks, the per-task criterion is not the summed
+    counts' state-level evidence."""
+    sel = OnlineFeatureSelector(rule="bayes")
+    for t in range(3):
+        domain = sample_task(np.random.default_rng(t), **SMALL["task_options"])
+        obs = domain.observations.sel(feature=FEATURE_SETS["phi3"])
+        sel.partial_fit(obs, solve_task(domain).optimal())
+    assert sel.selected_ == bfs.select_features(sel.task_counts_, rule="bayes")
+    assert str(sel.history_["criterion_name"].values[-1]) == "predictive"
+    assert sel.history_["criterion"].values[-1] < 0  # a log probability
+    # before per-task counts it searched the summed counts' state-level evidence
+    summed = bfs.search_features(sel.counts_, score="evidence").attrs["selected"]
+    assert len(summed) > len(sel.selected_)
+
+
+def test_other_rules_keep_task_counts_without_a_criterion(tasks):
+    data = tasks(3)
+    for params in ({}, {"rule": "evidence"}, {"rule": 0.05}):
+        sel = OnlineFeatureSelector(**params)
+        for obs, opt in data:
+            sel.partial_fit(obs, opt)
+        summed = sel.task_counts_.sum("task").to_dataarray()
+        np.testing.assert_array_equal(summed.values, sel.counts_.values)
+        assert np.isnan(sel.history_["criterion"].values).all()
+        assert np.isnan(sel.history_["criterion_se"].values).all()
+        assert (sel.history_["criterion_name"].values == "none").all()
+
+
+def test_bayes_selector_round_trip_and_checkpoint(tmp_path, tasks):
+    data = tasks(4, n_states=300)
+    sel = OnlineFeatureSelector(rule="bayes", seed=1)
+    for obs, opt in data[:2]:
+        sel.partial_fit(obs, opt)
+    back = OnlineFeatureSelector.load(sel.save(tmp_path / "b.nc"))
+    assert back.task_counts_ == sel.task_counts_
+    xr.testing.assert_identical(back.history_, sel.history_)
+    for obs, opt in data[2:]:
+        sel.partial_fit(obs, opt)
+        back.partial_fit(obs, opt)
+        assert back.selected_ == sel.selected_
+    assert back.task_counts_ == sel.task_counts_
+    xr.testing.assert_identical(back.history_, sel.history_)
+    # a run with rule="bayes" resumes from its checkpoint to the uninterrupted run
+    path = tmp_path / "run.nc"
+    options = {"seed": 3, "selector": OnlineFeatureSelector(rule="bayes"), **SMALL}
+    run_online(2, checkpoint=path, **options)
+    resumed = run_online(3, checkpoint=path, **options)
+    straight = run_online(3, **options)
+    assert resumed.selector.task_counts_ == straight.selector.task_counts_
+    xr.testing.assert_identical(resumed.selector.history_, straight.selector.history_)
+    assert list(resumed.selector.history_["criterion_name"].values) == [
+        "evidence", "predictive", "predictive"
+    ]  # fmt: skip
+
+
+def test_bayes_with_task_counts_fails_cleanly(tasks):
+    data = tasks(2)
+    sel = OnlineFeatureSelector(rule="bayes")
+    sel.partial_fit(*data[0])
+    before = sel.task_counts_
+    obs, opt = data[1]
+    with pytest.raises(ValueError):
+        sel.partial_fit(obs.isel(feature=[0, 1]), opt)  # other features: refused
+    assert sel.task_counts_ is before and sel.n_tasks_ == 1
+
+
+# ------------------------------------------------------------------ files of format 2
+DATA = Path(__file__).parent / "data"
+
+
+def test_version_2_bayes_selector_loads_with_a_warning_and_refuses_to_go_on(tmp_path, card):
+    """tests/data/selector_v2_bayes.nc, written by commit f65892d (format_version 2: no
+    per-task counts, no criterion): OnlineFeatureSelector(rule="bayes", seed=3) after
+    synthetic_policy(300, CARD, ["x", "z"], ties=0.2, seed=t) for t = 0, 1."""
+    with pytest.warns(io.FormatWarning, match="no per-task counts"):
+        sel = OnlineFeatureSelector.load(DATA / "selector_v2_bayes.nc")
+    assert sel.task_counts_ is None and sel.n_tasks_ == 2 and sel.selected_ == ["x", "z"]
+    assert list(sel.history_["criterion_name"].values) == ["none", "none"]
+    assert np.isnan(sel.history_["criterion"].values).all()
+    before = sel.history_.copy()
+    nxt = synthetic_policy(300, card, ["x", "z"], ties=0.2, seed=2)
+    with pytest.raises(ValueError, match="task-level predictive, which needs each task's"):
+        sel.partial_fit(*nxt)
+    xr.testing.assert_identical(sel.history_, before)
+    sel.set_params(rule="evidence").partial_fit(*nxt)  # another rule goes on, none kept
+    assert sel.n_tasks_ == 3 and sel.task_counts_ is None
+    assert list(sel.history_["criterion_name"].values) == ["none"] * 3
+    again = OnlineFeatureSelector.load(sel.save(tmp_path / "v3.nc"))  # version 3, none kept
+    assert again.task_counts_ is None
+    xr.testing.assert_identical(again.history_, sel.history_)
+
+
+def test_version_2_checkpoints_resume(tmp_path):
+    """tests/data/checkpoint_v2.nc and checkpoint_v2_bayes.nc, written by commit f65892d
+    (format_version 2): run_online(2, seed=13, **SMALL), the second with
+    selector=OnlineFeatureSelector(rule="bayes")."""
+    path = tmp_path / "v2.nc"
+    shutil.copy(DATA / "checkpoint_v2.nc", path)
+    resumed = run_online(3, seed=13, checkpoint=path, **SMALL)
+    straight = run_online(3, seed=13, **SMALL)
+    xr.testing.assert_identical(resumed.results, straight.results)
+    xr.testing.assert_identical(resumed.selector.history_, straight.selector.history_)
+    xr.testing.assert_identical(resumed.selector.counts_, straight.selector.counts_)
+    assert resumed.selector.task_counts_ is None  # not kept: tasks 1-2 have none
+    assert io.split_header(path.read_bytes(), path)[0].format_version == 3
+    again = OnlineFeatureSelector.load(path)  # a version 3 file without per-task counts
+    assert again.task_counts_ is None and again.n_tasks_ == 3
+    bayes = tmp_path / "v2_bayes.nc"
+    shutil.copy(DATA / "checkpoint_v2_bayes.nc", bayes)
+    options = {"seed": 13, "selector": OnlineFeatureSelector(rule="bayes"), **SMALL}
+    before = bayes.read_bytes()
+    with pytest.raises(ValueError, match="needs each task's counts"):
+        run_online(3, checkpoint=bayes, **options)
+    assert bayes.read_bytes() == before
+    with pytest.warns(io.FormatWarning, match="no per-task counts"):
+        done = run_online(2, checkpoint=bayes, **options)  # finished: it only loads
+    assert done.n_tasks == 2
