@@ -25,6 +25,7 @@ from bayes_featsel._validate import (
     check_labels,
     check_observations,
     check_prior,
+    check_total,
     dim_labels,
     feature_dims,
     feature_names,
@@ -485,7 +486,9 @@ def keep(counts: xr.DataArray, features: Hashable | Iterable[Hashable]) -> xr.Da
     return marginalise(counts, drop)
 
 
-def action_prior(counts: xr.DataArray, *, prior: Any = 0.0) -> xr.DataArray:
+def action_prior(
+    counts: xr.DataArray | SparseCounts, *, prior: Any = 0.0
+) -> xr.DataArray | SparseCounts:
     r"""Action priors θ_φ(A): the posterior mean of Dir(α_φ + α⁰) per context.
 
     :math:`\theta_\phi(a) = (\alpha_\phi(a) + \alpha^0(a)) / \sum_{a'} (\alpha_\phi(a') +
@@ -494,7 +497,7 @@ def action_prior(counts: xr.DataArray, *, prior: Any = 0.0) -> xr.DataArray:
 
     Parameters
     ----------
-    counts : xr.DataArray
+    counts : xr.DataArray or SparseCounts
         Count tensor α (a ``task`` dim is summed out).
     prior : float or array_like, default 0.0
         Hyperprior α⁰: a scalar per cell or pseudo-counts over ``action``.  A context with no
@@ -502,9 +505,24 @@ def action_prior(counts: xr.DataArray, *, prior: Any = 0.0) -> xr.DataArray:
 
     Returns
     -------
-    xr.DataArray
+    xr.DataArray or SparseCounts
         θ, same dims as ``counts`` without ``task``; each context sums to 1 over ``action``.
+        For sparse counts, θ of the observed contexts as a :class:`SparseCounts` whose rows
+        are θ (``attrs["unobserved"]`` holds the θ of every other context, the normalised
+        prior); :func:`prior_table` gives θ of any states from the counts directly.
     """
+    if isinstance(counts, SparseCounts):
+        sparse = counts.sum("task") if "task" in counts.dims else counts
+        check_total(sparse.rows)
+        a0 = check_prior(prior, sparse)
+        theta = _theta(sparse.rows, a0)
+        fallback = _theta(np.zeros((1, len(a0))), a0)[0]
+        attrs = {
+            "prior": a0.tolist(),
+            "unobserved": fallback.tolist(),
+            "description": "action prior theta (posterior mean) of the observed contexts",
+        }
+        return sparse.with_rows(theta, attrs)
     counts = action_last(check_counts(counts))
     a0 = check_prior(prior, counts)
     theta = _theta(counts.values, a0)

@@ -18,7 +18,8 @@ measured 60× slower.
 ``prior_table`` (for ε-QPAP), ``conditional_entropy``, ``posterior_entropy``,
 ``feature_importance`` and ``select_features`` accept it (plug-in, per-context posterior and
 evidence; the joint model over every cell is refused), giving the dense path's numbers.
-``action_prior`` (a dense θ by definition) and the online selector do not take it yet.
+``action_prior`` gives θ of the observed contexts as sparse rows; the online selector does
+not take sparse counts yet.
 """
 
 from __future__ import annotations
@@ -219,6 +220,18 @@ class SparseCounts:
         out._task_labels = None if task_labels is None else list(task_labels)
         out.keys, out.rows = _merge(keys, rows)
         out.attrs = dict(attrs)
+        return out
+
+    def with_rows(self, rows: np.ndarray, attrs: Mapping[str, Any] | None = None) -> SparseCounts:
+        """The same contexts (and labels) holding other rows, e.g. θ of each context."""
+        rows = np.asarray(rows, dtype=np.float64)
+        if rows.shape != self.rows.shape:
+            raise ValueError(f"rows must have shape {self.rows.shape}, got {rows.shape}")
+        out = SparseCounts.__new__(SparseCounts)
+        out._values, out._actions = self._values, self._actions
+        out._task_labels = self._task_labels
+        out.keys, out.rows = self.keys, rows
+        out.attrs = dict(self.attrs if attrs is None else attrs)
         return out
 
     @classmethod

@@ -288,3 +288,23 @@ def test_lookup_across_two_key_words():
         expected[c] = expected.get(c, 0) + r
     for c, got in zip(map(tuple, np.vstack([codes[:50], unseen]).tolist()), looked, strict=True):
         np.testing.assert_array_equal(got, expected.get(c, np.zeros(3)))
+
+
+@pytest.mark.parametrize("prior", [0.0, 0.5, [1.0, 0.0, 0.0, 2.0]])
+def test_action_prior_of_sparse_counts_is_the_dense_theta(prior):
+    from bayes_featsel.datasets import synthetic_counts
+
+    counts = synthetic_counts(200, {"x": 3, "y": 5, "z": 2}, ["x"], seed=3)
+    counts[{"z": 1}] = 0.0  # contexts with z = 1 are never observed
+    sparse = bfs.SparseCounts.from_dataarray(counts)
+    dense = bfs.action_prior(counts, prior=prior)
+    theta = bfs.action_prior(sparse, prior=prior)
+    assert isinstance(theta, bfs.SparseCounts) and theta.dims == sparse.dims
+    observed = (counts.sum("action") > 0).values
+    np.testing.assert_allclose(
+        theta.to_dataarray().transpose(*dense.dims).values[observed],
+        dense.values[observed], rtol=1e-15,
+    )
+    # the θ of every unobserved context (z = "never" here) is the normalised prior
+    np.testing.assert_allclose(theta.attrs["unobserved"], dense.isel(z=1).values[0, 0])
+    np.testing.assert_allclose(theta.rows.sum(axis=1), 1.0)
