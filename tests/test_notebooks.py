@@ -14,7 +14,12 @@ import pytest
 from nbclient import NotebookClient
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
-EXPECTED = ["01_quickstart", "02_paper_reproduction", "03_bayesian_uncertainty"]
+EXPECTED = [
+    "01_quickstart",
+    "02_paper_reproduction",
+    "03_bayesian_uncertainty",
+    "04_bayesian_selection",
+]
 NOTEBOOKS = [NOTEBOOK_DIR / f"{name}.ipynb" for name in EXPECTED]
 CELL_TIMEOUT = 300  # seconds per cell
 
