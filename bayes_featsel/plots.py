@@ -354,26 +354,46 @@ def plot_fig4(
     return ax
 
 
-def plot_fig5(ds: xr.Dataset, ax: Any = None):
+def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
     """Figure 5: share of runs selecting each feature after each task (a heatmap).
 
     Parameters
     ----------
     ds : xr.Dataset
-        Result of :func:`bayes_featsel.experiments.fig5` (``selected``: run, task, feature).
+        Result of :func:`bayes_featsel.experiments.fig5` (``selected``: [rule,] run, task,
+        feature).
     ax : matplotlib.axes.Axes, optional
         Where to draw.
+    rule : str, optional
+        With a ``rule`` dim, the rule whose selections are drawn (default: the first, the
+        selector's own: the paper's ω = mean); its name goes in the title.  Draw
+        ``rule="bayes"`` on a second axes to compare.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
     import seaborn as sns
 
+    selected = ds["selected"]
+    title = "Features selected during online feature selection"
+    if "rule" in selected.dims:
+        rules = selected["rule"].values.tolist()
+        rule = rules[0] if rule is None else rule
+        if rule not in rules:
+            raise ValueError(f"rule: {rule!r} is not one of the rules {rules}")
+        selected = selected.sel(rule=rule)
+        title = f"Features selected online, rule={rule!r}"
+    elif rule is not None:
+        raise ValueError("rule: this Dataset's selected has no 'rule' dim (one rule only)")
     ax = _axes(ax, (7.5, 3.8))
-    share = ds["selected"].astype(float).mean("run").transpose("feature", "task")
+    share = selected.astype(float).mean("run").transpose("feature", "task")
     sns.heatmap(
         share.to_pandas(), ax=ax, vmin=0, vmax=1, cmap="gray", cbar_kws={"label": "share of runs"}
     )
     ax.set_xlabel("task")
     ax.set_ylabel("feature")
-    ax.set_title("Features selected during online feature selection")
+    ax.set_title(title)
     return ax
 
 

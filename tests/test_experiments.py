@@ -120,7 +120,8 @@ def test_online_layout_and_storage(online_serial):
     assert ds["returns"].dims == ("learner", "run", "task", "phase")
     assert ds["learner"].values.tolist() == ["uniform", "full", "adaptive"]
     assert ds["phase"].values.tolist() == ["start", "end"]
-    assert ds["selected"].dims == ("run", "task", "feature")
+    assert ds["selected"].dims == ("rule", "run", "task", "feature")
+    assert ds["rule"].values.tolist() == ["mean", "bayes"]
     # ∏ K_f over the kept features: 4 terrain values per cell, 3 for Items
     k = np.array([4] * 9 + [3])
     expected = np.where(ds["selected"].values, k, 1).prod(axis=-1)
@@ -132,6 +133,69 @@ def test_online_layout_and_storage(online_serial):
     f4, f5 = paper.fig4(**ONLINE), paper.fig5(**ONLINE)
     xr.testing.assert_identical(f4["returns"], ds["returns"])
     xr.testing.assert_identical(f5["selected"], ds["selected"])
+    xr.testing.assert_identical(f5["heldout_predictive"], ds["heldout_predictive"])
+
+
+def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
+    """The ``bayes`` row is what OnlineFeatureSelector(rule="bayes") selects fed the same
+    tasks' policies; the held-out scores are task_predictive(scheme="heldout") of each final
+    selection on fresh tasks."""
+    from bayes_featsel.multitask import counts_and_states
+    from bayes_featsel.online import OnlineFeatureSelector
+    from bayes_featsel.online_loop import run_online
+
+    ds = online_serial
+    run_seed = spawn_seeds(ONLINE["seed"], ONLINE["runs"])[0]
+    seen = []
+    bayes = OnlineFeatureSelector(rule="bayes")
+    original = OnlineFeatureSelector.partial_fit
+
+    def spy(self, observations, optimal, **kwargs):
+        if self is not bayes:
+            bayes_fit(observations, optimal)
+        return original(self, observations, optimal, **kwargs)
+
+    def bayes_fit(observations, optimal):
+        original(bayes, observations, optimal)
+        seen.append(bayes.support_.copy())
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(OnlineFeatureSelector, "partial_fit", spy)
+        run = run_online(
+            ONLINE["tasks"], seed=run_seed, learners=paper.LEARNERS,
+            episodes=ONLINE["episodes"], task_options=SMALL,
+        )  # fmt: skip
+    order = [list(bfs.FEATURES).index(f) for f in run.selector.history_["feature"].values]
+    got = ds["selected"].sel(rule="bayes").isel(run=0).values[:, order]
+    np.testing.assert_array_equal(got, np.array(seen))
+    paper_rule = ds["selected"].sel(rule="mean").isel(run=0).values[:, order]
+    np.testing.assert_array_equal(paper_rule, run.selector.history_["selected"].values)
+    # the held-out predictive of the final selections, on fresh tasks of a spawned stream
+    rng = np.random.default_rng(np.random.SeedSequence(run_seed).spawn(1)[0])
+    fresh = bfs.sample_tasks(10, rng, **SMALL)
+    _, held = counts_and_states(fresh, list(bfs.FEATURES), task=list(range(10)))
+    for rule in ("mean", "bayes"):
+        kept = [f for f, k in zip(bfs.FEATURES, ds["selected"].sel(rule=rule).isel(
+            run=0, task=-1).values, strict=True) if k]  # fmt: skip
+        expect = bfs.task_predictive(run.selector.task_counts_, kept, scheme="heldout",
+                                     states=held)  # fmt: skip
+        assert float(ds["heldout_predictive"].sel(rule=rule, run=0)) == float(expect["mean"])
+        assert float(ds["heldout_se"].sel(rule=rule, run=0)) == float(expect["se"])
+    assert set(ds["reference_predictive"].dims) == {"run", "feature_set"}
+    k = dict(zip(bfs.FEATURES, [4] * 9 + [3], strict=True))
+    expect = [int(np.prod([k[f] for f in bfs.FEATURE_SETS[s]])) for s in paper.REFERENCE_SETS]
+    assert ds["reference_configurations"].sel(run=0).values.tolist() == expect
+    assert np.isfinite(ds["heldout_predictive"]).all() and (ds["heldout_predictive"] < 0).all()
+
+
+def test_fig5_without_heldout_and_with_the_bayes_rule():
+    ds = paper.online(**{**ONLINE, "runs": 1, "tasks": 2, "heldout": 0,
+                         "selector": {"rule": "bayes"}})  # fmt: skip
+    assert ds["rule"].values.tolist() == ["bayes"]
+    assert "heldout_predictive" not in ds
+    text = summary.render_summary({"fig5": paper.fig5_dataset(ds)})
+    assert "| rule=bayes |" in text and "| rule=mean |" not in text
+    assert "not computed" in text and "minus the paper's rule" not in text
 
 
 def test_plots_render(fig2_serial, online_serial):
@@ -142,7 +206,11 @@ def test_plots_render(fig2_serial, online_serial):
         plots.plot_fig3(fig3, variable="posterior"),
         plots.plot_fig4(online_serial),
         plots.plot_fig5(online_serial),
+        plots.plot_fig5(online_serial, rule="bayes"),
     ]
+    assert "bayes" in axes[-1].get_title()
+    with pytest.raises(ValueError, match="not one of the rules"):
+        plots.plot_fig5(online_serial, rule="evidence")
     for ax in axes:
         assert isinstance(ax, matplotlib.axes.Axes)
         assert ax.has_data()
@@ -226,6 +294,20 @@ def test_summary_judges_claims():
     assert "in 2 of 3 runs" in rows[0][1]
     text = summary.render_summary({"fig5": _fig5(extra)}, settings={"runs": 3}, timings={})
     assert "## Where these results differ from the paper" in text and "**no**" in text
+    assert "## Threshold-free" not in text  # a fig5.nc of an earlier run: one rule
+
+
+def test_summary_has_a_row_per_rule(online_serial):
+    f5 = paper.fig5_dataset(online_serial)
+    rows = summary.claims({"fig5": f5})  # the paper's claims judge the paper's rule
+    assert rows == summary.claims({"fig5": f5.sel(rule="mean")})
+    text = summary.render_summary({"fig5": f5})
+    table = text.split("## Threshold-free selection beside the paper's (Fig. 5)")[1]
+    for row in ("| rule=mean |", "| rule=bayes |", "| phi2 (fixed) |", "| phi4 (fixed) |"):
+        assert row in table
+    mean = float(f5["heldout_predictive"].sel(rule="bayes").mean())
+    assert f"{mean:.3f} ±" in table
+    assert "`bayes` minus the paper's rule" in table
 
 
 def test_sensitivity_table():
@@ -239,6 +321,16 @@ def test_sensitivity_table():
     )
     text = render_sensitivity(ds)
     assert text.count("\n| small") == 2
+    assert "exactly N/S/E/W, rule=bayes" in text and "posterior" not in text
+    # selected_bayes is rule="bayes" on each run's per-task counts
+    from bayes_featsel.online_loop import run_online
+
+    run = run_online(2, seed=spawn_seeds(0, 2)[1], learners="uniform", episodes=1,
+                     task_options=SMALL)  # fmt: skip
+    kept = bfs.select_features(run.selector.task_counts_, rule="bayes")
+    np.testing.assert_array_equal(
+        ds["selected_bayes"].sel(config="small", seed=1).values, np.isin(bfs.FEATURES, kept)
+    )
 
 
 def _fig3(delta: dict[str, float]) -> xr.Dataset:

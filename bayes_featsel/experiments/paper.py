@@ -22,14 +22,16 @@ from bayes_featsel._checks import check_choice, check_int
 from bayes_featsel.counts import keep
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task, sample_tasks
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
-from bayes_featsel.multitask import POLICIES, policy_counts, task_prior
+from bayes_featsel.multitask import POLICIES, counts_and_states, policy_counts, task_prior
 from bayes_featsel.online_loop import LEARNERS
+from bayes_featsel.predictive import task_predictive
 from bayes_featsel.rl import q_learning
-from bayes_featsel.selection import apply_rule, feature_importance
+from bayes_featsel.selection import apply_rule, feature_importance, select_features
 
 __all__ = [
     "LEARNERS",
     "PRIORS",
+    "REFERENCE_SETS",
     "SCALES",
     "fig2",
     "fig3",
@@ -41,6 +43,10 @@ __all__ = [
 
 #: The priors of Figure 2: none (plain ε-greedy) and the four feature sets.
 PRIORS: tuple[str, ...] = ("uniform", "phi1", "phi2", "phi3", "phi4")
+
+#: Fixed feature sets whose held-out-task predictive :func:`online` reports beside the
+#: selections' (the paper's φ2 = N/S/E/W, φ3, and φ4 = all ten).
+REFERENCE_SETS: tuple[str, ...] = ("phi2", "phi3", "phi4")
 
 #: Sizes of each scale; the paper's are 10 runs, 80 training policies, 30 tasks.
 SCALES: dict[str, dict[str, int]] = {
@@ -252,23 +258,94 @@ def _online_run(
     selector: Mapping[str, Any],
     policy: str,
     states: str,
+    heldout: int,
 ) -> xr.Dataset:
     from bayes_featsel.online import OnlineFeatureSelector
     from bayes_featsel.online_loop import run_online
 
+    rule, prior = selector.get("rule", "mean"), selector.get("prior")
+    rules = [str(rule)] + ([] if rule == "bayes" else ["bayes"])
+    bayes: list[np.ndarray] = []
+
+    def select_bayes(run: Any) -> None:
+        # what OnlineFeatureSelector(rule="bayes") fed the same tasks selects: the rule on
+        # the same per-task counts (tests/test_online.py checks the two agree)
+        kept = select_features(run.selector.task_counts_, rule="bayes", prior=prior)
+        bayes.append(np.isin(run.selector.history_["feature"].values, kept))
+
     run = run_online(
         tasks, seed=seed, selector=OnlineFeatureSelector(**selector), learners=LEARNERS,
         policy=policy, states=states, episodes=episodes, task_options=task_options,
-        learning_options=q_options,
+        learning_options=q_options, callback=None if rule == "bayes" else select_bayes,
     )  # fmt: skip
     history = run.selector.history_
-    return xr.Dataset(
+    chosen = [history["selected"]]
+    if rule != "bayes":
+        chosen.append(history["selected"].copy(data=np.array(bayes)))
+    selected = xr.concat(chosen, dim="rule").assign_coords(rule=rules)
+    selected = selected.sel(feature=list(FEATURES)).drop_attrs()
+    counts = run.selector.counts_
+    sizes = np.array([counts.sizes[f] for f in FEATURES], dtype=np.int64)
+    configurations = xr.DataArray(
+        np.where(selected.values, sizes, 1).prod(axis=-1), dims=("rule", "task"),
+        coords={"rule": rules, "task": history["task"].values},
+    )  # fmt: skip
+    out = xr.Dataset(
         {
             "returns": run.results["returns"].reset_coords(drop=True),
-            "selected": history["selected"].sel(feature=list(FEATURES)),
-            "n_configurations": history["n_configurations"],
+            "selected": selected,
+            "n_configurations": configurations,
         }
-    ).drop_attrs()
+    )
+    if heldout:
+        out = out.merge(_heldout(run, selected, seed, heldout, task_options, states, prior))
+    return out.drop_attrs()
+
+
+def _heldout(
+    run: Any,
+    selected: xr.DataArray,
+    seed: int,
+    n: int,
+    task_options: Mapping[str, Any],
+    states: str,
+    prior: Any,
+) -> xr.Dataset:
+    """The held-out-task predictive of each rule's final selection and of the fixed sets.
+
+    ``n`` fresh tasks from a stream of the run's seed that the run never draws from (a
+    spawned child), scored with the run's prior from all its tasks' counts
+    (``task_predictive(scheme="heldout")``, exact with ties: the tasks' states are given).
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+    fresh = sample_tasks(n, rng, **dict(task_options))
+    features = run.selector.history_["feature"].values.tolist()
+    _, held = counts_and_states(fresh, features, states=states, task=list(range(n)))
+    counts = run.selector.task_counts_
+    final = selected.isel(task=-1)
+
+    def score(kept: list) -> tuple[float, float]:
+        out = task_predictive(counts, kept, prior=prior, scheme="heldout", states=held)
+        return float(out["mean"]), float(out["se"])
+
+    by_rule = [score([f for f in FEATURES if bool(final.sel(rule=r, feature=f))])
+               for r in final["rule"].values]  # fmt: skip
+    by_set = [score(FEATURE_SETS[name]) for name in REFERENCE_SETS]
+    sizes = {f: run.selector.counts_.sizes[f] for f in FEATURES}
+    return xr.Dataset(
+        {
+            "heldout_predictive": ("rule", [m for m, _ in by_rule]),
+            "heldout_se": ("rule", [e for _, e in by_rule]),
+            "reference_predictive": ("feature_set", [m for m, _ in by_set]),
+            "reference_se": ("feature_set", [e for _, e in by_set]),
+            "reference_configurations": (
+                "feature_set",
+                np.array([np.prod([sizes[f] for f in FEATURE_SETS[k]]) for k in REFERENCE_SETS],
+                         dtype=np.int64),
+            ),  # fmt: skip
+        },
+        coords={"rule": final["rule"].values, "feature_set": list(REFERENCE_SETS)},
+    )
 
 
 def online(
@@ -282,6 +359,7 @@ def online(
     selector: Mapping[str, Any] | None = None,
     policy: str = "optimal",
     states: str = "all",
+    heldout: int = 10,
     executor: Executor | None = None,
 ) -> xr.Dataset:
     """Figures 4 and 5: online feature selection (Algorithm 3) over successive tasks.
@@ -292,6 +370,16 @@ def online(
     earlier tasks (``full``), and ε-QPAP with the online-selected, marginalised prior θ^{t-1}
     (``adaptive``).  Then the task's policy is counted into θ_full (Algorithm 3, line 6) and
     the features re-selected (line 7).
+
+    Beside the selector's rule (the paper's ω = mean by default), each run records what
+    ``rule="bayes"`` selects after each task from the same tasks' per-task counts (the
+    threshold-free search on the task-level predictive, the state-level evidence after
+    task 1): exactly what an ``OnlineFeatureSelector(rule="bayes")`` fed the same policies
+    selects.  The learners' priors come from the selector's rule only.  At the end, each
+    rule's final selection, and the fixed sets of :data:`REFERENCE_SETS`, are scored by
+    their held-out-task predictive: the mean log probability that an action drawn from the
+    prior of all the run's tasks (α⁰ = the selector's ``prior``, default 0.5) is optimal
+    in ``heldout`` fresh tasks.
 
     Parameters
     ----------
@@ -310,6 +398,8 @@ def online(
         the adaptive learner's greedy policy at the states whose Q-values it updated.
     states : {"all", "visited"}
         Which states are counted.
+    heldout : int, default 10
+        Fresh tasks per run on which the final selections are scored (0: none).
     executor : Executor, optional
         Where the runs go (default: serially here).
 
@@ -317,27 +407,46 @@ def online(
     -------
     xr.Dataset
         ``returns`` (``learner``, ``run``, ``task``, ``phase``) with phase ``start`` (first
-        episode) and ``end`` (last episode); ``selected`` (``run``, ``task``, ``feature``)
-        after each task; ``n_configurations`` (``run``, ``task``): ∏K_f of the kept features.
+        episode) and ``end`` (last episode); ``selected`` (``rule``, ``run``, ``task``,
+        ``feature``) after each task, ``rule`` the selector's rule (``"mean"``) and
+        ``"bayes"``; ``n_configurations`` (``rule``, ``run``, ``task``): ∏K_f of the kept
+        features.  With ``heldout``: ``heldout_predictive`` and ``heldout_se`` (``rule``,
+        ``run``; nats): the mean over the fresh tasks of each final selection's held-out
+        log predictive, and its standard error over them; ``reference_predictive``,
+        ``reference_se`` and ``reference_configurations`` (``feature_set``, ``run``) for the
+        fixed sets.
     """
     check_choice(policy, "policy", POLICIES)
     runs = check_int(runs, "runs", 1)
     tasks = check_int(tasks, "tasks", 1)
     episodes = check_int(episodes, "episodes", 1)
+    heldout = check_int(heldout, "heldout", 0)
     task_options = dict(task_options or {})
     q_options = dict(q_options or {})
     selector = dict(selector or {})
     jobs = [
         {"seed": s, "tasks": tasks, "episodes": episodes, "task_options": task_options,
-         "q_options": q_options, "selector": selector, "policy": policy, "states": states}
+         "q_options": q_options, "selector": selector, "policy": policy, "states": states,
+         "heldout": heldout}
         for s in spawn_seeds(seed, runs)
     ]  # fmt: skip
     results = (executor or _serial()).map(_online_run, jobs, desc="online runs")
     ds = _concat_runs(results)
     ds["returns"] = ds["returns"].transpose("learner", "run", "task", "phase")
-    ds["selected"] = ds["selected"].transpose("run", "task", "feature")
-    ds["n_configurations"] = ds["n_configurations"].transpose("run", "task")
+    ds["selected"] = ds["selected"].transpose("rule", "run", "task", "feature")
+    ds["n_configurations"] = ds["n_configurations"].transpose("rule", "run", "task")
     ds["returns"].attrs = {"long_name": "undiscounted return", "episodes_per_task": episodes}
+    ds["selected"].attrs = {
+        "description": "feature kept after each task: by the selector's rule (the paper's "
+        "omega = mean by default), and by rule='bayes' on the same per-task counts"
+    }
+    if heldout:
+        for name in ("heldout_predictive", "heldout_se", "reference_predictive", "reference_se"):
+            ds[name].attrs = {"units": "nats", "heldout_tasks": heldout}
+        ds["heldout_predictive"].attrs["description"] = (
+            "mean over fresh tasks of the log probability that an action drawn from the "
+            "prior of all the run's tasks over the final selection is optimal"
+        )
     ds.attrs = {
         "seed": -1 if seed is None else seed,
         "episodes_per_task": episodes,
@@ -359,9 +468,24 @@ def fig4(**kwargs: Any) -> xr.Dataset:
     return out
 
 
-def fig5(**kwargs: Any) -> xr.Dataset:
-    """Figure 5: features selected after each task; see :func:`online`."""
-    ds = online(**kwargs)
-    out = ds[["selected", "n_configurations"]]
+#: The variables of Figure 5's Dataset (those that :func:`online` computed).
+FIG5_VARIABLES: tuple[str, ...] = (
+    "selected", "n_configurations", "heldout_predictive", "heldout_se",
+    "reference_predictive", "reference_se", "reference_configurations",
+)  # fmt: skip
+
+
+def fig5_dataset(ds: xr.Dataset) -> xr.Dataset:
+    """Figure 5's part of :func:`online`'s result: selections, configurations, held-out scores."""
+    out = ds[[v for v in FIG5_VARIABLES if v in ds]]
     out.attrs = dict(ds.attrs, figure="fig5")
     return out
+
+
+def fig5(**kwargs: Any) -> xr.Dataset:
+    """Figure 5: features selected after each task, by the paper's rule and by ``"bayes"``.
+
+    See :func:`online`: ``selected`` and ``n_configurations`` over (``rule``, ``run``,
+    ``task``), and the held-out-task predictive of each final selection.
+    """
+    return fig5_dataset(online(**kwargs))

@@ -61,6 +61,13 @@ def _save_png(key: str, ds: xr.Dataset, path: Path, band: str) -> None:
         fig, axes = plt.subplots(1, 2, figsize=(15, 4.5), layout="constrained")
         plots.plot_fig3(ds, axes[0])
         plots.plot_fig3(ds, axes[1], variable="posterior")
+    elif key == "fig5" and "rule" in ds["selected"].dims:  # the paper's rule and "bayes"
+        rules = ds["rule"].values.tolist()
+        fig, axes = plt.subplots(
+            1, len(rules), figsize=(7.5 * len(rules), 4.5), layout="constrained", squeeze=False
+        )
+        for ax, rule in zip(axes[0], rules, strict=True):
+            plots.plot_fig5(ds, ax, rule=rule)
     else:
         fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
         options = {"band": band} if key in BANDED else {}
@@ -169,9 +176,7 @@ def reproduce(
         if what in ("fig4", "all"):
             results["fig4"] = both[["returns"]].assign_attrs(both.attrs, figure="fig4")
         if what in ("fig5", "all"):
-            results["fig5"] = both[["selected", "n_configurations"]].assign_attrs(
-                both.attrs, figure="fig5"
-            )
+            results["fig5"] = paper.fig5_dataset(both)
     for key, ds in results.items():
         origin = {"command": f"reproduce {what}", "scale": scale, "seed": seed}
         origin |= {k: v for k, v in settings.items() if _used(k, key)}

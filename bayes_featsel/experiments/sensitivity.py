@@ -53,12 +53,13 @@ def _selection_run(
     )
     sel = run.selector
     last = sel.history_.isel(task=-1)
-    bayes = select_features(sel.counts_, rule="mean", method="posterior")
+    # the threshold-free rule on the run's per-task counts: the task-level predictive
+    bayes = select_features(sel.task_counts_, rule="bayes")
     return {
         "delta": last["delta"].sel(feature=list(FEATURES)).values,
         "omega": float(last["omega"]),
         "selected": last["selected"].sel(feature=list(FEATURES)).values,
-        "selected_posterior": np.isin(FEATURES, bayes),
+        "selected_bayes": np.isin(FEATURES, bayes),
     }
 
 
@@ -88,8 +89,9 @@ def sensitivity(
     -------
     xr.Dataset
         ``delta`` and ``selected`` (``config``, ``seed``, ``feature``) after the last task,
-        ``omega`` (``config``, ``seed``), and ``selected_posterior``: the same ω = mean rule
-        on the per-context posterior mean of Δ_f (α⁰ = 0.5).
+        ``omega`` (``config``, ``seed``), and ``selected_bayes``: ``rule="bayes"`` on the
+        run's per-task counts (the threshold-free backward search on the leave-one-task-out
+        predictive, α⁰ = 0.5), the same tasks as the paper's rule saw.
     """
     configs = dict(CONFIGS if configs is None else configs)
     if not configs:
@@ -106,13 +108,13 @@ def sensitivity(
     shape = (len(configs), seeds)
     delta = np.array([r["delta"] for r in res]).reshape(*shape, len(FEATURES))
     selected = np.array([r["selected"] for r in res]).reshape(*shape, len(FEATURES))
-    posterior = np.array([r["selected_posterior"] for r in res]).reshape(*shape, len(FEATURES))
+    bayes = np.array([r["selected_bayes"] for r in res]).reshape(*shape, len(FEATURES))
     omega = np.array([r["omega"] for r in res]).reshape(shape)
     ds = xr.Dataset(
         {
             "delta": (("config", "seed", "feature"), delta),
             "selected": (("config", "seed", "feature"), selected),
-            "selected_posterior": (("config", "seed", "feature"), posterior),
+            "selected_bayes": (("config", "seed", "feature"), bayes),
             "omega": (("config", "seed"), omega),
         },
         coords={"config": list(configs), "seed": np.arange(seeds), "feature": list(FEATURES)},
@@ -131,17 +133,21 @@ def render_sensitivity(ds: xr.Dataset) -> str:
         "",
         f"Algorithm 3 with the paper's ω = mean plug-in Δ_f, counting each task's optimal "
         f"policy, after {ds.attrs['tasks']} tasks; {n} seeds per row (the same seeds in every "
-        "row). Δ/ω is the mean over seeds of a feature's Δ_f divided by the threshold ω.",
+        "row). Δ/ω is the mean over seeds of a feature's Δ_f divided by the threshold ω. "
+        "The rule=bayes columns are the threshold-free selection on the same runs' per-task "
+        "counts (a backward search on the leave-one-task-out predictive, α⁰ = 0.5).",
         "",
         "| configuration | exactly N/S/E/W selected | top four Δ_f = N/S/E/W | mean # selected "
-        "| PosMM Δ/ω | Items Δ/ω | max diagonal Δ/ω | exactly N/S/E/W, posterior Δ_f |",
-        "|---|---|---|---|---|---|---|---|",
+        "| PosMM Δ/ω | Items Δ/ω | max diagonal Δ/ω | exactly N/S/E/W, rule=bayes "
+        "| mean # selected, rule=bayes |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for cfg in ds["config"].values:
         sub = ds.sel(config=cfg)
         sel = sub["selected"].values
         exact = int((sel == nsew).all(axis=1).sum())
-        exact_post = int((sub["selected_posterior"].values == nsew).all(axis=1).sum())
+        bayes = sub["selected_bayes"].values
+        exact_bayes = int((bayes == nsew).all(axis=1).sum())
         top4 = 0
         for d in sub["delta"].values:
             top4 += set(np.argsort(-d)[:4]) == set(np.flatnonzero(nsew))
@@ -152,6 +158,6 @@ def render_sensitivity(ds: xr.Dataset) -> str:
         lines.append(
             f"| {cfg} | {exact}/{n} | {top4}/{n} | {sel.sum(axis=1).mean():.1f} | "
             f"{float(ratio.sel(feature='PosMM')):.2f} | {float(ratio.sel(feature='Items')):.2f}"
-            f" | {float(diag):.2f} | {exact_post}/{n} |"
+            f" | {float(diag):.2f} | {exact_bayes}/{n} | {bayes.sum(axis=1).mean():.1f} |"
         )
     return "\n".join(lines) + "\n"

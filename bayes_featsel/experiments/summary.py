@@ -9,7 +9,7 @@ import xarray as xr
 
 from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES
 
-__all__ = ["claims", "render_summary"]
+__all__ = ["claims", "render_summary", "rule_lines"]
 
 NSEW = FEATURE_SETS["phi2"]
 FULL_CONFIGURATIONS = 4**9 * 3
@@ -105,7 +105,15 @@ def _fig4_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
     ]  # fmt: skip
 
 
+def _paper_rule(ds: xr.Dataset) -> xr.Dataset:
+    """Fig. 5 under the selector's own rule (the paper's): the first of a ``rule`` dim."""
+    if "rule" in ds["selected"].dims:
+        return ds.isel(rule=0)
+    return ds  # a fig5.nc of an earlier run: one rule
+
+
 def _fig5_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+    ds = _paper_rule(ds)
     final = ds["selected"].isel(task=-1)
     exact = final.sel(feature=list(FEATURES)).values == np.isin(FEATURES, NSEW)
     n_exact = int(exact.all(axis=1).sum())
@@ -122,6 +130,77 @@ def _fig5_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
          f"({np.median(conf) / FULL_CONFIGURATIONS:.3%}), range {int(conf.min()):,}–"
          f"{int(conf.max()):,}", bool(np.all(conf == 256))),
     ]  # fmt: skip
+
+
+def _mean_se(values: np.ndarray) -> str:
+    values = np.asarray(values, dtype=np.float64)
+    se = values.std(ddof=1) / np.sqrt(values.size) if values.size > 1 else np.nan
+    return f"{values.mean():.3f} ± {se:.3f}" if np.isfinite(se) else f"{values.mean():.3f}"
+
+
+def _nsew_exact(selected: xr.DataArray) -> int:
+    final = selected.isel(task=-1).sel(feature=list(FEATURES)).values
+    return int((final == np.isin(FEATURES, NSEW)).all(axis=-1).sum())
+
+
+def rule_lines(ds: xr.Dataset) -> list[str]:
+    """summary.md's table of Fig. 5's selections, one row per rule and per fixed set.
+
+    Each row: how often the final selection is exactly N/S/E/W, the features selected in at
+    least half of the runs, the median number of configurations ∏K_f, and the held-out-task
+    predictive (mean ± standard error over runs, nats).  Empty for a ``fig5.nc`` of an
+    earlier run, which has one rule and no held-out scores.
+    """
+    if "rule" not in ds["selected"].dims:
+        return []
+    runs = ds.sizes["run"]
+    held = "heldout_predictive" in ds
+    n_held = ds["heldout_predictive"].attrs.get("heldout_tasks", "?") if held else 0
+    lines = [
+        "",
+        "## Threshold-free selection beside the paper's (Fig. 5)",
+        "",
+        f"After task {int(ds['task'][-1])}, over {runs} runs. `bayes` is `rule=\"bayes\"` on "
+        "the same runs' per-task counts (a backward search on the leave-one-task-out "
+        "predictive; the learners' priors come from the paper's rule). The held-out "
+        f"predictive is the mean log probability (nats) over {n_held} fresh tasks per run that "
+        "an action drawn from the prior of all the run's tasks over that feature set is "
+        "optimal: higher is better (mean ± se over runs).",
+        "",
+        "| selection | exactly N/S/E/W | selected in ≥ half the runs | configurations (median) "
+        "| held-out predictive |",
+        "|---|---|---|---|---|",
+    ]
+    for rule in ds["rule"].values.tolist():
+        sub = ds.sel(rule=rule)
+        share = sub["selected"].isel(task=-1).astype(float).mean("run")
+        common = [f for f in FEATURES if float(share.sel(feature=f)) >= 0.5]
+        conf = int(np.median(sub["n_configurations"].isel(task=-1)))
+        score = _mean_se(sub["heldout_predictive"].values) if held else "not computed"
+        lines.append(
+            f"| rule={rule} | {_nsew_exact(sub['selected'])}/{runs} | {', '.join(common) or '—'} "
+            f"| {conf:,} | {score} |"
+        )
+    if "reference_predictive" in ds:
+        for name in ds["feature_set"].values.tolist():
+            sub = ds.sel(feature_set=name)
+            conf = int(np.median(sub["reference_configurations"]))
+            lines.append(
+                f"| {name} (fixed) | — | {', '.join(FEATURE_SETS[name])} | {conf:,} | "
+                f"{_mean_se(sub['reference_predictive'].values)} |"
+            )
+    if held and {"mean", "bayes"} <= set(ds["rule"].values.tolist()):
+        diff = ds["heldout_predictive"].sel(rule="bayes") - ds["heldout_predictive"].sel(
+            rule="mean"
+        )
+        better = int((diff >= 0).sum())
+        lines += [
+            "",
+            f"`bayes` minus the paper's rule, held-out predictive per run: "
+            f"{_mean_se(diff.values)} nats; `bayes` at least as good in {better} of {runs} "
+            "runs.",
+        ]
+    return lines
 
 
 def claims(results: Mapping[str, xr.Dataset]) -> list[tuple[str, str, bool]]:
@@ -228,6 +307,8 @@ def render_summary(
             ]
     else:
         lines.append("None: every claim checked holds.")
+    if "fig5" in results:
+        lines += rule_lines(results["fig5"])
     lines += _band_lines(results)
     lines += ["", "## What was counted", ""]
     for key, ds in results.items():
