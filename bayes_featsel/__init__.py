@@ -8,6 +8,7 @@ Learning"), with Bayesian uncertainty.  ``import bayes_featsel as bfs``.
 from __future__ import annotations
 
 from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
+from bayes_featsel.collect import collect_counts
 from bayes_featsel.counts import (
     action_prior,
     count_actions,
@@ -78,6 +79,7 @@ __all__ = [
     "SolvedTask",
     "SparseCounts",
     "action_prior",
+    "collect_counts",
     "conditional_entropy",
     "count_actions",
     "empty_counts",
