@@ -360,14 +360,14 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
     Parameters
     ----------
     ds : xr.Dataset
-        Result of :func:`bayes_featsel.experiments.fig5` (``selected``: [rule,] run, task,
-        feature).
+        Result of :func:`bayes_featsel.experiments.fig5` (``selected``: run, task, feature;
+        optionally ``selected_bayes``, the same for ``rule="bayes"``).
     ax : matplotlib.axes.Axes, optional
         Where to draw.
     rule : str, optional
-        With a ``rule`` dim, the rule whose selections are drawn (default: the first, the
-        selector's own: the paper's ω = mean); its name goes in the title.  Draw
-        ``rule="bayes"`` on a second axes to compare.
+        ``"bayes"`` draws ``selected_bayes`` (the threshold-free rule on the same runs'
+        per-task counts); None (default) draws ``selected``, the selector's own rule (the
+        paper's ω = mean).  Draw both on two axes to compare; the title names the rule.
 
     Returns
     -------
@@ -375,17 +375,14 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
     """
     import seaborn as sns
 
-    selected = ds["selected"]
-    title = "Features selected during online feature selection"
-    if "rule" in selected.dims:
-        rules = selected["rule"].values.tolist()
-        rule = rules[0] if rule is None else rule
-        if rule not in rules:
-            raise ValueError(f"rule: {rule!r} is not one of the rules {rules}")
-        selected = selected.sel(rule=rule)
-        title = f"Features selected online, rule={rule!r}"
-    elif rule is not None:
-        raise ValueError("rule: this Dataset's selected has no 'rule' dim (one rule only)")
+    own = _fig5_rule(ds)
+    if rule is None or rule == own:
+        selected, rule = ds["selected"], own
+    elif rule == "bayes" and "selected_bayes" in ds:
+        selected = ds["selected_bayes"]
+    else:
+        rules = [own] + (["bayes"] if "selected_bayes" in ds else [])
+        raise ValueError(f"rule: {rule!r} is not one of the rules drawn here, {rules}")
     ax = _axes(ax, (7.5, 3.8))
     share = selected.astype(float).mean("run").transpose("feature", "task")
     sns.heatmap(
@@ -393,8 +390,15 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
     )
     ax.set_xlabel("task")
     ax.set_ylabel("feature")
-    ax.set_title(title)
+    title = "Features selected during online feature selection"
+    ax.set_title(title if rule is None else f"{title}, rule={rule!r}")
     return ax
+
+
+def _fig5_rule(ds: xr.Dataset) -> str | None:
+    """The rule of Fig. 5's ``selected`` (``attrs["rule"]``; None for older files)."""
+    rule = ds.attrs.get("rule")
+    return None if rule is None else str(rule)
 
 
 def feature_palette(features: Iterable[str] | None = None) -> dict[str, tuple]:

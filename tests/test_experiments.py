@@ -120,12 +120,14 @@ def test_online_layout_and_storage(online_serial):
     assert ds["returns"].dims == ("learner", "run", "task", "phase")
     assert ds["learner"].values.tolist() == ["uniform", "full", "adaptive"]
     assert ds["phase"].values.tolist() == ["start", "end"]
-    assert ds["selected"].dims == ("rule", "run", "task", "feature")
-    assert ds["rule"].values.tolist() == ["mean", "bayes"]
+    assert ds["selected"].dims == ds["selected_bayes"].dims == ("run", "task", "feature")
+    assert ds["rule"].values.tolist() == ["mean", "bayes"] and ds.attrs["rule"] == "mean"
     # ∏ K_f over the kept features: 4 terrain values per cell, 3 for Items
     k = np.array([4] * 9 + [3])
     expected = np.where(ds["selected"].values, k, 1).prod(axis=-1)
     np.testing.assert_array_equal(ds["n_configurations"].values, expected)
+    expected = np.where(ds["selected_bayes"].values, k, 1).prod(axis=-1)
+    np.testing.assert_array_equal(ds["n_configurations_bayes"].values, expected)
     # before any task every learner explores uniformly with the same seed: same first task
     first = ds["returns"].sel(task=1)
     for m in ("full", "adaptive"):
@@ -166,17 +168,17 @@ def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
             episodes=ONLINE["episodes"], task_options=SMALL,
         )  # fmt: skip
     order = [list(bfs.FEATURES).index(f) for f in run.selector.history_["feature"].values]
-    got = ds["selected"].sel(rule="bayes").isel(run=0).values[:, order]
+    got = ds["selected_bayes"].isel(run=0).values[:, order]
     np.testing.assert_array_equal(got, np.array(seen))
-    paper_rule = ds["selected"].sel(rule="mean").isel(run=0).values[:, order]
+    paper_rule = ds["selected"].isel(run=0).values[:, order]
     np.testing.assert_array_equal(paper_rule, run.selector.history_["selected"].values)
     # the held-out predictive of the final selections, on fresh tasks of a spawned stream
     rng = np.random.default_rng(np.random.SeedSequence(run_seed).spawn(1)[0])
     fresh = bfs.sample_tasks(10, rng, **SMALL)
     _, held = counts_and_states(fresh, list(bfs.FEATURES), task=list(range(10)))
-    for rule in ("mean", "bayes"):
-        kept = [f for f, k in zip(bfs.FEATURES, ds["selected"].sel(rule=rule).isel(
-            run=0, task=-1).values, strict=True) if k]  # fmt: skip
+    for rule, name in (("mean", "selected"), ("bayes", "selected_bayes")):
+        final = ds[name].isel(run=0, task=-1).values
+        kept = [f for f, k in zip(bfs.FEATURES, final, strict=True) if k]
         expect = bfs.task_predictive(run.selector.task_counts_, kept, scheme="heldout",
                                      states=held)  # fmt: skip
         assert float(ds["heldout_predictive"].sel(rule=rule, run=0)) == float(expect["mean"])
@@ -191,11 +193,16 @@ def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
 def test_fig5_without_heldout_and_with_the_bayes_rule():
     ds = paper.online(**{**ONLINE, "runs": 1, "tasks": 2, "heldout": 0,
                          "selector": {"rule": "bayes"}})  # fmt: skip
-    assert ds["rule"].values.tolist() == ["bayes"]
+    assert ds.attrs["rule"] == "bayes" and "selected_bayes" not in ds
     assert "heldout_predictive" not in ds
     text = summary.render_summary({"fig5": paper.fig5_dataset(ds)})
-    assert "| rule=bayes |" in text and "| rule=mean |" not in text
+    assert "## Threshold-free" not in text  # one rule, no held-out scores: no table
+    ds = paper.online(**{**ONLINE, "runs": 1, "tasks": 2, "heldout": 0})
+    text = summary.render_summary({"fig5": paper.fig5_dataset(ds)})
+    assert "| rule=bayes |" in text and "| rule=mean |" in text
     assert "not computed" in text and "minus the paper's rule" not in text
+    assert "rule='bayes'" in plots.plot_fig5(ds, rule="bayes").get_title()
+    plt.close("all")
 
 
 def test_plots_render(fig2_serial, online_serial):
@@ -209,7 +216,7 @@ def test_plots_render(fig2_serial, online_serial):
         plots.plot_fig5(online_serial, rule="bayes"),
     ]
     assert "bayes" in axes[-1].get_title()
-    with pytest.raises(ValueError, match="not one of the rules"):
+    with pytest.raises(ValueError, match="not one of the rules drawn here"):
         plots.plot_fig5(online_serial, rule="evidence")
     for ax in axes:
         assert isinstance(ax, matplotlib.axes.Axes)
@@ -300,7 +307,7 @@ def test_summary_judges_claims():
 def test_summary_has_a_row_per_rule(online_serial):
     f5 = paper.fig5_dataset(online_serial)
     rows = summary.claims({"fig5": f5})  # the paper's claims judge the paper's rule
-    assert rows == summary.claims({"fig5": f5.sel(rule="mean")})
+    assert rows == summary.claims({"fig5": f5[["selected", "n_configurations"]]})
     text = summary.render_summary({"fig5": f5})
     table = text.split("## Threshold-free selection beside the paper's (Fig. 5)")[1]
     for row in ("| rule=mean |", "| rule=bayes |", "| phi2 (fixed) |", "| phi4 (fixed) |"):

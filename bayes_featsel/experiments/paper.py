@@ -279,32 +279,37 @@ def _online_run(
         learning_options=q_options, callback=None if rule == "bayes" else select_bayes,
     )  # fmt: skip
     history = run.selector.history_
-    chosen = [history["selected"]]
-    if rule != "bayes":
-        chosen.append(history["selected"].copy(data=np.array(bayes)))
-    selected = xr.concat(chosen, dim="rule").assign_coords(rule=rules)
-    selected = selected.sel(feature=list(FEATURES)).drop_attrs()
     counts = run.selector.counts_
     sizes = np.array([counts.sizes[f] for f in FEATURES], dtype=np.int64)
-    configurations = xr.DataArray(
-        np.where(selected.values, sizes, 1).prod(axis=-1), dims=("rule", "task"),
-        coords={"rule": rules, "task": history["task"].values},
-    )  # fmt: skip
     out = xr.Dataset(
         {
             "returns": run.results["returns"].reset_coords(drop=True),
-            "selected": selected,
-            "n_configurations": configurations,
+            "selected": history["selected"].sel(feature=list(FEATURES)),
+            "n_configurations": history["n_configurations"],
         }
     )
+    if rule != "bayes":
+        per_task = np.array(bayes)[:, _feature_order(history)]
+        out["selected_bayes"] = out["selected"].copy(data=per_task)
+        out["n_configurations_bayes"] = out["n_configurations"].copy(
+            data=np.where(out["selected_bayes"].values, sizes, 1).prod(axis=-1)
+        )
     if heldout:
-        out = out.merge(_heldout(run, selected, seed, heldout, task_options, states, prior))
+        chosen = [out["selected"]] + ([out["selected_bayes"]] if rule != "bayes" else [])
+        final = xr.concat(chosen, dim="rule").isel(task=-1).assign_coords(rule=rules)
+        out = out.merge(_heldout(run, final, seed, heldout, task_options, states, prior))
     return out.drop_attrs()
+
+
+def _feature_order(history: xr.Dataset) -> list[int]:
+    """Positions of :data:`FEATURES` among a history's features."""
+    names = history["feature"].values.tolist()
+    return [names.index(f) for f in FEATURES]
 
 
 def _heldout(
     run: Any,
-    selected: xr.DataArray,
+    final: xr.DataArray,
     seed: int,
     n: int,
     task_options: Mapping[str, Any],
@@ -322,7 +327,6 @@ def _heldout(
     features = run.selector.history_["feature"].values.tolist()
     _, held = counts_and_states(fresh, features, states=states, task=list(range(n)))
     counts = run.selector.task_counts_
-    final = selected.isel(task=-1)
 
     def score(kept: list) -> tuple[float, float]:
         out = task_predictive(counts, kept, prior=prior, scheme="heldout", states=held)
@@ -408,13 +412,15 @@ def online(
     xr.Dataset
         ``returns`` (``learner``, ``run``, ``task``, ``phase``) with phase ``start`` (first
         episode) and ``end`` (last episode); ``selected`` (``rule``, ``run``, ``task``,
-        ``feature``) after each task, ``rule`` the selector's rule (``"mean"``) and
-        ``"bayes"``; ``n_configurations`` (``rule``, ``run``, ``task``): ∏K_f of the kept
-        features.  With ``heldout``: ``heldout_predictive`` and ``heldout_se`` (``rule``,
-        ``run``; nats): the mean over the fresh tasks of each final selection's held-out
-        log predictive, and its standard error over them; ``reference_predictive``,
-        ``reference_se`` and ``reference_configurations`` (``feature_set``, ``run``) for the
-        fixed sets.
+        ``feature``) after each task by the selector's rule; ``n_configurations`` (``run``,
+        ``task``): ∏K_f of the kept features; ``selected_bayes`` and
+        ``n_configurations_bayes``: the same for ``rule="bayes"`` on the same per-task counts
+        (absent when the selector's rule is ``"bayes"``).  With ``heldout``:
+        ``heldout_predictive`` and ``heldout_se`` (``rule``, ``run``; nats; ``rule`` is the
+        selector's rule, then ``"bayes"``): the mean over the fresh tasks of each final
+        selection's held-out log predictive, and its standard error over them;
+        ``reference_predictive``, ``reference_se`` and ``reference_configurations``
+        (``feature_set``, ``run``) for the fixed sets.
     """
     check_choice(policy, "policy", POLICIES)
     runs = check_int(runs, "runs", 1)
@@ -433,13 +439,22 @@ def online(
     results = (executor or _serial()).map(_online_run, jobs, desc="online runs")
     ds = _concat_runs(results)
     ds["returns"] = ds["returns"].transpose("learner", "run", "task", "phase")
-    ds["selected"] = ds["selected"].transpose("rule", "run", "task", "feature")
-    ds["n_configurations"] = ds["n_configurations"].transpose("rule", "run", "task")
+    for name in ("selected", "selected_bayes"):
+        if name in ds:
+            ds[name] = ds[name].transpose("run", "task", "feature")
+    for name in ("n_configurations", "n_configurations_bayes"):
+        if name in ds:
+            ds[name] = ds[name].transpose("run", "task")
     ds["returns"].attrs = {"long_name": "undiscounted return", "episodes_per_task": episodes}
     ds["selected"].attrs = {
-        "description": "feature kept after each task: by the selector's rule (the paper's "
-        "omega = mean by default), and by rule='bayes' on the same per-task counts"
+        "description": "feature kept after each task by the selector's rule (the paper's "
+        "omega = mean by default)"
     }
+    if "selected_bayes" in ds:
+        ds["selected_bayes"].attrs = {
+            "description": "feature kept after each task by rule='bayes' on the same "
+            "per-task counts"
+        }
     if heldout:
         for name in ("heldout_predictive", "heldout_se", "reference_predictive", "reference_se"):
             ds[name].attrs = {"units": "nats", "heldout_tasks": heldout}
@@ -454,6 +469,7 @@ def online(
         else "Q-learned greedy policy at updated states (adaptive learner)",
         "counted_states": states,
         "selector": repr(selector or {"rule": "mean", "method": "plugin"}),
+        "rule": str(selector.get("rule", "mean")),
         "task_options": repr(task_options),
         "q_options": repr(q_options),
     }  # fmt: skip
@@ -470,7 +486,8 @@ def fig4(**kwargs: Any) -> xr.Dataset:
 
 #: The variables of Figure 5's Dataset (those that :func:`online` computed).
 FIG5_VARIABLES: tuple[str, ...] = (
-    "selected", "n_configurations", "heldout_predictive", "heldout_se",
+    "selected", "n_configurations", "selected_bayes", "n_configurations_bayes",
+    "heldout_predictive", "heldout_se",
     "reference_predictive", "reference_se", "reference_configurations",
 )  # fmt: skip
 
@@ -485,7 +502,8 @@ def fig5_dataset(ds: xr.Dataset) -> xr.Dataset:
 def fig5(**kwargs: Any) -> xr.Dataset:
     """Figure 5: features selected after each task, by the paper's rule and by ``"bayes"``.
 
-    See :func:`online`: ``selected`` and ``n_configurations`` over (``rule``, ``run``,
-    ``task``), and the held-out-task predictive of each final selection.
+    See :func:`online`: ``selected`` and ``n_configurations`` over (``run``, ``task``),
+    ``selected_bayes`` and ``n_configurations_bayes`` beside them, and the held-out-task
+    predictive of each final selection.
     """
     return fig5_dataset(online(**kwargs))

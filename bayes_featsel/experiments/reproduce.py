@@ -61,13 +61,10 @@ def _save_png(key: str, ds: xr.Dataset, path: Path, band: str) -> None:
         fig, axes = plt.subplots(1, 2, figsize=(15, 4.5), layout="constrained")
         plots.plot_fig3(ds, axes[0])
         plots.plot_fig3(ds, axes[1], variable="posterior")
-    elif key == "fig5" and "rule" in ds["selected"].dims:  # the paper's rule and "bayes"
-        rules = ds["rule"].values.tolist()
-        fig, axes = plt.subplots(
-            1, len(rules), figsize=(7.5 * len(rules), 4.5), layout="constrained", squeeze=False
-        )
-        for ax, rule in zip(axes[0], rules, strict=True):
-            plots.plot_fig5(ds, ax, rule=rule)
+    elif key == "fig5" and "selected_bayes" in ds:  # the paper's rule and "bayes"
+        fig, axes = plt.subplots(1, 2, figsize=(15, 4.5), layout="constrained")
+        plots.plot_fig5(ds, axes[0])
+        plots.plot_fig5(ds, axes[1], rule="bayes")
     else:
         fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
         options = {"band": band} if key in BANDED else {}

@@ -105,15 +105,7 @@ def _fig4_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
     ]  # fmt: skip
 
 
-def _paper_rule(ds: xr.Dataset) -> xr.Dataset:
-    """Fig. 5 under the selector's own rule (the paper's): the first of a ``rule`` dim."""
-    if "rule" in ds["selected"].dims:
-        return ds.isel(rule=0)
-    return ds  # a fig5.nc of an earlier run: one rule
-
-
 def _fig5_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
-    ds = _paper_rule(ds)
     final = ds["selected"].isel(task=-1)
     exact = final.sel(feature=list(FEATURES)).values == np.isin(FEATURES, NSEW)
     n_exact = int(exact.all(axis=1).sum())
@@ -151,10 +143,14 @@ def rule_lines(ds: xr.Dataset) -> list[str]:
     predictive (mean ± standard error over runs, nats).  Empty for a ``fig5.nc`` of an
     earlier run, which has one rule and no held-out scores.
     """
-    if "rule" not in ds["selected"].dims:
-        return []
-    runs = ds.sizes["run"]
     held = "heldout_predictive" in ds
+    if "selected_bayes" not in ds and not held:
+        return []
+    own = str(ds.attrs.get("rule", "mean"))
+    rows = [(own, ds["selected"], ds["n_configurations"])]
+    if "selected_bayes" in ds:
+        rows.append(("bayes", ds["selected_bayes"], ds["n_configurations_bayes"]))
+    runs = ds.sizes["run"]
     n_held = ds["heldout_predictive"].attrs.get("heldout_tasks", "?") if held else 0
     lines = [
         "",
@@ -171,14 +167,15 @@ def rule_lines(ds: xr.Dataset) -> list[str]:
         "| held-out predictive |",
         "|---|---|---|---|---|",
     ]
-    for rule in ds["rule"].values.tolist():
-        sub = ds.sel(rule=rule)
-        share = sub["selected"].isel(task=-1).astype(float).mean("run")
+    for rule, selected, configurations in rows:
+        share = selected.isel(task=-1).astype(float).mean("run")
         common = [f for f in FEATURES if float(share.sel(feature=f)) >= 0.5]
-        conf = int(np.median(sub["n_configurations"].isel(task=-1)))
-        score = _mean_se(sub["heldout_predictive"].values) if held else "not computed"
+        conf = int(np.median(configurations.isel(task=-1)))
+        score = (
+            _mean_se(ds["heldout_predictive"].sel(rule=rule).values) if held else "not computed"
+        )
         lines.append(
-            f"| rule={rule} | {_nsew_exact(sub['selected'])}/{runs} | {', '.join(common) or '—'} "
+            f"| rule={rule} | {_nsew_exact(selected)}/{runs} | {', '.join(common) or '—'} "
             f"| {conf:,} | {score} |"
         )
     if "reference_predictive" in ds:
