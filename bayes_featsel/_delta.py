@@ -14,7 +14,7 @@ coarse context's cells once and compute its I_c from that one draw.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 
 import numpy as np
 import xarray as xr
@@ -26,9 +26,9 @@ from bayes_featsel._kernels.mutual import (
     new_cache,
     pattern_keys,
 )
-from bayes_featsel.sparse import SparseCounts, _order, pack_codes
+from bayes_featsel.sparse import SparseCounts
 
-__all__ = ["Partition", "delta_draws", "delta_moments", "partitions"]
+__all__ = ["Partition", "Partitions", "delta_draws", "delta_moments", "partitions"]
 
 
 class Partition:
@@ -60,44 +60,51 @@ class Partition:
         return mass / mass.sum()
 
 
-def _groups(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Order that groups equal key rows, and the group bounds."""
-    order = _order(keys)
-    sorted_keys = keys[order]
-    change = np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)
-    starts = np.flatnonzero(np.r_[True, change])
-    return order, np.r_[starts, len(order)]
+class Partitions(Sequence):
+    """One :class:`Partition` per feature, built on access (one at a time in memory).
+
+    Sparse counts group their entries by the packed keys with the feature's bits cleared
+    (:meth:`SparseCounts.leave_out_groups`); dense ones by the flat context index with the
+    feature's digit set to 0, a stable sort that keeps the row-major order within a group.
+    """
+
+    def __init__(
+        self, counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
+    ) -> None:
+        self._counts, self._table, self._features = counts, table, list(features)
+
+    def __len__(self) -> int:
+        return len(self._features)
+
+    def __getitem__(self, j: int) -> Partition:  # type: ignore[override]
+        if not -len(self) <= j < len(self):
+            raise IndexError(j)
+        j %= len(self)
+        counts, table = self._counts, self._table
+        if isinstance(counts, SparseCounts):
+            order, starts = counts.leave_out_groups(self._features[j])
+            return Partition(table.rows[order], starts, counts.cardinalities[j])
+        shape = counts.shape[:-1]
+        stride = int(np.prod(shape[j + 1 :], dtype=np.int64))
+        coarse = table.keys - ((table.keys // stride) % shape[j]) * stride
+        order = np.argsort(coarse, kind="stable")
+        sorted_keys = coarse[order]
+        if len(order):
+            starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
+        else:
+            starts = np.zeros(0, dtype=np.int64)
+        return Partition(table.rows[order], np.r_[starts, len(order)], shape[j])
 
 
 def partitions(
     counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
-) -> list[Partition]:
+) -> Partitions:
     """One :class:`Partition` per feature: the table's rows grouped by their Φ−f context.
 
     ``counts`` and ``table`` are what :func:`bayes_featsel._shared.prepare` returns (``task``
     summed out, ``action`` last); the rows keep their order within a group.
     """
-    if isinstance(counts, SparseCounts):
-        codes = counts.codes()
-        cards = list(counts.cardinalities)
-    else:
-        cards = list(counts.shape[:-1])
-        codes = np.column_stack(np.unravel_index(table.keys, cards)) if cards else np.zeros(
-            (len(table.keys), 0), dtype=np.int64
-        )
-    out = []
-    for j in range(len(features)):
-        others = [i for i in range(len(cards)) if i != j]
-        if others:
-            keys = pack_codes(codes[:, others], [cards[i] for i in others])
-        else:
-            keys = np.zeros((len(codes), 1), dtype=np.uint64)
-        if len(keys):
-            order, starts = _groups(keys)
-        else:
-            order, starts = np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
-        out.append(Partition(table.rows[order], starts, cards[j]))
-    return out
+    return Partitions(counts, table, features)
 
 
 #: Lattice caches of the crossed terms, by (K_f, α⁰ of every action): an entry's parameters
@@ -126,7 +133,7 @@ def _classes(a0: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def delta_moments(
-    parts: list[Partition], a0: np.ndarray, *, variance: bool = True
+    parts: Sequence[Partition], a0: np.ndarray, *, variance: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """E[Δ_f] and Var[Δ_f] (nats, nats²) of every feature under model (b).
 
@@ -168,7 +175,7 @@ def _context_moments(
     return m[inverse], v[inverse]
 
 
-def delta_draws(parts: list[Partition], a0: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+def delta_draws(parts: Sequence[Partition], a0: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """Draws (D, F) of Δ_f (nats) under model (b), one kernel pass over every feature.
 
     Draw d of feature f draws every coarse context's cells once (its K_f values × |A|
@@ -176,6 +183,7 @@ def delta_draws(parts: list[Partition], a0: np.ndarray, seeds: np.ndarray) -> np
     number of threads.
     """
     a0 = np.ascontiguousarray(a0, dtype=np.float64)
+    parts = list(parts)  # every feature's groups at once: the kernel draws them all per draw
     rows = np.concatenate([p.rows for p in parts]) if parts else np.zeros((0, len(a0)))
     offsets = np.cumsum([0] + [len(p.rows) for p in parts])
     starts = np.concatenate(

@@ -15,7 +15,7 @@ takes none, ``"evidence"`` needs α⁰ > 0, any other name gets α⁰ = 0.5 per 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -45,7 +45,7 @@ class Tables:
         The feature dims, in order (one Δ_f each).
     table : tables.Table
         The observed contexts of the full set Φ.
-    coarse : list of tables.Table
+    coarse : Sequence of tables.Table
         The observed contexts of Φ−f, one per feature, in order.
     a0 : np.ndarray or None
         α⁰ per action (None for the plug-in).
@@ -59,7 +59,7 @@ class Tables:
     counts: xr.DataArray | SparseCounts
     features: list[Hashable]
     table: tables.Table
-    coarse: list[tables.Table]
+    coarse: Sequence[tables.Table]
     a0: np.ndarray | None
     shape: tuple[int, ...]
     cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)

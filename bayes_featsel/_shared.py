@@ -8,7 +8,7 @@ result's prior and units in its attrs.
 from __future__ import annotations
 
 import math
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 from typing import Any
 
 import numpy as np
@@ -128,22 +128,48 @@ def prepare(
     return counts, feature_dims(counts), tables.observed(counts.values)
 
 
+class CoarseTables(Sequence):
+    """The observed contexts of Φ−f for each feature f, built one at a time on access.
+
+    A sequence (``len``, indexing, iteration) so that a method that walks the features holds
+    one coarse table at a time: at 26 features and 10⁶ observed contexts the 26 tables
+    together hold over a gigabyte.  Sparse counts group their entries by the packed keys
+    with the feature's bits cleared (:meth:`SparseCounts.leave_out_groups`); dense ones by
+    the flat index with the feature's digit set to 0 (:func:`tables.leave_out`).
+    """
+
+    def __init__(
+        self, counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
+    ) -> None:
+        self._counts, self._table, self._features = counts, table, list(features)
+
+    def __len__(self) -> int:
+        return len(self._features)
+
+    def __getitem__(self, j: int) -> tables.Table:  # type: ignore[override]
+        if not -len(self) <= j < len(self):
+            raise IndexError(j)
+        j %= len(self)
+        counts, table = self._counts, self._table
+        if isinstance(counts, SparseCounts):
+            order, starts = counts.leave_out_groups(self._features[j])
+            rows = (
+                np.add.reduceat(table.rows[order], starts[:-1], axis=0)
+                if len(order)
+                else table.rows[:0]
+            )
+            k = counts.cardinalities[j]
+            return tables.Table(
+                keys=np.arange(len(rows)), rows=rows, n_contexts=counts.n_contexts // k
+            )
+        return tables.leave_out(table, counts.shape[:-1], j)
+
+
 def coarse_tables(
     counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
-) -> list[tables.Table]:
+) -> CoarseTables:
     """The observed contexts of Φ−f for each feature f (leave-one-out, Algorithm 2)."""
-    if isinstance(counts, SparseCounts):
-        out = []
-        for f, k in zip(features, counts.cardinalities, strict=True):
-            c = counts.sum(f)
-            out.append(
-                tables.Table(
-                    keys=np.arange(c.n_observed), rows=c.rows, n_contexts=counts.n_contexts // k
-                )
-            )
-        return out
-    shape = counts.shape[:-1]
-    return [tables.leave_out(table, shape, j) for j in range(len(features))]
+    return CoarseTables(counts, table, features)
 
 
 def refuse_sparse_joint(counts: xr.DataArray | SparseCounts, model: str) -> None:

@@ -94,12 +94,14 @@ def pack_codes(codes: np.ndarray, cardinalities: Sequence[int]) -> np.ndarray:
 def _unpack(keys: np.ndarray, cardinalities: Sequence[int]) -> np.ndarray:
     """Invert :func:`pack_codes`: ``(n, F)`` int64 codes."""
     word, shift, _ = plan_words(cardinalities)
-    out = np.empty((keys.shape[0], len(cardinalities)), dtype=np.int64)
+    # one contiguous row per feature, then a transposed view: writing the columns of a
+    # C-order (n, F) array one by one is five times slower
+    out = np.empty((len(cardinalities), keys.shape[0]), dtype=np.int64)
     for f, k in enumerate(cardinalities):
         bits = max(1, int(k - 1).bit_length())
         mask = np.uint64((1 << bits) - 1)
-        out[:, f] = ((keys[:, word[f]] >> np.uint64(shift[f])) & mask).astype(np.int64)
-    return out
+        out[f] = (keys[:, word[f]] >> np.uint64(shift[f])) & mask
+    return out.T
 
 
 def _order(keys: np.ndarray) -> np.ndarray:
@@ -221,6 +223,35 @@ class SparseCounts:
         out.keys, out.rows = _merge(keys, rows)
         out.attrs = dict(attrs)
         return out
+
+    def leave_out_groups(self, feature: Hashable) -> tuple[np.ndarray, np.ndarray]:
+        """Group the entries by their context without ``feature`` (Algorithm 2's Φ−f).
+
+        The feature's bits are cleared in the packed keys, which are then sorted (stable):
+        no unpacking and repacking of the other features' codes.  Entries of a group keep
+        their order, so the groups come in the row-major order of the coarse contexts.
+
+        Returns
+        -------
+        (order, starts)
+            ``rows[order]`` holds the groups one after another; group g is
+            ``order[starts[g]:starts[g + 1]]`` (``starts`` has G + 1 entries).
+        """
+        if "task" in self.dims:
+            raise ValueError("leave_out_groups needs counts without a 'task' dim")
+        j = self.features.index(feature)
+        word, shift, _ = plan_words(self.cardinalities)
+        bits = max(1, int(self.cardinalities[j] - 1).bit_length())
+        keys = self.keys.copy()
+        mask = np.uint64(((1 << bits) - 1) << int(shift[j]))
+        keys[:, word[j]] &= ~mask
+        if keys.shape[0] == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
+        order = _order(keys)
+        sorted_keys = keys[order]
+        change = np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)
+        starts = np.flatnonzero(np.r_[True, change])
+        return order, np.r_[starts, len(order)].astype(np.int64)
 
     def with_rows(self, rows: np.ndarray, attrs: Mapping[str, Any] | None = None) -> SparseCounts:
         """The same contexts (and labels) holding other rows, e.g. θ of each context."""

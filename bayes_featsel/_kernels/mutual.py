@@ -465,6 +465,7 @@ def pattern_keys(rows: np.ndarray, starts: np.ndarray, exchangeable: bool) -> np
     keys = np.empty(n_groups, dtype=np.int64)
     limit = (1 << _KEY_BITS) - 1
     perm = np.empty(n_act, dtype=np.int64)
+    score = np.empty(n_act)
     ident = np.arange(n_act)
     for c in range(n_groups):
         lo = starts[c]
@@ -483,15 +484,22 @@ def pattern_keys(rows: np.ndarray, starts: np.ndarray, exchangeable: bool) -> np
         for turn in range(2 if r == 2 else 1):
             swap = turn == 1
             if exchangeable:
-                # columns in descending lexicographic order of their (row…) entries
-                score = np.zeros(n_act)
+                # columns in descending lexicographic order of their (row…) entries, by an
+                # insertion sort on at most _KEY_ENTRIES columns (no allocation per context)
                 for a in range(n_act):
                     s = 0.0
                     for ii in range(r):
                         i = lo + (r - 1 - ii if swap else ii)
                         s = s * (limit + 1) + rows[i, a]
-                    score[a] = -s
-                perm[:] = np.argsort(score, kind="mergesort")
+                    score[a] = s
+                    perm[a] = a
+                for a in range(1, n_act):
+                    pa = perm[a]
+                    b = a - 1
+                    while b >= 0 and score[perm[b]] < score[pa]:
+                        perm[b + 1] = perm[b]
+                        b -= 1
+                    perm[b + 1] = pa
             else:
                 perm[:] = ident
             k = _pack(rows, lo, r, perm, swap)
