@@ -19,6 +19,7 @@ EXPECTED = [
     "02_paper_reproduction",
     "03_bayesian_uncertainty",
     "04_bayesian_selection",
+    "05_any_environment",
 ]
 NOTEBOOKS = [NOTEBOOK_DIR / f"{name}.ipynb" for name in EXPECTED]
 CELL_TIMEOUT = 300  # seconds per cell

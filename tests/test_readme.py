@@ -29,6 +29,10 @@ assert (imp["delta_draws"] > 0).all()                               # a band, no
 assert str(imp["delta"].idxmax().values) == "noise"
 assert abs(float(imp["delta"].sel(feature="noise")) - 0.70) < 0.005
 """,
+    "bfs.collect_counts(": """
+assert counts.sizes["task"] == 4
+assert bfs.select_features(counts, rule="bayes") == ["row", "col", "passenger", "destination"]
+""",
     'structural_counts("plugin_bias"': """
 assert bfs.select_features(counts) == ["d1", "d3", "d5", "d6"]
 assert bfs.select_features(counts, rule="bayes") == ["r0", "r1", "r2"]
