@@ -3,9 +3,16 @@
 Feature selection for action priors learned from the optimal policies of many tasks
 (Rosman, "Feature Selection for Domain Knowledge Representation through Multitask
 Learning"), with Bayesian uncertainty.  ``import bayes_featsel as bfs``.
+
+gymnasium is not imported here: ``FactoryEnv`` and ``ENV_ID`` are imported from
+:mod:`bayes_featsel.domains.env` (which imports gymnasium and registers the env) on first
+access (a module ``__getattr__``, PEP 562).
 """
 
 from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.collect import collect_counts
@@ -19,13 +26,12 @@ from bayes_featsel.counts import (
 )
 from bayes_featsel.domains import (
     ACTIONS,
-    ENV_ID,
     FEATURE_SETS,
     FEATURES,
     ITEMS,
     TERRAIN,
+    Domain,
     FactoryDomain,
-    FactoryEnv,
     Layout,
     LayoutError,
     list_layouts,
@@ -67,6 +73,7 @@ __all__ = [
     "FEATURE_SETS",
     "ITEMS",
     "TERRAIN",
+    "Domain",
     "FactoryDomain",
     "FactoryEnv",
     "Layout",
@@ -114,3 +121,19 @@ __all__ = [
     "to_inference_data",
     "value_iteration",
 ]
+
+#: Names exported lazily: name → the module that defines them (imported on first access).
+_LAZY = {"ENV_ID": "bayes_featsel.domains.env", "FactoryEnv": "bayes_featsel.domains.env"}
+
+
+def __getattr__(name: str) -> Any:
+    """``FactoryEnv`` and ``ENV_ID``: import :mod:`bayes_featsel.domains.env` (and gymnasium)."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # later accesses skip __getattr__
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

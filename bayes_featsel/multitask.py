@@ -10,6 +10,12 @@ nothing of RL; this module joins them:
   task-level predictive (:func:`bayes_featsel.task_predictive`, exact when actions tie);
 - :func:`task_prior` — the per-state table θ_φ(s) of a new task, for ε-QPAP (Algorithm 1);
 - :func:`learn_task` — Algorithm 1 on a new task with the prior of some counts.
+
+A task is any :class:`~bayes_featsel.domains.Domain` (the protocol of
+:mod:`bayes_featsel.domains.base`: MDP tables, start states, action labels, observations),
+checked by its attributes, not its class; :class:`~bayes_featsel.domains.FactoryDomain` is
+one.  Feature sets are validated against the features of the tasks' observations: the
+factory's keys of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``) name factory features.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ import xarray as xr
 from bayes_featsel._checks import SeedLike, check_choice, check_seed
 from bayes_featsel._validate import check_counts
 from bayes_featsel.counts import count_actions, prior_table
-from bayes_featsel.domains import FEATURE_SETS, FEATURES, FactoryDomain
+from bayes_featsel.domains import FEATURE_SETS, FEATURES, Domain
 from bayes_featsel.rl import (
     QLearningResult,
     evaluate_greedy,
@@ -61,8 +67,8 @@ class SolvedTask:
 
     Attributes
     ----------
-    domain : FactoryDomain
-        The task.
+    domain : Domain
+        The task (any :class:`~bayes_featsel.domains.Domain`).
     Q : xr.DataArray
         Action values (``state``, ``action``); the policy is their tie-aware arg-max set.
     counted : np.ndarray or None
@@ -75,14 +81,14 @@ class SolvedTask:
         arg-max set to the actions tried there (see :meth:`optimal`).
     """
 
-    domain: FactoryDomain
+    domain: Domain
     Q: xr.DataArray
     counted: np.ndarray | None = None
     policy: str = "optimal"
     learning: QLearningResult | None = None
 
     @classmethod
-    def from_qlearning(cls, domain: FactoryDomain, result: QLearningResult) -> SolvedTask:
+    def from_qlearning(cls, domain: Domain, result: QLearningResult) -> SolvedTask:
         """Wrap a :func:`~bayes_featsel.rl.q_learning` run (counted where ``.updated``)."""
         return cls(domain, result.Q, result.updated, "qlearning", result)
 
@@ -109,7 +115,7 @@ class SolvedTask:
         opt = optimal_actions(self.Q, terminal=self.domain.terminal, atol=atol, allowed=allowed)
         if ties == "first":
             opt = opt & (opt.cumsum("action") == 1)
-        keep = np.ones(self.domain.n_states, dtype=bool)
+        keep = np.ones(len(self.domain.terminal), dtype=bool)
         if self.counted is not None:
             keep &= self.counted
         if states == "visited":
@@ -118,7 +124,7 @@ class SolvedTask:
 
 
 def solve_task(
-    domain: FactoryDomain,
+    domain: Domain,
     *,
     policy: str = "optimal",
     gamma: float = 0.99,
@@ -131,8 +137,9 @@ def solve_task(
 
     Parameters
     ----------
-    domain : FactoryDomain
-        The task.
+    domain : Domain
+        The task: a :class:`~bayes_featsel.domains.FactoryDomain` or any other object with
+        the attributes of the :class:`~bayes_featsel.domains.Domain` protocol.
     policy : {"optimal", "qlearning"}, default "optimal"
         ``"optimal"``: Q* by :func:`~bayes_featsel.rl.value_iteration`, counted at every
         state.  ``"qlearning"``: :func:`~bayes_featsel.rl.q_learning` for ``episodes``
@@ -154,8 +161,7 @@ def solve_task(
     -------
     SolvedTask
     """
-    if not isinstance(domain, FactoryDomain):
-        raise TypeError(f"domain must be a FactoryDomain, got {type(domain).__name__}")
+    _check_domain(domain, "domain")
     check_choice(policy, "policy", POLICIES)
     if policy == "optimal":
         if episodes is not None or prior is not None or q_options:
@@ -168,42 +174,75 @@ def solve_task(
     return SolvedTask.from_qlearning(domain, result)
 
 
-def feature_list(features: str | Sequence[str] | None, name: str = "features") -> list[str]:
+def feature_list(
+    features: str | Sequence[str] | None,
+    name: str = "features",
+    *,
+    known: Sequence[Hashable] | None = None,
+) -> list:
     """Normalise a feature set to a list of feature names in the domain's order.
 
     Parameters
     ----------
     features : str, sequence of str or None
-        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``), distinct names of ``FEATURES``,
-        or None for all ten.
+        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``), distinct names of ``known``,
+        or None for all of ``known``.
     name : str, default "features"
         The argument name used in error messages.
+    known : sequence, optional
+        The domain's features, in its order: the ``feature`` coord of its observations
+        (default: the factory's ``FEATURES``).  A key of ``FEATURE_SETS`` must name features
+        of ``known``.
 
     Returns
     -------
-    list of str
-        The features, in the order of ``FEATURES`` whatever order they were given in.
+    list
+        The features, in the order of ``known`` whatever order they were given in.
     """
+    known = list(FEATURES) if known is None else list(known)
     if features is None:
-        return list(FEATURES)
+        return known
     if isinstance(features, str):
         if features not in FEATURE_SETS:
             raise ValueError(
                 f"{name} must be a key of FEATURE_SETS {list(FEATURE_SETS)} or a list of "
                 f"features, got {features!r}"
             )
-        return list(FEATURE_SETS[features])
+        names = list(FEATURE_SETS[features])
+        missing = [f for f in names if f not in known]
+        if missing:
+            raise ValueError(
+                f"{name}={features!r} is a feature set of the factory domain: the tasks' "
+                f"observations have no {missing} (their features: {known})"
+            )
+        return names
     if not isinstance(features, Sequence):
         raise TypeError(f"{name} must be a str or a sequence of str, got {features!r}")
     names = list(features)
-    unknown = [f for f in names if f not in FEATURES]
+    unknown = [f for f in names if f not in known]
     if unknown or not names or len(set(names)) != len(names):
-        raise ValueError(f"{name} must list distinct features of {list(FEATURES)}, got {names}")
-    return [f for f in FEATURES if f in names]
+        raise ValueError(f"{name} must list distinct features of {known}, got {names}")
+    return [f for f in known if f in names]
+
+
+def _check_domain(domain: Any, name: str) -> None:
+    """A :class:`~bayes_featsel.domains.Domain` (by its attributes), else a TypeError."""
+    if not isinstance(domain, Domain):
+        missing = [
+            a
+            for a in ("next_state", "reward", "terminal", "start_states", "actions",
+                      "observations")
+            if not hasattr(domain, a)
+        ]  # fmt: skip
+        raise TypeError(
+            f"{name} must be a Domain (a FactoryDomain, or any object with the attributes "
+            f"next_state, reward, terminal, start_states, actions and observations), got "
+            f"{type(domain).__name__} without {missing}"
+        )
 
 
 def policy_counts(
-    tasks: FactoryDomain | SolvedTask | Sequence[FactoryDomain | SolvedTask],
+    tasks: Domain | SolvedTask | Sequence[Domain | SolvedTask],
     feature_set: str | Sequence[str] = "phi4",
     *,
     policy: str = "optimal",
@@ -225,13 +264,15 @@ def policy_counts(
 
     Parameters
     ----------
-    tasks : FactoryDomain, SolvedTask, or a sequence of them
-        Tasks; a bare :class:`FactoryDomain` is solved here with ``policy``; a
-        :class:`SolvedTask` (e.g. ``SolvedTask.from_qlearning(domain, result)``) is counted
-        as it is.
+    tasks : Domain, SolvedTask, or a sequence of them
+        Tasks; a bare :class:`~bayes_featsel.domains.Domain` (a
+        :class:`~bayes_featsel.domains.FactoryDomain` or any object of the protocol) is
+        solved here with ``policy``; a :class:`SolvedTask` (e.g.
+        ``SolvedTask.from_qlearning(domain, result)``) is counted as it is.
     feature_set : str or list of str, default "phi4"
-        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``) or feature names (the count
-        dims follow the order of ``FEATURES``; see :func:`feature_list`).
+        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``, factory features) or feature
+        names of the tasks' observations (the count dims follow the order of the first
+        task's ``feature`` coord; see :func:`feature_list`).
     policy : {"optimal", "qlearning"}, default "optimal"
         How bare domains are solved (see :func:`solve_task`); ``episodes``, ``seed`` and
         ``q_options`` apply to ``"qlearning"`` only (an error otherwise).
@@ -318,12 +359,14 @@ def _masks(
     Returns the features, the task labels, and each task's observations over the features
     and its counted optimal-action mask.
     """
-    if isinstance(tasks, FactoryDomain | SolvedTask):
+    if isinstance(tasks, SolvedTask | Domain):
         tasks = [tasks]
     tasks = list(tasks)
     if not tasks:
         raise ValueError("tasks is empty")
-    features = feature_list(feature_set, "feature_set")
+    first = tasks[0].domain if isinstance(tasks[0], SolvedTask) else tasks[0]
+    known = first.observations["feature"].values.tolist() if isinstance(first, Domain) else None
+    features = feature_list(feature_set, "feature_set", known=known)
     check_choice(states, "states", STATES)
     check_choice(ties, "ties", TIES)
     check_choice(policy, "policy", POLICIES)
@@ -337,18 +380,19 @@ def _masks(
     rng = check_seed(seed, "seed")
     observations, masks = [], []
     for i, item in enumerate(tasks):
-        if isinstance(item, FactoryDomain):
+        if isinstance(item, SolvedTask):
+            solved = item
+        elif isinstance(item, Domain):
             if policy == "optimal":
                 solved = solve_task(item, gamma=gamma)
             else:
                 solved = solve_task(
                     item, policy=policy, gamma=gamma, episodes=episodes, seed=rng, **q_options
                 )
-        elif isinstance(item, SolvedTask):
-            solved = item
         else:
             raise TypeError(
-                f"tasks[{i}] must be a FactoryDomain or SolvedTask, got {type(item).__name__}"
+                f"tasks[{i}] must be a Domain (e.g. a FactoryDomain) or a SolvedTask, got "
+                f"{type(item).__name__}"
             )
         observations.append(solved.domain.observations.sel(feature=features))
         masks.append(solved.optimal(states=states, ties=ties, atol=atol))
@@ -356,7 +400,7 @@ def _masks(
 
 
 def counts_and_states(
-    tasks: FactoryDomain | SolvedTask | Sequence[FactoryDomain | SolvedTask],
+    tasks: Domain | SolvedTask | Sequence[Domain | SolvedTask],
     feature_set: str | Sequence[str] = "phi4",
     *,
     task: Sequence[Hashable] | None = None,
@@ -378,7 +422,7 @@ def counts_and_states(
 
     Parameters
     ----------
-    tasks : FactoryDomain, SolvedTask, or a sequence of them
+    tasks : Domain, SolvedTask, or a sequence of them
         As in :func:`policy_counts`.
     feature_set : str or list of str, default "phi4"
         The features counted (and kept in the observations).
@@ -410,7 +454,7 @@ def counts_and_states(
     >>> out["task"].values.tolist()
     ['new0', 'new1']
     """
-    n = 1 if isinstance(tasks, FactoryDomain | SolvedTask) else len(tasks)
+    n = 1 if isinstance(tasks, SolvedTask | Domain) else len(tasks)
     labels = list(range(n)) if task is None else task
     features, labels, observations, masks = _masks(
         tasks, feature_set, policy=policy, states=states, ties=ties, task=labels, gamma=gamma,
@@ -425,7 +469,7 @@ def counts_and_states(
 
 
 def task_prior(
-    counts: xr.DataArray | None, domain: FactoryDomain, *, prior: Any = 0.0
+    counts: xr.DataArray | None, domain: Domain, *, prior: Any = 0.0
 ) -> np.ndarray | None:
     """θ_φ(s) of every state of a task, from counts α: the ``prior`` of ε-QPAP.
 
@@ -434,8 +478,8 @@ def task_prior(
     counts : xr.DataArray or None
         α over any subset of the ten features (a ``task`` dim is summed out).  None gives
         None (uniform exploration).
-    domain : FactoryDomain
-        The new task.
+    domain : Domain
+        The new task (any :class:`~bayes_featsel.domains.Domain`).
     prior : float or array_like, default 0.0
         Hyperprior α⁰ (see :func:`bayes_featsel.prior_table`); contexts without mass get
         the normalised α⁰ (uniform for a scalar).
@@ -456,8 +500,7 @@ def task_prior(
     if counts is None:
         return None
     counts = check_counts(counts, "counts")
-    if not isinstance(domain, FactoryDomain):
-        raise TypeError(f"domain must be a FactoryDomain, got {type(domain).__name__}")
+    _check_domain(domain, "domain")
     labels = counts["action"].values.tolist()
     actions = list(domain.actions)
     if len(labels) != len(set(labels)) or set(labels) != set(actions):
@@ -470,7 +513,7 @@ def task_prior(
 
 
 def learn_task(
-    domain: FactoryDomain,
+    domain: Domain,
     episodes: int,
     *,
     counts: xr.DataArray | None = None,
@@ -482,8 +525,8 @@ def learn_task(
 
     Parameters
     ----------
-    domain : FactoryDomain
-        The new task.
+    domain : Domain
+        The new task (any :class:`~bayes_featsel.domains.Domain`).
     episodes : int
         Episodes of Q-learning.
     counts : xr.DataArray, optional

@@ -6,7 +6,8 @@ lives in its own module so that importing the selector does not import the RL la
 
 For task t = 1, 2, … (Algorithm 3, line 4) with one generator from the top:
 
-1. draw the task (a new layout and components, :func:`~bayes_featsel.domains.sample_task`);
+1. draw the task (a new layout and components, :func:`~bayes_featsel.domains.sample_task`,
+   or any :class:`~bayes_featsel.domains.Domain` from ``run_online(task_sampler=...)``);
 2. learn it by ε-QPAP (Algorithm 1, line 5) with the prior θ^{t-1} of each learner asked
    for — ``"adaptive"``: θ_full marginalised onto the features selected after task t−1
    (Algorithm 3); ``"full"``: θ_full over every feature; ``"uniform"``: plain ε-greedy.
@@ -45,7 +46,7 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_int, check_seed
-from bayes_featsel.domains import sample_task
+from bayes_featsel.domains import Domain, TaskSampler, sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
 from bayes_featsel.online import GROUP, OnlineFeatureSelector, warn_legacy
 from bayes_featsel.online_io import HEADER_VERSIONS, no_task_counts_message, warn_no_task_counts
@@ -462,6 +463,7 @@ def run_online(
     checkpoint: str | os.PathLike | None = None,
     checkpoint_every: int = 1,
     callback: Callable[[OnlineRun], Any] | None = None,
+    task_sampler: TaskSampler | None = None,
 ) -> OnlineRun:
     r"""Run Algorithm 3 for ``n_tasks`` successive factory tasks, checkpointing as it goes.
 
@@ -505,7 +507,8 @@ def run_online(
         Tie tolerance of the counted arg-max sets (Eq. 1).
     task_options : Mapping, optional
         Options of :func:`~bayes_featsel.domains.sample_task` (``shape``, ``wall_density``,
-        ``n_types``, ``n_components``, ``items``, ...).
+        ``n_types``, ``n_components``, ``items``, ...), the default sampler; an error
+        together with ``task_sampler``.
     learning_options : Mapping, optional
         Options of :func:`~bayes_featsel.rl.q_learning` (``epsilon``, ``learning_rate``,
         ``max_steps``, ...).
@@ -532,6 +535,20 @@ def run_online(
     callback : callable, optional
         Called as ``callback(run)`` after each task is finished (and checkpointed, when a
         checkpoint is due).
+    task_sampler : callable, optional
+        ``task_sampler(rng) -> Domain`` (a :data:`~bayes_featsel.domains.TaskSampler`):
+        draws each new task from the run's generator, which must be its only source of
+        randomness.  It may return any :class:`~bayes_featsel.domains.Domain` (checked by
+        its attributes); the features (``features``) must be features of its observations,
+        and a str or None ``features`` names factory features (``FEATURE_SETS``,
+        ``FEATURES``): name them for another domain.  Default:
+        ``sample_task(rng, **task_options)``, the factory.  A checkpoint records a custom
+        sampler by its qualified name (``"module:qualname"``) and a resumed run must pass a
+        sampler of the same name; the name cannot tell two lambdas (``"<lambda>"``) or two
+        ``functools.partial`` objects apart, so keeping the same sampler for one checkpoint
+        is up to the caller.  A run without a custom sampler records none (its checkpoint
+        is as before), so a checkpoint made with one does not resume without it, nor the
+        other way round.
 
     Returns
     -------
@@ -555,7 +572,19 @@ def run_online(
         if later_episode is None
         else check_int(later_episode, f"later_episode (episodes={episodes})", 1, episodes)
     )
-    feats = feature_list(features, "features")
+    if task_sampler is None:
+        feats = feature_list(features, "features")
+    elif not callable(task_sampler):
+        raise TypeError(
+            f"task_sampler must be a callable (rng) -> Domain, got {type(task_sampler).__name__}"
+        )
+    elif task_options is not None:
+        raise ValueError(
+            "task_options are options of the default sampler (sample_task): give them, or "
+            "a task_sampler (that sets its own options), not both"
+        )
+    else:
+        feats = _sampler_features(features)
     learners = _learners(learners)
     check_choice(policy, "policy", POLICIES)
     check_choice(states, "states", STATES)
@@ -584,6 +613,7 @@ def run_online(
             ties=ties, episodes=episodes, later_episode=later, gamma=gamma, atol=atol,
             task_options=task_options, learning_options=learning_options,
             selector=io.params_to_json(template, generators="name"),
+            **({} if task_sampler is None else {"task_sampler": _sampler_name(task_sampler)}),
         )  # fmt: skip
     except TypeError:
         if path is not None:
@@ -594,6 +624,7 @@ def run_online(
         "learners": learners, "policy": policy, "states": states, "ties": ties,
         "episodes": episodes, "later": later, "gamma": gamma, "atol": atol,
         "task_options": task_options, "learning_options": learning_options,
+        "task_sampler": task_sampler,
     }  # fmt: skip
     with contextlib.ExitStack() as stack:
         if path is not None:
@@ -622,6 +653,7 @@ def _run(
     atol: float,
     task_options: dict[str, Any],
     learning_options: dict[str, Any],
+    task_sampler: TaskSampler | None,
 ) -> OnlineRun:
     """The loop of :func:`run_online`, its arguments checked (and the lock held)."""
     counted = "adaptive" if "adaptive" in learners else learners[0]
@@ -664,7 +696,7 @@ def _run(
     results.attrs = dict(attrs)
     while run.n_tasks < n_tasks:
         t = run.n_tasks + 1
-        domain = sample_task(rng, **task_options)  # line 4: a new task
+        domain = _draw_task(rng, task_sampler, task_options, feats)  # line 4: a new task
         obs = domain.observations.sel(feature=feats)
         q_seed = int(rng.integers(2**63))  # one seed: the learners differ only by their prior
         learned = {}
@@ -680,7 +712,7 @@ def _run(
             solved = learned[counted]
         # lines 6–7: θ_full^t and φ^t (line 8, θ^t, is taken by the next task's prior)
         sel.partial_fit(obs, solved.optimal(states=states, ties=ties, atol=atol))
-        row = _result_row(t, learners, learned, episodes, later, domain.n_states)
+        row = _result_row(t, learners, learned, episodes, later, len(domain.terminal))
         results = _append(results, row)
         results.attrs = dict(attrs)
         run = OnlineRun(sel, results, rng, settings=params)
@@ -699,6 +731,53 @@ def _run(
             callback(run)
     return OnlineRun(sel, results, rng, settings=params)
 
+
+def _sampler_features(features: Any) -> list:
+    """φ_full with a custom sampler: factory names for a str or None, else names as given.
+
+    Names given as a list are checked against each drawn task's observations
+    (:func:`_draw_task`), in the order given.
+    """
+    if features is None or isinstance(features, str):
+        return feature_list(features, "features")
+    if not isinstance(features, Sequence):
+        raise TypeError(f"features must be a str or a sequence of str, got {features!r}")
+    names = list(features)
+    if not names or len(set(names)) != len(names):
+        raise ValueError(f"features must list distinct features, got {names}")
+    return names
+
+
+def _sampler_name(sampler: Any) -> str:
+    """How a checkpoint records a custom task sampler: ``"module:qualname"``."""
+    target = sampler if hasattr(sampler, "__qualname__") else type(sampler)
+    module = getattr(target, "__module__", None) or "?"
+    return f"{module}:{getattr(target, '__qualname__', type(sampler).__name__)}"
+
+
+def _draw_task(
+    rng: np.random.Generator,
+    sampler: TaskSampler | None,
+    task_options: Mapping[str, Any],
+    features: list,
+) -> Domain:
+    """A new task: the factory's ``sample_task`` or the custom sampler's, checked."""
+    if sampler is None:
+        return sample_task(rng, **task_options)
+    domain = sampler(rng)
+    if not isinstance(domain, Domain):
+        raise TypeError(
+            f"task_sampler returned {type(domain).__name__}, not a Domain (an object with "
+            "next_state, reward, terminal, start_states, actions and observations)"
+        )
+    have = domain.observations["feature"].values.tolist()
+    missing = [f for f in features if f not in have]
+    if missing:
+        raise ValueError(
+            f"the task of task_sampler has no features {missing} in its observations "
+            f"(it has {have}); pass features= naming its features"
+        )
+    return domain
 
 
 def _exploration_prior(

@@ -18,9 +18,11 @@ from bayes_featsel.domains import (
     ITEMS,
     LAYOUT_DIR,
     TERRAIN,
+    Domain,
     FactoryDomain,
     Layout,
     LayoutError,
+    TaskSampler,
     layout_dirs,
     list_layouts,
     load_layout,
@@ -431,3 +433,21 @@ def test_sample_task_and_domain_reject_bad_arguments(small_layout):
         FactoryDomain(lay, [0], items="ternary")
     with pytest.raises(TypeError, match="layout"):
         FactoryDomain(small_layout, [0])
+
+
+def test_factory_domain_satisfies_the_domain_protocol(small_layout):
+    domain = FactoryDomain(parse_layout(small_layout), [0, 2])
+    assert isinstance(domain, Domain)
+    assert isinstance(sample_task(0, shape=(8, 8), n_types=3, n_components=2), Domain)
+    assert not isinstance(parse_layout(small_layout), Domain)
+    assert not isinstance(object(), Domain)
+    # what the protocol documents: shapes and dtypes of the tables
+    n, k = domain.next_state.shape
+    assert domain.reward.shape == (n, k) and domain.terminal.shape == (n,)
+    assert domain.terminal.dtype == bool and len(domain.actions) == k
+    assert domain.observations.dims == ("state", "feature")
+    assert set(domain.observations.attrs["values"]) == set(FEATURES)
+    assert not domain.terminal[domain.start_states].any()
+    sampler: TaskSampler = sample_task
+    task = sampler(np.random.default_rng(0), shape=(8, 8), n_types=3, n_components=2)
+    assert isinstance(task, Domain)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import textwrap
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -86,3 +90,63 @@ def test_render_and_bad_arguments():
         env.reset(options={"layout": 1})
     with pytest.raises(ValueError, match="action"):
         env.step(6)
+
+
+def _fresh(code):
+    """Run ``code`` in a fresh interpreter; its stdout."""
+    out = subprocess.run(
+        [sys.executable, "-W", "error", "-c", textwrap.dedent(code)],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_import_does_not_import_gymnasium_and_env_names_are_lazy():
+    out = _fresh(
+        """
+        import sys
+        import bayes_featsel as bfs
+        import bayes_featsel.domains as dom
+        print("gymnasium" in sys.modules, "FactoryEnv" in dir(bfs), "ENV_ID" in dir(dom))
+        print("FactoryEnv" in bfs.__all__, "ENV_ID" in dom.__all__)
+        from bayes_featsel import ENV_ID, FactoryEnv
+        print("gymnasium" in sys.modules, ENV_ID, FactoryEnv is dom.FactoryEnv)
+        """
+    )
+    assert out.split() == ["False", "True", "True", "True", "True", "True",
+                           "bayes_featsel/Factory-v0", "True"]  # fmt: skip
+
+
+def test_gym_make_with_the_module_in_the_id_or_after_importing_the_env_module():
+    out = _fresh(
+        """
+        import gymnasium as gym
+        env = gym.make("bayes_featsel.domains.env:bayes_featsel/Factory-v0", seed=0)
+        print(env.spec.id, type(env.unwrapped).__name__, env.spec.max_episode_steps)
+        try:
+            gym.make("bayes_featsel.domains.env:Factory-v0")
+        except gym.error.NameNotFound:
+            print("short-id-not-found")
+        """
+    )
+    assert out.split() == [ENV_ID, "FactoryEnv", "5000", "short-id-not-found"]
+    out = _fresh(
+        """
+        import gymnasium as gym
+        import bayes_featsel.domains.env
+        from bayes_featsel.domains.env import ENV_ID, register
+        register()  # idempotent
+        env = gym.make(ENV_ID, seed=1, observation="features")
+        print(env.spec.id, env.observation_space.shape)
+        """
+    )
+    assert out.split() == [ENV_ID, "(10,)"]
+
+
+def test_nothing_imported_by_the_package_imports_gymnasium():
+    out = subprocess.run(
+        [sys.executable, "-X", "importtime", "-c", "import bayes_featsel"],
+        capture_output=True, text=True, timeout=120, check=True,
+    )  # fmt: skip
+    assert "gymnasium" not in out.stderr

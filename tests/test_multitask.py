@@ -287,3 +287,53 @@ def test_first_tie_only_keeps_one_action_per_counted_state(solved):
     assert float(counts.sum()) == sum(float(t.optimal().values.any(axis=1).sum()) for t in solved)
     with pytest.raises(ValueError, match="ties must be one of"):
         task.optimal(ties="some")
+
+
+class RenamedTask:
+    """A task of another 'domain': the Domain protocol's attributes only, own feature names."""
+
+    def __init__(self, domain, names):
+        for name in ("next_state", "reward", "terminal", "start_states", "actions"):
+            setattr(self, name, getattr(domain, name))
+        obs = domain.observations
+        rename = dict(zip(FEATURES, names, strict=True))
+        self.observations = obs.assign_coords(feature=names).assign_attrs(
+            values={rename[f]: v for f, v in obs.attrs["values"].items()}
+        )
+
+
+def test_any_domain_is_solved_and_counted_by_its_protocol(small_task):
+    tasks = sample_tasks(2, 3, **small_task)
+    names = [f"cell{i}" for i in range(9)] + ["stage"]
+    plain = [RenamedTask(d, names) for d in tasks]
+    assert not isinstance(plain[0], FactoryDomain)
+    counts = policy_counts(plain, ["stage", "cell4"])
+    assert counts.dims == ("cell4", "stage", "action")  # in the domain's order
+    expected = policy_counts(tasks, "phi1")
+    np.testing.assert_array_equal(counts.values, expected.values)
+    assert policy_counts(plain, None).dims == (*names, "action")  # None: all its features
+    xr.testing.assert_identical(solve_task(plain[0]).Q, solve_task(tasks[0]).Q)
+    theta = task_prior(expected, tasks[1])
+    np.testing.assert_array_equal(task_prior(counts, plain[1]), theta)
+    learned = learn_task(plain[1], 3, counts=counts, seed=0)
+    np.testing.assert_array_equal(
+        learned.returns, learn_task(tasks[1], 3, counts=expected, seed=0).returns
+    )
+    from bayes_featsel.multitask import counts_and_states
+
+    per_task, states = counts_and_states(plain, ["cell4"], sparse=False)
+    assert per_task.dims == ("task", "cell4", "action") and list(states) == [0, 1]
+    with pytest.raises(ValueError, match="feature set of the factory domain"):
+        policy_counts(plain, "phi1")
+    with pytest.raises(ValueError, match="distinct features of"):
+        policy_counts(plain, ["PosMM"])
+
+
+def test_non_domains_are_refused_naming_the_missing_attributes(small_task):
+    domain = sample_task(0, **small_task)
+    with pytest.raises(TypeError, match=r"must be a Domain.*without \['start_states'"):
+        solve_task(type("T", (), {"next_state": 0, "reward": 0, "terminal": 0})())
+    with pytest.raises(TypeError, match=r"tasks\[1\] must be a Domain"):
+        policy_counts([domain, "task"], "phi1")
+    with pytest.raises(TypeError, match="must be a Domain"):
+        task_prior(policy_counts(domain, "phi1"), object())

@@ -593,6 +593,75 @@ def test_run_online_features_in_the_domain_order():
     assert json.loads(run.results.attrs["features"]) == ["PosUM", "PosMM", "Items"]
 
 
+# ------------------------------------------------------------------ task_sampler
+class PlainTask:
+    """A task that is no FactoryDomain: only the attributes of the Domain protocol."""
+
+    def __init__(self, domain):
+        for name in ("next_state", "reward", "terminal", "start_states", "actions"):
+            setattr(self, name, getattr(domain, name))
+        self.observations = domain.observations.copy()
+
+
+def _same_run(a, b):
+    xr.testing.assert_identical(a.results, b.results)
+    xr.testing.assert_identical(a.history, b.history)
+    xr.testing.assert_identical(a.selector.counts_, b.selector.counts_)
+
+
+def test_run_online_with_a_task_sampler_is_the_default_path(small_layout):
+    layout = bfs.parse_layout(small_layout)
+    options = {"layout": layout, "n_components": 2}
+    common = {"seed": 4, "features": "phi3", "episodes": 4, "learners": ["uniform", "adaptive"]}
+    default = run_online(3, task_options=options, **common)
+    custom = run_online(3, task_sampler=lambda rng: sample_task(rng, **options), **common)
+    _same_run(default, custom)
+    assert custom.settings["task_sampler"].endswith("<lambda>")
+    assert default.settings is None  # a Layout in task_options is no JSON
+    # any Domain, duck-typed: a plain object of the protocol gives the same run
+    plain = run_online(
+        3, task_sampler=lambda rng: PlainTask(sample_task(rng, **options)), **common
+    )
+    _same_run(default, plain)
+
+
+def random_small_task(rng):
+    return sample_task(rng, **SMALL["task_options"])
+
+
+def other_small_task(rng):
+    return sample_task(rng, **SMALL["task_options"])
+
+
+def test_checkpoint_records_a_task_sampler_by_name(tmp_path):
+    path = tmp_path / "sampler.nc"
+    options = {k: v for k, v in SMALL.items() if k != "task_options"}
+    first = run_online(1, seed=6, task_sampler=random_small_task, checkpoint=path, **options)
+    assert first.settings["task_sampler"] == f"{__name__}:random_small_task"
+    with pytest.raises(ValueError, match=r"other settings.*task_sampler"):
+        run_online(2, seed=6, checkpoint=path, **SMALL)  # the default sampler
+    with pytest.raises(ValueError, match=r"other settings.*task_sampler"):
+        run_online(2, seed=6, task_sampler=other_small_task, checkpoint=path, **options)
+    resumed = run_online(2, seed=6, task_sampler=random_small_task, checkpoint=path, **options)
+    default = run_online(2, seed=6, **SMALL)
+    assert "task_sampler" not in default.settings  # runs without one record none
+    _same_run(resumed, default)
+
+
+def test_run_online_task_sampler_bad_input():
+    options = {k: v for k, v in SMALL.items() if k != "task_options"}
+    with pytest.raises(ValueError, match="not both"):
+        run_online(1, seed=0, task_sampler=random_small_task, **SMALL)
+    with pytest.raises(TypeError, match="task_sampler must be a callable"):
+        run_online(1, seed=0, task_sampler="factory", **options)
+    with pytest.raises(TypeError, match="task_sampler returned dict, not a Domain"):
+        run_online(1, seed=0, task_sampler=lambda rng: {}, **options)
+    with pytest.raises(ValueError, match=r"has no features \['Colour'\]"):
+        run_online(
+            1, seed=0, task_sampler=random_small_task, **{**options, "features": ["Colour"]}
+        )
+
+
 def as_version_1(path, edit=None):
     """Rewrite a checkpoint as format_version 1 files are: no header, xarray's NaN fills."""
     tmp = path.with_name(path.name + ".h5")

@@ -1,12 +1,19 @@
-"""The factory domain (paper Section V-A): layouts, tasks as MDP tables, observations, gym env.
+"""Domains: the :class:`Domain` protocol, and the factory domain of the paper (Section V-A).
 
-Importing this package registers the gymnasium environment ``bayes_featsel/Factory-v0``.
+The factory's layouts, tasks as MDP tables and observations are here; its gymnasium env
+(:class:`~bayes_featsel.domains.env.FactoryEnv`, ``ENV_ID``) lives in
+:mod:`bayes_featsel.domains.env`, which imports gymnasium and registers the env.  That module
+is imported only on first access of ``FactoryEnv`` or ``ENV_ID`` here (a module
+``__getattr__``, PEP 562), so ``import bayes_featsel`` does not import gymnasium.
 Nothing here knows of counts, entropies or selection (DESIGN.md §1).
 """
 
 from __future__ import annotations
 
-from bayes_featsel.domains.env import ENV_ID, FactoryEnv, register
+import importlib
+from typing import Any
+
+from bayes_featsel.domains.base import Domain, TaskSampler
 from bayes_featsel.domains.factory import (
     ACTIONS,
     DIAGONALS,
@@ -44,10 +51,12 @@ __all__ = [
     "REWARDS",
     "STATUS",
     "TERRAIN",
+    "Domain",
     "FactoryDomain",
     "FactoryEnv",
     "Layout",
     "LayoutError",
+    "TaskSampler",
     "layout_dirs",
     "list_layouts",
     "load_layout",
@@ -57,4 +66,18 @@ __all__ = [
     "sample_tasks",
 ]
 
-register()
+#: Names exported lazily: name → the module that defines them (imported on first access).
+_LAZY = {"ENV_ID": "bayes_featsel.domains.env", "FactoryEnv": "bayes_featsel.domains.env"}
+
+
+def __getattr__(name: str) -> Any:
+    """``FactoryEnv`` and ``ENV_ID``: import :mod:`bayes_featsel.domains.env` (and gymnasium)."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # later accesses skip __getattr__
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

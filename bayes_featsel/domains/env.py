@@ -2,6 +2,32 @@
 
 The task is fixed at construction (seeded), so the ``Discrete`` spaces are defined; its
 transitions are the precomputed tables of :class:`FactoryDomain`, looked up in ``step``.
+
+This is the one module of the package that imports gymnasium at import time, and importing
+it registers the env (once per process: importing it again, or calling :func:`register`,
+changes nothing).  ``import bayes_featsel`` does not import it; ``bayes_featsel.FactoryEnv``
+and ``bayes_featsel.ENV_ID`` (and the same names of :mod:`bayes_featsel.domains`) do, on
+first access.  Two ways to make the env with ``gymnasium.make``:
+
+- name the module in the id, ``"module:env id"``: gymnasium 1.x imports the module before
+  the colon, which registers the env, then looks up the registered id after it (so the
+  part after the colon is the whole id, namespace included)::
+
+      import gymnasium as gym
+
+      env = gym.make("bayes_featsel.domains.env:bayes_featsel/Factory-v0", seed=0)
+
+  (``"bayes_featsel.domains.env:Factory-v0"`` imports the module too, but then finds no env
+  called ``Factory-v0``: gymnasium 1.4 looks the part after the colon up as it stands.)
+- import the module first, then use :data:`ENV_ID`::
+
+      import bayes_featsel.domains.env
+      from bayes_featsel.domains.env import ENV_ID
+
+      env = gym.make(ENV_ID, seed=0)  # "bayes_featsel/Factory-v0"
+
+Keyword arguments of ``gym.make`` go to :class:`FactoryEnv`; the registration adds a time
+limit of 5000 steps.
 """
 
 from __future__ import annotations
@@ -228,3 +254,6 @@ def register() -> None:
             entry_point="bayes_featsel.domains.env:FactoryEnv",
             max_episode_steps=5000,
         )
+
+
+register()
