@@ -26,6 +26,7 @@ from bayes_featsel._kernels.mutual import (
     new_cache,
     pattern_keys,
 )
+from bayes_featsel._shared import leave_out_groups
 from bayes_featsel.sparse import SparseCounts
 
 __all__ = ["Partition", "Partitions", "delta_draws", "delta_moments", "partitions"]
@@ -81,19 +82,9 @@ class Partitions(Sequence):
             raise IndexError(j)
         j %= len(self)
         counts, table = self._counts, self._table
-        if isinstance(counts, SparseCounts):
-            order, starts = counts.leave_out_groups(self._features[j])
-            return Partition(table.rows[order], starts, counts.cardinalities[j])
-        shape = counts.shape[:-1]
-        stride = int(np.prod(shape[j + 1 :], dtype=np.int64))
-        coarse = table.keys - ((table.keys // stride) % shape[j]) * stride
-        order = np.argsort(coarse, kind="stable")
-        sorted_keys = coarse[order]
-        if len(order):
-            starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
-        else:
-            starts = np.zeros(0, dtype=np.int64)
-        return Partition(table.rows[order], np.r_[starts, len(order)], shape[j])
+        order, starts = leave_out_groups(counts, table, self._features, j)
+        k = counts.cardinalities[j] if isinstance(counts, SparseCounts) else counts.shape[j]
+        return Partition(table.rows[order], starts, k)
 
 
 def partitions(

@@ -25,7 +25,12 @@ import xarray as xr
 from bayes_featsel._delta import Partition, delta_draws, delta_moments, partitions
 from bayes_featsel._kernels import sampling, tables
 from bayes_featsel._rng import make_seeds
-from bayes_featsel._shared import check_joint_draws, require_joint_mass, require_mass
+from bayes_featsel._shared import (
+    check_joint_draws,
+    leave_out_groups,
+    require_joint_mass,
+    require_mass,
+)
 from bayes_featsel.sparse import SparseCounts
 
 __all__ = ["METHODS", "Estimate", "Method", "Tables"]
@@ -98,7 +103,15 @@ def plugin(t: Tables) -> Estimate:
     """Eq. 5: the plug-in H(A|Φ−f) − H(A|Φ), a conditional mutual information ≥ 0."""
     require_mass(t.table, "the plug-in H(A|Φ)")
     full = tables.plugin_conditional_entropy(t.table.rows)
-    delta = np.array([tables.plugin_conditional_entropy(c.rows) for c in t.coarse]) - full
+    # N·Δ_f summed over the coarse contexts that hold two or more fine ones (the others add 0)
+    delta = np.array(
+        [
+            tables.plugin_delta_grouped(t.table.rows, *leave_out_groups(
+                t.counts, t.table, t.features, j
+            ))
+            for j in range(len(t.features))
+        ]
+    )  # fmt: skip
     # Δ_f is a conditional mutual information, ≥ 0 exactly; clip rounding only (a larger
     # negative value would be a bug, and stays visible)
     delta = np.where(np.abs(delta) <= 1e-12 * max(1.0, abs(full)), np.abs(delta), delta)

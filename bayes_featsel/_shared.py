@@ -146,6 +146,10 @@ class CoarseTables(Sequence):
     def __len__(self) -> int:
         return len(self._features)
 
+    def groups(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """(order, starts): the table's rows grouped by their Φ−f context (see partitions)."""
+        return leave_out_groups(self._counts, self._table, self._features, j)
+
     def __getitem__(self, j: int) -> tables.Table:  # type: ignore[override]
         if not -len(self) <= j < len(self):
             raise IndexError(j)
@@ -163,6 +167,31 @@ class CoarseTables(Sequence):
                 keys=np.arange(len(rows)), rows=rows, n_contexts=counts.n_contexts // k
             )
         return tables.leave_out(table, counts.shape[:-1], j)
+
+
+def leave_out_groups(
+    counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable], j: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Group the observed contexts by their context without feature j (Algorithm 2's Φ−f).
+
+    Returns ``(order, starts)``: ``table.rows[order]`` holds the groups one after another
+    (``starts`` has G + 1 entries), in the row-major order of the coarse contexts, each
+    group's rows in their own order.  Sparse counts use their packed keys
+    (:meth:`SparseCounts.leave_out_groups`); dense ones the flat context index with the
+    feature's digit set to 0.
+    """
+    if isinstance(counts, SparseCounts):
+        return counts.leave_out_groups(features[j])
+    shape = counts.shape[:-1]
+    stride = int(np.prod(shape[j + 1 :], dtype=np.int64))
+    coarse = table.keys - ((table.keys // stride) % shape[j]) * stride
+    order = np.argsort(coarse, kind="stable")
+    sorted_keys = coarse[order]
+    if len(order):
+        starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
+    else:
+        starts = np.zeros(0, dtype=np.int64)
+    return order, np.r_[starts, len(order)].astype(np.int64)
 
 
 def coarse_tables(

@@ -187,13 +187,14 @@ def _codes_to_positions(
     if obs_labels is None:
         return codes
     index = {label: i for i, label in enumerate(target_labels)}
+    n_target = max(len(target_labels) - 1, 0)
     missing = [lab for lab in obs_labels if lab not in index]
     if missing:
         raise ValueError(
             f"feature {f!r}: labels {missing} of the observations are not values of the counts "
             f"({target_labels})"
         )
-    lookup = np.array([index[lab] for lab in obs_labels], dtype=np.int64)
+    lookup = np.array([index[lab] for lab in obs_labels], dtype=np.min_scalar_type(n_target))
     return lookup[codes]
 
 
@@ -337,7 +338,13 @@ def count_actions(
     if task is not None:
         existing = dim_labels(counts, "task") if counts is not None else []
         check_labels([*existing, task] if task not in existing else existing, "task labels")
-    columns = {f: codes[:, j] for j, f in enumerate(names)}
+    # one transposed copy, so that every per-feature pass below reads contiguous memory
+    # (a column of a C-order (n, F) array is a strided read: 5x slower at 26 features)
+    # in the smallest unsigned dtype that holds the codes (1 byte for K_f ≤ 256), so that the
+    # copies cost a few bytes per code (fresh memory is paid for in page faults)
+    top_code = int(codes.max()) if codes.size else 0
+    by_feature = np.ascontiguousarray(codes.T, dtype=np.min_scalar_type(max(top_code, 0)))
+    columns = {f: by_feature[j] for j, f in enumerate(names)}
     positions = [
         _codes_to_positions(f, columns[f], obs_label_map.get(f), target[f]) for f in fdims
     ]
@@ -418,13 +425,17 @@ def _count_sparse(
     base: SparseCounts | None,
 ) -> SparseCounts:
     """Eq. 2 into :class:`SparseCounts`: one entry per counted state, equal keys merged."""
-    n_states = opt.shape[0]
-    codes = np.column_stack(positions) if fdims else np.zeros((n_states, 0), np.int64)
     counted = opt.any(axis=1)
     rows = opt[counted].astype(np.float64)
-    tasks = None if task is None else np.zeros(int(counted.sum()), dtype=np.int64)
+    n_counted = rows.shape[0]
+    # (n, F) as the transpose of a C-order (F, n) array: each feature's codes contiguous
+    if fdims:
+        codes = np.array([p[counted] for p in positions], dtype=np.result_type(*positions)).T
+    else:
+        codes = np.zeros((n_counted, 0), np.int64)
+    tasks = None if task is None else np.zeros(n_counted, dtype=np.int64)
     new = SparseCounts(
-        codes[counted], rows, {f: target[f] for f in fdims}, actions, tasks=tasks,
+        codes, rows, {f: target[f] for f in fdims}, actions, tasks=tasks,
         task_labels=None if task is None else [task], attrs={"n_policies": 1},
     )  # fmt: skip
     if base is None:

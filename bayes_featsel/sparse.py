@@ -240,13 +240,28 @@ class SparseCounts:
         if "task" in self.dims:
             raise ValueError("leave_out_groups needs counts without a 'task' dim")
         j = self.features.index(feature)
-        word, shift, _ = plan_words(self.cardinalities)
+        word, shift, n_words = plan_words(self.cardinalities)
         bits = max(1, int(self.cardinalities[j] - 1).bit_length())
+        if self.keys.shape[0] == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
+        if n_words == 1:
+            # one word: move the feature's bits to the bottom.  The keys are distinct, so a
+            # plain (unstable, 3-4x faster) sort of the rotated keys orders them by coarse
+            # context, then by the feature's value, which is their order within a group
+            w = self.keys[:, 0]
+            low_bits = np.uint64(int(shift[j]))
+            width = np.uint64(bits)
+            value = (w >> low_bits) & np.uint64((1 << bits) - 1)
+            high = (w >> (low_bits + width)) << (low_bits + width)
+            low = w & np.uint64((1 << int(shift[j])) - 1)
+            rotated = high | (low << width) | value
+            order = np.argsort(rotated, kind="quicksort")
+            coarse = rotated[order] >> width
+            starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
+            return order, np.r_[starts, len(order)].astype(np.int64)
         keys = self.keys.copy()
         mask = np.uint64(((1 << bits) - 1) << int(shift[j]))
         keys[:, word[j]] &= ~mask
-        if keys.shape[0] == 0:
-            return np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
         order = _order(keys)
         sorted_keys = keys[order]
         change = np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)

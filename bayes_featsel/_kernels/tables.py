@@ -88,6 +88,36 @@ def plugin_conditional_entropy(rows: np.ndarray) -> float:
     return float((xlogy(mass, mass).sum() - xlogy(rows, rows).sum()) / total)
 
 
+def plugin_delta_grouped(rows: np.ndarray, order: np.ndarray, starts: np.ndarray) -> float:
+    r"""Plug-in Δ_f = H(A|Φ−f) − H(A|Φ) in nats from the fine rows grouped by coarse context.
+
+    With t(r) = n_r ln n_r − Σ_a n_ra ln n_ra, N·Δ_f = Σ_c [t(c) − Σ_{i∈c} t(i)]: a coarse
+    context holding one fine context adds exactly 0, so only the groups of two or more rows
+    are summed (at 26 features almost every group is a single row).  ``rows[order]`` holds
+    the groups one after another, group g at ``starts[g]:starts[g+1]``.  Tiny counts are
+    rescaled by a power of two first, as in :func:`plugin_conditional_entropy`.
+    """
+    top = rows.max() if rows.size else 0.0
+    if 0.0 < top < RESCALE_BELOW:
+        rows = np.ldexp(rows, -int(np.frexp(top)[1]))
+    total = rows.sum()
+    sizes = np.diff(starts)
+    multi = np.flatnonzero(sizes >= 2)
+    if not multi.size:
+        return 0.0
+    size = sizes[multi]
+    first = np.r_[0, np.cumsum(size)[:-1]]
+    index = np.repeat(starts[multi] - first, size) + np.arange(int(size.sum()))
+    fine = rows[order[index]]
+    coarse = np.add.reduceat(fine, first, axis=0)
+
+    def term(r: np.ndarray) -> float:
+        mass = r.sum(axis=1)
+        return float(xlogy(mass, mass).sum() - xlogy(r, r).sum())
+
+    return (term(coarse) - term(fine)) / total
+
+
 def entropy_moments(
     alpha: np.ndarray, a0: np.ndarray | None = None, *, variance: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
