@@ -51,9 +51,13 @@ posterior mean and L_va = ln(π_va / (π_v· π_·a)):
     Var[I] \approx \frac{K - J^2}{B+1} + \frac{M + (r-1)(s-1)(\tfrac12 - J) - Q}{(B+1)(B+2)},
 
 J = Σ π L, K = Σ π L², M = Σ (1/β_va − 1/ρ_v − 1/γ_a + 1/B) β_va L_va,
-Q = 1 − Σ π_va²/(π_v· π_·a), r and s the numbers of values and actions.  Where both are
-accurate (B ≈ 10³–10⁵) they agree to better than 0.3 % of the sd; below that the expansion is
-18–56 % off for thin tables, which is why the exact form is used there.
+Q = 1 − Σ π_va²/(π_v· π_·a), r and s the numbers of values and actions.  Where every cell
+holds many counts they agree to better than 0.3 % of the sd from B ≈ 10³ on; the expansion is
+18–56 % off for thin tables, and it also fails where some values hold almost no mass (a value
+never observed in a context of many counts: measured 66 % off in sd at B = 6·10⁴, where the
+exact form matches a Monte Carlo), which is why the exact form is kept up to 10⁵ counts, the
+most where its cancellation was measured harmless.  Above that, such values still make the
+variance approximate.
 
 All entropies here are in nats.
 """
