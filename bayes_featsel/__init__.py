@@ -11,9 +11,9 @@ access (a module ``__getattr__``, PEP 562).
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
+from bayes_featsel import domains as _domains
 from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.collect import collect_counts
 from bayes_featsel.counts import (
@@ -122,14 +122,10 @@ __all__ = [
     "value_iteration",
 ]
 
-#: Names exported lazily: name → the module that defines them (imported on first access).
-_LAZY = {"ENV_ID": "bayes_featsel.domains.env", "FactoryEnv": "bayes_featsel.domains.env"}
-
-
 def __getattr__(name: str) -> Any:
-    """``FactoryEnv`` and ``ENV_ID``: import :mod:`bayes_featsel.domains.env` (and gymnasium)."""
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
+    """``FactoryEnv`` and ``ENV_ID``: the lazy names of :mod:`bayes_featsel.domains`."""
+    if name in _domains._LAZY:
+        value = getattr(_domains, name)  # imports bayes_featsel.domains.env (and gymnasium)
         globals()[name] = value  # later accesses skip __getattr__
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

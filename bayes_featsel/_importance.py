@@ -103,15 +103,19 @@ def plugin(t: Tables) -> Estimate:
     """Eq. 5: the plug-in H(A|Φ−f) − H(A|Φ), a conditional mutual information ≥ 0."""
     require_mass(t.table, "the plug-in H(A|Φ)")
     full = tables.plugin_conditional_entropy(t.table.rows)
-    # N·Δ_f summed over the coarse contexts that hold two or more fine ones (the others add 0)
-    delta = np.array(
-        [
-            tables.plugin_delta_grouped(t.table.rows, *leave_out_groups(
-                t.counts, t.table, t.features, j
-            ))
-            for j in range(len(t.features))
-        ]
-    )  # fmt: skip
+    if isinstance(t.counts, SparseCounts):
+        # N·Δ_f over the coarse contexts that hold two or more fine ones (the others add 0):
+        # with many features almost every coarse context holds one
+        delta = np.array(
+            [
+                tables.plugin_delta_grouped(t.table.rows, *leave_out_groups(
+                    t.counts, t.table, t.features, j
+                ))
+                for j in range(len(t.features))
+            ]
+        )  # fmt: skip
+    else:  # H(A|Φ−f) − H(A|Φ) as Eq. 5 reads (dense tables are small; values as before)
+        delta = np.array([tables.plugin_conditional_entropy(c.rows) for c in t.coarse]) - full
     # Δ_f is a conditional mutual information, ≥ 0 exactly; clip rounding only (a larger
     # negative value would be a bug, and stays visible)
     delta = np.where(np.abs(delta) <= 1e-12 * max(1.0, abs(full)), np.abs(delta), delta)
