@@ -156,7 +156,7 @@ class CoarseTables(Sequence):
         j %= len(self)
         counts, table = self._counts, self._table
         if isinstance(counts, SparseCounts):
-            order, starts = counts.leave_out_groups(self._features[j])
+            order, starts = self.groups(j)
             rows = (
                 np.add.reduceat(table.rows[order], starts[:-1], axis=0)
                 if len(order)
