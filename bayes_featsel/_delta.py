@@ -26,7 +26,7 @@ from bayes_featsel._kernels.mutual import (
     new_cache,
     pattern_keys,
 )
-from bayes_featsel._shared import leave_out_groups
+from bayes_featsel._shared import PerFeature
 from bayes_featsel.sparse import SparseCounts
 
 __all__ = ["Partition", "Partitions", "delta_draws", "delta_moments", "partitions"]
@@ -61,30 +61,16 @@ class Partition:
         return mass / mass.sum()
 
 
-class Partitions(Sequence):
+class Partitions(PerFeature):
     """One :class:`Partition` per feature, built on access (one at a time in memory).
 
-    Sparse counts group their entries by the packed keys with the feature's bits cleared
-    (:meth:`SparseCounts.leave_out_groups`); dense ones by the flat context index with the
-    feature's digit set to 0, a stable sort that keeps the row-major order within a group.
+    The grouping is :func:`bayes_featsel._shared.leave_out_groups`: coarse contexts in
+    row-major order, each group's rows in their own order.
     """
 
-    def __init__(
-        self, counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
-    ) -> None:
-        self._counts, self._table, self._features = counts, table, list(features)
-
-    def __len__(self) -> int:
-        return len(self._features)
-
-    def __getitem__(self, j: int) -> Partition:  # type: ignore[override]
-        if not -len(self) <= j < len(self):
-            raise IndexError(j)
-        j %= len(self)
-        counts, table = self._counts, self._table
-        order, starts = leave_out_groups(counts, table, self._features, j)
-        k = counts.cardinalities[j] if isinstance(counts, SparseCounts) else counts.shape[j]
-        return Partition(table.rows[order], starts, k)
+    def _build(self, j: int) -> Partition:
+        order, starts = self.groups(j)
+        return Partition(self._table.rows[order], starts, self.cardinality(j))
 
 
 def partitions(

@@ -128,14 +128,12 @@ def prepare(
     return counts, feature_dims(counts), tables.observed(counts.values)
 
 
-class CoarseTables(Sequence):
-    """The observed contexts of Φ−f for each feature f, built one at a time on access.
+class PerFeature(Sequence):
+    """A sequence with one item per feature f, built from the Φ−f grouping on access.
 
-    A sequence (``len``, indexing, iteration) so that a method that walks the features holds
-    one coarse table at a time: at 26 features and 10⁶ observed contexts the 26 tables
-    together hold over a gigabyte.  Sparse counts group their entries by the packed keys
-    with the feature's bits cleared (:meth:`SparseCounts.leave_out_groups`); dense ones by
-    the flat index with the feature's digit set to 0 (:func:`tables.leave_out`).
+    Held one at a time by a method that walks the features: at 26 features and 10⁶ observed
+    contexts the 26 leave-one-out tables together hold over a gigabyte.  Subclasses write
+    ``_build(j)``.
     """
 
     def __init__(
@@ -147,13 +145,32 @@ class CoarseTables(Sequence):
         return len(self._features)
 
     def groups(self, j: int) -> tuple[np.ndarray, np.ndarray]:
-        """(order, starts): the table's rows grouped by their Φ−f context (see partitions)."""
+        """(order, starts): the table's rows grouped by their Φ−f context."""
         return leave_out_groups(self._counts, self._table, self._features, j)
 
-    def __getitem__(self, j: int) -> tables.Table:  # type: ignore[override]
+    def cardinality(self, j: int) -> int:
+        """K_f of feature j."""
+        counts = self._counts
+        return counts.cardinalities[j] if isinstance(counts, SparseCounts) else counts.shape[j]
+
+    def __getitem__(self, j: int):  # type: ignore[override]
         if not -len(self) <= j < len(self):
             raise IndexError(j)
-        j %= len(self)
+        return self._build(j % len(self))
+
+    def _build(self, j: int):
+        raise NotImplementedError
+
+
+class CoarseTables(PerFeature):
+    """The observed contexts of Φ−f for each feature f, built one at a time on access.
+
+    Sparse counts group their entries by the packed keys with the feature's bits cleared
+    (:meth:`SparseCounts.leave_out_groups`); dense ones by the flat index with the feature's
+    digit set to 0 (:func:`tables.leave_out`).
+    """
+
+    def _build(self, j: int) -> tables.Table:
         counts, table = self._counts, self._table
         if isinstance(counts, SparseCounts):
             order, starts = self.groups(j)
@@ -162,7 +179,7 @@ class CoarseTables(Sequence):
                 if len(order)
                 else table.rows[:0]
             )
-            k = counts.cardinalities[j]
+            k = self.cardinality(j)
             return tables.Table(
                 keys=np.arange(len(rows)), rows=rows, n_contexts=counts.n_contexts // k
             )
