@@ -5,8 +5,8 @@ Feature selection for action priors learned from the optimal policies of many ta
 Learning"), with Bayesian uncertainty.  ``import bayes_featsel as bfs``.
 
 gymnasium is not imported here: ``FactoryEnv`` and ``ENV_ID`` are imported from
-:mod:`bayes_featsel.domains.env` (which imports gymnasium and registers the env) on first
-access (a module ``__getattr__``, PEP 562).
+:mod:`bayes_featsel.domains.factory.env` (which imports gymnasium and registers the env) on
+first access (a module ``__getattr__``, PEP 562).
 """
 
 from __future__ import annotations
@@ -125,7 +125,7 @@ __all__ = [
 def __getattr__(name: str) -> Any:
     """``FactoryEnv`` and ``ENV_ID``: the lazy names of :mod:`bayes_featsel.domains`."""
     if name in _domains._LAZY:
-        value = getattr(_domains, name)  # imports bayes_featsel.domains.env (and gymnasium)
+        value = getattr(_domains, name)  # imports domains.factory.env (and gymnasium)
         globals()[name] = value  # later accesses skip __getattr__
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -31,7 +31,7 @@ from bayes_featsel.domains import (
     sample_task,
     sample_tasks,
 )
-from bayes_featsel.domains import layout as layout_module
+from bayes_featsel.domains.factory import layout as layout_module
 
 WALL = TERRAIN.index("wall")
 
@@ -451,3 +451,35 @@ def test_factory_domain_satisfies_the_domain_protocol(small_layout):
     sampler: TaskSampler = sample_task
     task = sampler(np.random.default_rng(0), shape=(8, 8), n_types=3, n_components=2)
     assert isinstance(task, Domain)
+
+
+def test_the_factory_folder_and_the_former_module_names_export_the_same_objects():
+    import pickle
+
+    import bayes_featsel.domains as dom
+    import bayes_featsel.domains.factory as factory
+    import bayes_featsel.domains.factory.layout as new_layout
+    import bayes_featsel.domains.factory.tasks as tasks
+    import bayes_featsel.domains.layout as old_layout
+
+    for name in old_layout.__all__:
+        assert getattr(old_layout, name) is getattr(new_layout, name) is getattr(dom, name)
+    for name in ("WALL", "FREE", "PROCURE", "ASSEMBLE"):
+        assert getattr(old_layout, name) == getattr(new_layout, name)
+    lazy = {"FactoryEnv", "ENV_ID"}
+    assert set(factory.__all__) - lazy <= set(dom.__all__)
+    for name in set(factory.__all__) - lazy:
+        assert getattr(factory, name) is getattr(dom, name)
+    assert factory.table_nbytes is tasks.table_nbytes  # as the former factory module had it
+    task = dom.sample_task(0, shape=(7, 7), n_types=3, n_components=2)
+    assert type(task).__module__ == "bayes_featsel.domains.factory.tasks"
+    again = pickle.loads(pickle.dumps(task))
+    assert again.layout == task.layout
+    np.testing.assert_array_equal(again.next_state, task.next_state)
+    # a pickle written when Layout lived in bayes_featsel.domains.layout still loads
+    # (protocol 0 names the class as a line of text, so the module name can be edited)
+    old = pickle.dumps(task.layout, protocol=0).replace(
+        b"bayes_featsel.domains.factory.layout", b"bayes_featsel.domains.layout"
+    )
+    assert b"bayes_featsel.domains.layout" in old
+    assert pickle.loads(old) == task.layout

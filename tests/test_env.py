@@ -144,6 +144,24 @@ def test_gym_make_with_the_module_in_the_id_or_after_importing_the_env_module():
     assert out.split() == [ENV_ID, "(10,)"]
 
 
+def test_the_env_module_under_its_new_and_its_former_name_is_one_env():
+    # the factory moved to domains/factory/; domains/env.py re-exports domains/factory/env.py
+    out = _fresh(
+        """
+        import sys
+        import gymnasium as gym
+        env = gym.make("bayes_featsel.domains.factory.env:bayes_featsel/Factory-v0", seed=0)
+        import bayes_featsel.domains.env as old
+        import bayes_featsel.domains.factory.env as new
+        print(env.spec.id, type(env.unwrapped) is new.FactoryEnv is old.FactoryEnv)
+        print(env.spec.entry_point, old.register is new.register, old.ENV_ID is new.ENV_ID)
+        """
+    )
+    assert out.split() == [
+        ENV_ID, "True", "bayes_featsel.domains.factory.env:FactoryEnv", "True", "True"
+    ]
+
+
 def test_nothing_imported_by_the_package_imports_gymnasium():
     out = subprocess.run(
         [sys.executable, "-X", "importtime", "-c", "import bayes_featsel"],

@@ -1,9 +1,18 @@
-"""Domains: the :class:`Domain` protocol, and the factory domain of the paper (Section V-A).
+"""Domains: the :class:`Domain` protocol, and one folder per domain.
 
-The factory's layouts, tasks as MDP tables and observations are here; its gymnasium env
-(:class:`~bayes_featsel.domains.env.FactoryEnv`, ``ENV_ID``) lives in
-:mod:`bayes_featsel.domains.env`, which imports gymnasium and registers the env.  That module
-is imported only on first access of ``FactoryEnv`` or ``ENV_ID`` here (a module
+- :mod:`bayes_featsel.domains.base`: the :class:`Domain` protocol (the tables planning,
+  counting and the online loop read) and the :data:`TaskSampler` type;
+- :mod:`bayes_featsel.domains.factory`: the factory domain of the paper (Section V-A): its
+  layouts (``factory/layout.py``), tasks as MDP tables and observations (``factory/tasks.py``)
+  and gymnasium env (``factory/env.py``).  Its public names are re-exported here, as before
+  the factory had a folder of its own; ``bayes_featsel.domains.layout`` and
+  ``bayes_featsel.domains.env`` still import (they re-export the new modules).
+
+A new domain is one new folder beside ``factory/`` whose tasks satisfy :class:`Domain`.
+
+The factory's gymnasium env (:class:`~bayes_featsel.FactoryEnv`, ``ENV_ID``) lives in
+:mod:`bayes_featsel.domains.factory.env`, which imports gymnasium and registers the env.  That
+module is imported only on first access of ``FactoryEnv`` or ``ENV_ID`` here (a module
 ``__getattr__``, PEP 562), so ``import bayes_featsel`` does not import gymnasium.
 Nothing here knows of counts, entropies or selection (DESIGN.md §1).
 """
@@ -20,16 +29,12 @@ from bayes_featsel.domains.factory import (
     FEATURE_SETS,
     FEATURES,
     ITEMS,
-    REWARDS,
-    STATUS,
-    FactoryDomain,
-    sample_task,
-    sample_tasks,
-)
-from bayes_featsel.domains.layout import (
     LAYOUT_DIR,
     LEGEND,
+    REWARDS,
+    STATUS,
     TERRAIN,
+    FactoryDomain,
     Layout,
     LayoutError,
     layout_dirs,
@@ -37,6 +42,8 @@ from bayes_featsel.domains.layout import (
     load_layout,
     parse_layout,
     random_layout,
+    sample_task,
+    sample_tasks,
 )
 
 __all__ = [
@@ -67,11 +74,14 @@ __all__ = [
 ]
 
 #: Names exported lazily: name → the module that defines them (imported on first access).
-_LAZY = {"ENV_ID": "bayes_featsel.domains.env", "FactoryEnv": "bayes_featsel.domains.env"}
+_LAZY = {
+    "ENV_ID": "bayes_featsel.domains.factory.env",
+    "FactoryEnv": "bayes_featsel.domains.factory.env",
+}
 
 
 def __getattr__(name: str) -> Any:
-    """``FactoryEnv`` and ``ENV_ID``: import :mod:`bayes_featsel.domains.env` (and gymnasium)."""
+    """``FactoryEnv`` and ``ENV_ID``: import :mod:`.factory.env` (and gymnasium)."""
     if name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value  # later accesses skip __getattr__

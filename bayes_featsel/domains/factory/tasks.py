@@ -29,7 +29,7 @@ import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
 from bayes_featsel._memory import check_allocation
-from bayes_featsel.domains.layout import (
+from bayes_featsel.domains.factory.layout import (
     TERRAIN,
     WALL,
     Layout,

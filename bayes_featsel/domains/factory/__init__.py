@@ -1,0 +1,97 @@
+"""The factory domain of the paper (Section V-A): layouts, tasks as MDP tables, a gymnasium env.
+
+One folder, one domain:
+
+- :mod:`bayes_featsel.domains.factory.layout`: factory floors (:class:`Layout`), random
+  (:func:`random_layout`) or from the text maps of ``data/layouts/``;
+- :mod:`bayes_featsel.domains.factory.tasks`: a task (:class:`FactoryDomain`: a layout and the
+  components to build) as the tables of the :class:`~bayes_featsel.domains.Domain` protocol,
+  the observations φ(s) (:data:`FEATURES`, the paper's feature sets :data:`FEATURE_SETS`) and
+  the task sampler :func:`sample_task`;
+- :mod:`bayes_featsel.domains.factory.env`: :class:`FactoryEnv`, the gymnasium env, registered
+  as :data:`ENV_ID` when that module is imported.  Here ``FactoryEnv`` and ``ENV_ID`` are
+  imported on first access (a module ``__getattr__``, PEP 562), so importing this package
+  does not import gymnasium.
+
+Every public name is also a name of :mod:`bayes_featsel.domains` (and most of the top level
+``bayes_featsel``).  Nothing here knows of counts, entropies or selection (DESIGN.md §1).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from bayes_featsel.domains.factory.layout import (
+    LAYOUT_DIR,
+    LEGEND,
+    TERRAIN,
+    Layout,
+    LayoutError,
+    layout_dirs,
+    list_layouts,
+    load_layout,
+    parse_layout,
+    random_layout,
+)
+from bayes_featsel.domains.factory.tasks import (
+    ACTIONS,
+    DIAGONALS,
+    FEATURE_SETS,
+    FEATURES,
+    ITEMS,
+    REWARDS,
+    STATUS,
+    FactoryDomain,
+    sample_task,
+    sample_tasks,
+)
+
+# importable here as from the module this package replaces, not public API (``x as x``)
+from bayes_featsel.domains.factory.tasks import TABLE_BYTES_PER_STATE as TABLE_BYTES_PER_STATE
+from bayes_featsel.domains.factory.tasks import check_tables_fit as check_tables_fit
+from bayes_featsel.domains.factory.tasks import table_nbytes as table_nbytes
+
+__all__ = [
+    "ACTIONS",
+    "DIAGONALS",
+    "ENV_ID",
+    "FEATURES",
+    "FEATURE_SETS",
+    "ITEMS",
+    "LAYOUT_DIR",
+    "LEGEND",
+    "REWARDS",
+    "STATUS",
+    "TERRAIN",
+    "FactoryDomain",
+    "FactoryEnv",
+    "Layout",
+    "LayoutError",
+    "layout_dirs",
+    "list_layouts",
+    "load_layout",
+    "parse_layout",
+    "random_layout",
+    "sample_task",
+    "sample_tasks",
+]
+
+#: Names exported lazily: name → the module that defines them (imported on first access).
+_LAZY = {
+    "ENV_ID": "bayes_featsel.domains.factory.env",
+    "FactoryEnv": "bayes_featsel.domains.factory.env",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """``FactoryEnv`` and ``ENV_ID``: import :mod:`bayes_featsel.domains.factory.env`."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # later accesses skip __getattr__
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
