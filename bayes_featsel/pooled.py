@@ -1,0 +1,522 @@
+r"""A hierarchical (pooled) action prior: rich feature sets without the sparsity penalty.
+
+The paper's action prior θ_φ (Eq. 1–2) is one Dirichlet per context of φ, so a rich φ (its
+φ4 has 4⁹·3 contexts) sees too few samples per context and loses to a coarser one (Fig. 2).
+Here a thin context borrows strength from the coarser context it belongs to.
+
+**The model.**  A chain of nested feature sets, coarse to fine, ``[L_0 = [], L_1, ...,
+L_K]`` (``L_{ℓ−1} ⊂ L_ℓ``).  A context c of level ℓ is a value of the features L_ℓ, and its
+parent p(c) is c projected onto L_{ℓ−1}; the root (level 0, no features) has the domain-wide
+m.  Then
+
+.. math::
+
+    θ_c \sim \mathrm{Dir}(κ_1 m) \;\; (c \in L_1), \qquad
+    θ_c \sim \mathrm{Dir}(κ_ℓ\, θ_{p(c)}) \;\; (c \in L_ℓ,\ ℓ ≥ 2), \qquad
+    n_c \mid θ_c \sim \mathrm{Mult}(N_c, θ_c),
+
+with n_c the counts of optimal actions in c (Eq. 2) and N_c = Σ_a n_ca.  The posterior mean of
+a context is
+
+.. math::
+
+    \bar θ_c = \frac{n_c + κ_ℓ\, \bar θ_{p(c)}}{N_c + κ_ℓ},
+
+so a context never seen gets its parent's θ, and one seen often keeps its own counts.
+
+**How it is fitted (level by level, empirical-Bayes parents).**  Only the finest level can be
+integrated analytically given its parent, so the levels are fitted coarse to fine:
+
+1. Level 1: κ_1 and m maximise the Dirichlet–multinomial marginal
+   Σ_c ln p(n_c | κ_1 m) of the level-1 contexts' counts (θ integrated out; with chain
+   ``[[], F]``, the default, this is the whole model and the fit is exact empirical Bayes).
+2. Level ℓ ≥ 2: each parent is fixed at its posterior mean, and κ_ℓ maximises
+   Σ_c ln p(n_c | κ_ℓ q_c) with q_c the parent's mean *without the context's own counts*,
+   q_c = (n_{p(c)} − n_c + κ_{ℓ−1} θ̄_{p(p(c))}) / (N_{p(c)} − N_c + κ_{ℓ−1}) (a parent that
+   already holds its child's counts would pull κ_ℓ up, all the more where a parent has one
+   child).
+
+The coarser θ are thus not sampled (they are few and well determined: each parent pools
+many children); what is uncertain, and what the fits differ in, is κ.
+
+**The fits** (``fit=``):
+
+- ``"empirical_bayes"``: the maxima above (scipy: L-BFGS-B in log β = log κ_1 m with the
+  exact gradient, then a grid and Brent's method in log κ_ℓ).  Observed contexts only, one
+  pass each: seconds on 10⁵ contexts.
+- ``"predictive"``: κ maximises the leave-one-task-out predictive score (counts with a
+  ``task`` dim, ≥ 2 tasks): for each task, θ from the other tasks' counts with these κ, and
+  the mean over the task's counted (state, action) pairs of ln θ(a), as
+  :func:`bayes_featsel.task_predictive` scores from counts.  States of one task share a
+  layout and tied actions each add +1, so the state-level marginal likelihood is overconfident
+  about κ in the way it keeps every feature; a new task is what the prior is for.  m is the
+  root's posterior mean under Dir(1, …, 1).
+- ``"nuts"`` and ``"advi"``: pymc, with the Dirichlet–multinomial likelihood of each level
+  (θ integrated out, parents as in 2.), priors m ~ Dir(1, …, 1) and ln κ_ℓ ~ Logistic(0, 1)
+  (κ_ℓ/(1 + κ_ℓ) uniform: the prior weight a context of one count gives its parent).  θ̄ is
+  averaged over the draws of κ.  At most :data:`~bayes_featsel._pooled_pymc.MAX_CONTEXTS`
+  observed contexts; the result carries ``.idata``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Hashable, Iterable, Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from scipy.optimize import minimize
+
+from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
+from bayes_featsel._hierarchy import Hierarchy, check_chain, group_rows
+from bayes_featsel._pooled_fit import (
+    fit_first_level,
+    fit_kappa,
+    leave_out_parent,
+    level_means,
+    predictive_objective,
+)
+from bayes_featsel._validate import check_counts, check_observations, feature_names
+from bayes_featsel.counts import _codes_to_positions, _declared_labels
+from bayes_featsel.sparse import SparseCounts
+
+__all__ = ["FITS", "PooledPrior", "pooled_prior"]
+
+#: The fits of :func:`pooled_prior`.
+FITS: tuple[str, ...] = ("empirical_bayes", "predictive", "nuts", "advi")
+
+#: ``format`` attribute of a file written by :meth:`PooledPrior.to_netcdf`, and its version.
+FORMAT, FORMAT_VERSION = "bayes_featsel.PooledPrior", 1
+
+
+def _as_sparse(counts: Any) -> SparseCounts:
+    if isinstance(counts, SparseCounts):
+        return counts
+    if isinstance(counts, xr.DataArray):
+        return SparseCounts.from_dataarray(check_counts(counts))
+    raise TypeError(
+        f"counts must be an xarray.DataArray or SparseCounts of action counts, got "
+        f"{type(counts).__name__}"
+    )
+
+
+class PooledPrior:
+    r"""A fitted pooled action prior θ̄ over a chain of nested feature sets.
+
+    Built by :func:`pooled_prior` (or :meth:`load`); see :mod:`bayes_featsel.pooled` for the
+    model.  Anything with a ``table(observations)`` method is accepted as a prior by
+    :func:`bayes_featsel.prior_table` and :func:`bayes_featsel.task_predictive`.
+
+    Attributes
+    ----------
+    chain : list of list
+        The levels' features, root (``[]``) first, coarse to fine.
+    kappa : xr.DataArray
+        κ_ℓ of each non-root level (dim ``level``, 1 … K; coord ``features``: the level's
+        features joined by ``,``); the posterior mean for the pymc fits.
+    m : xr.DataArray
+        The root θ (dim ``action``).
+    fit : str
+        How κ was fitted (one of :data:`FITS`).
+    idata : arviz.InferenceData or None
+        The posterior draws of the pymc fits (None otherwise, and after :meth:`load`).
+    attrs : dict
+        Provenance: the fit's score (``loglik`` or ``predictive``, nats) and sizes.
+    """
+
+    def __init__(
+        self,
+        chain: list[list[Hashable]],
+        counts: list[SparseCounts],
+        theta: list[np.ndarray],
+        kappa: np.ndarray,
+        m: np.ndarray,
+        fit: str,
+        *,
+        idata: Any = None,
+        attrs: Mapping[str, Any] | None = None,
+    ):
+        self.chain = [list(level) for level in chain]
+        self._counts = list(counts)
+        self._theta = [
+            c.with_rows(np.asarray(t, np.float64)) for c, t in zip(counts, theta, strict=True)
+        ]
+        actions = counts[0].coords["action"] if counts else []
+        self.kappa = xr.DataArray(
+            np.asarray(kappa, dtype=np.float64),
+            dims="level",
+            coords={
+                "level": np.arange(1, len(self.chain)),
+                "features": ("level", [",".join(map(str, lv)) for lv in self.chain[1:]]),
+            },
+            name="kappa",
+            attrs={"long_name": "pooling concentration κ_ℓ"},
+        )
+        self.m = xr.DataArray(np.asarray(m, np.float64), dims="action", name="m",
+                              coords={"action": list(actions)})  # fmt: skip
+        self.fit = fit
+        self.idata = idata
+        self.attrs: dict[str, Any] = dict(attrs or {})
+
+    # ------------------------------------------------------------------ lookups
+    @property
+    def features(self) -> list[Hashable]:
+        """The finest level's features (what :meth:`table` needs of observations)."""
+        return list(self.chain[-1])
+
+    @property
+    def actions(self) -> list:
+        """Action labels, in the column order of :meth:`table`."""
+        return self.m["action"].values.tolist()
+
+    def counts(self, level: int = -1) -> SparseCounts:
+        """The counts of one level's observed contexts (default: the finest)."""
+        return self._counts[_level_index(level, len(self._counts))]
+
+    def _lookup(self, positions: Mapping[Hashable, np.ndarray], n: int) -> np.ndarray:
+        """θ̄ of ``n`` contexts given as positions along each finest feature's labels."""
+        out = np.tile(self.m.values, (n, 1))
+        for names, theta in zip(self.chain[1:], self._theta, strict=True):
+            codes = (
+                np.column_stack([positions[f] for f in names]) if names
+                else np.zeros((n, 0), np.int64)
+            )  # fmt: skip
+            found_rows = theta.lookup(codes)
+            found = found_rows.sum(axis=1) > 0  # an observed context's θ̄ sums to 1
+            out[found] = found_rows[found]
+        return out
+
+    def table(self, observations: xr.DataArray) -> np.ndarray:
+        r"""θ̄_{φ(s)} of every state: an ``(n_states, |A|)`` table for the RL kernels.
+
+        Each state's context is looked up at the finest level; a context never observed
+        there falls back to its parent's θ̄ (its posterior mean with no counts), and so on to
+        m at the root.
+
+        Parameters
+        ----------
+        observations : xr.DataArray
+            Dims (``state``, ``feature``) of integer codes holding every feature of the
+            finest level (others are ignored); codes go through
+            ``observations.attrs["values"]`` labels when present.
+
+        Returns
+        -------
+        np.ndarray
+            float64 ``(n_states, |A|)``, rows summing to 1, actions in :attr:`actions` order.
+        """
+        obs = check_observations(observations)
+        names = feature_names(obs)
+        missing = [f for f in self.features if f not in names]
+        if missing:
+            raise ValueError(
+                f"observations lack feature(s) {missing} of the pooled prior; observations "
+                f"has {names}"
+            )
+        attrs_values = obs.attrs.get("values") or {}
+        codes = obs.values.astype(np.int64, copy=False)
+        fine = self._counts[-1]
+        positions = {
+            f: _codes_to_positions(
+                f,
+                codes[:, names.index(f)],
+                _declared_labels(f, None, attrs_values),
+                fine.coords[f],
+            )
+            for f in self.features
+        }
+        return np.ascontiguousarray(self._lookup(positions, obs.sizes["state"]))
+
+    def theta(self, context: Mapping[Hashable, Any] | None = None, **values: Any) -> xr.DataArray:
+        r"""θ̄ of one context of the finest level, observed or not.
+
+        Parameters
+        ----------
+        context : Mapping, optional
+            Feature → value label, for every finest feature (or give them as keywords).
+
+        Returns
+        -------
+        xr.DataArray
+            Dim ``action``; attrs ``level``: the level whose observed context gave it (0: m).
+        """
+        given = {**dict(context or {}), **values}
+        unknown = [f for f in given if f not in self.features]
+        lacking = [f for f in self.features if f not in given]
+        if unknown or lacking:
+            raise ValueError(
+                f"context must give a value of each of {self.features}"
+                + (f"; unknown feature(s) {unknown}" if unknown else "")
+                + (f"; missing {lacking}" if lacking else "")
+            )
+        fine = self._counts[-1]
+        positions = {}
+        for f, label in given.items():
+            labels = fine.coords[f]
+            if label not in labels:
+                raise ValueError(f"context[{f!r}] = {label!r} is not one of {labels}")
+            positions[f] = np.array([labels.index(label)])
+        level = 0
+        pairs = zip(self.chain[1:], self._theta, strict=True)
+        for ell, (names, theta) in enumerate(pairs, start=1):
+            codes = np.column_stack([positions[f] for f in names])
+            if theta.lookup(codes).sum() > 0:
+                level = ell
+        return xr.DataArray(
+            self._lookup(positions, 1)[0],
+            dims="action",
+            coords={"action": self.actions},
+            name="theta",
+            attrs={"level": level},
+        )
+
+    def __repr__(self) -> str:
+        kappa = ", ".join(f"{k:.4g}" for k in self.kappa.values)
+        sizes = ", ".join(str(c.n_observed) for c in self._counts)
+        return (
+            f"PooledPrior(fit={self.fit!r}, levels={[len(lv) for lv in self.chain]} features, "
+            f"observed contexts [{sizes}], kappa=[{kappa}])"
+        )
+
+    # ------------------------------------------------------------------ persistence
+    def to_groups(self, group: str = "pooled") -> dict[str, xr.Dataset]:
+        """The prior as netCDF groups under ``group`` (for a file of several objects)."""
+        root = xr.Dataset({"kappa": ("level", self.kappa.values), "m": self.m.variable},
+                          coords={"action": self.actions,
+                                  "level": self.kappa["level"].values})  # fmt: skip
+        root.attrs = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "fit": self.fit,
+            "chain": json.dumps([[str(f) for f in lv] for lv in self.chain]),
+            "provenance": json.dumps(self.attrs, default=str),
+        }
+        out = {group: root}
+        for ell, (c, t) in enumerate(zip(self._counts, self._theta, strict=True), start=1):
+            out[f"{group}/level_{ell}/counts"] = c.to_dataset()
+            out[f"{group}/level_{ell}/theta"] = t.to_dataset()
+        return out
+
+    @classmethod
+    def from_groups(cls, groups: Mapping[str, xr.Dataset], group: str = "pooled") -> PooledPrior:
+        """Invert :meth:`to_groups` (group paths with or without a leading ``/``)."""
+        plain = {k.lstrip("/"): v for k, v in groups.items()}
+        group = group.strip("/")
+        if group not in plain:
+            raise ValueError(f"no group {group!r} holds a PooledPrior; groups: {sorted(plain)}")
+        root = plain[group]
+        if root.attrs.get("format") != FORMAT:
+            raise ValueError(
+                f"group {group!r} is not a PooledPrior (format {root.attrs.get('format')!r})"
+            )
+        if int(root.attrs.get("format_version", -1)) != FORMAT_VERSION:
+            raise ValueError(
+                f"PooledPrior format_version {root.attrs.get('format_version')!r} is not "
+                f"{FORMAT_VERSION}"
+            )
+        chain = json.loads(root.attrs["chain"])
+        counts, theta = [], []
+        for ell in range(1, len(chain)):
+            counts.append(SparseCounts.from_dataset(plain[f"{group}/level_{ell}/counts"]))
+            theta.append(SparseCounts.from_dataset(plain[f"{group}/level_{ell}/theta"]).rows)
+        return cls(
+            chain, counts, theta, root["kappa"].values, root["m"].values, str(root.attrs["fit"]),
+            attrs=json.loads(root.attrs.get("provenance", "{}")),
+        )  # fmt: skip
+
+    def to_netcdf(self, path: Any) -> None:
+        """Write to a netCDF file atomically (``.idata`` is not written: use its own)."""
+        from bayes_featsel.io import save_groups
+
+        save_groups(path, self.to_groups())
+
+    @classmethod
+    def load(cls, path: Any) -> PooledPrior:
+        """Read a file written by :meth:`to_netcdf`."""
+        from bayes_featsel.io import load_groups
+
+        return cls.from_groups(load_groups(path))
+
+
+def _level_index(level: int, n: int) -> int:
+    """Level 1 … n (or −1 … −n from the finest) → list index."""
+    level = check_int(level, "level", -n, n)
+    if level == 0:
+        raise ValueError("level 0 is the root, which has no contexts: give 1 … K or -1")
+    return level - 1 if level > 0 else level
+
+
+def pooled_prior(
+    counts: xr.DataArray | SparseCounts,
+    *,
+    chain: Iterable[Iterable[Hashable]] | None = None,
+    fit: str = "empirical_bayes",
+    draws: int = 1000,
+    chains: int = 2,
+    tune: int = 1000,
+    seed: SeedLike = None,
+) -> PooledPrior:
+    r"""Fit a pooled (hierarchical) action prior over a chain of nested feature sets.
+
+    See :mod:`bayes_featsel.pooled` for the model, the level-by-level fit and the equations.
+
+    Parameters
+    ----------
+    counts : xr.DataArray or SparseCounts
+        Action counts α (Eq. 2), dense or sparse, with or without a ``task`` dim (summed,
+        except by ``fit="predictive"``, which needs it).
+    chain : list of list of str, optional
+        Nested feature sets, coarse to fine, e.g. ``[[], PHI2, PHI4]``; a chain that does
+        not start with ``[]`` gets it (the root, m).  Default ``[[], all features]``.
+        Features of ``counts`` outside the finest set are summed out.
+    fit : {"empirical_bayes", "predictive", "nuts", "advi"}, default "empirical_bayes"
+        How κ is fitted (module docstring).
+    draws, chains, tune : int
+        Posterior draws per chain, chains and NUTS tuning steps (``"nuts"``, ``"advi"``).
+    seed : int, np.random.Generator or None
+        Randomness of the pymc fits (the scipy fits are deterministic).
+
+    Returns
+    -------
+    PooledPrior
+
+    Raises
+    ------
+    ValueError
+        For a chain that is not nested or names a feature absent from ``counts``; an unknown
+        fit; ``fit="predictive"`` without a ``task`` dim of ≥ 2 tasks; ``fit="nuts"`` or
+        ``"advi"`` on more than 5 000 observed contexts (use ``"empirical_bayes"``) or on
+        non-integer counts; counts with no mass.
+    TypeError
+        For counts that are not a count tensor, or a malformed chain.
+
+    Examples
+    --------
+    >>> import bayes_featsel as bfs
+    >>> from bayes_featsel.datasets import synthetic_counts
+    >>> counts = synthetic_counts(2000, relevant=["f0"], n_features=3, seed=0)
+    >>> pooled = bfs.pooled_prior(counts, chain=[[], ["f0"], ["f0", "f1", "f2"]])
+    >>> pooled.kappa.sizes["level"]
+    2
+    """
+    sp = _as_sparse(counts)
+    fit = check_choice(fit, "fit", FITS)
+    levels = check_chain(None if chain is None else [list(lv) for lv in chain], sp.features)
+    if len(levels) < 2:
+        raise ValueError("chain needs at least one level with features under the root")
+    total = sp.rows.sum()
+    if not total > 0:
+        raise ValueError("counts hold no mass: nothing to fit a prior to")
+    draws = check_int(draws, "draws", 1)
+    chains = check_int(chains, "chains", 1)
+    tune = check_int(tune, "tune", 0)
+    h = Hierarchy(sp, levels)
+    ns = [lv.n for lv in h.levels]
+    parents = [lv.parent for lv in h.levels]
+    kappa, m, thetas, qs, loglik = _empirical_bayes(ns, parents)
+    attrs: dict[str, Any] = {
+        "n_contexts": [int(n.shape[0]) for n in ns],
+        "loglik": float(loglik),
+    }
+    idata = None
+    if fit == "predictive":
+        kappa, m, score, se = _predictive(h, kappa)
+        thetas = _means(ns, parents, m, [np.array([k]) for k in kappa])
+        attrs.update(predictive=score, predictive_se=se)
+    elif fit in ("nuts", "advi"):
+        from bayes_featsel._pooled_pymc import MAX_CONTEXTS, fit_pymc
+
+        n_ctx = sum(n.shape[0] for n in ns)
+        if n_ctx > MAX_CONTEXTS:
+            raise ValueError(
+                f"fit={fit!r}: {n_ctx:,} observed contexts are too many for pymc (at most "
+                f"{MAX_CONTEXTS:,}); use fit='empirical_bayes', the same model's κ by maximum "
+                "marginal likelihood, which takes seconds on 10^5 contexts"
+            )
+        if any(not np.array_equal(n, np.round(n)) for n in ns):
+            raise ValueError(
+                f"fit={fit!r}: the Dirichlet-multinomial likelihood needs integer counts; "
+                "use fit='empirical_bayes' for weighted counts"
+            )
+        rng = check_seed(seed)
+        kappa_draws, m_draws, idata = fit_pymc(
+            ns, qs, fit=fit, draws=draws, chains=chains, tune=tune,
+            seed=int(rng.integers(2**31 - 1)),
+        )  # fmt: skip
+        m = m_draws.mean(axis=0)
+        kappa = kappa_draws.mean(axis=0)
+        thetas = _means(ns, parents, m, list(kappa_draws.T))
+        attrs["draws"] = int(kappa_draws.shape[0])
+    return PooledPrior(
+        h.chain, [lv.counts for lv in h.levels], thetas, kappa, m, fit, idata=idata, attrs=attrs
+    )
+
+
+def _means(ns, parents, m, kappa_draws) -> list[np.ndarray]:
+    out, above = [], m[None, :]
+    for n, parent, k in zip(ns, parents, kappa_draws, strict=True):
+        above = level_means(n, parent, above, k)
+        out.append(above)
+    return out
+
+
+def _empirical_bayes(ns, parents):
+    """κ, m, θ̄ per level, the fixed parent means q per level and the summed log marginal."""
+    kappa1, m, loglik = fit_first_level(ns[0])
+    kappa, thetas, qs = [kappa1], [level_means(ns[0], parents[0], m[None, :], [kappa1])], [None]
+    for ell in range(1, len(ns)):
+        # θ̄ of the parent level's own parents: m under the first level
+        grand = np.tile(m, (ns[0].shape[0], 1)) if ell == 1 else thetas[ell - 2][parents[ell - 1]]
+        q = leave_out_parent(ns[ell], parents[ell], ns[ell - 1], grand, kappa[ell - 1])
+        k, ll = fit_kappa(ns[ell], q)
+        kappa.append(k)
+        qs.append(q)
+        loglik += ll
+        thetas.append(level_means(ns[ell], parents[ell], thetas[ell - 1], [k]))
+    return np.array(kappa), m, thetas, qs, loglik
+
+
+def _predictive(h: Hierarchy, kappa_eb: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """κ by the leave-one-task-out predictive; m, the score and its se over tasks."""
+    if h.task is None or len(np.unique(h.task)) < 2:
+        raise ValueError(
+            "fit='predictive' scores each task under the prior of the others, so it needs "
+            "counts with a 'task' dim of at least 2 tasks (e.g. counts_and_states(...) or "
+            "policy_counts(..., task=...)); use fit='empirical_bayes' otherwise"
+        )
+    finest = h.levels[-1]
+    keys = np.column_stack([finest.of_entry, h.task]).astype(np.uint64)
+    ukeys, rows, _ = group_rows(keys, h.rows)
+    ctx = ukeys[:, 0].astype(np.int64)
+    task = ukeys[:, 1].astype(np.int64)
+    n_tasks = int(task.max()) + 1
+    per_level_ctx = [ctx]
+    for level in reversed(h.levels[1:]):
+        per_level_ctx.insert(0, level.parent[per_level_ctx[0]])
+    others = []
+    for level, c in zip(h.levels, per_level_ctx, strict=True):
+        _, sums, inverse = group_rows(np.column_stack([c, task]).astype(np.uint64), rows)
+        others.append(np.maximum(level.n[c] - sums[inverse], 0.0))
+    task_totals = np.zeros((n_tasks, h.n_actions))
+    np.add.at(task_totals, task, rows)
+    root_other = np.maximum(h.total[None, :] - task_totals[task], 0.0)
+    score = predictive_objective(rows, task, others, root_other)
+    lo, hi = np.log(1e-3), np.log(1e6)
+    starts = [np.clip(np.log(kappa_eb), lo, hi)]
+    grid = np.linspace(lo, hi, 19)
+    common = grid[int(np.argmax([score(np.full(len(h.levels), g))[0] for g in grid]))]
+    starts.append(np.full(len(h.levels), common))
+    best = None
+    for x0 in starts:
+        res = minimize(lambda x: -score(x)[0], x0, method="L-BFGS-B",
+                       bounds=[(lo, hi)] * len(h.levels))  # fmt: skip
+        if best is None or res.fun < best.fun:
+            best = res
+    mean, per_task = score(best.x)
+    per_task = per_task[np.bincount(task, weights=rows.sum(axis=1)) > 0]
+    se = float(np.std(per_task, ddof=1) / math.sqrt(len(per_task))) if len(per_task) > 1 else 0.0
+    m = (h.total + 1.0) / (h.total.sum() + h.n_actions)
+    return np.exp(best.x), m, mean, se
+
