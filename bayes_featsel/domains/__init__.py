@@ -8,6 +8,10 @@
   the factory had a folder of its own; ``bayes_featsel.domains.layout`` and
   ``bayes_featsel.domains.env`` still import (they re-export the new modules).
 
+- :mod:`bayes_featsel.domains.keydoor`: a second, small domain (two rooms, a locked door, a
+  key, a goal) whose relevant features differ from the factory's; its names stay in its own
+  namespace (``bayes_featsel.domains.keydoor.FEATURES``, ...).
+
 A new domain is one new folder beside ``factory/`` whose tasks satisfy :class:`Domain`.
 
 The factory's gymnasium env (:class:`~bayes_featsel.FactoryEnv`, ``ENV_ID``) lives in
