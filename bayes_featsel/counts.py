@@ -558,9 +558,12 @@ def prior_table(
 
     Parameters
     ----------
-    counts : xr.DataArray or SparseCounts
+    counts : xr.DataArray, SparseCounts or prior object
         Count tensor α over some features (a marginalised prior works as it is); sparse
-        counts look the states' contexts up among their observed ones.
+        counts look the states' contexts up among their observed ones.  Any other object
+        with a ``table(observations)`` method (e.g. :class:`~bayes_featsel.PooledPrior`) is
+        a fitted prior: its table is returned as it is (checked: one row per state, rows
+        summing to 1), and ``prior`` must stay 0.
     observations : xr.DataArray
         Dims (``state``, ``feature``) of integer codes; features that ``counts`` lacks are
         ignored.  Codes go through ``observations.attrs["values"]`` labels when present.
@@ -573,6 +576,10 @@ def prior_table(
         Shape ``(n_states, n_actions)``, float64, rows summing to 1, actions in the order of
         ``counts.action``.
     """
+    if not isinstance(counts, xr.DataArray | SparseCounts) and callable(
+        getattr(counts, "table", None)
+    ):
+        return _object_table(counts, observations, prior)
     sparse = isinstance(counts, SparseCounts)
     if sparse:
         counts = counts.sum("task") if "task" in counts.dims else counts
@@ -605,3 +612,28 @@ def prior_table(
         return np.tile(_theta(counts.values, a0), (obs.sizes["state"], 1))
     # θ of the states' contexts only: (n_states, |A|), never the whole dense table
     return np.ascontiguousarray(_theta(counts.values[positions], a0))
+
+
+def _object_table(prior_object: Any, observations: xr.DataArray, prior: Any) -> np.ndarray:
+    """The table of a fitted prior object (duck-typed on ``table``), checked."""
+    if not (np.ndim(prior) == 0 and float(prior) == 0.0):
+        raise ValueError(
+            f"prior: a fitted prior ({type(prior_object).__name__}) carries its own "
+            "pseudo-counts; leave prior at 0"
+        )
+    obs = check_observations(observations)
+    table = np.ascontiguousarray(prior_object.table(obs), dtype=np.float64)
+    n_states = obs.sizes["state"]
+    if table.ndim != 2 or table.shape[0] != n_states:
+        raise ValueError(
+            f"{type(prior_object).__name__}.table returned shape {table.shape}, not "
+            f"({n_states}, n_actions)"
+        )
+    if not (np.isfinite(table).all() and (table >= 0).all()) or not np.allclose(
+        table.sum(axis=1), 1.0, rtol=0, atol=1e-9
+    ):
+        raise ValueError(
+            f"{type(prior_object).__name__}.table returned rows that are not probability "
+            "distributions (negative, NaN or not summing to 1)"
+        )
+    return table

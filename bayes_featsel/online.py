@@ -61,6 +61,8 @@ from bayes_featsel.online_io import (  # noqa: F401
     no_task_counts_message,
     warn_legacy,
 )
+from bayes_featsel.pooled import PooledPrior
+from bayes_featsel.pooled import pooled_prior as fit_pooled
 from bayes_featsel.predictive import task_predictive
 from bayes_featsel.search import search_features
 from bayes_featsel.selection import apply_rule, feature_importance, resolve_rule
@@ -101,10 +103,11 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         Passed to :func:`~bayes_featsel.selection.feature_importance`.
     base : float, default 2
         Logarithm base of Δ_f (bits by default).
-    table_prior : float or array_like, default 0.0
+    table_prior : float, array_like or "pooled", default 0.0
         Hyperprior α⁰ added to the counts in the action prior θ of :meth:`prior_table`
         (θ_φ(a) ∝ α_φ(a) + α⁰(a); contexts with no mass get the normalised α⁰, uniform for
-        a scalar).
+        a scalar).  ``"pooled"``: θ is the pooled prior of :meth:`pooled_prior` instead,
+        which pools all the features under the selected set (uniform before any task).
     seed : int, np.random.Generator or None
         Randomness of the posterior draws; the generator ``rng_`` is made from it on the
         first :meth:`partial_fit` and saved with the selector.
@@ -250,6 +253,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         """
         method = resolve_rule(self.rule, self.method)[1]
         check_choice(self.model, "model", MODELS)
+        _check_table_prior(self.table_prior)
         options = {"model": self.model, "prior": self.prior, "base": self.base}
         check_seed(self.seed if self.seed is not None else 0, "seed")  # validates only
         fitted = self.is_fitted
@@ -345,6 +349,8 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             float ``(n_states, n_actions)``, rows summing to 1, actions in the order of
             ``counts_.action``.
         """
+        pooled = _check_table_prior(self.table_prior)
+        alpha0 = 0.0 if pooled else self.table_prior
         if not self.is_fitted:
             if actions is None:
                 raise ValueError(
@@ -354,7 +360,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             if features is not None and list(features):
                 raise NotFittedError("features: no counts yet to keep features of")
             return prior_table(
-                empty_counts({}, _action_labels(actions)), observations, prior=self.table_prior
+                empty_counts({}, _action_labels(actions)), observations, prior=alpha0
             )
         if actions is not None:
             labels = self.counts_["action"].values.tolist()
@@ -363,7 +369,48 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 not isinstance(actions, int | np.integer) and given != labels
             ):
                 raise ValueError(f"actions {given} differ from the counts' actions {labels}")
-        return prior_table(self.marginal_counts(features), observations, prior=self.table_prior)
+        if pooled:
+            return self.pooled_prior(features).table(observations)
+        return prior_table(self.marginal_counts(features), observations, prior=alpha0)
+
+    def pooled_prior(self, features: Iterable[Hashable] | None = None) -> PooledPrior:
+        r"""The pooled action prior of ``table_prior="pooled"``: all features under φ^t.
+
+        :func:`~bayes_featsel.pooled_prior` over the chain ``[[], φ^t, φ_full]`` (``[[],
+        φ_full]`` when φ^t is empty or everything): a context of all the features that the
+        tasks so far saw rarely falls back towards its context of the selected features.
+        κ is fitted by the leave-one-task-out predictive once two tasks' counts are kept
+        (``task_counts_``), else by empirical Bayes.  Cached until the next task.
+
+        Parameters
+        ----------
+        features : list of str, optional
+            The coarser set instead of ``selected_`` (all of ``feature_names_in_`` gives
+            the two-level chain).
+
+        Returns
+        -------
+        PooledPrior
+        """
+        check_is_fitted(self, "pooled_prior")
+        every = self.feature_names_in_.tolist()
+        coarse = list(self.selected_ if features is None else features)
+        unknown = [f for f in coarse if f not in every]
+        if unknown:
+            raise ValueError(f"features {unknown} are not features of the selector ({every})")
+        coarse = [f for f in every if f in set(coarse)]
+        chain = [[], every] if coarse in ([], every) else [[], coarse, every]
+        key = (self.n_tasks_, tuple(map(str, coarse)))
+        cached = getattr(self, "_pooled_cache", None)
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        tasks = self.task_counts_
+        if tasks is not None and tasks.sizes["task"] >= 2:
+            fitted = fit_pooled(tasks, chain=chain, fit="predictive")
+        else:
+            fitted = fit_pooled(self.counts_, chain=chain, fit="empirical_bayes")
+        self._pooled_cache = (key, fitted)
+        return fitted
 
     # ----------------------------------------------------------------- persistence
     def to_groups(self, group: str = GROUP) -> dict[str, xr.Dataset]:
@@ -496,6 +543,18 @@ def _criterion(task_counts: SparseCounts, selection: Any, prior: Any) -> Criteri
         return Criterion(name, float(score["mean"]), float(score["se"]))
     path = search_features(task_counts, direction="backward", score=name, prior=prior)
     return Criterion(name, float(path["score"].isel(step=path.attrs["stop"])), np.nan)
+
+
+def _check_table_prior(table_prior: Any) -> bool:
+    """Whether ``table_prior`` asks for the pooled prior (any other string is refused)."""
+    if isinstance(table_prior, str):
+        if table_prior != "pooled":
+            raise ValueError(
+                f"table_prior must be a number, pseudo-counts over the actions or 'pooled', "
+                f"got {table_prior!r}"
+            )
+        return True
+    return False
 
 
 def _action_labels(actions: Any) -> list:

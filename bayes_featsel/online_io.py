@@ -216,8 +216,8 @@ PARAM_TYPES: dict[str, tuple[str, Any]] = {
     "hdi_prob": ("a number", is_real),
     "base": ("a number", is_real),
     "table_prior": (
-        "a number, a list of numbers or a DataArray",
-        lambda v: real_or_list(v) or _tagged(v, "__dataarray__"),
+        "a number, a list of numbers, a DataArray or 'pooled'",
+        lambda v: v == "pooled" or real_or_list(v) or _tagged(v, "__dataarray__"),
     ),
     "seed": (
         "null, an integer or a generator",

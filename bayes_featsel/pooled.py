@@ -403,7 +403,7 @@ def pooled_prior(
     """
     sp = _as_sparse(counts)
     fit = check_choice(fit, "fit", FITS)
-    levels = check_chain(None if chain is None else [list(lv) for lv in chain], sp.features)
+    levels = check_chain(chain, sp.features)
     if len(levels) < 2:
         raise ValueError("chain needs at least one level with features under the root")
     total = sp.rows.sum()
@@ -511,7 +511,8 @@ def _predictive(h: Hierarchy, kappa_eb: np.ndarray) -> tuple[np.ndarray, np.ndar
     best = None
     for x0 in starts:
         res = minimize(lambda x: -score(x)[0], x0, method="L-BFGS-B",
-                       bounds=[(lo, hi)] * len(h.levels))  # fmt: skip
+                       bounds=[(lo, hi)] * len(h.levels),
+                       options={"ftol": 1e-14, "gtol": 1e-10})  # fmt: skip
         if best is None or res.fun < best.fun:
             best = res
     mean, per_task = score(best.x)

@@ -1,0 +1,304 @@
+"""The pooled action prior (bayes_featsel.pooled): recovery, closed forms, plain loops, I/O."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.stats as st
+import xarray as xr
+from scipy.optimize import minimize
+
+import bayes_featsel as bfs
+from bayes_featsel._pooled_fit import dm_loglik, fit_first_level
+from bayes_featsel.datasets import synthetic_policy
+from bayes_featsel.sparse import SparseCounts
+
+ACTIONS = ["a0", "a1", "a2", "a3"]
+
+
+def two_level(n_contexts, kappa, m, seed, low=2, high=30):
+    """Counts drawn from the two-level model: θ_c ~ Dir(κ m), n_c ~ Mult(N_c, θ_c)."""
+    rng = np.random.default_rng(seed)
+    totals = rng.integers(low, high, n_contexts)
+    theta = rng.dirichlet(kappa * np.asarray(m), size=n_contexts)
+    n = np.array([rng.multinomial(t, p) for t, p in zip(totals, theta, strict=True)])
+    codes = np.arange(n_contexts)[:, None]
+    return SparseCounts(codes, n, {"c": list(range(n_contexts))}, ACTIONS[: len(m)])
+
+
+def three_level(n_parents, n_children, kappa1, kappa2, m, seed):
+    """θ_p ~ Dir(κ1 m) per parent, θ_c ~ Dir(κ2 θ_p) per child, n_c ~ Mult(N_c, θ_c)."""
+    rng = np.random.default_rng(seed)
+    rows, codes = [], []
+    for p in range(n_parents):
+        theta_p = rng.dirichlet(kappa1 * np.asarray(m))
+        for c in range(n_children):
+            theta_c = rng.dirichlet(kappa2 * theta_p)
+            rows.append(rng.multinomial(rng.integers(2, 25), theta_c))
+            codes.append((p, c))
+    values = {"p": list(range(n_parents)), "c": list(range(n_children))}
+    return SparseCounts(np.array(codes), np.array(rows), values, ACTIONS[: len(m)])
+
+
+M = np.array([0.5, 0.25, 0.15, 0.1])
+
+
+# ----------------------------------------------------------------------------- the fits
+def test_empirical_bayes_recovers_kappa_and_m():
+    # 3000 contexts of 2..29 counts: κ within 15 %, m within 0.02 (both ~5 se here)
+    counts = two_level(3000, 8.0, M, seed=0)
+    pooled = bfs.pooled_prior(counts)
+    assert abs(float(pooled.kappa[0]) / 8.0 - 1) < 0.15
+    np.testing.assert_allclose(pooled.m.values, M, atol=0.02)
+    assert pooled.fit == "empirical_bayes"
+
+
+def test_first_level_maximum_matches_scipy_dirichlet_multinomial():
+    # the marginal likelihood written independently (scipy's pmf, a general optimiser)
+    counts = two_level(60, 3.0, M, seed=1)
+    n = counts.rows
+
+    def negative(u):
+        beta = np.exp(u)
+        return -sum(st.dirichlet_multinomial.logpmf(row, beta, row.sum()) for row in n)
+
+    ref = minimize(negative, np.zeros(4), method="Nelder-Mead",
+                   options={"xatol": 1e-9, "fatol": 1e-11, "maxiter": 20000})  # fmt: skip
+    kappa, m, loglik = fit_first_level(n)
+    beta_ref = np.exp(ref.x)
+    np.testing.assert_allclose(kappa * m, beta_ref, rtol=1e-3)
+    # the log likelihood up to the multinomial coefficients, which scipy includes
+    coef = sum(st.multinomial.logpmf(row, row.sum(), np.full(4, 0.25)) - row.sum() * np.log(0.25)
+               for row in n)  # fmt: skip
+    assert loglik + coef == pytest.approx(-ref.fun, abs=1e-6)
+    assert dm_loglik(kappa, n, np.tile(m, (len(n), 1))) == pytest.approx(loglik, rel=1e-12)
+
+
+def test_three_level_recovers_the_finest_kappa():
+    # 40 parents × 60 children: κ2 within 15 %; level-1 κ1 within a factor 2 (40 parents)
+    counts = three_level(40, 60, kappa1=5.0, kappa2=12.0, m=M, seed=2)
+    pooled = bfs.pooled_prior(counts, chain=[["p"], ["p", "c"]])
+    assert pooled.chain == [[], ["p"], ["p", "c"]]
+    k1, k2 = pooled.kappa.values
+    assert abs(k2 / 12.0 - 1) < 0.15
+    assert 2.5 < k1 < 10.0
+
+
+def test_a_parent_with_one_child_does_not_pull_kappa_up():
+    # every parent has a single child: the leave-own-counts-out parent is the grandparent
+    # (m), so κ2 is the two-level κ of the same counts, not the bound
+    counts = three_level(1500, 1, kappa1=8.0, kappa2=1e4, m=M, seed=3)
+    pooled = bfs.pooled_prior(counts, chain=[[], ["p"], ["p", "c"]])
+    flat = bfs.pooled_prior(counts, chain=[[], ["p"]])
+    k2 = float(pooled.kappa[1])
+    assert k2 == pytest.approx(float(flat.kappa[0]), rel=0.05)
+
+
+# ----------------------------------------------------------------------------- θ̄
+@pytest.fixture(scope="module")
+def small():
+    obs, opt = synthetic_policy(3000, {"f0": 3, "f1": 4, "f2": 5}, ["f0", "f1"], seed=4)
+    counts = bfs.count_actions(obs, opt)
+    pooled = bfs.pooled_prior(counts, chain=[[], ["f0"], ["f0", "f1", "f2"]])
+    return obs, counts, pooled
+
+
+def test_theta_is_the_posterior_mean_formula(small):
+    _, counts, pooled = small
+    k1, k2 = pooled.kappa.values
+    m = pooled.m.values
+    n0 = counts.sum(["f1", "f2"]).transpose("f0", "action").values
+    for f0 in range(3):
+        parent = (n0[f0] + k1 * m) / (n0[f0].sum() + k1)
+        for f1 in range(4):
+            for f2 in range(5):
+                n = counts.isel(f0=f0, f1=f1, f2=f2).transpose("action").values
+                expected = (n + k2 * parent) / (n.sum() + k2) if n.sum() > 0 else parent
+                got = pooled.theta(f0=counts.f0.values[f0], f1=counts.f1.values[f1],
+                                   f2=counts.f2.values[f2])  # fmt: skip
+                np.testing.assert_allclose(got.values, expected, rtol=1e-12)
+
+
+def test_an_unseen_context_gets_its_parents_theta():
+    counts = three_level(5, 4, 5.0, 10.0, M, seed=5)
+    dense = counts.to_dataarray()
+    dense[{"p": 2, "c": 3}] = 0.0  # one context never seen
+    pooled = bfs.pooled_prior(dense, chain=[["p"], ["p", "c"]])
+    unseen = pooled.theta(p=2, c=3)
+    assert unseen.attrs["level"] == 1
+    n_p = dense.isel(p=2).sum("c").values
+    k1 = float(pooled.kappa[0])
+    np.testing.assert_allclose(unseen.values, (n_p + k1 * pooled.m.values) / (n_p.sum() + k1),
+                               rtol=1e-12)  # fmt: skip
+
+
+def test_table_and_prior_table_equal_a_plain_loop(small):
+    obs, _, pooled = small
+    table = bfs.prior_table(pooled, obs)
+    assert table.shape == (obs.sizes["state"], 4)
+    labels = obs.attrs["values"]
+    for s in range(0, obs.sizes["state"], 97):
+        context = {f: labels[f][int(obs.sel(feature=f)[s])] for f in ("f0", "f1", "f2")}
+        np.testing.assert_array_equal(table[s], pooled.theta(context).values)
+    np.testing.assert_array_equal(table, pooled.table(obs))
+    with pytest.raises(ValueError, match="carries its own"):
+        bfs.prior_table(pooled, obs, prior=0.5)
+
+
+def test_round_trip(tmp_path, small):
+    obs, _, pooled = small
+    path = tmp_path / "pooled.nc"
+    pooled.to_netcdf(path)
+    back = bfs.PooledPrior.load(path)
+    np.testing.assert_array_equal(back.table(obs), pooled.table(obs))
+    np.testing.assert_array_equal(back.kappa.values, pooled.kappa.values)
+    assert back.chain == pooled.chain and back.fit == pooled.fit
+    assert back.attrs["loglik"] == pooled.attrs["loglik"]
+
+
+def test_dense_and_sparse_counts_give_the_same_prior(small):
+    obs, counts, pooled = small
+    sparse = bfs.pooled_prior(SparseCounts.from_dataarray(counts),
+                              chain=[[], ["f0"], ["f0", "f1", "f2"]])  # fmt: skip
+    np.testing.assert_array_equal(sparse.table(obs), pooled.table(obs))
+
+
+# ----------------------------------------------------------------------------- predictive
+def plain_loo_score(dense, kappa):
+    """The leave-one-task-out score with chain [[], [f0], [f0, f1]], as plain loops."""
+    scores = []
+    tasks = dense["task"].values
+    for t in tasks:
+        own = dense.sel(task=t)
+        other = dense.sum("task") - own
+        root = (other.sum(["f0", "f1"]).values + 1) / (other.sum().item() + dense.sizes["action"])
+        total, weight = 0.0, 0.0
+        for i in range(dense.sizes["f0"]):
+            o1 = other.isel(f0=i).sum("f1").values
+            th1 = (o1 + kappa[0] * root) / (o1.sum() + kappa[0])
+            for j in range(dense.sizes["f1"]):
+                o2 = other.isel(f0=i, f1=j).values
+                th2 = (o2 + kappa[1] * th1) / (o2.sum() + kappa[1])
+                n = own.isel(f0=i, f1=j).values
+                total += float(np.sum(n * np.log(th2)))
+                weight += float(n.sum())
+        if weight > 0:
+            scores.append(total / weight)
+    return float(np.mean(scores))
+
+
+def test_predictive_fit_maximises_the_plain_loo_score():
+    per_task = []
+    for t in range(4):
+        obs, opt = synthetic_policy(300, {"f0": 3, "f1": 6}, ["f0"], seed=10 + t)
+        per_task.append(bfs.count_actions(obs, opt, sparse=True, task=t))
+    counts = per_task[0]
+    for more in per_task[1:]:
+        counts = counts + more
+    pooled = bfs.pooled_prior(counts, chain=[[], ["f0"], ["f0", "f1"]], fit="predictive")
+    dense = counts.to_dataarray().transpose("task", "f0", "f1", "action")
+    kappa = pooled.kappa.values
+    best = plain_loo_score(dense, kappa)
+    assert pooled.attrs["predictive"] == pytest.approx(best, rel=1e-10)
+    for scale in (0.8, 1.25):
+        for level in range(2):
+            moved = kappa.copy()
+            moved[level] *= scale
+            if 1e-3 < moved[level] < 1e6:
+                assert plain_loo_score(dense, moved) <= best + 1e-9
+
+
+def test_predictive_needs_tasks(small):
+    _, counts, _ = small
+    with pytest.raises(ValueError, match="'task' dim of at least 2 tasks"):
+        bfs.pooled_prior(counts, fit="predictive")
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    ("chain", "error", "match"),
+    [
+        ([["f0", "f1"], ["f0"]], ValueError, "not nested"),
+        ([["f0"], ["f1", "f2"]], ValueError, "not nested"),
+        ([["f0"], ["f0"]], ValueError, "not nested"),
+        ([["f0"], ["f0", "nope"]], ValueError, r"absent from counts"),
+        ("f0", TypeError, "list of feature-name lists"),
+        (["f0"], TypeError, r"chain\[0\] must be a list"),
+        ([], ValueError, "empty"),
+    ],
+)
+def test_bad_chains(small, chain, error, match):
+    _, counts, _ = small
+    with pytest.raises(error, match=match):
+        bfs.pooled_prior(counts, chain=chain)
+
+
+def test_bad_counts_and_fit(small):
+    _, counts, _ = small
+    with pytest.raises(TypeError, match="counts must be"):
+        bfs.pooled_prior(counts.values)
+    with pytest.raises(ValueError, match="fit must be"):
+        bfs.pooled_prior(counts, fit="mcmc")
+    with pytest.raises(ValueError, match="no mass"):
+        bfs.pooled_prior(xr.zeros_like(counts))
+    with pytest.raises(ValueError, match="integer counts"):
+        bfs.pooled_prior(counts * 0.5, fit="nuts")
+
+
+def test_nuts_refuses_a_large_table():
+    counts = two_level(6000, 8.0, M, seed=6)
+    with pytest.raises(ValueError, match="too many for pymc.*fit='empirical_bayes'"):
+        bfs.pooled_prior(counts, fit="nuts")
+
+
+def test_table_needs_the_features(small):
+    obs, _, pooled = small
+    with pytest.raises(ValueError, match=r"lack feature\(s\) \['f2'\]"):
+        pooled.table(obs.sel(feature=["f0", "f1"]))
+    with pytest.raises(ValueError, match="missing"):
+        pooled.theta(f0=obs.attrs["values"]["f0"][0])
+
+
+# ----------------------------------------------------------------------------- pymc
+def test_nuts_and_advi_agree_with_empirical_bayes():
+    # 400 contexts: the posterior mean of κ within 10 % of the maximum (a flat-ish prior on
+    # log κ, a well-determined likelihood), r̂ and ESS fine, θ̄ close to empirical Bayes
+    counts = two_level(400, 6.0, M, seed=7)
+    eb = bfs.pooled_prior(counts)
+    nuts = bfs.pooled_prior(counts, fit="nuts", draws=400, tune=400, chains=2, seed=1)
+    k_eb, k_nuts = float(eb.kappa[0]), float(nuts.kappa[0])
+    assert abs(k_nuts / k_eb - 1) < 0.10
+    post = nuts.idata.posterior
+    assert post["kappa_1"].shape == (2, 400)
+    np.testing.assert_allclose(nuts.m.values, eb.m.values, atol=0.02)
+    obs = xr.DataArray(
+        np.arange(400)[:, None], dims=("state", "feature"), coords={"feature": ["c"]},
+        attrs={"values": {"c": list(range(400))}},
+    )  # fmt: skip
+    np.testing.assert_allclose(nuts.table(obs), eb.table(obs), atol=0.02)
+    advi = bfs.pooled_prior(counts, fit="advi", draws=500, chains=1, seed=2)
+    assert abs(float(advi.kappa[0]) / k_eb - 1) < 0.25
+    assert advi.idata is not None
+
+
+# ----------------------------------------------------------------------------- online
+def test_online_selector_pooled_table_prior(tmp_path):
+    sel = bfs.OnlineFeatureSelector(table_prior="pooled")
+    obs0, _ = synthetic_policy(400, relevant=["f0", "f1"], seed=20)
+    uniform = sel.prior_table(obs0, actions=4)
+    np.testing.assert_array_equal(uniform, np.full((400, 4), 0.25))
+    for t in range(3):
+        obs, opt = synthetic_policy(400, relevant=["f0", "f1"], seed=21 + t)
+        sel.partial_fit(obs, opt)
+    table = sel.prior_table(obs0)
+    every = sel.feature_names_in_.tolist()
+    chain = [[], sel.selected_, every] if sel.selected_ not in ([], every) else [[], every]
+    expected = bfs.pooled_prior(sel.task_counts_, chain=chain, fit="predictive").table(obs0)
+    np.testing.assert_array_equal(table, expected)
+    path = tmp_path / "sel.nc"
+    sel.save(path)
+    back = bfs.OnlineFeatureSelector.load(path)
+    assert back.table_prior == "pooled"
+    np.testing.assert_array_equal(back.prior_table(obs0), table)
+    with pytest.raises(ValueError, match="table_prior must be"):
+        bfs.OnlineFeatureSelector(table_prior="pool").partial_fit(obs, opt)
