@@ -38,6 +38,15 @@ assert bfs.select_features(counts) == ["d1", "d3", "d5", "d6"]
 assert bfs.select_features(counts, rule="bayes") == ["r0", "r1", "r2"]
 assert path.attrs["selected"] == ["r0", "r1", "r2"] and path.attrs["stop"] == 7
 """,
+    "bfs.pooled_prior(": """
+assert pooled.kappa.sizes["level"] == 3
+assert all(abs(k / ref - 1) < 0.01 for k, ref in zip(pooled.kappa.values, [183, 58.4, 510]))
+pooled_score, phi4_score, phi2_score = score(prior=pooled), score(features=phi4, prior=0.5), \
+    score(features=phi2, prior=0.5)
+assert abs(pooled_score - (-0.816)) < 0.0005 and abs(phi4_score - (-0.987)) < 0.0005
+assert abs(phi2_score - (-0.864)) < 0.0005
+assert pooled_score > phi2_score > phi4_score
+""",
     "bfs.learn_task(": """
 assert bfs.evaluate_greedy(task, Q).completed.all()
 assert with_prior.returns[:10].mean() > without.returns[:10].mean()
