@@ -281,6 +281,22 @@ def test_nuts_and_advi_agree_with_empirical_bayes():
     assert advi.idata is not None
 
 
+def test_nuts_warns_when_its_diagnostics_fail():
+    counts = two_level(200, 6.0, M, seed=8)
+    with pytest.warns(RuntimeWarning, match="diagnostics fail.*bulk ESS"):
+        bfs.pooled_prior(counts, fit="nuts", draws=20, tune=20, chains=2, seed=3)
+
+
+def test_level_counts_are_named_sums(small):
+    _, counts, pooled = small
+    coarse = pooled.counts(1).to_dataarray().transpose("f0", "action")
+    expected = counts.sum(["f1", "f2"]).transpose("f0", "action")
+    np.testing.assert_array_equal(coarse.values, expected.values)
+    assert pooled.counts(-1).n_observed == int((counts.sum("action") > 0).sum())
+    with pytest.raises(ValueError, match="root"):
+        pooled.counts(0)
+
+
 # ----------------------------------------------------------------------------- online
 def test_online_selector_pooled_table_prior(tmp_path):
     sel = bfs.OnlineFeatureSelector(table_prior="pooled")
