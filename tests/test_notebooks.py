@@ -20,6 +20,7 @@ EXPECTED = [
     "03_bayesian_uncertainty",
     "04_bayesian_selection",
     "05_any_environment",
+    "06_minigrid",
 ]
 NOTEBOOKS = [NOTEBOOK_DIR / f"{name}.ipynb" for name in EXPECTED]
 CELL_TIMEOUT = 300  # seconds per cell
@@ -56,6 +57,10 @@ def test_committed_with_outputs(path):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_executes(path, tmp_path, monkeypatch):
+    if path.stem == "06_minigrid":
+        pytest.importorskip(
+            "minigrid", reason="the optional extra bayes_featsel[minigrid] is not installed"
+        )
     # the kernel's IPython profile and connection file: in tmp_path, not ~/.ipython or ~/.local
     monkeypatch.setenv("IPYTHONDIR", str(tmp_path / ".ipython"))
     monkeypatch.setenv("JUPYTER_RUNTIME_DIR", str(tmp_path / ".jupyter-runtime"))
