@@ -483,3 +483,43 @@ def test_the_factory_folder_and_the_former_module_names_export_the_same_objects(
     )
     assert b"bayes_featsel.domains.layout" in old
     assert pickle.loads(old) == task.layout
+
+
+def test_phi5x5_codes_match_a_plain_loop_over_states_and_phi4_is_inside_it():
+    from bayes_featsel.domains import FEATURES_5X5, OUTER_RING
+
+    rows = {-2: "UU", -1: "U", 0: "M", 1: "D", 2: "DD"}
+    cols = {-2: "LL", -1: "L", 0: "M", 1: "R", 2: "RR"}
+    assert set(FEATURES) <= set(FEATURES_5X5) and len(FEATURES_5X5) == 26
+    assert [f for f in FEATURES_5X5 if f in FEATURES] == list(FEATURES)  # same order
+    assert len(OUTER_RING) == 16 and not set(OUTER_RING) & set(FEATURES)
+    for seed, shape in ((0, (7, 9)), (1, (5, 5))):  # (5, 5): most outer cells off the grid
+        small = sample_task(seed, shape=shape, n_types=2, n_components=2)
+        big = sample_task(seed, shape=shape, n_types=2, n_components=2, neighbourhood=5)
+        assert big.layout == small.layout and big.components == small.components
+        np.testing.assert_array_equal(big.next_state, small.next_state)
+        obs = big.observations
+        assert obs["feature"].values.tolist() == list(FEATURES_5X5)
+        assert set(obs.attrs["values"]) == set(FEATURES_5X5)
+        grid = big.layout.grid
+        for s in range(big.n_states):
+            r, c, _ = big.decode(s)
+            for dr in range(-2, 3):
+                for dc in range(-2, 3):
+                    rr, cc = r + dr, c + dc
+                    inside = 0 <= rr < grid.shape[0] and 0 <= cc < grid.shape[1]
+                    want = grid[rr, cc] if inside else TERRAIN.index("wall")
+                    assert obs.sel(feature=f"Pos{rows[dr]}{cols[dc]}").values[s] == want
+        np.testing.assert_array_equal(
+            obs.sel(feature=list(FEATURES)).values, small.observations.values
+        )
+
+
+def test_the_default_observations_are_the_ten_features_of_phi4():
+    task = sample_task(3, shape=(8, 8), n_types=3, n_components=2)
+    assert task.observations["feature"].values.tolist() == list(FEATURES)
+    assert task.observation_codes.shape == (task.n_states, 10)
+    assert task.observations.attrs == {"values": task.values, "items": "stage"}
+    assert task.features == FEATURES and "neighbourhood" not in repr(task)
+    with pytest.raises(ValueError, match="neighbourhood"):
+        sample_task(3, neighbourhood=4)

@@ -15,7 +15,18 @@ robot's cell and the status of each required component (``needed`` → ``procure
 The whole MDP is built once, with numpy and no Python loop over states, as the arrays
 ``next_state[s, a]``, ``reward[s, a]`` and ``terminal[s]``; terminal states are absorbing with
 reward 0.  Observations φ(s) are the terrain of the 3×3 cells around the robot and the
-ternary ``Items`` flag (see :data:`ITEMS`).
+ternary ``Items`` flag (see :data:`ITEMS`): the ten :data:`FEATURES` of φ4.
+
+Larger neighbourhoods (issue 8): ``FactoryDomain(..., neighbourhood=5)`` (and
+``sample_task(..., neighbourhood=5)``) observes the 5×5 cells around the robot plus Items,
+the 26 :data:`FEATURES_5X5` (the feature set ``phi5x5``).  The PosYX names extend to the
+outer ring by doubling the letter of an offset of ±2: row offsets −2, −1, 0, 1, 2 are
+``UU``, ``U``, ``M``, ``D``, ``DD`` and column offsets ``LL``, ``L``, ``M``, ``R``, ``RR``,
+so the cell two up and two left is ``PosUULL``, two up is ``PosUUM``, two right
+``PosMRR``, and the 3×3 cells keep their φ4 names (``PosUL`` … ``PosDR``): φ4 ⊂ phi5x5, as
+nested chains of feature sets need.  The name is unambiguous: the row part is ``M`` or a
+run of ``U`` or ``D``, the column part the rest.  Cells off the grid read as wall, as in
+φ4.  The default (``neighbourhood=3``) builds the same ten-feature observations as before.
 """
 
 from __future__ import annotations
@@ -39,9 +50,12 @@ from bayes_featsel.domains.factory.layout import (
 __all__ = [
     "ACTIONS",
     "FEATURES",
+    "FEATURES_5X5",
     "DIAGONALS",
     "FEATURE_SETS",
     "ITEMS",
+    "NEIGHBOURHOODS",
+    "OUTER_RING",
     "REWARDS",
     "STATUS",
     "FactoryDomain",
@@ -75,7 +89,32 @@ FEATURES: tuple[str, ...] = (
     "PosDL", "PosDM", "PosDR",
     "Items",
 )  # fmt: skip
-_OFFSETS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
+
+#: Letters of the row (d_row) and column (d_col) offsets in the PosYX names (module notes).
+_ROW_NAMES = {-2: "UU", -1: "U", 0: "M", 1: "D", 2: "DD"}
+_COL_NAMES = {-2: "LL", -1: "L", 0: "M", 1: "R", 2: "RR"}
+
+
+def _offsets(side: int) -> list[tuple[int, int]]:
+    """(d_row, d_col) of the side × side cells around the robot, row-major."""
+    h = side // 2
+    return [(dr, dc) for dr in range(-h, h + 1) for dc in range(-h, h + 1)]
+
+
+def _cell_name(dr: int, dc: int) -> str:
+    return f"Pos{_ROW_NAMES[dr]}{_COL_NAMES[dc]}"
+
+
+#: The 26 features of ``phi5x5``: the terrain of the 5×5 cells around the robot, row-major
+#: from ``PosUULL`` to ``PosDDRR`` (the PosYX scheme with doubled letters for offsets of ±2;
+#: the 3×3 cells keep their names), then Items.  φ4's ten are a subset, in the same order.
+FEATURES_5X5: tuple[str, ...] = (*(_cell_name(dr, dc) for dr, dc in _offsets(5)), "Items")
+#: The 16 cells of the 5×5 neighbourhood outside the 3×3 one.
+OUTER_RING: tuple[str, ...] = tuple(
+    _cell_name(dr, dc) for dr, dc in _offsets(5) if max(abs(dr), abs(dc)) == 2
+)
+#: Side of the square neighbourhood → the features it observes.
+NEIGHBOURHOODS: dict[int, tuple[str, ...]] = {3: FEATURES, 5: FEATURES_5X5}
 
 #: The paper's feature sets (Section V-B), in the order of :data:`FEATURES`.
 FEATURE_SETS: dict[str, list[str]] = {
@@ -177,6 +216,9 @@ class FactoryDomain:
         Distinct component types (indices into the layout's types) the task requires.
     items : {"stage", "next", "holding"}, default "stage"
         Definition of the ``Items`` observation feature; see :data:`ITEMS`.
+    neighbourhood : {3, 5}, default 3
+        Side of the square of cells observed around the robot: 3 gives φ4's ten
+        :data:`FEATURES`, 5 the 26 :data:`FEATURES_5X5` (``phi5x5``; module notes).
 
     Raises
     ------
@@ -201,7 +243,11 @@ class FactoryDomain:
     start_states : np.ndarray
         int64: every non-wall cell with nothing procured.
     observation_codes : np.ndarray
-        int8 ``(n_states, 10)``: the codes of :data:`FEATURES` (plain array for kernels).
+        int8 ``(n_states, len(features))``: the codes of :attr:`features` (plain array for
+        kernels): :data:`FEATURES` (10), or :data:`FEATURES_5X5` (26) with
+        ``neighbourhood=5``.
+    features : tuple of str
+        The observed features, :data:`NEIGHBOURHOODS` ``[neighbourhood]``.
 
     Notes
     -----
@@ -213,7 +259,14 @@ class FactoryDomain:
     actions: tuple[str, ...] = ACTIONS
     features: tuple[str, ...] = FEATURES
 
-    def __init__(self, layout: Layout, components: Sequence[int], *, items: str = "stage"):
+    def __init__(
+        self,
+        layout: Layout,
+        components: Sequence[int],
+        *,
+        items: str = "stage",
+        neighbourhood: int = 3,
+    ):
         if not isinstance(layout, Layout):
             raise TypeError(f"layout must be a Layout, got {type(layout).__name__}")
         if isinstance(components, str | bytes) or not isinstance(
@@ -233,10 +286,17 @@ class FactoryDomain:
         if len(np.unique(comps)) != comps.size:
             raise ValueError(f"components must be distinct, got {comps.tolist()}")
         check_choice(items, "items", ITEMS)
-        check_tables_fit(int(np.count_nonzero(layout.grid != WALL)), int(comps.size))
+        check_choice(neighbourhood, "neighbourhood", tuple(NEIGHBOURHOODS))
+        features = NEIGHBOURHOODS[neighbourhood]
+        check_tables_fit(
+            int(np.count_nonzero(layout.grid != WALL)), int(comps.size),
+            per_state=TABLE_BYTES_PER_STATE + len(features) - len(FEATURES),
+        )  # fmt: skip
         self.layout = layout
         self.components: tuple[int, ...] = tuple(int(c) for c in comps)
         self.items = items
+        self.neighbourhood = int(neighbourhood)
+        self.features = features
         self._build()
 
     # ------------------------------------------------------------------ tables
@@ -293,10 +353,12 @@ class FactoryDomain:
         nxt[:, done_code, :] = (here + done_code)[:, None]  # absorbing
         rew[:, done_code, :] = 0.0
 
-        obs = np.empty((n_cells, n_status, len(FEATURES)), dtype=np.int8)
-        padded = np.pad(grid, 1, constant_values=WALL)
-        for k, (dr, dc) in enumerate(_OFFSETS):
-            obs[:, :, k] = padded[r + 1 + dr, c + 1 + dc][:, None]
+        n_features = len(self.features)
+        obs = np.empty((n_cells, n_status, n_features), dtype=np.int8)
+        h = self.neighbourhood // 2
+        padded = np.pad(grid, h, constant_values=WALL)  # off the grid reads as wall
+        for k, (dr, dc) in enumerate(_offsets(self.neighbourhood)):
+            obs[:, :, k] = padded[r + h + dr, c + h + dc][:, None]
         obs[:, :, -1] = _items_codes(status, self.items)[None, :]
 
         self.cells = cells
@@ -309,7 +371,7 @@ class FactoryDomain:
         self.reward = rew.reshape(n_states, n_actions)
         self.terminal = terminal.reshape(n_states)
         self.start_states = here.copy()
-        self.observation_codes = obs.reshape(n_states, len(FEATURES))
+        self.observation_codes = obs.reshape(n_states, n_features)
         self._cell_id = cell_id
         for arr in (self.cells, self.status, self.next_state, self.reward, self.terminal,
                     self.start_states, self.observation_codes, self._cell_id):  # fmt: skip
@@ -324,7 +386,7 @@ class FactoryDomain:
     @property
     def values(self) -> dict[str, list[str]]:
         """Feature → value labels of :attr:`observations`."""
-        out = {f: list(TERRAIN) for f in FEATURES[:-1]}
+        out = {f: list(TERRAIN) for f in self.features[:-1]}
         out["Items"] = list(ITEMS[self.items])
         return out
 
@@ -332,14 +394,15 @@ class FactoryDomain:
     def observations(self) -> xr.DataArray:
         """φ(s) of every state: ``xr.DataArray`` (``state``, ``feature``) of int8 codes.
 
-        ``feature`` has the coords :data:`FEATURES`; ``attrs["values"]`` maps each feature to
-        its labels (terrain :data:`TERRAIN`, Items :data:`ITEMS` ``[items]``).  Select a
+        ``feature`` has the coords :attr:`features` (:data:`FEATURES`, or
+        :data:`FEATURES_5X5` with ``neighbourhood=5``); ``attrs["values"]`` maps each feature
+        to its labels (terrain :data:`TERRAIN`, Items :data:`ITEMS` ``[items]``).  Select a
         feature set with ``observations.sel(feature=FEATURE_SETS["phi2"])``.
         """
         return xr.DataArray(
             self.observation_codes,
             dims=("state", "feature"),
-            coords={"feature": list(FEATURES)},
+            coords={"feature": list(self.features)},
             attrs={"values": self.values, "items": self.items},
         )
 
@@ -393,7 +456,8 @@ class FactoryDomain:
         return (
             f"<FactoryDomain {self.layout.shape[0]}x{self.layout.shape[1]} "
             f"components={list(self.components)} items={self.items!r} "
-            f"n_states={self.n_states}>"
+            + ("" if self.neighbourhood == 3 else f"neighbourhood={self.neighbourhood} ")
+            + f"n_states={self.n_states}>"
         )
 
 
@@ -403,6 +467,7 @@ def sample_task(
     layout: Layout | None = None,
     n_components: int = 4,
     items: str = "stage",
+    neighbourhood: int = 3,
     shape: tuple[int, int] | None = None,
     wall_density: float | None = None,
     n_types: int | None = None,
@@ -421,6 +486,9 @@ def sample_task(
         Number of distinct components to build (paper: 4).
     items : {"stage", "next", "holding"}, default "stage"
         Definition of the Items feature, see :data:`ITEMS`.
+    neighbourhood : {3, 5}, default 3
+        Cells observed around the robot: φ4's 3×3, or the 5×5 of ``phi5x5``
+        (:class:`FactoryDomain`).
     shape, wall_density, n_types, segment_length : optional
         Options of :func:`random_layout` (defaults there: 15×15, 0.2, 8 types, segments of
         2–6 cells); an error when ``layout`` is given.
@@ -441,7 +509,7 @@ def sample_task(
         raise ValueError(f"layout is given, so {sorted(options)} cannot also be given")
     n_components = check_int(n_components, "n_components (the layout's types)", 1, layout.n_types)
     comps = np.sort(rng.choice(layout.n_types, size=int(n_components), replace=False))
-    return FactoryDomain(layout, comps.tolist(), items=items)
+    return FactoryDomain(layout, comps.tolist(), items=items, neighbourhood=neighbourhood)
 
 
 def sample_tasks(n: int, rng: SeedLike = None, **kwargs) -> list[FactoryDomain]:
