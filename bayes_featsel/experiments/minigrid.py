@@ -88,7 +88,7 @@ REWARD_NOTE = (
 def plan_tasks(
     seeds: Sequence[int], *, size: int = 6, door_state: bool = False
 ) -> list[DoorKeyTask]:
-    """Plan the DoorKey layouts of ``seeds`` (by :func:`~.domains.minigrid.plan_doorkey`).
+    """Plan the DoorKey layouts of ``seeds`` (:func:`.plan_doorkey`).
 
     Parameters
     ----------
@@ -494,8 +494,12 @@ def plot_view(
         Where to draw (default: a new figure).
     title : str, optional
         The title; ``Carrying``'s value is appended to it.
-    fmt, cmap, vmin, vmax
-        Passed to :func:`seaborn.heatmap`.
+    fmt : str, default ".2f"
+        Format of the annotations (and of ``Carrying``'s value).
+    cmap : str, default "viridis"
+        Colour map, passed to :func:`seaborn.heatmap` with ``vmin`` and ``vmax``.
+    vmin, vmax : float, optional
+        Limits of the colour scale.
 
     Returns
     -------
