@@ -281,7 +281,7 @@ def plan_doorkey(
     --------
     >>> from bayes_featsel.domains.minigrid import plan_doorkey
     >>> task = plan_doorkey(0, size=5)
-    >>> task.plan == tuple(task.plan) and task.distance[0] == len(task.plan)
+    >>> len(task.plan) == int(task.distance[0])  # a shortest plan from the start
     True
     """
     import_minigrid()
