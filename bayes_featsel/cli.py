@@ -62,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``bayes-featsel``."""
     from bayes_featsel import __version__
     from bayes_featsel.experiments.paper import SCALES
+    from bayes_featsel.experiments.registry import DOMAINS
     from bayes_featsel.experiments.reproduce import TARGETS
     from bayes_featsel.plots import BANDS
 
@@ -100,6 +101,17 @@ def build_parser() -> argparse.ArgumentParser:
         default="quick",
         help="default sizes: quick (about a minute) or the paper's (default quick)",
     )
+    rep.add_argument(
+        "--domain", choices=list(DOMAINS), default="factory",
+        help="the domain: factory (the paper's, default) or keydoor (a two-room key-and-door "
+        "gridworld; the paper's claims are judged on the factory only)",
+    )  # fmt: skip
+    feature_sets = sorted({s for sets, _ in DOMAINS.values() for s in sets})
+    rep.add_argument(
+        "--feature-set", choices=feature_sets, metavar="NAME",
+        help="the domain's full feature set: for the factory phi4 (the paper's ten, default) "
+        "or phi5x5 (the 5x5 cells around the robot and Items); for keydoor all",
+    )  # fmt: skip
     rep.add_argument("--runs", type=_number(POSITIVE), help="independent runs (paper 10)")
     rep.add_argument(
         "--training-policies", type=_number(POSITIVE), help="Figs 2-3 training policies (paper 80)"
@@ -162,6 +174,13 @@ def _connect(address: str, timeout: float) -> tuple[Any, str | None]:
         return None, f"{address!r} is not a scheduler address ({err})"
 
 
+def _feature_sets() -> dict[str, tuple[str, ...]]:
+    """Each domain's full feature sets (``--feature-set``), from the experiments' registry."""
+    from bayes_featsel.experiments.registry import DOMAINS
+
+    return {name: sets for name, (sets, _) in DOMAINS.items()}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
@@ -173,6 +192,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
     rep = args.subparser
+    offered = _feature_sets().get(args.domain, ())
+    if args.feature_set is not None and args.feature_set not in offered:
+        rep.error(
+            f"argument --feature-set: {args.feature_set!r} is not a feature set of domain "
+            f"{args.domain!r} (choose from {', '.join(offered)})"
+        )
+    if args.what == "sensitivity" and (args.domain != "factory" or args.feature_set
+                                       not in (None, "phi4")):  # fmt: skip
+        rep.error("argument --domain: the sensitivity study is the factory's (phi4) only")
     if Path(args.out).exists() and not Path(args.out).is_dir():
         rep.error(f"argument --out: {args.out!r} exists and is not a folder")
     client = None
@@ -196,6 +224,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             training_policies=args.training_policies, tasks=args.tasks,
             episodes=args.episodes, seed=args.seed, out=args.out, workers=args.workers,
             scheduler=client, progress=not args.no_progress, band=args.band,
+            domain=args.domain, feature_set=args.feature_set,
         )  # fmt: skip
     finally:
         if client is not None:

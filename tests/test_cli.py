@@ -51,6 +51,16 @@ BAD_VALUES = {
     "timeout 0": (["reproduce", "fig2", "--scheduler-timeout", "0"], "--scheduler-timeout"),
     "timeout nan": (["reproduce", "fig2", "--scheduler-timeout", "nan"], "--scheduler-timeout"),
     "no command": ([], "required: command"),
+    "domain maze": (["reproduce", "fig2", "--domain", "maze"], "--domain: invalid choice"),
+    "feature set of another domain": (
+        ["reproduce", "fig3", "--domain", "keydoor", "--feature-set", "phi5x5"],
+        "--feature-set: 'phi5x5' is not a feature set of domain 'keydoor' (choose from all)",
+    ),
+    "feature set unknown": (["reproduce", "fig3", "--feature-set", "phi9"], "--feature-set"),
+    "sensitivity elsewhere": (
+        ["reproduce", "sensitivity", "--domain", "keydoor"],
+        "the sensitivity study is the factory's (phi4) only",
+    ),
 }
 
 #: Runs every case through main() in one fresh interpreter: a traceback there fails the test.
@@ -121,3 +131,37 @@ def test_demo_without_draws_prints_no_interval(capsys):
     assert main(["demo", "--states", "200", "--draws", "0"]) == 0
     out = capsys.readouterr().out
     assert "(no draws)" in out and "Bayes factor rule" in out
+
+
+def test_reproduce_on_another_domain_names_it_and_judges_no_paper_claim(tmp_path, capsys):
+    from bayes_featsel.domains import keydoor
+    from bayes_featsel.io import load_dataset
+
+    small = ["--runs", "2", "--tasks", "4", "--training-policies", "10", "--episodes", "10",
+             "--workers", "1", "--no-progress", "--out", str(tmp_path)]  # fmt: skip
+    assert main(["reproduce", "all", "--domain", "keydoor", *small]) == 0
+    summary = (tmp_path / "summary.md").read_text(encoding="utf-8")
+    assert "Domain: keydoor" in summary and "Measured on the keydoor domain" in summary
+    assert "| claim of the paper |" not in summary and "Not judged" in summary
+    assert "reproduce all --domain keydoor" in summary
+    for key in ("fig2", "fig3", "fig4", "fig5"):
+        ds = load_dataset(tmp_path / f"{key}.nc")
+        assert (ds.attrs["domain"], ds.attrs["feature_set"]) == ("keydoor", "all")
+    fig3 = load_dataset(tmp_path / "fig3.nc")
+    assert fig3["feature"].values.tolist() == list(keydoor.FEATURES)
+    assert fig3["feature_set"].values.tolist() == ["here", "cross", "local", "all"]
+    fig2 = load_dataset(tmp_path / "fig2.nc")
+    assert fig2["prior"].values.tolist() == ["uniform", "here", "cross", "local", "all"]
+    fig5 = load_dataset(tmp_path / "fig5.nc")
+    assert fig5["feature_set"].values.tolist() == ["cross", "local", "all"]
+    # a factory figure in the same folder is judged; the keydoor figures beside it are not
+    factory = ["--training-policies", "10", "--workers", "1", "--no-progress",
+               "--out", str(tmp_path)]  # fmt: skip
+    assert main(["reproduce", "fig3", *factory]) == 0
+    summary = (tmp_path / "summary.md").read_text(encoding="utf-8")
+    assert "Domain: factory; keydoor (φ_full = all)" in summary
+    assert "| Fig. 3: the diagonal cells are relatively unimportant" in summary
+    assert "Fig. 2: φ2 and φ3" not in summary and "Fig. 5: online selection" not in summary
+    assert "Measured on the keydoor domain" in summary
+    assert "domain" not in load_dataset(tmp_path / "fig3.nc").attrs  # the factory's, as before
+    capsys.readouterr()

@@ -7,7 +7,15 @@ results depend on the seed only.  Each run returns a small Dataset, and the runs
 with ``xr.concat(..., dim="run")``.  The policy counted from a solved task is its exact optimal
 policy (value iteration: a learner that converged) at every non-terminal state unless an
 experiment says otherwise (``policy=`` / ``states=``).  ``task_options`` are the options of
-:func:`~bayes_featsel.domains.sample_task` (the factory's grid, walls, component types, Items).
+the domain's ``sample_task`` (the factory's :func:`~bayes_featsel.domains.sample_task`: grid,
+walls, component types, Items).
+
+``domain=`` names the domain (:data:`~bayes_featsel.experiments.registry.DOMAINS`: the
+factory by default, or ``"keydoor"``) and ``feature_set=`` its φ_full (the factory's
+``"phi4"`` by default, or ``"phi5x5"``); the figures' priors, feature sets and feature order
+come from its registry entry.  The factory's φ4 computes what it did before domains were
+registered, bit for bit, and its Datasets carry no ``domain`` attr (the others record
+``attrs["domain"]`` and ``attrs["feature_set"]``).
 """
 
 from __future__ import annotations
@@ -20,7 +28,7 @@ import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_int
 from bayes_featsel.counts import keep
-from bayes_featsel.domains import FEATURE_SETS, FEATURES, sample_task, sample_tasks
+from bayes_featsel.experiments.registry import ExperimentDomain, get_domain
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.multitask import POLICIES, counts_and_states, policy_counts, task_prior
 from bayes_featsel.online_loop import LEARNERS
@@ -41,11 +49,13 @@ __all__ = [
     "training_counts",
 ]
 
-#: The priors of Figure 2: none (plain ε-greedy) and the four feature sets.
+#: The priors of Figure 2 on the factory's φ4: none (plain ε-greedy) and the four feature sets
+#: (other domains and φ_full: their registry entry's ``priors``).
 PRIORS: tuple[str, ...] = ("uniform", "phi1", "phi2", "phi3", "phi4")
 
 #: Fixed feature sets whose held-out-task predictive :func:`online` reports beside the
-#: selections' (the paper's φ2 = N/S/E/W, φ3, and φ4 = all ten).
+#: selections' on the factory's φ4 (the paper's φ2 = N/S/E/W, φ3, and φ4 = all ten; other
+#: domains: their registry entry's ``reference_sets``).
 REFERENCE_SETS: tuple[str, ...] = ("phi2", "phi3", "phi4")
 
 #: Sizes of each scale; the paper's are 10 runs, 80 training policies, 30 tasks.
@@ -59,20 +69,32 @@ def _serial() -> Executor:
     return Executor("serial")
 
 
+def _domain_attrs(spec: ExperimentDomain) -> dict[str, str]:
+    """``domain`` and ``feature_set`` attrs: none for the factory's φ4 (files as before)."""
+    if spec.name == "factory" and spec.full_set == "phi4":
+        return {}
+    return {"domain": spec.name, "feature_set": spec.full_set}
+
+
 def training_counts(
     n_policies: int,
     seed: int | np.random.Generator | None,
     *,
     task_options: Mapping[str, Any] | None = None,
     states: str = "all",
+    domain: str = "factory",
+    feature_set: str | None = None,
 ) -> xr.DataArray:
-    """α over all ten features (φ4) from the optimal policies of ``n_policies`` random tasks.
+    """α over φ_full (the factory's ten features, φ4) from the optimal policies of random tasks.
 
     Every smaller feature set's counts are a named sum of these (``keep``), which equals
-    counting that set directly.
+    counting that set directly.  ``domain`` and ``feature_set`` pick the domain and its
+    φ_full (:func:`~bayes_featsel.experiments.registry.get_domain`); a φ_full whose dense
+    tensor is too large (the factory's ``phi5x5``) is counted sparse.
     """
-    tasks = sample_tasks(n_policies, seed, **dict(task_options or {}))
-    return policy_counts(tasks, "phi4", states=states)
+    spec = get_domain(domain, feature_set)
+    tasks = spec.sample_tasks(n_policies, seed, **spec.options(task_options))
+    return policy_counts(tasks, spec.counted_features, states=states, sparse=spec.sparse)
 
 
 def _fig2_run(
@@ -83,14 +105,19 @@ def _fig2_run(
     task_options: Mapping[str, Any],
     q_options: Mapping[str, Any],
     states: str,
+    domain: str = "factory",
+    feature_set: str | None = None,
 ) -> xr.Dataset:
+    spec = get_domain(domain, feature_set)
     rng = np.random.default_rng(seed)
-    counts = training_counts(training_policies, rng, task_options=task_options, states=states)
-    test = sample_task(rng, **task_options)
+    counts = training_counts(training_policies, rng, task_options=task_options, states=states,
+                             domain=domain, feature_set=feature_set)  # fmt: skip
+    test = spec.sample_task(rng, **task_options)
     q_seed = int(rng.integers(2**63))
     learned = []
-    for name in PRIORS:
-        theta = None if name == "uniform" else task_prior(keep(counts, FEATURE_SETS[name]), test)
+    for name in spec.priors:
+        theta = (None if name == "uniform"
+                 else task_prior(keep(counts, spec.feature_sets[name]), test))  # fmt: skip
         # the same seed for every prior: common random numbers sharpen the comparison
         learned.append(q_learning(test, episodes, prior=theta, seed=q_seed, **q_options))
     dims = ("prior", "episode")
@@ -99,7 +126,7 @@ def _fig2_run(
             "returns": (dims, np.stack([r.returns for r in learned])),
             "steps": (dims, np.stack([r.steps for r in learned]).astype(np.int64)),
         },
-        coords={"prior": list(PRIORS), "episode": np.arange(1, episodes + 1)},
+        coords={"prior": list(spec.priors), "episode": np.arange(1, episodes + 1)},
     )
 
 
@@ -113,6 +140,8 @@ def fig2(
     q_options: Mapping[str, Any] | None = None,
     states: str = "all",
     executor: Executor | None = None,
+    domain: str = "factory",
+    feature_set: str | None = None,
 ) -> xr.Dataset:
     """Figure 2: learning curves of ε-greedy Q-learning with uniform and φ1–φ4 priors.
 
@@ -136,21 +165,26 @@ def fig2(
         Which states of the training policies are counted.
     executor : Executor, optional
         Where the runs go (default: serially here).
+    domain, feature_set : str, optional
+        The domain and its φ_full (see the module notes); the priors are the registry
+        entry's (the factory's ``phi5x5`` adds a ``phi5x5`` curve).
 
     Returns
     -------
     xr.Dataset
         ``returns`` and ``steps`` with dims (``prior``, ``run``, ``episode``).
     """
+    spec = get_domain(domain, feature_set)
     runs = check_int(runs, "runs", 1)
     training_policies = check_int(training_policies, "training_policies", 0)
     episodes = check_int(episodes, "episodes", 1)
-    task_options = dict(task_options or {})
+    task_options = spec.options(task_options)
     q_options = dict(q_options or {})
     seeds = spawn_seeds(seed, runs)
     jobs = [
         {"seed": s, "training_policies": training_policies, "episodes": episodes,
-         "task_options": task_options, "q_options": q_options, "states": states}
+         "task_options": task_options, "q_options": q_options, "states": states,
+         "domain": spec.name, "feature_set": spec.full_set}
         for s in seeds
     ]  # fmt: skip
     results = (executor or _serial()).map(_fig2_run, jobs, desc="fig2 runs")
@@ -164,6 +198,7 @@ def fig2(
         "counted_states": states,
         "task_options": repr(task_options),
         "q_options": repr(q_options),
+        **_domain_attrs(spec),
     }
     return ds
 
@@ -180,6 +215,8 @@ def fig3(
     task_options: Mapping[str, Any] | None = None,
     states: str = "all",
     prior: float = 0.5,
+    domain: str = "factory",
+    feature_set: str | None = None,
 ) -> xr.Dataset:
     """Figure 3: importance Δ_f of each feature within each of φ1–φ4 (Algorithm 2).
 
@@ -195,22 +232,29 @@ def fig3(
         Which states are counted.
     prior : float
         α⁰ of the posterior of Δ_f (model (b), on every cell).
+    domain, feature_set : str, optional
+        The domain and its φ_full (see the module notes): the sets are the registry
+        entry's importance sets (the factory's ``phi5x5`` adds a ``phi5x5`` row over all
+        26 features).
 
     Returns
     -------
     xr.Dataset
-        Dims (``feature_set``, ``feature``) over all ten features: ``plugin`` (the paper's
-        Δ_f), ``posterior`` and ``posterior_sd`` (mean and sd of the coherent posterior of
-        Δ_f, model (b): ≥ 0 in every draw, a band rather than a test), ``member`` (bool: the
-        feature is in the set; other cells are NaN), ``selected`` (Algorithm 2, ω = mean).
+        Dims (``feature_set``, ``feature``) over all of φ_full (the factory's ten):
+        ``plugin`` (the paper's Δ_f), ``posterior`` and ``posterior_sd`` (mean and sd of the
+        coherent posterior of Δ_f, model (b): ≥ 0 in every draw, a band rather than a test),
+        ``member`` (bool: the feature is in the set; other cells are NaN), ``selected``
+        (Algorithm 2, ω = mean).
     """
+    spec = get_domain(domain, feature_set)
     training_policies = check_int(training_policies, "training_policies", 1)
-    task_options = dict(task_options or {})
-    counts = training_counts(training_policies, seed, task_options=task_options, states=states)
-    sets = ["phi1", "phi2", "phi3", "phi4"]
+    task_options = spec.options(task_options)
+    counts = training_counts(training_policies, seed, task_options=task_options, states=states,
+                             domain=domain, feature_set=feature_set)  # fmt: skip
+    sets = list(spec.importance_sets)
     per_set = []
     for name in sets:
-        sub = keep(counts, FEATURE_SETS[name])
+        sub = keep(counts, spec.feature_sets[name])
         plug = feature_importance(sub)
         post = feature_importance(sub, method="posterior", prior=prior)
         per_set.append(
@@ -225,7 +269,7 @@ def fig3(
         )
     # outer join over the features: a feature outside a set is NaN there
     ds = xr.concat(per_set, dim="feature_set", join="outer").assign_coords(feature_set=sets)
-    ds = ds.reindex(feature=list(FEATURES)).drop_attrs()
+    ds = ds.reindex(feature=list(spec.features)).drop_attrs()
     ds["member"] = ds["plugin"].notnull()
     ds["selected"] = ds["selected"].fillna(False).astype(bool)
     ds = ds[["plugin", "posterior", "posterior_sd", "member", "selected"]]
@@ -243,9 +287,17 @@ def fig3(
         "counted_policy": "optimal (value iteration)",
         "counted_states": states,
         "task_options": repr(task_options),
-        "n_observed_contexts": int((counts.sum("action") > 0).sum()),
+        "n_observed_contexts": _observed_contexts(counts),
+        **_domain_attrs(spec),
     }
     return ds
+
+
+def _observed_contexts(counts: Any) -> int:
+    """Contexts φ with some count (the stored rows of sparse counts hold mass)."""
+    if isinstance(counts, xr.DataArray):
+        return int((counts.sum("action") > 0).sum())
+    return int((counts.rows.sum(1) > 0).sum())
 
 
 def _online_run(
@@ -259,9 +311,14 @@ def _online_run(
     policy: str,
     states: str,
     heldout: int,
+    domain: str = "factory",
+    feature_set: str | None = None,
 ) -> xr.Dataset:
     from bayes_featsel.online import OnlineFeatureSelector
     from bayes_featsel.online_loop import run_online
+
+    spec = get_domain(domain, feature_set)
+    features = list(spec.features)
 
     rule, prior = selector.get("rule", "mean"), selector.get("prior")
     rules = [str(rule)] + ([] if rule == "bayes" else ["bayes"])
@@ -273,23 +330,28 @@ def _online_run(
         kept = select_features(run.selector.task_counts_, rule="bayes", prior=prior)
         bayes.append(np.isin(run.selector.history_["feature"].values, kept))
 
+    # the factory's φ4 through run_online's own sampler (its runs as before), others by name
+    sampling: dict[str, Any] = (
+        {"task_options": task_options} if spec.default_sampler
+        else {"task_sampler": spec.sampler(task_options), "features": features}
+    )  # fmt: skip
     run = run_online(
         tasks, seed=seed, selector=OnlineFeatureSelector(**selector), learners=LEARNERS,
-        policy=policy, states=states, episodes=episodes, task_options=task_options,
-        learning_options=q_options, callback=None if rule == "bayes" else select_bayes,
+        policy=policy, states=states, episodes=episodes, learning_options=q_options,
+        callback=None if rule == "bayes" else select_bayes, **sampling,
     )  # fmt: skip
     history = run.selector.history_
     counts = run.selector.counts_
-    sizes = np.array([counts.sizes[f] for f in FEATURES], dtype=np.int64)
+    sizes = np.array([counts.sizes[f] for f in features], dtype=np.int64)
     out = xr.Dataset(
         {
             "returns": run.results["returns"].reset_coords(drop=True),
-            "selected": history["selected"].sel(feature=list(FEATURES)),
+            "selected": history["selected"].sel(feature=features),
             "n_configurations": history["n_configurations"],
         }
     )
     if rule != "bayes":
-        per_task = np.array(bayes)[:, _feature_order(history)]
+        per_task = np.array(bayes)[:, _feature_order(history, features)]
         out["selected_bayes"] = out["selected"].copy(data=per_task)
         out["n_configurations_bayes"] = out["n_configurations"].copy(
             data=np.where(out["selected_bayes"].values, sizes, 1).prod(axis=-1)
@@ -297,14 +359,14 @@ def _online_run(
     if heldout:
         chosen = [out["selected"]] + ([out["selected_bayes"]] if rule != "bayes" else [])
         final = xr.concat(chosen, dim="rule").isel(task=-1).assign_coords(rule=rules)
-        out = out.merge(_heldout(run, final, seed, heldout, task_options, states, prior))
+        out = out.merge(_heldout(run, final, seed, heldout, task_options, states, prior, spec))
     return out.drop_attrs()
 
 
-def _feature_order(history: xr.Dataset) -> list[int]:
-    """Positions of :data:`FEATURES` among a history's features."""
+def _feature_order(history: xr.Dataset, features: list[str]) -> list[int]:
+    """Positions of ``features`` (φ_full, in the figures' order) among a history's features."""
     names = history["feature"].values.tolist()
-    return [names.index(f) for f in FEATURES]
+    return [names.index(f) for f in features]
 
 
 def _heldout(
@@ -315,6 +377,7 @@ def _heldout(
     task_options: Mapping[str, Any],
     states: str,
     prior: Any,
+    spec: ExperimentDomain,
 ) -> xr.Dataset:
     """The held-out-task predictive of each rule's final selection and of the fixed sets.
 
@@ -323,7 +386,7 @@ def _heldout(
     (``task_predictive(scheme="heldout")``, exact with ties: the tasks' states are given).
     """
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-    fresh = sample_tasks(n, rng, **dict(task_options))
+    fresh = spec.sample_tasks(n, rng, **dict(task_options))
     features = run.selector.history_["feature"].values.tolist()
     _, held = counts_and_states(fresh, features, states=states, task=list(range(n)))
     counts = run.selector.task_counts_
@@ -332,10 +395,10 @@ def _heldout(
         out = task_predictive(counts, kept, prior=prior, scheme="heldout", states=held)
         return float(out["mean"]), float(out["se"])
 
-    by_rule = [score([f for f in FEATURES if bool(final.sel(rule=r, feature=f))])
+    by_rule = [score([f for f in spec.features if bool(final.sel(rule=r, feature=f))])
                for r in final["rule"].values]  # fmt: skip
-    by_set = [score(FEATURE_SETS[name]) for name in REFERENCE_SETS]
-    sizes = {f: run.selector.counts_.sizes[f] for f in FEATURES}
+    by_set = [score(list(spec.feature_sets[name])) for name in spec.reference_sets]
+    sizes = {f: run.selector.counts_.sizes[f] for f in spec.features}
     return xr.Dataset(
         {
             "heldout_predictive": ("rule", [m for m, _ in by_rule]),
@@ -344,11 +407,11 @@ def _heldout(
             "reference_se": ("feature_set", [e for _, e in by_set]),
             "reference_configurations": (
                 "feature_set",
-                np.array([np.prod([sizes[f] for f in FEATURE_SETS[k]]) for k in REFERENCE_SETS],
-                         dtype=np.int64),
+                np.array([np.prod([sizes[f] for f in spec.feature_sets[k]])
+                          for k in spec.reference_sets], dtype=np.int64),
             ),  # fmt: skip
         },
-        coords={"rule": final["rule"].values, "feature_set": list(REFERENCE_SETS)},
+        coords={"rule": final["rule"].values, "feature_set": list(spec.reference_sets)},
     )
 
 
@@ -365,6 +428,8 @@ def online(
     states: str = "all",
     heldout: int = 10,
     executor: Executor | None = None,
+    domain: str = "factory",
+    feature_set: str | None = None,
 ) -> xr.Dataset:
     """Figures 4 and 5: online feature selection (Algorithm 3) over successive tasks.
 
@@ -406,6 +471,9 @@ def online(
         Fresh tasks per run on which the final selections are scored (0: none).
     executor : Executor, optional
         Where the runs go (default: serially here).
+    domain, feature_set : str, optional
+        The domain and its φ_full (see the module notes): the selector runs over φ_full
+        and the fixed sets are the registry entry's reference sets.
 
     Returns
     -------
@@ -427,13 +495,14 @@ def online(
     tasks = check_int(tasks, "tasks", 1)
     episodes = check_int(episodes, "episodes", 1)
     heldout = check_int(heldout, "heldout", 0)
-    task_options = dict(task_options or {})
+    spec = get_domain(domain, feature_set)
+    task_options = spec.options(task_options)
     q_options = dict(q_options or {})
     selector = dict(selector or {})
     jobs = [
         {"seed": s, "tasks": tasks, "episodes": episodes, "task_options": task_options,
          "q_options": q_options, "selector": selector, "policy": policy, "states": states,
-         "heldout": heldout}
+         "heldout": heldout, "domain": spec.name, "feature_set": spec.full_set}
         for s in spawn_seeds(seed, runs)
     ]  # fmt: skip
     results = (executor or _serial()).map(_online_run, jobs, desc="online runs")
@@ -472,6 +541,7 @@ def online(
         "rule": str(selector.get("rule", "mean")),
         "task_options": repr(task_options),
         "q_options": repr(q_options),
+        **_domain_attrs(spec),
     }  # fmt: skip
     return ds
 

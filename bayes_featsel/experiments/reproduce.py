@@ -1,4 +1,11 @@
-"""``bayes-featsel reproduce``: run the paper's experiments, save figN.nc/png and summary.md."""
+"""``bayes-featsel reproduce``: run the paper's experiments, save figN.nc/png and summary.md.
+
+``domain=`` (``--domain``) picks a domain of :data:`~bayes_featsel.experiments.registry.DOMAINS`
+(default the factory) and ``feature_set=`` (``--feature-set``) its φ_full (the factory's
+``phi4``, or ``phi5x5``); the figures run on its registry entry, and the summary names the
+domain and judges the paper's claims only on the factory.  The factory's φ4 writes the same
+``figN.nc`` bytes as before domains were registered.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +17,7 @@ import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_int
 from bayes_featsel.experiments import paper
+from bayes_featsel.experiments.registry import DOMAINS, get_domain
 from bayes_featsel.experiments.runner import make_executor
 from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
 from bayes_featsel.experiments.summary import render_summary
@@ -89,6 +97,8 @@ def reproduce(
     scheduler: Any = None,
     progress: bool = True,
     band: str = "ci",
+    domain: str = "factory",
+    feature_set: str | None = None,
 ) -> dict[str, xr.Dataset]:
     """Run one figure, all of them, or the sensitivity study, writing results to ``out``.
 
@@ -121,6 +131,12 @@ def reproduce(
         The band over runs of Figs 2 and 4 (:data:`bayes_featsel.plots.BANDS`): the 95 %
         bootstrap interval of the mean (default), the 10–90 % quantiles of the runs, or the
         paper's ±1 sd.
+    domain : str, default "factory"
+        A key of :data:`~bayes_featsel.experiments.registry.DOMAINS`: ``"factory"`` (the
+        paper's) or ``"keydoor"``.  The sensitivity study is the factory's only.
+    feature_set : str, optional
+        φ_full of the domain (default its first: the factory's ``"phi4"``); the factory's
+        ``"phi5x5"`` runs Figs. 2–5 over the 5×5 cells around the robot and Items.
 
     Returns
     -------
@@ -131,6 +147,14 @@ def reproduce(
 
     check_choice(what, "what", TARGETS)
     check_choice(band, "band", BANDS)
+    check_choice(domain, "domain", tuple(DOMAINS))
+    spec = get_domain(domain, feature_set)
+    if what == "sensitivity" and (spec.name, spec.full_set) != ("factory", "phi4"):
+        raise ValueError(
+            f"the sensitivity study varies the factory's options: domain='factory' and "
+            f"feature_set='phi4' only, got domain={domain!r}, feature_set={feature_set!r}"
+        )
+    on = {"domain": spec.name, "feature_set": spec.full_set}
     settings = resolve_settings(
         scale, runs=runs, training_policies=training_policies, tasks=tasks, episodes=episodes
     )
@@ -159,23 +183,23 @@ def reproduce(
         results["fig2"] = timed(
             "fig2", paper.fig2, runs=settings["runs"],
             training_policies=settings["training_policies"], episodes=settings["episodes"],
-            seed=seed, executor=executor,
+            seed=seed, executor=executor, **on,
         )  # fmt: skip
     if what in ("fig3", "all"):
         results["fig3"] = timed(
-            "fig3", paper.fig3, training_policies=settings["training_policies"], seed=seed
+            "fig3", paper.fig3, training_policies=settings["training_policies"], seed=seed, **on
         )
     if what in ("fig4", "fig5", "all"):
         both = timed(
             "fig4+fig5", paper.online, runs=settings["runs"], tasks=settings["tasks"],
-            seed=seed, executor=executor,
+            seed=seed, executor=executor, **on,
         )  # fmt: skip
         if what in ("fig4", "all"):
             results["fig4"] = both[["returns"]].assign_attrs(both.attrs, figure="fig4")
         if what in ("fig5", "all"):
             results["fig5"] = paper.fig5_dataset(both)
     for key, ds in results.items():
-        origin = {"command": f"reproduce {what}", "scale": scale, "seed": seed}
+        origin = {"command": _command(what, spec), "scale": scale, "seed": seed}
         origin |= {k: v for k, v in settings.items() if _used(k, key)}
         if key in BANDED:
             origin["band"] = band
@@ -215,6 +239,14 @@ def _figures_in(
             ds = ds.rename(method="learner")
         merged[key] = ds
     return merged, unreadable
+
+
+def _command(what: str, spec: Any) -> str:
+    """The command line that made a figure (the factory's φ4 needs no flag)."""
+    flags = "" if spec.name == "factory" else f" --domain {spec.name}"
+    if spec.full_set != get_domain(spec.name).full_set:
+        flags += f" --feature-set {spec.full_set}"
+    return f"reproduce {what}{flags}"
 
 
 def _used(setting: str, what: str) -> bool:

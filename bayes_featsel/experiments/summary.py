@@ -1,4 +1,9 @@
-"""``summary.md``: each of the paper's claims beside what this run measured."""
+"""``summary.md``: each of the paper's claims beside what this run measured.
+
+The paper's claims are about the factory domain, so they are judged on the factory's figures
+only; a figure of another domain (its Dataset's ``attrs["domain"]``, absent on the factory's)
+gets its measurements, without a verdict, in a section of its own (:func:`domain_lines`).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import xarray as xr
 
 from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES
 
-__all__ = ["claims", "render_summary", "rule_lines"]
+__all__ = ["claims", "domain_lines", "domain_of", "render_summary", "rule_lines"]
 
 NSEW = FEATURE_SETS["phi2"]
 FULL_CONFIGURATIONS = 4**9 * 3
@@ -200,14 +205,96 @@ def rule_lines(ds: xr.Dataset) -> list[str]:
     return lines
 
 
+def domain_of(ds: xr.Dataset) -> tuple[str, str]:
+    """(domain, φ_full) a figure ran on: its attrs, else the factory's φ4 (files before)."""
+    return str(ds.attrs.get("domain", "factory")), str(ds.attrs.get("feature_set", "phi4"))
+
+
 def claims(results: Mapping[str, xr.Dataset]) -> list[tuple[str, str, bool]]:
-    """(claim, measured, holds) for each of the paper's claims whose figure was run."""
+    """(claim, measured, holds) for each of the paper's claims whose figure was run.
+
+    Only the factory's figures are judged: the claims are the paper's, about its domain.
+    """
     out: list[tuple[str, str, bool]] = []
     for key, fn in (("fig2", _fig2_claims), ("fig3", _fig3_claims), ("fig4", _fig4_claims),
                     ("fig5", _fig5_claims)):  # fmt: skip
-        if key in results:
+        if key in results and domain_of(results[key])[0] == "factory":
             out += fn(results[key])
     return out
+
+
+def domain_lines(results: Mapping[str, xr.Dataset]) -> list[str]:
+    """summary.md's section for the figures of a domain other than the factory.
+
+    What each figure measured, in the domain's own terms, with no verdict: Fig. 2's mean
+    return per prior, Fig. 3's plug-in Δ_f over φ_full and what Algorithm 2 keeps, Fig. 4's
+    first- and last-episode returns per learner, and Fig. 5's final selections per rule
+    (how often exactly the features the domain documents as relevant, and the share of runs
+    keeping each feature) with the held-out predictive of each selection and fixed set.
+    """
+    from bayes_featsel.experiments.registry import get_domain
+
+    others = {k: ds for k, ds in results.items() if domain_of(ds)[0] != "factory"}
+    lines: list[str] = []
+    for name in sorted({domain_of(ds)[0] for ds in others.values()}):
+        spec = get_domain(*domain_of(next(ds for ds in others.values()
+                                          if domain_of(ds)[0] == name)))  # fmt: skip
+        relevant = list(spec.relevant)
+        lines += ["", f"## Measured on the {name} domain (no paper claims apply)", "",
+                  f"Domain: {spec.description}."]  # fmt: skip
+        if relevant:
+            lines.append(f"The features its dynamics read: {', '.join(relevant)}.")
+        mine = {k: ds for k, ds in others.items() if domain_of(ds)[0] == name}
+        if "fig2" in mine:
+            mean = mine["fig2"]["returns"].mean(("run", "episode")).to_series()
+            lines += ["", "- Fig. 2, mean return over all episodes: "
+                      + ", ".join(f"{p} {_fmt(v)}" for p, v in mean.items())]  # fmt: skip
+        if "fig3" in mine:
+            ds = mine["fig3"]
+            full = ds["feature_set"].values.tolist()[-1]
+            plug = ds["plugin"].sel(feature_set=full).to_series().sort_values(ascending=False)
+            kept = [f for f in ds["feature"].values.tolist()
+                    if bool(ds["selected"].sel(feature_set=full, feature=f))]  # fmt: skip
+            lines += [
+                f"- Fig. 3, plug-in Δ_f (bits) within {full}, high to low: "
+                + ", ".join(f"{f} {v:.4f}" for f, v in plug.items()),
+                f"- Fig. 3, Algorithm 2 (ω = mean Δ_f) on {full} keeps {kept}",
+            ]
+        if "fig4" in mine:
+            later = mine["fig4"]["returns"].isel(task=slice(1, None))
+            for phase in ("start", "end"):
+                mean = later.sel(phase=phase).mean(("run", "task")).to_series()
+                lines.append(f"- Fig. 4, mean {phase}-phase return, tasks 2…: "
+                             + ", ".join(f"{m} {_fmt(v)}" for m, v in mean.items()))  # fmt: skip
+        if "fig5" in mine:
+            lines += _selection_lines(mine["fig5"], relevant)
+    return lines
+
+
+def _selection_lines(ds: xr.Dataset, relevant: list[str]) -> list[str]:
+    """Fig. 5 of any domain: each rule's final selections and held-out predictive."""
+    features = ds["feature"].values.tolist()
+    runs = ds.sizes["run"]
+    rows = [(str(ds.attrs.get("rule", "mean")), ds["selected"])]
+    if "selected_bayes" in ds:
+        rows.append(("bayes", ds["selected_bayes"]))
+    lines = ["", f"Fig. 5, after task {int(ds['task'][-1])}, over {runs} runs:", "",
+             "| selection | exactly the relevant features | share of runs keeping each "
+             "feature | held-out predictive |", "|---|---|---|---|"]  # fmt: skip
+    for rule, selected in rows:
+        final = selected.isel(task=-1).sel(feature=features)
+        exact = int((final.values == np.isin(features, relevant)).all(axis=-1).sum())
+        share = final.astype(float).mean("run").to_series()
+        score = (_mean_se(ds["heldout_predictive"].sel(rule=rule).values)
+                 if "heldout_predictive" in ds else "not computed")  # fmt: skip
+        lines.append(f"| rule={rule} | {exact}/{runs} | "
+                     + ", ".join(f"{f} {v:.0%}" for f, v in share.items()) + f" | {score} |")
+    if "reference_predictive" in ds:
+        for name in ds["feature_set"].values.tolist():
+            sub = ds.sel(feature_set=name)
+            score = _mean_se(sub["reference_predictive"].values)
+            lines.append(f"| {name} (fixed) | — | — | {score} |")
+    return lines
 
 
 def _origin(ds: xr.Dataset, settings: Mapping[str, object] | None) -> dict:
@@ -273,6 +360,15 @@ def render_summary(
     """
     fresh = set(results) if fresh is None else set(fresh)
     lines = ["# Reproduction of Rosman, Figures 2–5", ""]
+    ran = sorted({domain_of(ds) for ds in results.values()})
+    if ran:
+        lines += [
+            "Domain: " + "; ".join(
+                f"{name}" + ("" if name == "factory" and fs == "phi4" else f" (φ_full = {fs})")
+                for name, fs in ran
+            ) + ". The paper's claims are judged on the factory's figures only.",
+            "",
+        ]  # fmt: skip
     lines += ["| figure | from | settings |", "|---|---|---|"]
     for key, ds in results.items():
         origin = _origin(ds, settings)
@@ -283,19 +379,22 @@ def render_summary(
         lines.append(f"| {key} | {source} | {shown} |")
     for key, reason in (unreadable or {}).items():
         lines.append(f"| {key} | {key}.nc could not be read: {reason} | |")
-    lines += [
-        "",
-        "| claim of the paper | measured | holds |",
-        "|---|---|---|",
-    ]
     rows = claims(results)
-    for claim, measured, holds in rows:
-        lines.append(f"| {claim} | {measured} | {'yes' if holds else '**no**'} |")
+    factory = {k: ds for k, ds in results.items() if domain_of(ds)[0] == "factory"}
+    if factory:
+        lines += ["", "| claim of the paper | measured | holds |", "|---|---|---|"]
+        for claim, measured, holds in rows:
+            lines.append(f"| {claim} | {measured} | {'yes' if holds else '**no**'} |")
     differ = [c for c, _, h in rows if not h]
     lines += ["", "## Where these results differ from the paper", ""]
-    if differ:
+    if not factory:
+        lines.append(
+            "Not judged: no figure here ran on the factory domain, the paper's (its claims are "
+            "about that domain's features)."
+        )
+    elif differ:
         lines += [f"- {c}" for c in differ]
-        small = [k for k, ds in results.items() if _origin(ds, settings).get("scale") != "paper"]
+        small = [k for k, ds in factory.items() if _origin(ds, settings).get("scale") != "paper"]
         if small:
             lines += [
                 "",
@@ -304,8 +403,9 @@ def render_summary(
             ]
     else:
         lines.append("None: every claim checked holds.")
-    if "fig5" in results:
+    if "fig5" in results and domain_of(results["fig5"])[0] == "factory":
         lines += rule_lines(results["fig5"])
+    lines += domain_lines(results)
     lines += _band_lines(results)
     lines += ["", "## What was counted", ""]
     for key, ds in results.items():
@@ -313,11 +413,12 @@ def render_summary(
             f"- {key}: policy counted = {ds.attrs.get('counted_policy', 'n/a')}; "
             f"states counted = {ds.attrs.get('counted_states', 'n/a')}"
         )
-    lines += [
-        "",
-        "The Items flag follows the `stage` definition of `bayes_featsel.domains.ITEMS` unless "
-        "the domain options above say otherwise.",
-    ]
+    if factory:
+        lines += [
+            "",
+            "The Items flag follows the `stage` definition of `bayes_featsel.domains.ITEMS` "
+            "unless the domain options above say otherwise.",
+        ]
     lines += ["", "## Sensitivity", ""]
     if sensitivity:
         lines.append(
