@@ -114,9 +114,11 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
 
     Attributes
     ----------
-    counts_ : xr.DataArray
+    counts_ : xr.DataArray or SparseCounts
         θ_full: the counts α over every feature, dims ``(*features, "action")`` (Eq. 2
-        summed over the tasks seen).
+        summed over the tasks seen); a :class:`~bayes_featsel.SparseCounts` over the
+        observed contexts when the dense tensor would pass :data:`DENSE_MAX_CELLS` cells
+        (e.g. the factory's 26-feature 5×5 neighbourhood), with the same results.
     selected_ : list
         φ^t, the features kept after the last task, in the order of the counts' dims.
     support_ : np.ndarray
@@ -269,7 +271,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         if fitted:
             counts = count_actions(observations, optimal, values=values, counts=self.counts_)
         else:
-            counts = count_actions(observations, optimal, values=values)
+            counts = _first_counts(observations, optimal, values)
         task_counts = self._task_counts(observations, optimal, counts, t)
         rng = self.rng_ if fitted else check_seed(self.seed, "seed")
         state = rng.bit_generator.state
@@ -293,8 +295,8 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         self, observations: xr.DataArray, optimal: Any, counts: xr.DataArray, t: int
     ) -> SparseCounts | None:
         """``task_counts_`` with this task's counts added as task ``t`` (None: not kept)."""
-        if not self.is_fitted:  # the labels the dense counts resolved, so none is guessed twice
-            labels = {f: dim_labels(counts, f) for f in feature_dims(counts)}
+        if not self.is_fitted:  # the labels the counts resolved, so none is guessed twice
+            labels = {f: _labels(counts, f) for f in feature_dims(counts)}
             return count_actions(observations, optimal, values=labels, sparse=True, task=t)
         if self.task_counts_ is None:  # read from a file that did not keep them
             return None
@@ -363,7 +365,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 empty_counts({}, _action_labels(actions)), observations, prior=alpha0
             )
         if actions is not None:
-            labels = self.counts_["action"].values.tolist()
+            labels = _labels(self.counts_, "action")
             given = _action_labels(actions)
             if len(given) != len(labels) or (
                 not isinstance(actions, int | np.integer) and given != labels
@@ -543,6 +545,26 @@ def _criterion(task_counts: SparseCounts, selection: Any, prior: Any) -> Criteri
         return Criterion(name, float(score["mean"]), float(score["se"]))
     path = search_features(task_counts, direction="backward", score=name, prior=prior)
     return Criterion(name, float(path["score"].isel(step=path.attrs["stop"])), np.nan)
+
+
+#: Most cells (∏K_f · |A|) for which ``counts_`` is a dense tensor; past it the selector
+#: keeps its counts over the observed contexts only (:class:`~bayes_featsel.SparseCounts`).
+#: The factory's φ4 (4⁹·3·6 ≈ 4.7 M cells) stays dense; its 5×5 neighbourhood is sparse.
+DENSE_MAX_CELLS = 2**24
+
+
+def _first_counts(observations: xr.DataArray, optimal: Any, values: Any) -> Any:
+    """The first task's counts: dense up to :data:`DENSE_MAX_CELLS` cells, else sparse."""
+    sparse = count_actions(observations, optimal, values=values, sparse=True)
+    if sparse.n_contexts * sparse.sizes["action"] > DENSE_MAX_CELLS:
+        return sparse
+    # the dense path as before (bit for bit), with the labels the sparse count resolved
+    labels = {f: sparse.coords[f] for f in sparse.features}
+    return count_actions(observations, optimal, values=labels)
+
+
+def _labels(counts: Any, dim: Hashable) -> list:
+    return counts.coords[dim] if isinstance(counts, SparseCounts) else dim_labels(counts, dim)
 
 
 def _check_table_prior(table_prior: Any) -> bool:

@@ -23,6 +23,7 @@ import xarray as xr
 from bayes_featsel import io
 from bayes_featsel._validate import feature_dims
 from bayes_featsel.selection import Selection
+from bayes_featsel.sparse import SparseCounts
 
 __all__ = [
     "CRITERIA",
@@ -66,7 +67,7 @@ def n_configurations(
 
     Parameters
     ----------
-    counts : xr.DataArray
+    counts : xr.DataArray or SparseCounts
         Count tensor α; K_f is the length of its dim ``f``.
     features : str or list of str, optional
         The kept features (default: every feature dim of ``counts``).  No feature gives 1
@@ -78,8 +79,10 @@ def n_configurations(
         :math:`\prod_{f} K_f`, e.g. 4⁹·3 = 786432 for the ten factory features and 4⁴ = 256
         for the four N/S/E/W neighbours (0.033 % of it, paper Section V-C).
     """
-    if not isinstance(counts, xr.DataArray):
-        raise TypeError(f"counts must be an xarray.DataArray, got {type(counts).__name__}")
+    if not isinstance(counts, xr.DataArray | SparseCounts):
+        raise TypeError(
+            f"counts must be an xarray.DataArray or SparseCounts, got {type(counts).__name__}"
+        )
     present = feature_dims(counts)
     if features is None:
         features = present

@@ -95,7 +95,11 @@ def to_groups(selector: Any, group: str = GROUP) -> dict[str, xr.Dataset]:
         attrs["rng_state"] = io.generator_state(selector.rng_)
     groups = {group: xr.Dataset(attrs=attrs)}
     if fitted:
-        groups[f"{group}/counts"] = selector.counts_.to_dataset(name="counts")
+        counts = selector.counts_
+        groups[f"{group}/counts"] = (
+            counts.to_dataset() if isinstance(counts, SparseCounts)
+            else counts.to_dataset(name="counts")
+        )  # fmt: skip
         groups[f"{group}/history"] = selector.history_
         task_counts = getattr(selector, "task_counts_", None)
         if task_counts is not None:
@@ -317,72 +321,116 @@ def _check_tasks(tasks: np.ndarray, n: int, where: str) -> None:
         )
 
 
-def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> SparseCounts:
-    """Version 3: per-task counts over observed contexts, as ``task_counts_``.
+def _read_sparse(
+    ds: xr.Dataset, where: str, n_policies: int, *, names: list[str] | None = None,
+    tasks: int | None = None,
+) -> SparseCounts:
+    """A :meth:`~bayes_featsel.SparseCounts.to_dataset` group, validated as user input.
 
-    The layout of :meth:`~bayes_featsel.SparseCounts.to_dataset`: ``codes`` (entry,
-    feature) and ``task_index`` (entry) int64, ``rows`` (entry, action) float64, coords
-    ``feature``, ``action``, ``task`` and ``values_<j>`` (the labels of feature j).  The
-    features, their labels and the actions are the counts' own, in order; the tasks are
-    1..n_tasks_, each holding counts; the entries are distinct (context, task) pairs, every
-    code within its feature's labels, every count finite and >= 0; and they sum over the
-    tasks to the counts.
+    ``codes`` (entry, feature) int, ``rows`` (entry, action) float, with ``tasks``:
+    ``task_index`` (entry) int and coord ``task`` (1..tasks); coords ``feature``, ``action``
+    and ``values_<j>`` (the labels of feature j).  The entries are distinct, every code
+    within its feature's labels, every count finite and >= 0.  ``names``: the features it
+    must have, in order.
     """
-    counts = selector.counts_
-    n, names = int(selector.n_tasks_), [str(d) for d in counts.dims[:-1]]
     labels = "Uiufb"
-    spec: dict[str, io.Var] = {
-        "codes": io.Var(("entry", "feature"), "i"),
-        "rows": io.Var(("entry", "action"), "f"),
-        "task_index": io.Var(("entry",), "i"),
-        "feature": io.Var(("feature",), "U", itemsize=None),
-        "action": io.Var(("action",), labels, itemsize=None),
-        "task": io.Var(("task",), "i"),
-    }
-    for j in range(len(names)):
-        spec[f"values_{j}"] = io.Var((f"values_{j}",), labels, itemsize=None)
+    n_features = ds.attrs.get("n_features")
+    if names is not None:
+        n_features = len(names)
     io.check_attrs(
         ds.attrs,
         {
             "sparse_counts": io.attr_int(1, 1),
-            "n_features": io.attr_int(len(names), len(names)),
-            "n_policies": io.attr_int(n, n),
+            "n_features": io.attr_int(0 if names is None else n_features, n_features),
+            "n_policies": io.attr_int(n_policies, n_policies),
         },
         where,
     )
+    n_features = int(ds.attrs["n_features"])
+    spec: dict[str, io.Var] = {
+        "codes": io.Var(("entry", "feature"), "i"),
+        "rows": io.Var(("entry", "action"), "f"),
+        "feature": io.Var(("feature",), "U", itemsize=None),
+        "action": io.Var(("action",), labels, itemsize=None),
+    }
+    if tasks is not None:
+        spec["task_index"] = io.Var(("entry",), "i")
+        spec["task"] = io.Var(("task",), "i")
+    for j in range(n_features):
+        spec[f"values_{j}"] = io.Var((f"values_{j}",), labels, itemsize=None)
     v = io.check_variables(ds, spec, where)
-    if v["feature"].values.tolist() != names:
-        raise ValueError(
-            f"{where}: the features {v['feature'].values.tolist()} are not the counts' {names}"
-        )
-    for j, f in enumerate(counts.dims[:-1]):
-        got = _label_kinds(v[f"values_{j}"], f"{where}, coord 'values_{j}'")
-        if got != counts[f].values.tolist():
-            raise ValueError(f"{where}: the labels of {f!r} are not those of the counts")
-    if _label_kinds(v["action"], f"{where}, coord 'action'") != counts["action"].values.tolist():
-        raise ValueError(f"{where}: the actions are not those of the counts")
-    _check_tasks(v["task"].values, n, where)
-    codes, rows, index = v["codes"].values, v["rows"].values, v["task_index"].values
+    features = v["feature"].values.tolist()
+    if names is not None and features != names:
+        raise ValueError(f"{where}: the features {features} are not the counts' {names}")
+    if len(set(features)) != len(features) or len(features) != n_features:
+        raise ValueError(f"{where}: {n_features} distinct features expected, got {features}")
+    values = {
+        f: _label_kinds(v[f"values_{j}"], f"{where}, coord 'values_{j}'")
+        for j, f in enumerate(features)
+    }
+    actions = _label_kinds(v["action"], f"{where}, coord 'action'")
+    index = None
+    if tasks is not None:
+        _check_tasks(v["task"].values, tasks, where)
+        index = v["task_index"].values
+    codes = v["codes"].values
     try:
-        per_task = SparseCounts(
-            codes, rows, {f: counts[f].values.tolist() for f in counts.dims[:-1]},
-            counts["action"].values.tolist(), tasks=index, task_labels=list(range(1, n + 1)),
-            attrs={"n_policies": n},
+        out = SparseCounts(
+            codes, v["rows"].values, values, actions, tasks=index,
+            task_labels=None if tasks is None else list(range(1, tasks + 1)),
+            attrs={"n_policies": n_policies},
         )  # fmt: skip
     except (ValueError, TypeError) as err:  # codes, counts or task indices out of range
         raise type(err)(f"{where}: {err}") from err
-    if per_task.n_observed != codes.shape[0]:
-        raise ValueError(f"{where}: entries repeat a (context, task) pair")
-    if np.unique(index).size != n:
+    if out.n_observed != codes.shape[0]:
+        raise ValueError(
+            f"{where}: entries repeat a context" + (" and task" if tasks is not None else "")
+        )
+    return out
+
+
+def _read_sparse_counts(ds: xr.Dataset, n_tasks: int, where: str) -> SparseCounts:
+    """The counts of a selector past ``DENSE_MAX_CELLS``, over their observed contexts."""
+    return _read_sparse(ds, where, n_tasks)
+
+
+def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> SparseCounts:
+    """Version 3: per-task counts over observed contexts, as ``task_counts_``.
+
+    The layout of :meth:`~bayes_featsel.SparseCounts.to_dataset` (see :func:`_read_sparse`)
+    with a ``task`` dim.  The features, their labels and the actions are the counts' own, in
+    order; the tasks are 1..n_tasks_, each holding counts; and they sum over the tasks to
+    the counts (dense, or sparse past ``DENSE_MAX_CELLS``).
+    """
+    counts = selector.counts_
+    n = int(selector.n_tasks_)
+    sparse = isinstance(counts, SparseCounts)
+    fdims = list(counts.dims[:-1])
+    names = [str(d) for d in fdims]
+    per_task = _read_sparse(ds, where, n, names=names, tasks=n)
+    for f in fdims:
+        own = counts.coords[f] if sparse else counts[f].values.tolist()
+        if per_task.coords[str(f)] != own:
+            raise ValueError(f"{where}: the labels of {f!r} are not those of the counts")
+    actions = counts.coords["action"] if sparse else counts["action"].values.tolist()
+    if per_task.coords["action"] != actions:
+        raise ValueError(f"{where}: the actions are not those of the counts")
+    if np.unique(per_task.task_index()).size != n:
         raise ValueError(f"{where}: every task must hold counts (one per partial_fit)")
     total = per_task.sum("task")
-    dense = counts.values.reshape(-1, counts.sizes["action"])
-    flat = np.ravel_multi_index(tuple(total.codes().T), counts.shape[:-1]) if names else 0
-    if not (
-        np.array_equal(dense[flat].reshape(total.rows.shape), total.rows)
-        and math.fsum(total.rows.ravel()) == math.fsum(dense.ravel())
-    ):
+    if sparse:
+        same = np.array_equal(total.keys, counts.keys) and np.array_equal(
+            total.rows, counts.rows
+        )
+    else:
+        dense = counts.values.reshape(-1, counts.sizes["action"])
+        flat = np.ravel_multi_index(tuple(total.codes().T), counts.shape[:-1]) if names else 0
+        same = np.array_equal(dense[flat].reshape(total.rows.shape), total.rows) and (
+            math.fsum(total.rows.ravel()) == math.fsum(dense.ravel())
+        )
+    if not same:
         raise ValueError(f"{where}: the per-task counts do not sum to the counts")
+    # the counts' own labels (not the file's equal copies), as the other groups use
     return per_task
 
 
@@ -445,7 +493,11 @@ def read_selector(
     selector = cls(**attrs["params"])
     if not n_tasks:
         return selector
-    counts = _read_counts(groups[f"{key}/counts"], f"group {key + '/counts'!r}")
+    counts_group = groups[f"{key}/counts"]
+    if "sparse_counts" in counts_group.attrs:  # past DENSE_MAX_CELLS: observed contexts only
+        counts = _read_sparse_counts(counts_group, n_tasks, f"group {key + '/counts'!r}")
+    else:
+        counts = _read_counts(counts_group, f"group {key + '/counts'!r}")
     if int(counts.attrs.get("n_policies", -1)) != n_tasks:
         raise ValueError(
             f"group {key + '/counts'!r}: n_policies {counts.attrs.get('n_policies')} is not "

@@ -50,6 +50,7 @@ from bayes_featsel.domains import Domain, TaskSampler, sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
 from bayes_featsel.online import GROUP, OnlineFeatureSelector, warn_legacy
 from bayes_featsel.online_io import HEADER_VERSIONS, no_task_counts_message, warn_no_task_counts
+from bayes_featsel.sparse import SparseCounts
 
 __all__ = ["LEARNERS", "CheckpointError", "OnlineRun", "run_online"]
 
@@ -790,7 +791,9 @@ def _exploration_prior(
         if np.ndim(sel.table_prior) == 0:
             return None  # uniform θ^0: plain ε-greedy, the same run as "uniform"
         return sel.prior_table(obs, actions=list(actions))  # the normalised α⁰
-    labels = sel.counts_["action"].values.tolist()
+    counts = sel.counts_
+    labels = (counts.coords["action"] if isinstance(counts, SparseCounts)
+              else counts["action"].values.tolist())  # fmt: skip
     if labels != list(actions):
         raise ValueError(f"the selector's actions {labels} differ from the task's {actions}")
     if learner == "full":
