@@ -165,3 +165,24 @@ def test_reproduce_on_another_domain_names_it_and_judges_no_paper_claim(tmp_path
     assert "Measured on the keydoor domain" in summary
     assert "domain" not in load_dataset(tmp_path / "fig3.nc").attrs  # the factory's, as before
     capsys.readouterr()
+
+
+def test_reproduce_phi5x5_runs_figs_2_and_3_over_the_26_features(tmp_path, capsys):
+    from bayes_featsel.domains import FEATURES_5X5, OUTER_RING
+    from bayes_featsel.io import load_dataset
+
+    args = ["--training-policies", "10", "--runs", "1", "--episodes", "5", "--workers", "1",
+            "--no-progress", "--feature-set", "phi5x5", "--out", str(tmp_path)]  # fmt: skip
+    assert main(["reproduce", "fig2", *args]) == 0
+    assert main(["reproduce", "fig3", *args]) == 0
+    fig3 = load_dataset(tmp_path / "fig3.nc")
+    assert fig3["feature"].values.tolist() == list(FEATURES_5X5)
+    assert fig3["feature_set"].values.tolist()[-1] == "phi5x5"
+    assert (fig3.attrs["domain"], fig3.attrs["feature_set"]) == ("factory", "phi5x5")
+    assert bool(fig3["member"].sel(feature_set="phi5x5").all())
+    assert not bool(fig3["member"].sel(feature_set="phi4", feature=list(OUTER_RING)).any())
+    summary = (tmp_path / "summary.md").read_text(encoding="utf-8")
+    assert "Domain: factory (φ_full = phi5x5)" in summary
+    assert "| phi5x5 (not the paper's; issue 8): the outer ring's cells come out below" in summary
+    assert "reproduce fig3 --feature-set phi5x5" in summary
+    capsys.readouterr()

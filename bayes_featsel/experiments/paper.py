@@ -32,6 +32,7 @@ from bayes_featsel.experiments.registry import ExperimentDomain, get_domain
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.multitask import POLICIES, counts_and_states, policy_counts, task_prior
 from bayes_featsel.online_loop import LEARNERS
+from bayes_featsel.pooled import pooled_prior
 from bayes_featsel.predictive import task_predictive
 from bayes_featsel.rl import q_learning
 from bayes_featsel.selection import apply_rule, feature_importance, select_features
@@ -110,14 +111,24 @@ def _fig2_run(
 ) -> xr.Dataset:
     spec = get_domain(domain, feature_set)
     rng = np.random.default_rng(seed)
-    counts = training_counts(training_policies, rng, task_options=task_options, states=states,
-                             domain=domain, feature_set=feature_set)  # fmt: skip
+    if spec.pooled:  # the pooled priors fit κ on per-task counts: count the tasks once so
+        tasks = spec.sample_tasks(training_policies, rng, **spec.options(task_options))
+        per_task = policy_counts(tasks, spec.counted_features, states=states, sparse=True,
+                                 task=list(range(training_policies)))  # fmt: skip
+        counts = per_task.sum("task")  # integer counts: the same α, exactly
+    else:
+        counts = training_counts(training_policies, rng, task_options=task_options,
+                                 states=states, domain=domain, feature_set=feature_set)  # fmt: skip
     test = spec.sample_task(rng, **task_options)
     q_seed = int(rng.integers(2**63))
     learned = []
     for name in spec.priors:
-        theta = (None if name == "uniform"
-                 else task_prior(keep(counts, spec.feature_sets[name]), test))  # fmt: skip
+        if name == "uniform":
+            theta = None
+        elif name in spec.pooled:
+            theta = _pooled_table(per_task, spec, spec.pooled[name], test)
+        else:
+            theta = task_prior(_dense(keep(counts, spec.feature_sets[name])), test)
         # the same seed for every prior: common random numbers sharpen the comparison
         learned.append(q_learning(test, episodes, prior=theta, seed=q_seed, **q_options))
     dims = ("prior", "episode")
@@ -128,6 +139,21 @@ def _fig2_run(
         },
         coords={"prior": list(spec.priors), "episode": np.arange(1, episodes + 1)},
     )
+
+
+def _pooled_table(per_task: Any, spec: ExperimentDomain, chain: Any, test: Any) -> Any:
+    """θ̄ of the pooled prior over the chain of feature-set names, for the test task.
+
+    κ is fitted by the leave-one-task-out predictive (``fit="predictive"``: in the factory
+    it beats empirical Bayes on held-out tasks, ``benchmarks/bench_pooled.py``); with one
+    training task, by empirical Bayes; with no counts, None (uniform).
+    """
+    if per_task.n_observed == 0:
+        return None
+    fit = "predictive" if per_task.sizes["task"] >= 2 else "empirical_bayes"
+    levels = [list(spec.feature_sets[name]) for name in chain]
+    prior = pooled_prior(per_task, chain=[[], *levels], fit=fit)
+    return prior.table(test.observations)
 
 
 def fig2(
@@ -201,6 +227,11 @@ def fig2(
         **_domain_attrs(spec),
     }
     return ds
+
+
+def _dense(counts: Any) -> xr.DataArray:
+    """Counts as a DataArray: sparse counts (phi5x5's) marginalised to a set that fits."""
+    return counts if isinstance(counts, xr.DataArray) else counts.to_dataarray()
 
 
 def _concat_runs(results: list[xr.Dataset]) -> xr.Dataset:

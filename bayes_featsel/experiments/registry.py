@@ -63,6 +63,10 @@ class ExperimentDomain:
         ``sample_task`` with ``task_options``), rather than ``task_sampler=``.
     sparse : bool
         Count φ_full into :class:`~bayes_featsel.SparseCounts` (its dense tensor is too large).
+    pooled : Mapping[str, tuple of str]
+        Fig. 2's pooled priors (:func:`~bayes_featsel.pooled_prior`): prior name → the chain
+        of feature-set names, coarse to fine, whose finest is pooled under the others (each
+        name must also be in ``priors``).
     """
 
     name: str
@@ -81,6 +85,7 @@ class ExperimentDomain:
     task_options: Mapping[str, Any] = field(default_factory=dict)
     default_sampler: bool = False
     sparse: bool = False
+    pooled: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
     def options(self, task_options: Mapping[str, Any] | None) -> dict[str, Any]:
         """The domain's default ``task_options`` under the caller's."""
@@ -110,13 +115,14 @@ def _factory(full_set: str) -> ExperimentDomain:
             sample_tasks=factory.sample_tasks,
             features=tuple(factory.FEATURES),
             feature_sets=factory.FEATURE_SETS,
-            priors=("uniform", "phi1", "phi2", "phi3", "phi4"),
+            priors=("uniform", "phi1", "phi2", "phi3", "phi4", "phi4_pooled"),
             importance_sets=("phi1", "phi2", "phi3", "phi4"),
             reference_sets=("phi2", "phi3", "phi4"),
             counted="phi4",
             full_set="phi4",
             paper_claims=True,
             default_sampler=True,
+            pooled={"phi4_pooled": ("phi2", "phi3", "phi4")},
         )
     return ExperimentDomain(
         name="factory",
@@ -126,7 +132,9 @@ def _factory(full_set: str) -> ExperimentDomain:
         sample_tasks=factory.sample_tasks,
         features=tuple(factory.FEATURES_5X5),
         feature_sets={**factory.FEATURE_SETS, "phi5x5": list(factory.FEATURES_5X5)},
-        priors=("uniform", "phi1", "phi2", "phi3", "phi4", "phi5x5"),
+        # phi1-phi4 marginalised from the 26 features' counts; the 26 features themselves
+        # only pooled (one Dirichlet per 5x5 context sees almost no counts)
+        priors=("uniform", "phi1", "phi2", "phi3", "phi4", "phi5x5_pooled"),
         importance_sets=("phi1", "phi2", "phi3", "phi4", "phi5x5"),
         reference_sets=("phi2", "phi3", "phi4", "phi5x5"),
         counted=tuple(factory.FEATURES_5X5),
@@ -134,6 +142,7 @@ def _factory(full_set: str) -> ExperimentDomain:
         paper_claims=True,
         task_options={"neighbourhood": 5},
         sparse=True,
+        pooled={"phi5x5_pooled": ("phi2", "phi3", "phi4", "phi5x5")},
     )
 
 

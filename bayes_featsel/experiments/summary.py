@@ -12,7 +12,7 @@ from collections.abc import Mapping
 import numpy as np
 import xarray as xr
 
-from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES
+from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES, OUTER_RING
 
 __all__ = ["claims", "domain_lines", "domain_of", "render_summary", "rule_lines"]
 
@@ -87,6 +87,26 @@ def _fig3_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
         ("Fig. 3: relative importance is consistent across φ2, φ3, φ4",
          f"{agree} of {total} clearly ordered pairs (Δ differing by > 10 % in φ4) keep their "
          "order within φ2 and φ3", agree == total),
+    ] + _outer_ring_fig3(ds)  # fmt: skip
+
+
+def _outer_ring_fig3(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+    """Under phi5x5: whether the outer ring comes out below the 3×3 N/S/E/W cells.
+
+    Not a claim of the paper (its features are the 3×3 cells): the expectation of issue 8
+    for the larger neighbourhood, measured on the ``phi5x5`` row of Fig. 3.
+    """
+    if "phi5x5" not in ds["feature_set"].values.tolist():
+        return []
+    row = ds["plugin"].sel(feature_set="phi5x5").to_series()
+    outer, nsew = row[list(OUTER_RING)].max(), row[NSEW].min()
+    kept = [f for f in ds["feature"].values.tolist()
+            if bool(ds["selected"].sel(feature_set="phi5x5", feature=f))]  # fmt: skip
+    return [
+        ("phi5x5 (not the paper's; issue 8): the outer ring's cells come out below the 3×3 "
+         "N/S/E/W cells in Fig. 3",
+         f"phi5x5 plug-in Δ_f: max outer ring {outer:.4f} vs min N/S/E/W {nsew:.4f}; "
+         f"Algorithm 2 on phi5x5 keeps {kept}", bool(outer < nsew)),
     ]  # fmt: skip
 
 
@@ -118,6 +138,20 @@ def _fig5_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
     shares = ", ".join(f"{f} {v:.0%}" for f, v in share.items())
     conf = ds["n_configurations"].isel(task=-1)
     runs = ds.sizes["run"]
+    outer = [f for f in OUTER_RING if f in ds["feature"].values.tolist()]
+    extra = []
+    if outer:  # phi5x5: a selection with an outer-ring cell is not N/S/E/W
+        n_exact = int((exact.all(axis=1) & ~final.sel(feature=outer).values.any(axis=1)).sum())
+        rings = [("paper's rule", ds["selected"])] + (
+            [("bayes", ds["selected_bayes"])] if "selected_bayes" in ds else [])
+        ring_share = {name: float(sel.isel(task=-1).sel(feature=outer).any("feature").mean())
+                      for name, sel in rings}  # fmt: skip
+        extra = [
+            ("phi5x5 (not the paper's; issue 8): online selection keeps no outer-ring cell",
+             "share of runs whose final selection holds an outer-ring cell: "
+             + ", ".join(f"{k} {v:.0%}" for k, v in ring_share.items()),
+             all(v == 0 for v in ring_share.values())),
+        ]  # fmt: skip
     return [
         ("Fig. 5: online selection converges to φ2's four features (N/S/E/W)",
          f"exactly those four after task {int(ds['task'][-1])} in {n_exact} of {runs} runs; "
@@ -126,7 +160,7 @@ def _fig5_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
          f"configurations kept after the last task: median {int(np.median(conf)):,} "
          f"({np.median(conf) / FULL_CONFIGURATIONS:.3%}), range {int(conf.min()):,}–"
          f"{int(conf.max()):,}", bool(np.all(conf == 256))),
-    ]  # fmt: skip
+    ] + extra  # fmt: skip
 
 
 def _mean_se(values: np.ndarray) -> str:
