@@ -35,7 +35,10 @@ __all__ = [
     "plot_importance",
 ]
 
-LABELS = {"uniform": "uniform", "phi1": "φ1", "phi2": "φ2", "phi3": "φ3", "phi4": "φ4"}
+LABELS = {
+    "uniform": "uniform", "phi1": "φ1", "phi2": "φ2", "phi3": "φ3", "phi4": "φ4",
+    "phi4_pooled": "φ4 pooled", "phi5x5": "5×5", "phi5x5_pooled": "5×5 pooled",
+}  # fmt: skip
 
 #: The bands of Figs. 2 and 4: ``"ci"`` (default) the mean with a 95 % bootstrap interval of
 #: the mean, ``"quantile"`` the median with the 10–90 % quantile band of the runs, ``"sd"`` the

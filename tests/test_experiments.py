@@ -36,7 +36,8 @@ def online_serial() -> xr.Dataset:
 def test_fig2_layout(fig2_serial):
     ds = fig2_serial
     assert ds["returns"].dims == ("prior", "run", "episode")
-    assert ds["prior"].values.tolist() == ["uniform", "phi1", "phi2", "phi3", "phi4"]
+    assert ds["prior"].values.tolist() == ["uniform", "phi1", "phi2", "phi3", "phi4",
+                                           "phi4_pooled"]  # fmt: skip
     assert ds["episode"].values.tolist() == list(range(1, 9))
     assert ds.sizes["run"] == 2
     assert (ds["steps"] >= 1).all() and (ds["steps"] <= 5000).all()
@@ -48,6 +49,50 @@ def test_fig2_uses_the_prior_it_names():
     # every learner runs with the same seed, so only the prior can make the curves differ
     ds = paper.fig2(**{**FIG2, "runs": 1})
     assert not np.array_equal(ds["returns"].sel(prior="phi2"), ds["returns"].sel(prior="uniform"))
+
+
+def test_fig2_pooled_curve_is_the_pooled_prior():
+    # the phi4_pooled curve, derived again in plain steps from the run's seed
+    ds = paper.fig2(**{**FIG2, "runs": 1})
+    rng = np.random.default_rng(spawn_seeds(FIG2["seed"], 1)[0])
+    tasks = bfs.sample_tasks(FIG2["training_policies"], rng, **SMALL)
+    per_task = bfs.policy_counts(tasks, "phi4", sparse=True, task=[0, 1, 2])
+    test = bfs.sample_task(rng, **SMALL)
+    q_seed = int(rng.integers(2**63))
+    sets = bfs.FEATURE_SETS
+    pooled = bfs.pooled_prior(per_task, chain=[[], sets["phi2"], sets["phi3"], sets["phi4"]],
+                              fit="predictive")  # fmt: skip
+    learned = bfs.q_learning(test, FIG2["episodes"], prior=pooled.table(test.observations),
+                             seed=q_seed)  # fmt: skip
+    np.testing.assert_array_equal(ds["returns"].sel(prior="phi4_pooled", run=0), learned.returns)
+    per_context = bfs.q_learning(test, FIG2["episodes"], seed=q_seed, prior=bfs.prior_table(
+        per_task.sum("task"), test.observations))  # fmt: skip
+    np.testing.assert_array_equal(ds["returns"].sel(prior="phi4", run=0), per_context.returns)
+
+
+def _returns(values: dict[str, list[float]]) -> xr.Dataset:
+    """A fig2-like Dataset: each prior's per-run returns, constant over 10 episodes."""
+    priors = list(values)
+    data = np.array([[[v] * 10 for v in values[p]] for p in priors], dtype=float)
+    return xr.Dataset({"returns": (("prior", "run", "episode"), data)},
+                      coords={"prior": priors, "episode": np.arange(1, 11)})  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("pooled", "verdict"),
+    [
+        ([-101.0, -99.0, -100.0], "yes"),  # equal to the better of φ2/φ3 within noise
+        ([-140.0, -139.0, -141.0], "narrows it"),  # clearly below φ3, above φ4
+        ([-300.0, -310.0, -305.0], "**no**"),  # below the per-context φ4
+    ],
+)
+def test_pooled_lines_verdict(pooled, verdict):
+    ds = _returns({"phi2": [-120.0, -121.0, -119.0], "phi3": [-100.0, -100.0, -100.0],
+                   "phi4": [-200.0, -200.0, -200.0], "phi4_pooled": pooled})  # fmt: skip
+    row = summary.pooled_lines(ds)[-1]
+    assert row.endswith(f"| {verdict} |")
+    assert "pooled − phi3" in row
+    assert summary.pooled_lines(ds.sel(prior=["phi2", "phi3", "phi4"])) == []
 
 
 def test_executors_agree(fig2_serial, tmp_path):

@@ -50,9 +50,10 @@ __all__ = [
     "training_counts",
 ]
 
-#: The priors of Figure 2 on the factory's φ4: none (plain ε-greedy) and the four feature sets
+#: The priors of Figure 2 on the factory's φ4: none (plain ε-greedy), the four feature sets,
+#: and beyond the paper the pooled φ4 (φ4 pooled under φ3 under φ2, :func:`pooled_prior`)
 #: (other domains and φ_full: their registry entry's ``priors``).
-PRIORS: tuple[str, ...] = ("uniform", "phi1", "phi2", "phi3", "phi4")
+PRIORS: tuple[str, ...] = ("uniform", "phi1", "phi2", "phi3", "phi4", "phi4_pooled")
 
 #: Fixed feature sets whose held-out-task predictive :func:`online` reports beside the
 #: selections' on the factory's φ4 (the paper's φ2 = N/S/E/W, φ3, and φ4 = all ten; other
@@ -117,8 +118,10 @@ def _fig2_run(
                                  task=list(range(training_policies)))  # fmt: skip
         counts = per_task.sum("task")  # integer counts: the same α, exactly
     else:
-        counts = training_counts(training_policies, rng, task_options=task_options,
-                                 states=states, domain=domain, feature_set=feature_set)  # fmt: skip
+        counts = training_counts(
+            training_policies, rng, task_options=task_options, states=states, domain=domain,
+            feature_set=feature_set,
+        )  # fmt: skip
     test = spec.sample_task(rng, **task_options)
     q_seed = int(rng.integers(2**63))
     learned = []
@@ -174,7 +177,9 @@ def fig2(
     Each run draws ``training_policies`` random tasks, counts their optimal policies (Eq. 2)
     into α over φ4, marginalises to φ1–φ3, then learns one new random task (4 components)
     with ε-QPAP (Algorithm 1) under each prior θ = α/Σα (α⁰ = 0, uniform where unseen), and
-    with plain ε-greedy ("uniform").
+    with plain ε-greedy ("uniform").  Beyond the paper, ``"phi4_pooled"`` is the pooled φ4
+    prior of :func:`~bayes_featsel.pooled_prior` (chain φ2 → φ3 → φ4, κ by the
+    leave-one-task-out predictive over the training tasks' per-task counts).
 
     Parameters
     ----------

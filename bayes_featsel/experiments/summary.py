@@ -14,7 +14,9 @@ import xarray as xr
 
 from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES, OUTER_RING
 
-__all__ = ["claims", "domain_lines", "domain_of", "render_summary", "rule_lines"]
+__all__ = [
+    "claims", "domain_lines", "domain_of", "pooled_lines", "render_summary", "rule_lines",
+]  # fmt: skip
 
 NSEW = FEATURE_SETS["phi2"]
 FULL_CONFIGURATIONS = 4**9 * 3
@@ -172,6 +174,43 @@ def _mean_se(values: np.ndarray) -> str:
 def _nsew_exact(selected: xr.DataArray) -> int:
     final = selected.isel(task=-1).sel(feature=list(FEATURES)).values
     return int((final == np.isin(FEATURES, NSEW)).all(axis=-1).sum())
+
+
+def pooled_lines(ds: xr.Dataset) -> list[str]:
+    """summary.md's row on Fig. 2's pooled φ4 prior (not a claim of the paper).
+
+    It *closes the gap* to φ2/φ3 when its mean return over all episodes is not below the
+    better of the two by more than two paired standard errors over runs (common random
+    numbers: each run learns the same task with every prior); it *narrows* it when it is at
+    least above the per-context φ4.  Empty for a ``fig2.nc`` without the pooled prior.
+    """
+    priors = ds["prior"].values.tolist()
+    if "phi4_pooled" not in priors or not {"phi2", "phi3", "phi4"} <= set(priors):
+        return []
+    per_run = ds["returns"].mean("episode")
+    early = ds["returns"].isel(episode=slice(0, 10)).mean(("run", "episode"))
+    mean = per_run.mean("run")
+    best = max(("phi2", "phi3"), key=lambda p: float(mean.sel(prior=p)))
+    diff = (per_run.sel(prior="phi4_pooled") - per_run.sel(prior=best)).values
+    se = float(np.std(diff, ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else float("nan")
+    gap = float(np.mean(diff))
+    closes = bool(gap >= -2 * se) if np.isfinite(se) else bool(gap >= 0)
+    above_phi4 = float(mean.sel(prior="phi4_pooled")) > float(mean.sel(prior="phi4"))
+    verdict = "yes" if closes else ("narrows it" if above_phi4 else "**no**")
+    fmt = {p: _fmt(float(mean.sel(prior=p))) for p in ("phi4_pooled", "phi2", "phi3", "phi4")}
+    fmt_early = {p: _fmt(float(early.sel(prior=p))) for p in ("phi4_pooled", "phi2", "phi3",
+                                                                "phi4")}  # fmt: skip
+    return [
+        "",
+        "| beyond the paper | measured | holds |",
+        "|---|---|---|",
+        "| Fig. 2: the pooled φ4 prior (`pooled_prior`, φ2 → φ3 → φ4) closes the gap to "
+        "φ2/φ3 (not more than 2 paired se below the better of them) | mean return over all "
+        f"episodes: pooled φ4 {fmt['phi4_pooled']}, φ2 {fmt['phi2']}, φ3 {fmt['phi3']}, "
+        f"per-context φ4 {fmt['phi4']}; pooled − {best} {_fmt(gap)} ± {_fmt(se)} (paired se); "
+        f"first 10 episodes: pooled φ4 {fmt_early['phi4_pooled']}, φ2 {fmt_early['phi2']}, "
+        f"φ3 {fmt_early['phi3']}, φ4 {fmt_early['phi4']} | {verdict} |",
+    ]
 
 
 def rule_lines(ds: xr.Dataset) -> list[str]:
@@ -437,6 +476,8 @@ def render_summary(
             ]
     else:
         lines.append("None: every claim checked holds.")
+    if "fig2" in results and domain_of(results["fig2"]) == ("factory", "phi4"):
+        lines += pooled_lines(results["fig2"])
     if "fig5" in results and domain_of(results["fig5"])[0] == "factory":
         lines += rule_lines(results["fig5"])
     lines += domain_lines(results)
