@@ -21,6 +21,7 @@ EXPECTED = [
     "04_bayesian_selection",
     "05_any_environment",
     "06_minigrid",
+    "07_pooled_prior",
 ]
 NOTEBOOKS = [NOTEBOOK_DIR / f"{name}.ipynb" for name in EXPECTED]
 CELL_TIMEOUT = 300  # seconds per cell
