@@ -343,7 +343,9 @@ def count_actions(
     # in the smallest unsigned dtype that holds the codes (1 byte for K_f ≤ 256), so that the
     # copies cost a few bytes per code (fresh memory is paid for in page faults)
     top_code = int(codes.max()) if codes.size else 0
-    by_feature = np.ascontiguousarray(codes.T, dtype=np.min_scalar_type(max(top_code, 0)))
+    # cast first, then transpose: a strided transpose of the small dtype is 5x faster
+    small = codes.astype(np.min_scalar_type(max(top_code, 0)), copy=False)
+    by_feature = np.ascontiguousarray(small.T)
     columns = {f: by_feature[j] for j, f in enumerate(names)}
     positions = [
         _codes_to_positions(f, columns[f], obs_label_map.get(f), target[f]) for f in fdims

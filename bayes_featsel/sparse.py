@@ -118,6 +118,8 @@ def _merge(keys: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     order = _order(keys)
     keys, rows = keys[order], rows[order]
     change = np.any(keys[1:] != keys[:-1], axis=1)
+    if change.all():  # every key distinct (thin contexts): nothing to add up
+        return keys, rows
     starts = np.flatnonzero(np.r_[True, change])
     return keys[starts], np.add.reduceat(rows, starts, axis=0)
 
