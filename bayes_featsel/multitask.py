@@ -475,9 +475,10 @@ def task_prior(
 
     Parameters
     ----------
-    counts : xr.DataArray or None
-        α over any subset of the ten features (a ``task`` dim is summed out).  None gives
-        None (uniform exploration).
+    counts : xr.DataArray, SparseCounts, fitted prior or None
+        α over any subset of the domain's features (a ``task`` dim is summed out), dense or
+        sparse, or a fitted prior with ``table`` and ``actions`` (a
+        :class:`~bayes_featsel.PooledPrior`).  None gives None (uniform exploration).
     domain : Domain
         The new task (any :class:`~bayes_featsel.domains.Domain`).
     prior : float or array_like, default 0.0
@@ -493,23 +494,36 @@ def task_prior(
     Raises
     ------
     TypeError
-        When ``counts`` is not a count tensor (``xr.DataArray``).
+        When ``counts`` is not a count tensor or a fitted prior.
     ValueError
         When ``counts`` is invalid or its ``action`` labels are not the domain's actions.
     """
     if counts is None:
         return None
-    counts = check_counts(counts, "counts")
     _check_domain(domain, "domain")
-    labels = counts["action"].values.tolist()
+    if isinstance(counts, SparseCounts):
+        labels = counts.coords["action"]
+    elif isinstance(counts, xr.DataArray):
+        counts = check_counts(counts, "counts")
+        labels = counts["action"].values.tolist()
+    elif callable(getattr(counts, "table", None)) and hasattr(counts, "actions"):
+        labels = list(counts.actions)  # a fitted prior, e.g. a PooledPrior
+    else:
+        raise TypeError(
+            "counts must be a count tensor (xr.DataArray or SparseCounts) or a fitted prior "
+            f"with table() and actions, got {type(counts).__name__}"
+        )
     actions = list(domain.actions)
     if len(labels) != len(set(labels)) or set(labels) != set(actions):
         raise ValueError(
             f"counts must have the domain's actions {actions} on its 'action' dim, got {labels}"
         )
-    if labels != actions:
+    if isinstance(counts, xr.DataArray) and labels != actions:
         counts = counts.sel(action=actions)
-    return prior_table(counts, domain.observations, prior=prior)
+    table = prior_table(counts, domain.observations, prior=prior)
+    if not isinstance(counts, xr.DataArray) and labels != actions:
+        table = np.ascontiguousarray(table[:, [labels.index(a) for a in actions]])
+    return table
 
 
 def learn_task(

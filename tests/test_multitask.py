@@ -201,6 +201,24 @@ def test_optimal_counts_reject_q_learning_options(solved, options, named):
         policy_counts(solved, "phi1", policy="optimal", **options)
 
 
+def test_task_prior_takes_sparse_counts_and_fitted_priors(solved):
+    import bayes_featsel as bfs
+
+    counts = policy_counts(solved, "phi4")
+    domain = solved[0].domain
+    dense = task_prior(counts, domain, prior=0.5)
+    sparse = policy_counts(solved, "phi4", sparse=True)
+    np.testing.assert_array_equal(task_prior(sparse, domain, prior=0.5), dense)
+    # actions in another order: the columns still follow domain.actions
+    shuffled = counts.isel(action=[5, 4, 3, 2, 1, 0])
+    reordered = bfs.SparseCounts.from_dataarray(shuffled)
+    np.testing.assert_array_equal(task_prior(reordered, domain, prior=0.5), dense)
+    pooled = bfs.pooled_prior(counts)
+    np.testing.assert_array_equal(task_prior(pooled, domain), pooled.table(domain.observations))
+    with pytest.raises(TypeError, match="count tensor"):
+        task_prior(counts.values, domain)
+
+
 def test_task_prior_names_counts_with_other_actions(solved):
     counts = policy_counts(solved, "phi2")
     domain = solved[0].domain

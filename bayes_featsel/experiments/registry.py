@@ -133,7 +133,8 @@ def _factory(full_set: str) -> ExperimentDomain:
         features=tuple(factory.FEATURES_5X5),
         feature_sets={**factory.FEATURE_SETS, "phi5x5": list(factory.FEATURES_5X5)},
         # phi1-phi4 marginalised from the 26 features' counts; the 26 features themselves
-        # only pooled (one Dirichlet per 5x5 context sees almost no counts)
+        # only pooled (one Dirichlet per 5x5 context sees almost no counts: almost every
+        # context of a task is one state)
         priors=("uniform", "phi1", "phi2", "phi3", "phi4", "phi5x5_pooled"),
         importance_sets=("phi1", "phi2", "phi3", "phi4", "phi5x5"),
         reference_sets=("phi2", "phi3", "phi4", "phi5x5"),
