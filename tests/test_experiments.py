@@ -349,6 +349,44 @@ def test_summary_judges_claims():
     assert "## Threshold-free" not in text  # a fig5.nc of an earlier run: one rule
 
 
+def test_claims_about_every_run_hold_at_the_share():
+    # 8 of 10 runs exactly N/S/E/W: the claim holds at CLAIM_SHARE = 80 %, margin 0
+    nsew = np.isin(bfs.FEATURES, bfs.FEATURE_SETS["phi2"])
+    sel = np.broadcast_to(nsew, (10, 3, 10)).copy()
+    sel[:2, -1, bfs.FEATURES.index("Items")] = True
+    rows = summary.claims({"fig5": _fig5(sel)})
+    assert summary.CLAIM_SHARE == 0.8
+    assert [r.holds for r in rows] == [True, True]
+    assert [r.margin for r in rows] == pytest.approx([0.0, 0.0])
+    sel[2, -1, bfs.FEATURES.index("Items")] = True  # 7 of 10
+    rows = summary.claims({"fig5": _fig5(sel)})
+    assert [r.holds for r in rows] == [False, False]
+    assert [r.margin for r in rows] == pytest.approx([-0.1, -0.1])
+    assert "in 7 of 10 runs (70%" in rows[0].measured
+
+
+def test_claim_margins_are_the_stated_differences():
+    paper_like = {f: 0.01 for f in bfs.FEATURES} | {f: 0.1 for f in bfs.FEATURE_SETS["phi2"]}
+    paper_like |= {"PosMM": 0.02, "Items": 0.005}
+    rows = summary.claims({"fig3": _fig3(paper_like)})
+    omega = np.mean(list(paper_like.values()))
+    # N/S/E/W top four: (min N/S/E/W − max other) / ω; diagonals: (min N/S/E/W − max diag) / ω
+    assert rows[0].margin == pytest.approx((0.1 - 0.02) / omega)
+    assert rows[1].margin == pytest.approx((0.1 - 0.01) / omega)
+    # PosMM and Items left out: (ω − max of the two) / ω
+    assert rows[2].margin == pytest.approx((omega - 0.02) / omega)
+    assert rows[3].margin == 0.0 and rows[3].holds
+    returns = {"uniform": -100.0, "phi1": -110.0, "phi2": -20.0, "phi3": -30.0, "phi4": -50.0,
+               "phi4_pooled": -10.0}  # the pooled prior is ours: not among the paper's priors
+    ds = xr.Dataset({"returns": (("prior", "run", "episode"),
+                                 np.array([[[v] * 12] * 2 for v in returns.values()]))},
+                    coords={"prior": list(returns)})  # fmt: skip
+    fig2 = summary.claims({"fig2": ds})
+    assert fig2[0].holds and fig2[0].margin == pytest.approx((-30 + 50) / 100)
+    assert fig2[1].margin == pytest.approx((-30 + 50) / 100)
+    assert not fig2[2].holds and fig2[2].margin == pytest.approx(-0.1)
+
+
 def test_summary_has_a_row_per_rule(online_serial):
     f5 = paper.fig5_dataset(online_serial)
     rows = summary.claims({"fig5": f5})  # the paper's claims judge the paper's rule

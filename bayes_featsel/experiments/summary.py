@@ -8,6 +8,7 @@ gets its measurements, without a verdict, in a section of its own (:func:`domain
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -15,34 +16,60 @@ import xarray as xr
 from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES, OUTER_RING
 
 __all__ = [
-    "claims", "domain_lines", "domain_of", "pooled_lines", "render_summary", "rule_lines",
+    "CLAIM_SHARE", "Claim", "claims", "domain_lines", "domain_of", "pooled_lines",
+    "render_summary", "rule_lines",
 ]  # fmt: skip
 
 NSEW = FEATURE_SETS["phi2"]
 FULL_CONFIGURATIONS = 4**9 * 3
+#: The paper's own priors in Fig. 2 (the claims compare these; ``phi4_pooled`` is ours).
+PAPER_PRIORS = ("uniform", "phi1", "phi2", "phi3", "phi4")
+#: A claim about every run (Fig. 5's convergence, the storage) holds when at least this share
+#: of the runs satisfies it: 10 runs of a random domain are not all alike, and the paper
+#: reports one curve per setting, not a count of runs.
+CLAIM_SHARE = 0.8
+
+
+class Claim(NamedTuple):
+    """One claim of the paper judged on a run.
+
+    ``margin`` is signed and scaled per claim (0 at the boundary; the claim holds when it is
+    ≥ 0, > 0 for strict comparisons): differences of returns over the magnitude of the
+    uniform learner's, differences of Δ_f over ω (the mean Δ_f), shares of runs minus
+    :data:`CLAIM_SHARE`; see :func:`claims`.
+    """
+
+    claim: str
+    measured: str
+    margin: float
+    holds: bool
 
 
 def _fmt(x: float) -> str:
     return f"{x:,.1f}"
 
 
-def _fig2_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+def _fig2_claims(ds: xr.Dataset) -> list[Claim]:
+    ds = ds.sel(prior=[p for p in PAPER_PRIORS if p in ds["prior"].values.tolist()])
     mean = ds["returns"].mean(("run", "episode")).to_series()
     early = ds["returns"].isel(episode=slice(0, 10)).mean(("run", "episode")).to_series()
-    best = {"phi2", "phi3"}
-    top2 = set(mean.sort_values(ascending=False).index[:2])
-    above = all(mean[p] > mean["uniform"] for p in ("phi1", "phi2", "phi3", "phi4"))
-    phi4_below = mean["phi4"] < min(mean["phi2"], mean["phi3"])
+    scale = abs(float(mean["uniform"])) or 1.0
+    scale_early = abs(float(early["uniform"])) or 1.0
+    others = [p for p in mean.index if p not in ("phi2", "phi3")]
+    top2 = (min(mean["phi2"], mean["phi3"]) - max(mean[others])) / scale
+    phi4_below = (min(mean["phi2"], mean["phi3"]) - mean["phi4"]) / scale
+    priors = [p for p in early.index if p != "uniform"]
+    above = (min(early[priors]) - early["uniform"]) / scale_early
     measured = ", ".join(f"{p} {_fmt(v)}" for p, v in mean.items())
     measured_early = ", ".join(f"{p} {_fmt(v)}" for p, v in early.items())
     return [
-        ("Fig. 2: φ2 and φ3 are the most beneficial priors",
-         f"mean return over all episodes: {measured}", top2 == best),
-        ("Fig. 2: φ4 is below φ2 and φ3 (too many contexts for the data)",
-         f"φ4 {_fmt(mean['phi4'])} vs φ2 {_fmt(mean['phi2'])}, φ3 {_fmt(mean['phi3'])}",
-         bool(phi4_below)),
-        ("Fig. 2: every feature-set prior beats uniform (plain ε-greedy)",
-         f"first 10 episodes: {measured_early}", bool(above)),
+        Claim("Fig. 2: φ2 and φ3 are the most beneficial priors",
+              f"mean return over all episodes: {measured}", float(top2), bool(top2 > 0)),
+        Claim("Fig. 2: φ4 is below φ2 and φ3 (too many contexts for the data)",
+              f"φ4 {_fmt(mean['phi4'])} vs φ2 {_fmt(mean['phi2'])}, φ3 {_fmt(mean['phi3'])}",
+              float(phi4_below), bool(phi4_below > 0)),
+        Claim("Fig. 2: every feature-set prior beats uniform (plain ε-greedy)",
+              f"first 10 episodes: {measured_early}", float(above), bool(above > 0)),
     ]  # fmt: skip
 
 
@@ -65,10 +92,13 @@ def _clear_pairs(within: xr.DataArray, reference: xr.DataArray, margin: float = 
     return agree, total
 
 
-def _fig3_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+def _fig3_claims(ds: xr.Dataset) -> list[Claim]:
     plug = ds["plugin"]
-    phi4 = plug.sel(feature_set="phi4").to_series().sort_values(ascending=False)
+    phi4 = plug.sel(feature_set="phi4", feature=list(FEATURES)).to_series()
+    phi4 = phi4.sort_values(ascending=False)
+    omega = float(phi4.mean()) or 1.0  # Algorithm 2's ω on φ4
     top4 = list(phi4.index[:4])
+    others = [f for f in phi4.index if f not in NSEW]
     diag_max = phi4[list(DIAGONALS)].max()
     nsew_min = phi4[NSEW].min()
     order = ", ".join(f"{f} {v:.4f}" for f, v in phi4.items())
@@ -77,22 +107,28 @@ def _fig3_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
     for fs in ("phi2", "phi3"):
         a, t = _clear_pairs(plug.sel(feature_set=fs), plug.sel(feature_set="phi4"))
         agree, total = agree + a, total + t
+    top_margin = (nsew_min - phi4[others].max()) / omega
+    diag_margin = (nsew_min - diag_max) / omega
+    # Algorithm 2 keeps f iff Δ_f ≥ ω: the margin of leaving both out
+    own_margin = (omega - max(phi4["PosMM"], phi4["Items"])) / omega
+    pair_margin = (agree - total) / total if total else 0.0
     return [
-        ("Fig. 3: N, S, E, W neighbours (PosUM, PosDM, PosML, PosMR) are the most important",
-         f"φ4 plug-in Δ_f (bits), high to low: {order}", set(top4) == set(NSEW)),
-        ("Fig. 3: the diagonal cells are relatively unimportant (each below every N/S/E/W)",
-         f"max diagonal Δ {diag_max:.4f} vs min N/S/E/W Δ {nsew_min:.4f}",
-         bool(diag_max < nsew_min)),
-        ("Fig. 3: the own cell (PosMM) and Items are not among the relevant features",
-         f"Algorithm 2 (ω = mean Δ_f) on φ4 keeps {kept}",
-         "PosMM" not in kept and "Items" not in kept),
-        ("Fig. 3: relative importance is consistent across φ2, φ3, φ4",
-         f"{agree} of {total} clearly ordered pairs (Δ differing by > 10 % in φ4) keep their "
-         "order within φ2 and φ3", agree == total),
+        Claim("Fig. 3: N, S, E, W neighbours (PosUM, PosDM, PosML, PosMR) are the most "
+              "important", f"φ4 plug-in Δ_f (bits), high to low: {order}", float(top_margin),
+              set(top4) == set(NSEW)),
+        Claim("Fig. 3: the diagonal cells are relatively unimportant (each below every "
+              "N/S/E/W)", f"max diagonal Δ {diag_max:.4f} vs min N/S/E/W Δ {nsew_min:.4f}",
+              float(diag_margin), bool(diag_max < nsew_min)),
+        Claim("Fig. 3: the own cell (PosMM) and Items are not among the relevant features",
+              f"Algorithm 2 (ω = mean Δ_f) on φ4 keeps {kept}", float(own_margin),
+              "PosMM" not in kept and "Items" not in kept),
+        Claim("Fig. 3: relative importance is consistent across φ2, φ3, φ4",
+              f"{agree} of {total} clearly ordered pairs (Δ differing by > 10 % in φ4) keep "
+              "their order within φ2 and φ3", float(pair_margin), agree == total),
     ] + _outer_ring_fig3(ds)  # fmt: skip
 
 
-def _outer_ring_fig3(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+def _outer_ring_fig3(ds: xr.Dataset) -> list[Claim]:
     """Under phi5x5: whether the outer ring comes out below the 3×3 N/S/E/W cells.
 
     Not a claim of the paper (its features are the 3×3 cells): the expectation of issue 8
@@ -104,35 +140,40 @@ def _outer_ring_fig3(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
     outer, nsew = row[list(OUTER_RING)].max(), row[NSEW].min()
     kept = [f for f in ds["feature"].values.tolist()
             if bool(ds["selected"].sel(feature_set="phi5x5", feature=f))]  # fmt: skip
+    omega = float(row.mean()) or 1.0
     return [
-        ("phi5x5 (not the paper's; issue 8): the outer ring's cells come out below the 3×3 "
-         "N/S/E/W cells in Fig. 3",
-         f"phi5x5 plug-in Δ_f: max outer ring {outer:.4f} vs min N/S/E/W {nsew:.4f}; "
-         f"Algorithm 2 on phi5x5 keeps {kept}", bool(outer < nsew)),
+        Claim("phi5x5 (not the paper's; issue 8): the outer ring's cells come out below the "
+              "3×3 N/S/E/W cells in Fig. 3",
+              f"phi5x5 plug-in Δ_f: max outer ring {outer:.4f} vs min N/S/E/W {nsew:.4f}; "
+              f"Algorithm 2 on phi5x5 keeps {kept}", float((nsew - outer) / omega),
+              bool(outer < nsew)),
     ]  # fmt: skip
 
 
-def _fig4_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+def _fig4_claims(ds: xr.Dataset) -> list[Claim]:
     later = ds["returns"].isel(task=slice(1, None))  # task 1 has no prior for anyone
     start = later.sel(phase="start").mean(("run", "task")).to_series()
     end = later.sel(phase="end").mean(("run", "task")).to_series()
     spread_end = float(end.max() - end.min())
     scale = float(abs(start["uniform"] - start["full"])) or 1.0
+    unit = abs(float(start["uniform"])) or 1.0
+    first = (start["adaptive"] - start["full"]) / unit
+    better = (min(start["adaptive"], start["full"]) - start["uniform"]) / unit
+    same = (0.1 * scale - spread_end) / scale
     return [
-        ("Fig. 4: in the first episode, adaptive (selected) prior ≥ full 10-feature prior",
-         f"mean first-episode return, tasks 2…: adaptive {_fmt(start['adaptive'])}, "
-         f"full {_fmt(start['full'])}", bool(start["adaptive"] >= start["full"])),
-        ("Fig. 4: both priors are considerably better than none at the start",
-         f"uniform {_fmt(start['uniform'])}",
-         bool(min(start["adaptive"], start["full"]) > start["uniform"])),
-        ("Fig. 4: at the last episode all three reach about the same return",
-         "last-episode return: " + ", ".join(f"{m} {_fmt(v)}" for m, v in end.items())
-         + f" (spread {_fmt(spread_end)} vs start gap {_fmt(scale)})",
-         spread_end < 0.1 * scale),
+        Claim("Fig. 4: in the first episode, adaptive (selected) prior ≥ full 10-feature prior",
+              f"mean first-episode return, tasks 2…: adaptive {_fmt(start['adaptive'])}, "
+              f"full {_fmt(start['full'])}", float(first), bool(first >= 0)),
+        Claim("Fig. 4: both priors are considerably better than none at the start",
+              f"uniform {_fmt(start['uniform'])}", float(better), bool(better > 0)),
+        Claim("Fig. 4: at the last episode all three reach about the same return",
+              "last-episode return: " + ", ".join(f"{m} {_fmt(v)}" for m, v in end.items())
+              + f" (spread {_fmt(spread_end)} vs start gap {_fmt(scale)}; about the same: "
+              "spread < 10 % of the start gap)", float(same), bool(same > 0)),
     ]  # fmt: skip
 
 
-def _fig5_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
+def _fig5_claims(ds: xr.Dataset) -> list[Claim]:
     final = ds["selected"].isel(task=-1)
     exact = final.sel(feature=list(FEATURES)).values == np.isin(FEATURES, NSEW)
     n_exact = int(exact.all(axis=1).sum())
@@ -149,19 +190,25 @@ def _fig5_claims(ds: xr.Dataset) -> list[tuple[str, str, bool]]:
         ring_share = {name: float(sel.isel(task=-1).sel(feature=outer).any("feature").mean())
                       for name, sel in rings}  # fmt: skip
         extra = [
-            ("phi5x5 (not the paper's; issue 8): online selection keeps no outer-ring cell",
-             "share of runs whose final selection holds an outer-ring cell: "
-             + ", ".join(f"{k} {v:.0%}" for k, v in ring_share.items()),
-             all(v == 0 for v in ring_share.values())),
+            Claim("phi5x5 (not the paper's; issue 8): online selection keeps no outer-ring "
+                  "cell", "share of runs whose final selection holds an outer-ring cell: "
+                  + ", ".join(f"{k} {v:.0%}" for k, v in ring_share.items()),
+                  -max(ring_share.values()), all(v == 0 for v in ring_share.values())),
         ]  # fmt: skip
+    exact_share = n_exact / runs
+    n_256 = int((conf == 256).sum())
+    need = f"holds when ≥ {CLAIM_SHARE:.0%} of the runs do"
     return [
-        ("Fig. 5: online selection converges to φ2's four features (N/S/E/W)",
-         f"exactly those four after task {int(ds['task'][-1])} in {n_exact} of {runs} runs; "
-         f"share of runs selecting each feature: {shares}", n_exact == runs),
-        ("Storage: 4⁹·3 = 786,432 configurations → 256 (0.033 %)",
-         f"configurations kept after the last task: median {int(np.median(conf)):,} "
-         f"({np.median(conf) / FULL_CONFIGURATIONS:.3%}), range {int(conf.min()):,}–"
-         f"{int(conf.max()):,}", bool(np.all(conf == 256))),
+        Claim("Fig. 5: online selection converges to φ2's four features (N/S/E/W)",
+              f"exactly those four after task {int(ds['task'][-1])} in {n_exact} of {runs} "
+              f"runs ({exact_share:.0%}; {need}); share of runs selecting each feature: "
+              f"{shares}", float(exact_share - CLAIM_SHARE), exact_share >= CLAIM_SHARE),
+        Claim("Storage: 4⁹·3 = 786,432 configurations → 256 (0.033 %)",
+              f"configurations kept after the last task: 256 in {n_256} of {runs} runs "
+              f"({need}); median {int(np.median(conf)):,} "
+              f"({np.median(conf) / FULL_CONFIGURATIONS:.3%}), range {int(conf.min()):,}–"
+              f"{int(conf.max()):,}", float(n_256 / runs - CLAIM_SHARE),
+              n_256 / runs >= CLAIM_SHARE),
     ] + extra  # fmt: skip
 
 
@@ -283,12 +330,13 @@ def domain_of(ds: xr.Dataset) -> tuple[str, str]:
     return str(ds.attrs.get("domain", "factory")), str(ds.attrs.get("feature_set", "phi4"))
 
 
-def claims(results: Mapping[str, xr.Dataset]) -> list[tuple[str, str, bool]]:
-    """(claim, measured, holds) for each of the paper's claims whose figure was run.
+def claims(results: Mapping[str, xr.Dataset]) -> list[Claim]:
+    """A :class:`Claim` for each of the paper's claims whose figure was run.
 
-    Only the factory's figures are judged: the claims are the paper's, about its domain.
+    Each is (claim, measured, margin, holds).  Only the factory's figures are judged: the
+    claims are the paper's, about its domain.
     """
-    out: list[tuple[str, str, bool]] = []
+    out: list[Claim] = []
     for key, fn in (("fig2", _fig2_claims), ("fig3", _fig3_claims), ("fig4", _fig4_claims),
                     ("fig5", _fig5_claims)):  # fmt: skip
         if key in results and domain_of(results[key])[0] == "factory":
@@ -455,10 +503,19 @@ def render_summary(
     rows = claims(results)
     factory = {k: ds for k, ds in results.items() if domain_of(ds)[0] == "factory"}
     if factory:
-        lines += ["", "| claim of the paper | measured | holds |", "|---|---|---|"]
-        for claim, measured, holds in rows:
-            lines.append(f"| {claim} | {measured} | {'yes' if holds else '**no**'} |")
-    differ = [c for c, _, h in rows if not h]
+        lines += ["", "| claim of the paper | measured | margin | holds |",
+                  "|---|---|---|---|"]  # fmt: skip
+        for claim, measured, margin, holds in rows:
+            verdict = "yes" if holds else "**no**"
+            lines.append(f"| {claim} | {measured} | {margin:+.3f} | {verdict} |")
+        lines += [
+            "",
+            "The margin is signed (≥ 0 where a claim holds) and scaled per claim: returns "
+            "over the magnitude of the uniform learner's, Δ_f over ω (the mean Δ_f), shares "
+            f"of runs minus {CLAIM_SHARE:.0%} for the claims about every run (they hold when "
+            f"at least {CLAIM_SHARE:.0%} of the runs satisfy them).",
+        ]
+    differ = [c.claim for c in rows if not c.holds]
     lines += ["", "## Where these results differ from the paper", ""]
     if not factory:
         lines.append(
