@@ -62,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``bayes-featsel``."""
     from bayes_featsel import __version__
     from bayes_featsel.experiments.paper import SCALES
+    from bayes_featsel.experiments.presets import DEFAULT_PRESET, PRESETS
     from bayes_featsel.experiments.registry import DOMAINS
     from bayes_featsel.experiments.reproduce import TARGETS
     from bayes_featsel.plots import BANDS
@@ -93,7 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "what", choices=TARGETS, metavar="what",
         help=f"one of {', '.join(TARGETS)}: one figure, all four (fig4 and fig5 share one "
-        "online run), or the sensitivity study (sensitivity.md)",
+        "online run), the sensitivity study (sensitivity.md) or the calibration study "
+        "(calibration.md)",
     )  # fmt: skip
     rep.add_argument(
         "--scale",
@@ -111,6 +113,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--feature-set", choices=feature_sets, metavar="NAME",
         help="the domain's full feature set: for the factory phi4 (the paper's ten, default) "
         "or phi5x5 (the 5x5 cells around the robot and Items); for keydoor all",
+    )  # fmt: skip
+    rep.add_argument(
+        "--preset", choices=sorted(PRESETS), metavar="NAME",
+        help=f"the factory's configuration: {', '.join(sorted(PRESETS))} (default "
+        f"{DEFAULT_PRESET}, picked by the calibration study; data/layouts/README.md describes "
+        "each)",
+    )  # fmt: skip
+    rep.add_argument(
+        "--quick", action="store_true",
+        help="calibrate: the study's quick form (a minute or two) instead of its default size",
     )  # fmt: skip
     rep.add_argument("--runs", type=_number(POSITIVE), help="independent runs (paper 10)")
     rep.add_argument(
@@ -201,6 +213,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.what == "sensitivity" and (args.domain != "factory" or args.feature_set
                                        not in (None, "phi4")):  # fmt: skip
         rep.error("argument --domain: the sensitivity study is the factory's (phi4) only")
+    if args.preset is not None and args.domain != "factory":
+        rep.error(f"argument --preset: the presets configure the factory, not {args.domain!r}")
+    if args.what in ("sensitivity", "calibrate") and args.preset is not None:
+        rep.error(f"argument --preset: {args.what} varies the factory's configuration itself")
+    if args.what == "calibrate" and args.domain != "factory":
+        rep.error("argument --domain: the calibration study is the factory's only")
+    if args.quick and args.what != "calibrate":
+        rep.error("argument --quick: only for 'calibrate'")
     if Path(args.out).exists() and not Path(args.out).is_dir():
         rep.error(f"argument --out: {args.out!r} exists and is not a folder")
     client = None
@@ -224,12 +244,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             training_policies=args.training_policies, tasks=args.tasks,
             episodes=args.episodes, seed=args.seed, out=args.out, workers=args.workers,
             scheduler=client, progress=not args.no_progress, band=args.band,
-            domain=args.domain, feature_set=args.feature_set,
+            domain=args.domain, feature_set=args.feature_set, preset=args.preset,
+            quick=args.quick,
         )  # fmt: skip
     finally:
         if client is not None:
             client.close()
-    target = "sensitivity.md" if args.what == "sensitivity" else "summary.md"
+    target = {"sensitivity": "sensitivity.md", "calibrate": "calibration.md"}.get(
+        args.what, "summary.md"
+    )
     print(f"wrote {args.out}/{target} in {time.perf_counter() - t0:.1f} s")
     print(Path(args.out, target).read_text(encoding="utf-8"))
     return 0

@@ -17,6 +17,7 @@ import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_int
 from bayes_featsel.experiments import paper
+from bayes_featsel.experiments.presets import get_preset
 from bayes_featsel.experiments.registry import DOMAINS, get_domain
 from bayes_featsel.experiments.runner import make_executor
 from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
@@ -26,8 +27,8 @@ __all__ = ["FIGURES", "TARGETS", "reproduce", "resolve_settings"]
 
 #: The paper's figures, each saved as ``figN.nc`` / ``figN.png``.
 FIGURES = ("fig2", "fig3", "fig4", "fig5")
-#: What ``reproduce`` runs: one figure, all four, or the sensitivity study.
-TARGETS = (*FIGURES, "all", "sensitivity")
+#: What ``reproduce`` runs: one figure, all four, the sensitivity study or the calibration.
+TARGETS = (*FIGURES, "all", "sensitivity", "calibrate")
 #: Figures drawn with a band over runs (``band=``).
 BANDED = ("fig2", "fig4")
 
@@ -54,6 +55,23 @@ def _save_nc(ds: xr.Dataset, path: Path) -> None:
     from bayes_featsel.io import save_dataset
 
     save_dataset(ds, path)
+
+
+def _save_figure(draw: Any, path: Path, size: tuple[float, float]) -> None:
+    """Draw with ``draw(ax)`` on a new figure and write it as PNG atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from bayes_featsel.io import write_atomic
+
+    fig, ax = plt.subplots(figsize=size, layout="constrained")
+    draw(ax)
+    try:
+        write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
 
 
 def _save_png(key: str, ds: xr.Dataset, path: Path, band: str) -> None:
@@ -99,8 +117,10 @@ def reproduce(
     band: str = "ci",
     domain: str = "factory",
     feature_set: str | None = None,
+    preset: str | None = None,
+    quick: bool = False,
 ) -> dict[str, xr.Dataset]:
-    """Run one figure, all of them, or the sensitivity study, writing results to ``out``.
+    """Run one figure, all of them, the sensitivity study or the calibration, into ``out``.
 
     ``summary.md`` is rebuilt from every ``figN.nc`` in ``out``, so that running one figure
     into a folder that holds a full run keeps the other figures' claims; each figure's
@@ -137,6 +157,13 @@ def reproduce(
     feature_set : str, optional
         φ_full of the domain (default its first: the factory's ``"phi4"``); the factory's
         ``"phi5x5"`` runs Figs. 2–5 over the 5×5 cells around the robot and Items.
+    preset : str, optional
+        The factory's configuration (:data:`~bayes_featsel.experiments.presets.PRESETS`;
+        default :data:`~bayes_featsel.experiments.presets.DEFAULT_PRESET`, the one the
+        calibration study picked).  Factory only.
+    quick : bool
+        ``what="calibrate"``: the study's quick form (a minute or two) instead of its
+        default size.
 
     Returns
     -------
@@ -149,12 +176,19 @@ def reproduce(
     check_choice(band, "band", BANDS)
     check_choice(domain, "domain", tuple(DOMAINS))
     spec = get_domain(domain, feature_set)
+    if what == "calibrate" and (spec.name, spec.full_set) != ("factory", "phi4"):
+        raise ValueError("the calibration study varies the factory's (phi4) configuration only")
     if what == "sensitivity" and (spec.name, spec.full_set) != ("factory", "phi4"):
         raise ValueError(
             f"the sensitivity study varies the factory's options: domain='factory' and "
             f"feature_set='phi4' only, got domain={domain!r}, feature_set={feature_set!r}"
         )
-    on = {"domain": spec.name, "feature_set": spec.full_set}
+    if preset is not None and spec.name != "factory":
+        raise ValueError(f"preset: the presets configure the factory domain, not {domain!r}")
+    chosen = get_preset(preset)
+    on: dict[str, Any] = {"domain": spec.name, "feature_set": spec.full_set}
+    if spec.name == "factory" and chosen.task_options:
+        on["task_options"] = dict(chosen.task_options)
     settings = resolve_settings(
         scale, runs=runs, training_policies=training_policies, tasks=tasks, episodes=episodes
     )
@@ -170,6 +204,21 @@ def reproduce(
         timings[name] = time.perf_counter() - t0
         return ds
 
+    if what == "calibrate":
+        from bayes_featsel.experiments.calibrate import (
+            calibrate,
+            plot_calibration,
+            render_calibration,
+        )
+
+        ds = timed("calibrate", calibrate, size="quick" if quick else "default", out=out,
+                   executor=executor, progress=print if progress else None)  # fmt: skip
+        _save_nc(ds, out / "calibration.nc")
+        _write_text(out / "calibration.md", render_calibration(ds))
+        _save_figure(lambda ax: plot_calibration(ds, ax), out / "calibration.png",
+                     size=(1.1 * ds.sizes["config"] + 6, 0.45 * ds.sizes["claim"] + 3))
+        return {"calibration": ds}
+
     if what == "sensitivity":
         ds = timed(
             "sensitivity", sensitivity, seeds=runs or 5, tasks=tasks or 30, seed=seed,
@@ -179,11 +228,13 @@ def reproduce(
         _write_text(out / "sensitivity.md", render_sensitivity(ds))
         return {"sensitivity": ds}
 
+    q_on = ({"q_options": dict(chosen.q_options)}
+            if spec.name == "factory" and chosen.q_options else {})  # fmt: skip
     if what in ("fig2", "all"):
         results["fig2"] = timed(
             "fig2", paper.fig2, runs=settings["runs"],
             training_policies=settings["training_policies"], episodes=settings["episodes"],
-            seed=seed, executor=executor, **on,
+            seed=seed, executor=executor, **on, **q_on,
         )  # fmt: skip
     if what in ("fig3", "all"):
         results["fig3"] = timed(
@@ -192,14 +243,16 @@ def reproduce(
     if what in ("fig4", "fig5", "all"):
         both = timed(
             "fig4+fig5", paper.online, runs=settings["runs"], tasks=settings["tasks"],
-            seed=seed, executor=executor, **on,
+            seed=seed, executor=executor, **on, **q_on,
         )  # fmt: skip
         if what in ("fig4", "all"):
             results["fig4"] = both[["returns"]].assign_attrs(both.attrs, figure="fig4")
         if what in ("fig5", "all"):
             results["fig5"] = paper.fig5_dataset(both)
     for key, ds in results.items():
-        origin = {"command": _command(what, spec), "scale": scale, "seed": seed}
+        origin = {"command": _command(what, spec, preset), "scale": scale, "seed": seed}
+        if spec.name == "factory":
+            origin["preset"] = chosen.name
         origin |= {k: v for k, v in settings.items() if _used(k, key)}
         if key in BANDED:
             origin["band"] = band
@@ -241,11 +294,13 @@ def _figures_in(
     return merged, unreadable
 
 
-def _command(what: str, spec: Any) -> str:
+def _command(what: str, spec: Any, preset: str | None = None) -> str:
     """The command line that made a figure (the factory's φ4 needs no flag)."""
     flags = "" if spec.name == "factory" else f" --domain {spec.name}"
     if spec.full_set != get_domain(spec.name).full_set:
         flags += f" --feature-set {spec.full_set}"
+    if preset is not None:
+        flags += f" --preset {preset}"
     return f"reproduce {what}{flags}"
 
 

@@ -1,0 +1,74 @@
+"""Named configurations of the factory domain and its learner (``reproduce --preset``).
+
+The paper leaves much of its domain and learner unspecified (grid size, wall form and
+density, component types, the Items flag, the learner's annealing, how the training
+policies were obtained).  A preset fixes those choices.  Its Fig. 1 is not in the text we
+have; its caption says grey obstacle cells and gives no wall shape, so both wall forms below
+are ones the text allows, as is any grid size.
+
+- ``segments``: walls as straight segments of 2–6 cells over 20 % of a 15×15 interior, 8
+  component types, Items = ``stage`` (the library's original defaults).
+- ``cells``: single-cell walls over 12 % of a 20×20 interior, otherwise as ``segments``.
+
+:data:`DEFAULT_PRESET` is the one the calibration study (``reproduce calibrate``,
+:mod:`bayes_featsel.experiments.calibrate`) found to satisfy the most of the paper's claims
+on seeds it was not chosen on; ``docs/results/calibration.md`` has the study.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["DEFAULT_PRESET", "PRESETS", "Preset", "get_preset"]
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A configuration of the factory domain and its learner.
+
+    Attributes
+    ----------
+    name : str
+        The key of :data:`PRESETS` (``--preset``).
+    description : str
+        One line for ``summary.md``.
+    task_options : Mapping
+        Options of :func:`~bayes_featsel.domains.sample_task` (grid, walls, types, Items).
+    q_options : Mapping
+        Options of :func:`~bayes_featsel.rl.q_learning` (ε and α^Q annealing, step cap).
+    """
+
+    name: str
+    description: str
+    task_options: Mapping[str, Any] = field(default_factory=dict)
+    q_options: Mapping[str, Any] = field(default_factory=dict)
+
+
+#: The presets, by name.
+PRESETS: dict[str, Preset] = {
+    "segments": Preset(
+        "segments",
+        "15×15 grid, straight wall segments of 2–6 cells over 20 % of the interior, 8 "
+        "component types, Items = stage (the library's original configuration)",
+    ),
+    "cells": Preset(
+        "cells",
+        "20×20 grid, single-cell walls over 12 % of the interior, 8 component types, "
+        "Items = stage",
+        task_options={"shape": (20, 20), "wall_density": 0.12, "segment_length": (1, 1)},
+    ),
+}
+
+#: The preset of the main job (``reproduce`` without ``--preset``).
+DEFAULT_PRESET = "segments"
+
+
+def get_preset(name: str | None) -> Preset:
+    """The preset ``name`` (None: :data:`DEFAULT_PRESET`); a clear error names the known ones."""
+    if name is None:
+        name = DEFAULT_PRESET
+    if name not in PRESETS:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {name!r}")
+    return PRESETS[name]

@@ -1,0 +1,118 @@
+"""The calibration study and the presets (reproduce calibrate, --preset)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bayes_featsel.cli import main
+from bayes_featsel.experiments import calibrate as cal
+from bayes_featsel.experiments import paper, presets
+from bayes_featsel.experiments.reproduce import reproduce
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("calibration")
+    return out, cal.calibrate(size="quick", out=out)
+
+
+def test_quick_study_layout_and_pick(quick):
+    _, ds = quick
+    assert ds["margin"].dims == ("config", "seed", "claim")
+    assert ds.sizes["claim"] == 12
+    assert ds["stage"].values[0] == "screen" and ds["config"].values[0] == "segments (baseline)"
+    # every one-at-a-time level of the quick choices was screened
+    levels = {f"{n}={v}" for n in ("walls", "wall_density")
+              for v in cal.CHOICES[n][2][1:]}  # fmt: skip
+    texts = {cal._label(((n, i),)) for n in ("walls", "wall_density")
+             for i in range(1, len(cal.CHOICES[n][2]))}  # fmt: skip
+    assert len(levels) == 3 and texts <= set(ds["config"].values.tolist())
+    # the pick holds the most claims on average (ties: the simplest)
+    held = ds["holds"].sum("claim").mean("seed")
+    assert float(held.sel(config=ds.attrs["picked"])) == float(held.max())
+    assert ds.sizes["preset"] == 2
+    assert int(ds.attrs["evaluations"]) == ds.sizes["config"] * ds.sizes["seed"] + 2
+
+
+def test_an_evaluation_is_the_summary_judging_the_figures(quick):
+    _, ds = quick
+    sizes = cal.SIZES["quick"]["search"]
+    seed = int(ds["seed"][0])
+    task, q = cal.options((("walls", 1),))
+    assert task["segment_length"] == (1, 1) and q == {}
+    again = cal.evaluate(task, q, seed=seed, sizes=sizes)
+    row = ds.sel(config="walls=cells", seed=seed)
+    np.testing.assert_array_equal(again["margin"].values, row["margin"].values)
+    np.testing.assert_array_equal(again["holds"].values, row["holds"].values)
+    np.testing.assert_array_equal(again["holds"].values, again["margin"].values >= 0)
+
+
+def test_the_study_resumes_from_its_saved_evaluations(quick):
+    out, ds = quick
+    runs = sorted((out / "calibration_runs").glob("*.nc"))
+    assert len(runs) == int(ds.attrs["evaluations"])
+    stamps = {p: p.stat().st_mtime_ns for p in runs}
+    again = cal.calibrate(size="quick", out=out)
+    assert {p: p.stat().st_mtime_ns for p in runs} == stamps  # nothing recomputed
+    xr.testing.assert_identical(again.drop_attrs(), ds.drop_attrs())
+
+
+def test_sensitivity_table_is_least_squares_on_one_hot_levels():
+    # two choices, effects +0.3 (walls=cells) and -0.2 (wall_density=0.3) on the margin
+    configs = ["base", "cells", "dense", "both"]
+    walls = ["segments", "cells", "segments", "cells"]
+    density = ["0.2", "0.2", "0.3", "0.3"]
+    margin = np.array([0.1, 0.4, -0.1, 0.2])[:, None, None] + np.zeros((4, 2, 1))
+    ds = xr.Dataset({"margin": (("config", "seed", "claim"), margin)},
+                    coords={"config": configs, "claim": ["c"], "choice_walls": ("config", walls),
+                            "choice_wall_density": ("config", density)})  # fmt: skip
+    effect = cal.sensitivity_table(ds)
+    assert effect["term"].values.tolist() == ["walls=cells", "wall_density=0.3"]
+    np.testing.assert_allclose(effect.sel(claim="c").values, [0.3, -0.2], atol=1e-12)
+
+
+def test_render_and_plot(quick):
+    _, ds = quick
+    text = cal.render_calibration(ds)
+    for heading in ("## Search", "## Confirmation on a held-out seed",
+                    "## Claims that hold in no searched configuration", "**Picked:**"):
+        assert heading in text
+    assert f"seed {cal.CONFIRM_SEED}, which the search never used" in text
+    import matplotlib
+
+    matplotlib.use("Agg")
+    ax = cal.plot_calibration(ds)
+    assert len(ax.get_yticklabels()) == 12
+
+
+def test_presets(tmp_path):
+    assert presets.get_preset(None).name == presets.DEFAULT_PRESET
+    with pytest.raises(ValueError, match="preset must be one of"):
+        presets.get_preset("walls")
+    cells = presets.PRESETS["cells"]
+    out = reproduce("fig3", training_policies=3, out=tmp_path, preset="cells", progress=False)
+    direct = paper.fig3(training_policies=3, seed=0, task_options=dict(cells.task_options))
+    np.testing.assert_array_equal(out["fig3"]["plugin"].values, direct["plugin"].values)
+    assert out["fig3"].attrs["reproduce"]["preset"] == "cells"
+    assert "--preset cells" in out["fig3"].attrs["reproduce"]["command"]
+    with pytest.raises(ValueError, match="presets configure the factory"):
+        reproduce("fig3", out=tmp_path, domain="keydoor", preset="cells", progress=False)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["reproduce", "fig2", "--domain", "keydoor", "--preset", "cells"], "--preset"),
+        (["reproduce", "fig2", "--quick"], "only for 'calibrate'"),
+        (["reproduce", "calibrate", "--domain", "keydoor"], "calibration study"),
+        (["reproduce", "calibrate", "--preset", "cells"], "varies the factory"),
+        (["reproduce", "all", "--preset", "walls"], "invalid choice"),
+    ],
+)
+def test_cli_refuses(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as err:
+        main([*argv, "--out", str(tmp_path)])
+    assert err.value.code == 2
+    assert message in capsys.readouterr().err
