@@ -126,6 +126,35 @@ def test_tables_match_plain_python_step_on_every_state_action(text, components, 
     assert seen_rewards == {-100.0, -1.0, 10.0, -10.0, 110.0}
 
 
+@pytest.mark.parametrize(
+    ("text", "components"),
+    [(None, [0, 1, 2]), ("a.A\n.Bb\n", [1, 0])],
+    ids=["walls", "borderless"],
+)
+def test_collision_table_marks_exactly_the_moves_into_walls_or_off_the_grid(
+    text, components, small_layout
+):
+    text = small_layout if text is None else text
+    domain = FactoryDomain(parse_layout(text), components)
+    grid = text.splitlines()
+    expected = np.zeros((domain.n_states, len(ACTIONS)), dtype=bool)
+    for (r, c, st), s in documented_states(text, len(components)).items():
+        if all(v == 2 for v in st):  # terminal: absorbing, reward 0, no collision
+            continue
+        for a, (dr, dc) in enumerate(((-1, 0), (1, 0), (0, 1), (0, -1))):  # N, S, E, W
+            r2, c2 = r + dr, c + dc
+            expected[s, a] = not (0 <= r2 < len(grid) and 0 <= c2 < len(grid[0])) or (
+                grid[r2][c2] == "#"
+            )
+    table = domain.collision
+    assert table.dtype == bool and table.shape == domain.reward.shape
+    np.testing.assert_array_equal(table, expected)
+    np.testing.assert_array_equal(table, domain.reward == -100.0)  # the collision reward
+    assert table.any() and not table[:, 4:].any()  # Procure and Assemble never collide
+    assert not table.flags.writeable
+    assert domain.collision is table  # built once
+
+
 def test_start_states_are_every_walkable_cell_with_nothing_procured(small_layout):
     domain = FactoryDomain(parse_layout(small_layout), [0, 1])
     states = documented_states(small_layout, 2)

@@ -101,6 +101,25 @@ def test_tables_and_observations_match_a_plain_loop_over_states(task):
         assert codes[-1] == (stage >= 1)
 
 
+def test_collision_table_marks_exactly_the_bumps(task):
+    layout = task.layout
+    expected = np.zeros(task.next_state.shape, dtype=bool)
+    for s in range(task.n_states):
+        r, c = (int(v) for v in task.cells[s])
+        if _terrain(layout, r, c) == "goal":
+            continue
+        for a, name in enumerate(ACTIONS):
+            if name in MOVES:
+                dr, dc = MOVES[name]
+                t = _terrain(layout, r + dr, c + dc)
+                expected[s, a] = t == "wall" or (t == "door" and int(task.stages[s]) < 2)
+    np.testing.assert_array_equal(task.collision, expected)
+    assert task.collision.any() and not task.collision.flags.writeable
+    # a bump costs REWARDS["bump"]; a failed Pickup or Open costs as much and is no bump
+    assert (task.reward[task.collision] == REWARDS["bump"]).all()
+    assert (task.reward[:, 4:] == REWARDS["failure"]).any()
+
+
 def _reachable(layout):
     """Breadth-first over (row, col, stage) from the start room in stage 0, by the rules."""
     starts = [(int(r), int(c), 0) for r, c in np.argwhere(layout.start_room)]
@@ -186,6 +205,8 @@ def test_it_is_a_domain_that_runs_through_run_online_and_q_learning():
     assert isinstance(task, Domain)
     result = bfs.q_learning(task, 30, seed=0)
     assert result.returns.shape == (30,)
+    assert result.collisions.shape == (30,) and result.collisions.dtype == np.int64
+    assert result.collisions.sum() > 0  # 30 episodes of ε = 0.9 bump into the walls
     run = bfs.run_online(4, seed=0, task_sampler=sample_task, features=list(FEATURES),
                          learners=["adaptive", "uniform"], episodes=5)  # fmt: skip
     assert run.n_tasks == 4

@@ -396,3 +396,124 @@ def test_numpy_scalars_are_numbers(tiny):
         optimal_actions(Q, atol=True)
     with pytest.raises(TypeError, match="tol"):
         value_iteration(tiny, tol="small")
+
+
+# ------------------------------------------------------------------- collisions per episode
+def plain_q_learning(domain, episodes, seed, *, theta=None, epsilon=0.9, learning_rate=0.5,
+                     gamma=0.99, decay=0.99, max_steps=5000):  # fmt: skip
+    """Algorithm 1 in a plain Python loop on the kernel's stream of uniforms.
+
+    The kernel draws one uniform for each episode's start and one for each step (explore if
+    u < ε, then u / ε picks the action); ``uniforms`` gives that stream.  Returns Q and, per
+    episode, the return, the steps, the steps marked in ``domain.collision`` and the steps
+    of reward −100.
+    """
+    from bayes_featsel._kernels.rl import uniforms
+    from bayes_featsel._rng import kernel_seed
+
+    nxt, rew, term, starts = domain.next_state, domain.reward, domain.terminal, domain.start_states
+    n_actions = nxt.shape[1]
+    draws = iter(uniforms(kernel_seed(np.random.default_rng(seed)), episodes * (max_steps + 1)))
+    if theta is not None:  # first b with v < cum[b]; 1 from the last action of mass on
+        cum = np.cumsum(theta / theta.sum(axis=1, keepdims=True), axis=1)
+        for s in range(len(cum)):
+            cum[s, np.flatnonzero(theta[s] > 0).max() :] = 1.0
+    Q = np.zeros(nxt.shape)
+    eps, lr = epsilon, learning_rate
+    out = []
+    for _ in range(episodes):
+        s = int(starts[min(int(next(draws) * len(starts)), len(starts) - 1)])
+        total, t, marked, minus100 = 0.0, 0, 0, 0
+        while t < max_steps:
+            u = next(draws)
+            if u < eps:
+                v = u / eps
+                if theta is None:
+                    a = min(int(v * n_actions), n_actions - 1)
+                else:
+                    a = sum(int(v >= cum[s, b]) for b in range(n_actions - 1))
+            else:
+                a = int(np.argmax(Q[s]))
+            s2, r = int(nxt[s, a]), float(rew[s, a])
+            target = r if term[s2] else r + gamma * Q[s2].max()
+            Q[s, a] += lr * (target - Q[s, a])
+            marked += bool(domain.collision[s, a])
+            minus100 += r == -100.0
+            total += r
+            t += 1
+            s = s2
+            if term[s]:
+                break
+        out.append((total, t, marked, minus100))
+        eps *= decay
+        lr *= decay
+    return Q, np.array(out)
+
+
+@pytest.mark.parametrize("prior", [False, True], ids=["epsilon-greedy", "epsilon-QPAP"])
+def test_collisions_match_a_plain_replay_of_the_same_episodes(tiny, prior):
+    theta = None
+    if prior:
+        theta = np.random.default_rng(0).dirichlet(np.ones(6), size=tiny.n_states)
+        theta[:, PROCURE] = 0.0  # an action without mass, as priors have
+        theta /= theta.sum(axis=1, keepdims=True)
+    for seed in (0, 1, 7):
+        result = q_learning(tiny, 25, prior=theta, max_steps=300, seed=seed)
+        Q, plain = plain_q_learning(tiny, 25, seed, theta=theta, max_steps=300)
+        np.testing.assert_array_equal(result.returns, plain[:, 0])
+        np.testing.assert_array_equal(result.steps, plain[:, 1])
+        np.testing.assert_allclose(result.q_values, Q, rtol=1e-12, atol=1e-12)
+        assert result.collisions.dtype == np.int64 and result.collisions.shape == (25,)
+        np.testing.assert_array_equal(result.collisions, plain[:, 2])
+        # in the factory only a collision costs −100: the count is the steps of that reward
+        np.testing.assert_array_equal(result.collisions, plain[:, 3])
+        assert result.collisions.sum() > 0
+
+
+def test_collisions_of_the_one_row_task_are_the_north_moves():
+    # the test above's one-row task: N always collides, Assemble always fails, so the
+    # return -100·n_N - 10·(steps - n_N) gives the collisions in closed form
+    domain = FactoryDomain(parse_layout("a.A\n"), [0])
+    theta = np.zeros((domain.n_states, 6))
+    theta[:, [N, ASSEMBLE]] = [0.3, 0.7]
+    result = q_learning(domain, 40, prior=theta, epsilon=1.0, epsilon_decay=1.0,
+                        max_steps=500, seed=0)  # fmt: skip
+    np.testing.assert_array_equal(result.collisions, (-result.returns - 10 * 500) / 90)
+
+
+def test_a_domain_without_a_collision_table_has_no_collisions(tiny):
+    bare = SimpleNamespace(**{k: getattr(tiny, k) for k in (
+        "next_state", "reward", "terminal", "start_states", "actions")})  # fmt: skip
+    with_table, without = q_learning(tiny, 20, seed=4), q_learning(bare, 20, seed=4)
+    assert without.collisions.dtype == np.int64 and without.collisions.shape == (20,)
+    assert (without.collisions == 0).all() and with_table.collisions.sum() > 0
+    for name in ("q_values", "returns", "steps", "tried"):  # the count changes nothing else
+        np.testing.assert_array_equal(getattr(with_table, name), getattr(without, name))
+    assert (q_learning(chain(), 7, seed=0).collisions == 0).all()
+    result = QLearningResult(q_values=np.zeros((1, 1)), returns=np.zeros(3),
+                             steps=np.zeros(3, dtype=np.int64), updated=np.zeros(1, bool),
+                             tried=np.zeros((1, 1), bool), terminal=np.zeros(1, bool),
+                             actions=("a",))  # fmt: skip
+    assert result.collisions.tolist() == [0, 0, 0]
+
+
+def test_collisions_are_the_same_in_chunks(tiny, monkeypatch):
+    import bayes_featsel.rl.qlearning as qlearning
+
+    whole = q_learning(tiny, 30, max_steps=200, seed=2)
+    monkeypatch.setattr(qlearning, "CHUNK_STEPS", 7)  # cuts inside episodes
+    cut = q_learning(tiny, 30, max_steps=200, seed=2)
+    np.testing.assert_array_equal(whole.collisions, cut.collisions)
+    np.testing.assert_array_equal(whole.q_values, cut.q_values)
+
+
+@pytest.mark.parametrize(
+    ("table", "error", "match"),
+    [
+        (np.zeros((3, 2), dtype=int), TypeError, "domain.collision must hold bools"),
+        (np.zeros((3, 3), dtype=bool), ValueError, r"domain.collision must have the shape"),
+    ],
+)
+def test_a_bad_collision_table_is_refused(table, error, match):
+    with pytest.raises(error, match=match):
+        q_learning(chain(collision=table), 5, seed=0)

@@ -298,6 +298,9 @@ def q_learning_kernel(
     tried: np.ndarray,
     returns: np.ndarray,
     steps: np.ndarray,
+    collision: np.ndarray,
+    count_collisions: bool,
+    collisions: np.ndarray,
     rng_state: np.ndarray,
     position: np.ndarray,
     running: np.ndarray,
@@ -310,25 +313,30 @@ def q_learning_kernel(
     """ε-greedy Q-learning, or ε-QPAP (paper Algorithm 1) when ``use_prior``; resumable.
 
     ``Q`` and ``tried`` (bool ``(n_states, n_actions)``: the action was taken at the state,
-    so its Q-value was updated) are modified in place, and so are ``returns`` (float64) and
-    ``steps`` (int64), ``(episodes,)``: the undiscounted return and the number of steps of
-    each episode.  The caller guarantees that every entry of ``starts`` and of
-    ``next_state`` is a state index (no bounds checks here).  With probability ε the action
-    is explored: uniformly, or ``a ~ θ_φ(s)`` by inverting ``cum_prior[s]`` (from
-    :func:`cumulative_prior`).  Otherwise it is greedy on Q, the first of tied maxima (as
-    ``np.argmax``).  ε and α^Q are multiplied by their decay after each episode.
+    so its Q-value was updated) are modified in place, and so are ``returns`` (float64),
+    ``steps`` and ``collisions`` (int64), ``(episodes,)``: the undiscounted return, the
+    number of steps and, when ``count_collisions``, the number of steps whose (state,
+    action) is marked in ``collision`` (bool ``(n_states, n_actions)``) of each episode.
+    Without ``count_collisions``, ``collision`` and ``collisions`` are never read or written
+    (placeholders of any size will do).  The caller guarantees that every entry of
+    ``starts`` and of ``next_state`` is a state index (no bounds checks here).  With
+    probability ε the action is explored: uniformly, or ``a ~ θ_φ(s)`` by inverting
+    ``cum_prior[s]`` (from :func:`cumulative_prior`).  Otherwise it is greedy on Q, the
+    first of tied maxima (as ``np.argmax``).  ε and α^Q are multiplied by their decay after
+    each episode.
 
     The state carried between calls, updated in place: ``rng_state`` uint64 ``[SplitMix64
-    state]`` (the seed at the first call); ``position`` int64 ``[episode, step, state]``
-    (``[0, 0, -1]`` at the first call: state -1 means the episode's start is still to be
-    drawn); ``running`` float64 ``[ε, α^Q, partial return]`` (``[epsilon, learning_rate, 0]``
-    at the first call).  At most ``budget`` (≥ 1) steps per call; returns True when all
-    ``len(returns)`` episodes are done.
+    state]`` (the seed at the first call); ``position`` int64 ``[episode, step, state,
+    collisions so far in the episode]`` (``[0, 0, -1, 0]`` at the first call: state -1
+    means the episode's start is still to be drawn); ``running`` float64 ``[ε, α^Q, partial
+    return]`` (``[epsilon, learning_rate, 0]`` at the first call).  At most ``budget``
+    (≥ 1) steps per call; returns True when all ``len(returns)`` episodes are done.
     """
     x = rng_state[0]
     first = position[0]
     t = position[1]
     s = position[2]
+    c = position[3]
     eps = running[0]
     lr = running[1]
     total = running[2]
@@ -344,6 +352,7 @@ def q_learning_kernel(
             s = starts[min(int(u * n_starts), n_starts - 1)]
             total = 0.0
             t = 0
+            c = 0
         stop = max_steps if max_steps - t <= left else t + left
         left -= stop - t
         while t < stop:
@@ -377,6 +386,8 @@ def q_learning_kernel(
                 target = r + gamma * m
             Q[s, a] += lr * (target - Q[s, a])
             tried[s, a] = True
+            if count_collisions:
+                c += collision[s, a]
             total += r
             t += 1
             s = s2
@@ -387,6 +398,8 @@ def q_learning_kernel(
             break
         returns[ep] = total
         steps[ep] = t
+        if count_collisions:
+            collisions[ep] = c
         eps *= epsilon_decay
         lr *= learning_rate_decay
         s = -1
@@ -399,6 +412,7 @@ def q_learning_kernel(
     position[0] = ep
     position[1] = t
     position[2] = s
+    position[3] = c
     running[0] = eps
     running[1] = lr
     running[2] = total

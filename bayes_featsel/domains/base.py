@@ -13,7 +13,8 @@ Who reads what:
 - planning and learning (:func:`~bayes_featsel.rl.value_iteration`,
   :func:`~bayes_featsel.rl.q_learning`, :func:`~bayes_featsel.rl.evaluate_greedy`):
   ``next_state``, ``reward``, ``terminal``, ``start_states``, and ``actions`` as the labels of
-  the Q-values' ``action`` coord;
+  the Q-values' ``action`` coord; :func:`~bayes_featsel.rl.q_learning` also reads the
+  optional ``collision`` table (below) to count collisions per episode;
 - counting (:func:`~bayes_featsel.multitask.policy_counts`,
   :func:`~bayes_featsel.multitask.counts_and_states`): ``observations`` and ``terminal``
   (terminal states are never counted);
@@ -56,6 +57,16 @@ class Domain(Protocol):
         Integer codes φ(s), dims (``state``, ``feature``): one row per state, one column per
         named feature (the ``feature`` coord); ``attrs["values"]`` maps each feature to the
         list of its value labels (code ``k`` is label ``values[f][k]``).
+
+    Notes
+    -----
+    Optional, and not among the attributes that ``isinstance(task, Domain)`` checks:
+    ``collision``, bool ``(n_states, n_actions)``, True where taking ``a`` in ``s`` is a
+    collision (the factory: a move into a wall or off the grid, reward −100, the robot
+    stays; the key-and-door domain: a bump).  :func:`~bayes_featsel.rl.q_learning` counts
+    the steps of each episode that it marks (``QLearningResult.collisions``).  A domain
+    without it has no collisions: its counts are all zeros.  A table of another dtype or
+    shape is an error (``TypeError`` / ``ValueError``).
     """
 
     next_state: np.ndarray

@@ -34,10 +34,19 @@ from bayes_featsel.rl.planning import (
 
 __all__ = ["QLearningResult", "q_learning"]
 
-#: Per-episode arrays up to this size (65 536 episodes) are not checked against the memory
-#: budget: they always fit, and the check reads the limits of the process (60 µs, 3 % of a
-#: 100-episode run on the 15×15 task).
+#: Per-episode arrays up to this size (65 536 episodes; 43 690 counting collisions) are not
+#: checked against the memory budget: they always fit, and the check reads the limits of the
+#: process (60 µs, 3 % of a 100-episode run on the 15×15 task).
 _UNCHECKED_BYTES = 2**20
+#: The kernel's ``collision`` argument for a domain without the table (never read).
+_NO_COLLISION = np.zeros((1, 1), dtype=np.bool_)
+#: Its ``collisions`` argument then (never written).
+_NO_COLLISIONS = np.zeros(0, dtype=np.int64)
+
+
+def _no_collisions(episodes: int) -> np.ndarray:
+    """Zero collisions in each of ``episodes`` episodes: read-only, 8 bytes in all."""
+    return np.broadcast_to(np.int64(0), (episodes,))
 
 
 @dataclass(frozen=True)
@@ -55,6 +64,12 @@ class QLearningResult:
         Undiscounted sum of rewards of each episode, ``(episodes,)`` (the paper's curves).
     steps : np.ndarray
         int64, steps of each episode.
+    collisions : np.ndarray
+        int64 ``(episodes,)``: the steps of each episode whose (state, action) is marked in
+        the domain's optional ``collision`` table (the factory: a move into a wall or off
+        the grid, reward −100, the robot stays; :class:`~bayes_featsel.domains.Domain`).
+        A domain without that table has no collisions: then a read-only array of zeros
+        that takes no memory (``np.broadcast_to``), as when not given.
     updated : np.ndarray
         bool ``(n_states,)``: the state's Q-values were updated at least once
         (``tried.any(axis=1)``).
@@ -73,6 +88,11 @@ class QLearningResult:
     terminal: np.ndarray = field(repr=False)
     actions: tuple = field(repr=False)
     settings: dict = field(default_factory=dict)
+    collisions: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.collisions is None:  # not counted: no collision table, so none
+            object.__setattr__(self, "collisions", _no_collisions(len(self.returns)))
 
     @functools.cached_property
     def Q(self) -> xr.DataArray:
@@ -103,6 +123,22 @@ def _cumulative_prior(prior: Any, shape: tuple[int, int]) -> np.ndarray:
             f"{theta[bad].tolist()}"
         )
     return cum
+
+
+def _collision_table(domain: Any, shape: tuple[int, int]) -> np.ndarray | None:
+    """The domain's optional ``collision`` table, checked; None when it has none."""
+    table = getattr(domain, "collision", None)
+    if table is None:
+        return None
+    table = np.asarray(table)
+    if table.dtype != np.bool_:
+        raise TypeError(f"domain.collision must hold bools, got dtype {table.dtype}")
+    if table.shape != shape:
+        raise ValueError(
+            f"domain.collision must have the shape (n_states, n_actions) = {shape} of "
+            f"next_state, got {table.shape}"
+        )
+    return np.ascontiguousarray(table)
 
 
 def q_learning(
@@ -136,12 +172,14 @@ def q_learning(
     Parameters
     ----------
     domain : FactoryDomain
-        The task (``next_state``, ``reward``, ``terminal``, ``start_states``); the tables
-        are checked (:func:`~bayes_featsel.rl.planning.tables`) and every start state must
-        be a non-terminal state index, else ``ValueError``.
+        The task (``next_state``, ``reward``, ``terminal``, ``start_states``, and optionally
+        ``collision``); the tables are checked (:func:`~bayes_featsel.rl.planning.tables`;
+        ``collision`` must be bool of ``next_state``'s shape) and every start state must be
+        a non-terminal state index, else ``ValueError``.
     episodes : int
         Number of episodes K, at most 2**31 − 1; the per-episode ``returns`` and ``steps``
-        (16 bytes an episode) must also fit the memory budget
+        (16 bytes an episode), and ``collisions`` where the domain has a ``collision`` table
+        (8 more), must also fit the memory budget
         (:func:`bayes_featsel.set_memory_budget`).
     prior : np.ndarray, optional
         θ_φ(s) per state, float ``(n_states, n_actions)``, rows summing to 1, as returned by
@@ -165,8 +203,9 @@ def q_learning(
     Returns
     -------
     QLearningResult
-        ``Q`` (``state``, ``action``; ``q_values`` as a plain array), ``returns`` and
-        ``steps`` per episode, ``updated`` (states) and ``tried`` (state-action pairs).
+        ``Q`` (``state``, ``action``; ``q_values`` as a plain array), ``returns``, ``steps``
+        and ``collisions`` per episode, ``updated`` (states) and ``tried`` (state-action
+        pairs).
 
     Raises
     ------
@@ -177,7 +216,8 @@ def q_learning(
         On Ctrl-C: the compiled loop runs 2**20 steps at a time (within an episode too) and
         Python sees the signal between them, within tens of milliseconds.
     bayes_featsel.MemoryBudgetError
-        When ``returns`` and ``steps`` for ``episodes`` would not fit the memory budget.
+        When ``returns``, ``steps`` and ``collisions`` for ``episodes`` would not fit the
+        memory budget.
     """
     nxt, rew, term = tables(domain)
     episodes = check_int(episodes, "episodes", 0, MAX_COUNT)
@@ -192,10 +232,13 @@ def q_learning(
         raise TypeError(f"domain must have start_states, got {type(domain).__name__}")
     starts = check_starts(starts, term, "domain.start_states", non_terminal=True)
     rng = check_seed(seed, "seed")
-    if 16 * episodes > _UNCHECKED_BYTES:
+    collision = _collision_table(domain, nxt.shape)
+    per_episode = 16 if collision is None else 24
+    if per_episode * episodes > _UNCHECKED_BYTES:
         check_allocation(
-            16 * episodes,
-            f"q_learning's returns and steps of {episodes} episodes (float64 and int64)",
+            per_episode * episodes,
+            f"q_learning's returns and steps of {episodes} episodes (float64 and int64)"
+            + ("" if collision is None else ", and their collisions (int64)"),
             "run fewer episodes per call, continuing from the learned Q with "
             "q_init=result.q_values (and the decayed epsilon and learning_rate)",
         )
@@ -217,13 +260,20 @@ def q_learning(
     tried = np.zeros(nxt.shape, dtype=np.bool_)
     returns = np.zeros(episodes)
     steps = np.zeros(episodes, dtype=np.int64)
-    # The kernel's state between chunks: generator, (episode, step, state), (ε, α^Q, return).
+    count = collision is not None
+    if count:
+        collisions = np.zeros(episodes, dtype=np.int64)
+    else:  # the kernel reads and writes neither placeholder
+        collision, collisions = _NO_COLLISION, _NO_COLLISIONS
+    # The kernel's state between chunks: generator, (episode, step, state, collisions so far
+    # in the episode), (ε, α^Q, return).
     rng_state = np.array([kernel_seed(rng)], dtype=np.uint64)
-    position = np.array([0, 0, -1], dtype=np.int64)
+    position = np.array([0, 0, -1, 0], dtype=np.int64)
     running = np.array([epsilon, learning_rate, 0.0])
     while not q_learning_kernel(  # CHUNK_STEPS steps a call: Ctrl-C is seen between calls
-        nxt, rew, term, starts, cum, prior is not None, Q, tried, returns, steps, rng_state,
-        position, running, gamma, epsilon_decay, learning_rate_decay, max_steps, CHUNK_STEPS,
+        nxt, rew, term, starts, cum, prior is not None, Q, tried, returns, steps,
+        collision, count, collisions, rng_state, position, running, gamma, epsilon_decay,
+        learning_rate_decay, max_steps, CHUNK_STEPS,
     ):  # fmt: skip
         pass
     if not np.isfinite(Q).all():
@@ -239,6 +289,7 @@ def q_learning(
         q_values=Q,
         returns=returns,
         steps=steps,
+        collisions=collisions if count else _no_collisions(episodes),
         updated=tried.any(axis=1),
         tried=tried,
         terminal=term,

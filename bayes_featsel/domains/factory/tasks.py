@@ -5,7 +5,8 @@ robot's cell and the status of each required component (``needed`` → ``procure
 ``assembled``).  Actions and rewards (paper Section V-A):
 
 - ``N``, ``S``, ``E``, ``W``: move one cell, reward −1; moving into a wall (or off the grid)
-  is a collision: reward −100 and the robot stays.  ``N`` is row − 1.
+  is a collision: reward −100 and the robot stays (the table
+  :attr:`FactoryDomain.collision`, which Q-learning counts per episode).  ``N`` is row − 1.
 - ``Procure`` at the procurement point of a required component still ``needed``: +10 and it
   becomes ``procured``; any other ``Procure``: −10, nothing changes.
 - ``Assemble`` at the assembly point of a ``procured`` component: +10 and it becomes
@@ -240,6 +241,10 @@ class FactoryDomain:
         int64 / float64 ``(n_states, n_actions)``: the deterministic transition and reward.
     terminal : np.ndarray
         bool ``(n_states,)``: task complete (absorbing, reward 0).
+    collision : np.ndarray
+        bool ``(n_states, n_actions)``: the move runs into a wall or off the grid (reward
+        −100, the robot stays).  Built on first access (6 bytes a state, not counted in
+        :data:`TABLE_BYTES_PER_STATE`: only Q-learning reads it, to count collisions).
     start_states : np.ndarray
         int64: every non-wall cell with nothing procured.
     observation_codes : np.ndarray
@@ -389,6 +394,24 @@ class FactoryDomain:
         out = {f: list(TERRAIN) for f in self.features[:-1]}
         out["Items"] = list(ITEMS[self.items])
         return out
+
+    @functools.cached_property
+    def collision(self) -> np.ndarray:
+        """Collisions: bool ``(n_states, n_actions)``, True where the move hits a wall (−100).
+
+        Exactly the (state, action) pairs of reward ``REWARDS["collision"]``: ``N``/``S``/
+        ``E``/``W`` into a wall or off the grid, at a non-terminal state (terminal states are
+        absorbing with reward 0).  Read-only; built on first access and kept (6 bytes a
+        state, checked against the memory budget).
+        """
+        check_allocation(
+            self.reward.size,
+            f"FactoryDomain collision table ({self.n_states:,} states x {self.n_actions})",
+            FEWER_COMPONENTS,
+        )
+        table = self.reward == REWARDS["collision"]
+        table.setflags(write=False)
+        return table
 
     @functools.cached_property
     def observations(self) -> xr.DataArray:

@@ -7,8 +7,9 @@ key not yet picked up), ``key`` (held, the door still locked), ``open`` (the doo
 key is kept).  Actions (:data:`ACTIONS`) and rewards (:data:`REWARDS`):
 
 - ``N``, ``S``, ``E``, ``W``: move one cell, reward −1; moving into a wall, off the grid or
-  into the locked door is a bump: −10 and the agent stays.  ``N`` is row − 1.  Entering
-  the goal gives +100 (instead of −1) and ends the episode.
+  into the locked door is a bump: −10 and the agent stays (the table
+  :attr:`KeyDoorDomain.collision`, which Q-learning counts per episode).  ``N`` is row − 1.
+  Entering the goal gives +100 (instead of −1) and ends the episode.
 - ``Pickup`` on the key's cell in stage ``start``: −1 and the stage becomes ``key``; any
   other ``Pickup``: −10, nothing changes.
 - ``Open`` in stage ``key`` next to the door (one of the four neighbouring cells): −1 and the
@@ -333,6 +334,9 @@ class KeyDoorDomain:
         int64 / float64 ``(n_states, n_actions)``.
     terminal : np.ndarray
         bool ``(n_states,)``: at the goal (absorbing, reward 0).
+    collision : np.ndarray
+        bool ``(n_states, n_actions)``: the move is a bump (into a wall, off the grid or into
+        the locked door: reward −10, the agent stays); built on first access.
     start_states : np.ndarray
         int64: every free cell of the start room (the key's included) in stage ``start``.
     observation_codes : np.ndarray
@@ -440,6 +444,22 @@ class KeyDoorDomain:
         return out
 
     @functools.cached_property
+    def collision(self) -> np.ndarray:
+        """Bumps: bool ``(n_states, n_actions)``, True where a move leaves the agent in place.
+
+        A move (``N``, ``S``, ``E``, ``W``) from a non-terminal state that leaves the agent
+        where it was: into a wall, off the grid or into the locked door (reward −10).  Not
+        the reward alone: a failed ``Pickup`` or ``Open`` costs −10 too, and is no bump.
+        Read-only; built on first access and kept.
+        """
+        moves = len(_MOVES)
+        table = np.zeros(self.next_state.shape, dtype=bool)
+        stays = self.next_state[:, :moves] == np.arange(self.n_states)[:, None]
+        table[:, :moves] = stays & ~self.terminal[:, None]
+        table.setflags(write=False)
+        return table
+
+    @functools.cached_property
     def observations(self) -> xr.DataArray:
         """φ(s) of every state: ``xr.DataArray`` (``state``, ``feature``) of int8 codes.
 
@@ -536,4 +556,3 @@ def sample_tasks(n: int, rng: SeedLike = None, **kwargs) -> list[KeyDoorDomain]:
     n = check_int(n, "n", 0, MAX_TASKS)
     rng = check_seed(rng, "rng")
     return [sample_task(rng, **kwargs) for _ in range(int(n))]
-
