@@ -139,6 +139,7 @@ def _fig2_run(
         {
             "returns": (dims, np.stack([r.returns for r in learned])),
             "steps": (dims, np.stack([r.steps for r in learned]).astype(np.int64)),
+            "collisions": (dims, np.stack([r.collisions for r in learned]).astype(np.int64)),
         },
         coords={"prior": list(spec.priors), "episode": np.arange(1, episodes + 1)},
     )
@@ -203,7 +204,9 @@ def fig2(
     Returns
     -------
     xr.Dataset
-        ``returns`` and ``steps`` with dims (``prior``, ``run``, ``episode``).
+        ``returns``, ``steps`` and ``collisions`` (the steps of the episode that were
+        collisions, ``QLearningResult.collisions``; zeros in a domain without a
+        ``collision`` table) with dims (``prior``, ``run``, ``episode``).
     """
     spec = get_domain(domain, feature_set)
     runs = check_int(runs, "runs", 1)
@@ -221,6 +224,8 @@ def fig2(
     results = (executor or _serial()).map(_fig2_run, jobs, desc="fig2 runs")
     ds = _concat_runs(results).transpose("prior", "run", "episode")
     ds["returns"].attrs = {"long_name": "undiscounted return per episode"}
+    ds["collisions"].attrs = {"long_name": "collisions per episode (the domain's collision "
+                              "table: the factory's moves into a wall, reward -100)"}  # fmt: skip
     ds.attrs = {
         "figure": "fig2",
         "training_policies": training_policies,

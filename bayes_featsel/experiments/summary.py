@@ -11,9 +11,10 @@ from collections.abc import Mapping
 from typing import NamedTuple
 
 import numpy as np
+import pandas as pd
 import xarray as xr
 
-from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES, OUTER_RING
+from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES, OUTER_RING, REWARDS
 
 __all__ = [
     "CLAIM_SHARE", "Claim", "claims", "domain_lines", "domain_of", "pooled_lines",
@@ -69,8 +70,38 @@ def _fig2_claims(ds: xr.Dataset) -> list[Claim]:
               f"φ4 {_fmt(mean['phi4'])} vs φ2 {_fmt(mean['phi2'])}, φ3 {_fmt(mean['phi3'])}",
               float(phi4_below), bool(phi4_below > 0)),
         Claim("Fig. 2: every feature-set prior beats uniform (plain ε-greedy)",
-              f"first 10 episodes: {measured_early}", float(above), bool(above > 0)),
+              f"first 10 episodes: {measured_early}"
+              + ("" if above > 0 else _collision_reason(ds, early)), float(above),
+              bool(above > 0)),
     ]  # fmt: skip
+
+
+def _collision_reason(ds: xr.Dataset, early: pd.Series) -> str:
+    """Why priors lose to uniform early, measured: their collisions (reward −100 each).
+
+    Mean collisions per episode over the first 10 episodes for each prior, whether each
+    prior below uniform collides more than uniform, and its return without the collisions'
+    cost (return + 100 · collisions) beside uniform's.  Empty for a Dataset without
+    ``collisions`` (files written before they were recorded).
+    """
+    if "collisions" not in ds:
+        return ""
+    hits = ds["collisions"].isel(episode=slice(0, 10)).mean(("run", "episode")).to_series()
+    rest = early - REWARDS["collision"] * hits  # the return less the collisions' cost
+    losers = [p for p in early.index if p != "uniform" and early[p] <= early["uniform"]]
+    more = [p for p in losers if hits[p] > hits["uniform"]]
+    text = ("; measured reason, mean collisions per episode (first 10 episodes, −100 each): "
+            + ", ".join(f"{p} {_fmt(v)}" for p, v in hits.items()))  # fmt: skip
+    for p in losers:
+        verdict = "more" if p in more else "no more"
+        text += (f"; {p} collides {verdict} than uniform ({_fmt(hits[p])} vs "
+                 f"{_fmt(hits['uniform'])}), and without the collisions' cost its return "
+                 f"would be {_fmt(rest[p])} vs uniform {_fmt(rest['uniform'])}")  # fmt: skip
+    if losers and len(more) == len(losers) and all(rest[p] > rest["uniform"] for p in losers):
+        text += ": the collisions explain the gap"
+    elif losers:
+        text += ": the collisions do not explain the whole gap"
+    return text
 
 
 def _clear_pairs(within: xr.DataArray, reference: xr.DataArray, margin: float = 0.1):
