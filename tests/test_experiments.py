@@ -43,6 +43,21 @@ def test_fig2_layout(fig2_serial):
     assert (ds["steps"] >= 1).all() and (ds["steps"] <= 5000).all()
     # a fact of the rewards: an episode's return is at most 10 per Procure/Assemble + 100
     assert (ds["returns"] <= 2 * 2 * 10 + 100).all()
+    hits = ds["collisions"]
+    assert hits.dims == ("prior", "run", "episode") and hits.dtype == np.int64
+    assert (hits >= 0).all() and (hits <= ds["steps"]).all() and hits.sum() > 0
+    # each collision costs −100 and every other step at least −10
+    assert (ds["returns"] + 100 * hits >= -10 * (ds["steps"] - hits)).all()
+
+
+def test_fig2_collisions_are_q_learnings(fig2_serial):
+    # run 0's uniform learner, derived again in plain steps from the run's seed
+    rng = np.random.default_rng(spawn_seeds(FIG2["seed"], 2)[0])
+    bfs.sample_tasks(FIG2["training_policies"], rng, **SMALL)  # the training tasks
+    test = bfs.sample_task(rng, **SMALL)
+    learned = bfs.q_learning(test, FIG2["episodes"], seed=int(rng.integers(2**63)))
+    np.testing.assert_array_equal(fig2_serial["collisions"].sel(prior="uniform", run=0),
+                                  learned.collisions)  # fmt: skip
 
 
 def test_fig2_uses_the_prior_it_names():
@@ -385,6 +400,41 @@ def test_claim_margins_are_the_stated_differences():
     assert fig2[0].holds and fig2[0].margin == pytest.approx((-30 + 50) / 100)
     assert fig2[1].margin == pytest.approx((-30 + 50) / 100)
     assert not fig2[2].holds and fig2[2].margin == pytest.approx(-0.1)
+
+
+@pytest.mark.parametrize(
+    ("phi1_hits", "reason"),
+    [
+        # phi1 -110 = -100 - 10: one collision more than uniform's none costs the gap
+        (1.0, "phi1 collides more than uniform (1.0 vs 0.0), and without the collisions' "
+              "cost its return would be -10.0 vs uniform -100.0: the collisions explain"),
+        (0.0, "phi1 collides no more than uniform (0.0 vs 0.0), and without the collisions' "
+              "cost its return would be -110.0 vs uniform -100.0: the collisions do not"),
+    ],
+)  # fmt: skip
+def test_fig2_claim_gives_the_collisions_where_a_prior_loses_to_uniform(phi1_hits, reason):
+    returns = {"uniform": -100.0, "phi1": -110.0, "phi2": -20.0, "phi3": -30.0, "phi4": -50.0}
+    hits = {"uniform": 0.0, "phi1": phi1_hits, "phi2": 0.0, "phi3": 0.0, "phi4": 0.0}
+    dims = ("prior", "run", "episode")
+    ds = xr.Dataset({"returns": (dims, np.array([[[v] * 12] * 2 for v in returns.values()])),
+                     "collisions": (dims, np.array([[[v] * 12] * 2 for v in hits.values()]))},
+                    coords={"prior": list(returns)})  # fmt: skip
+    row = summary.claims({"fig2": ds})[2]
+    assert reason in row.measured
+    assert "mean collisions per episode (first 10 episodes, −100 each): uniform 0.0, phi1" in (
+        row.measured
+    )
+    # the verdict and margin are those of the returns alone; a file without collisions
+    # (written before they were recorded) gives the returns only
+    old = summary.claims({"fig2": ds.drop_vars("collisions")})[2]
+    assert (row.holds, row.margin) == (old.holds, old.margin) == (False, pytest.approx(-0.1))
+    assert old.measured.startswith("first 10 episodes: ") and "collisions" not in old.measured
+    assert row.measured.startswith(old.measured)
+    text = summary.render_summary({"fig2": ds})
+    assert reason in text
+    # where the claim holds, no reason is given
+    held = ds.assign(returns=ds["returns"].where(ds["prior"] != "phi1", -90.0))
+    assert "collisions" not in summary.claims({"fig2": held})[2].measured
 
 
 def test_summary_has_a_row_per_rule(online_serial):
