@@ -124,6 +124,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick", action="store_true",
         help="calibrate: the study's quick form (a minute or two) instead of its default size",
     )  # fmt: skip
+    rep.add_argument(
+        "--training-policy", choices=("optimal", "qlearning"), default="optimal",
+        help="the policies counted: optimal (value iteration, default) or qlearning (the "
+        "paper's learner: Figs 2-3's training tasks Q-learned for --policy-episodes, Figs 4-5 "
+        "count the adaptive learner's own policy)",
+    )  # fmt: skip
+    rep.add_argument(
+        "--policy-episodes", type=_number(POSITIVE), default=100,
+        help="Q-learning episodes per training task with --training-policy qlearning "
+        "(default 100)",
+    )  # fmt: skip
     rep.add_argument("--runs", type=_number(POSITIVE), help="independent runs (paper 10)")
     rep.add_argument(
         "--training-policies", type=_number(POSITIVE), help="Figs 2-3 training policies (paper 80)"
@@ -245,7 +256,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             episodes=args.episodes, seed=args.seed, out=args.out, workers=args.workers,
             scheduler=client, progress=not args.no_progress, band=args.band,
             domain=args.domain, feature_set=args.feature_set, preset=args.preset,
-            quick=args.quick,
+            quick=args.quick, training_policy=args.training_policy,
+            policy_episodes=args.policy_episodes,
         )  # fmt: skip
     finally:
         if client is not None:

@@ -116,3 +116,50 @@ def test_cli_refuses(argv, message, tmp_path, capsys):
         main([*argv, "--out", str(tmp_path)])
     assert err.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_q_learned_training_policies(tmp_path):
+    small = {"shape": (9, 9), "n_types": 4, "n_components": 2}
+    exact = paper.fig3(training_policies=3, seed=2, task_options=small)
+    learned = paper.fig3(training_policies=3, seed=2, task_options=small, policy="qlearning",
+                         policy_episodes=40)  # fmt: skip
+    assert "Q-learned greedy policy after 40 episodes" in learned.attrs["counted_policy"]
+    assert not np.array_equal(learned["plugin"].values, exact["plugin"].values, equal_nan=True)
+    # by hand: the same tasks, each Q-learned with a seed drawn from a spawned child stream
+    import bayes_featsel as bfs
+
+    tasks = bfs.sample_tasks(3, 2, **small)
+    rng = np.random.default_rng(np.random.SeedSequence(2).spawn(1)[0])
+    counts = bfs.policy_counts(tasks, "phi4", policy="qlearning", episodes=40,
+                               seed=int(rng.integers(2**63)))  # fmt: skip
+    by_hand = bfs.feature_importance(counts)["delta"]
+    np.testing.assert_array_equal(learned["plugin"].sel(feature_set="phi4").values,
+                                  by_hand.sel(feature=list(bfs.FEATURES)).values)  # fmt: skip
+    with pytest.raises(ValueError, match="policy"):
+        paper.fig3(training_policies=3, seed=2, task_options=small, policy="greedy")
+    out = reproduce("fig3", training_policies=3, out=tmp_path, progress=False,
+                    preset="segments", training_policy="qlearning", policy_episodes=40)
+    assert out["fig3"].attrs["reproduce"]["training_policy"] == "qlearning, 40 episodes"
+
+
+def test_summary_names_the_preset_and_the_other_presets_claims(tmp_path, monkeypatch):
+    import json
+
+    from bayes_featsel.experiments import summary
+
+    record = {"seed": 2026, "sizes": "paper sizes", "presets": {
+        "segments": {"Fig. 2: a claim": [True, 0.25], "Fig. 3: another": [False, -0.5]},
+        "cells": {"Fig. 2: a claim": [True, 0.5], "Fig. 3: another": [True, 0.1]}}}
+    path = tmp_path / "record.json"
+    path.write_text(json.dumps(record))
+    monkeypatch.setattr(presets, "RECORD", path)
+    ds = xr.Dataset(attrs={"reproduce": {"preset": "cells", "scale": "paper"}})
+    lines = summary.preset_lines({"fig3": ds})
+    text = "\n".join(lines)
+    assert "Preset: `cells`" in text and f"`{presets.DEFAULT_PRESET}`" in text
+    assert "Under the other preset, `segments`" in text and "found 1 of 2 claims" in text
+    assert "- Fig. 3: another: no (margin -0.500)" in text
+    assert "`cells`, the study" not in text  # the preset that ran is not "the other"
+    monkeypatch.setattr(presets, "RECORD", tmp_path / "absent.json")
+    assert "Under the other preset" not in "\n".join(summary.preset_lines({"fig3": ds}))
+    assert summary.preset_lines({"fig3": xr.Dataset()}) == []  # an older file: none recorded

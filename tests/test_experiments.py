@@ -14,6 +14,7 @@ import bayes_featsel as bfs
 from bayes_featsel import plots
 from bayes_featsel.cli import main
 from bayes_featsel.experiments import paper, summary
+from bayes_featsel.experiments.presets import DEFAULT_PRESET
 from bayes_featsel.experiments.reproduce import resolve_settings
 from bayes_featsel.experiments.runner import Executor, make_executor, spawn_seeds
 from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
@@ -295,10 +296,12 @@ def test_reproduce_command_writes_results(tmp_path, capsys):
     saved = xr.load_dataset(tmp_path / "fig3.nc", engine="h5netcdf")
     assert saved["plugin"].dims == ("feature_set", "feature")
     assert json.loads(saved.attrs["reproduce"]) == {
-        "command": "reproduce fig3", "scale": "quick", "seed": 0, "training_policies": 2
+        "command": "reproduce fig3", "scale": "quick", "seed": 0, "preset": DEFAULT_PRESET,
+        "training_policies": 2,
     }  # fmt: skip
     text = (tmp_path / "summary.md").read_text()
-    assert "| claim of the paper | measured | holds |" in text
+    assert "| claim of the paper | measured | margin | holds |" in text
+    assert f"Preset: `{DEFAULT_PRESET}`" in text
     assert "Fig. 3: N, S, E, W" in text
     assert not list(tmp_path.glob(".*tmp"))  # atomic writes leave no temporary files
     assert "wrote" in capsys.readouterr().out

@@ -86,17 +86,40 @@ def training_counts(
     states: str = "all",
     domain: str = "factory",
     feature_set: str | None = None,
+    policy: str = "optimal",
+    policy_episodes: int = 100,
 ) -> xr.DataArray:
-    """α over φ_full (the factory's ten features, φ4) from the optimal policies of random tasks.
+    """α over φ_full (the factory's ten features, φ4) from the policies of random tasks.
 
     Every smaller feature set's counts are a named sum of these (``keep``), which equals
     counting that set directly.  ``domain`` and ``feature_set`` pick the domain and its
     φ_full (:func:`~bayes_featsel.experiments.registry.get_domain`); a φ_full whose dense
-    tensor is too large (the factory's ``phi5x5``) is counted sparse.
+    tensor is too large (the factory's ``phi5x5``) is counted sparse.  ``policy`` and
+    ``policy_episodes`` as in :func:`_training_options`.
     """
     spec = get_domain(domain, feature_set)
     tasks = spec.sample_tasks(n_policies, seed, **spec.options(task_options))
-    return policy_counts(tasks, spec.counted_features, states=states, sparse=spec.sparse)
+    # the learner's seed: from the same generator after the tasks, or a spawned child of an
+    # integer seed (never the tasks' own stream restarted)
+    rng = (seed if isinstance(seed, np.random.Generator) else np.random.default_rng(
+        None if seed is None else np.random.SeedSequence(seed).spawn(1)[0]))  # fmt: skip
+    return policy_counts(tasks, spec.counted_features, states=states, sparse=spec.sparse,
+                         **_training_options(policy, policy_episodes, rng))  # fmt: skip
+
+
+def _training_options(policy: str, episodes: int, rng: np.random.Generator) -> dict[str, Any]:
+    """How the training tasks are solved: exactly, or by the paper's learner.
+
+    ``policy="optimal"`` (default): value iteration, every non-terminal state counted.
+    ``"qlearning"``: ε-greedy Q-learning for ``episodes`` episodes per task (the paper's
+    learner and settings), its greedy policy counted over the tried actions at the states it
+    updated; the learner's seed is drawn from the run's generator.
+    """
+    check_choice(policy, "policy", POLICIES)
+    if policy == "optimal":
+        return {}
+    return {"policy": "qlearning", "episodes": check_int(episodes, "policy_episodes", 1),
+            "seed": int(rng.integers(2**63))}  # fmt: skip
 
 
 def _fig2_run(
@@ -109,18 +132,21 @@ def _fig2_run(
     states: str,
     domain: str = "factory",
     feature_set: str | None = None,
+    policy: str = "optimal",
+    policy_episodes: int = 100,
 ) -> xr.Dataset:
     spec = get_domain(domain, feature_set)
     rng = np.random.default_rng(seed)
     if spec.pooled:  # the pooled priors fit κ on per-task counts: count the tasks once so
         tasks = spec.sample_tasks(training_policies, rng, **spec.options(task_options))
         per_task = policy_counts(tasks, spec.counted_features, states=states, sparse=True,
-                                 task=list(range(training_policies)))  # fmt: skip
+                                 task=list(range(training_policies)),
+                                 **_training_options(policy, policy_episodes, rng))  # fmt: skip
         counts = per_task.sum("task")  # integer counts: the same α, exactly
     else:
         counts = training_counts(
             training_policies, rng, task_options=task_options, states=states, domain=domain,
-            feature_set=feature_set,
+            feature_set=feature_set, policy=policy, policy_episodes=policy_episodes,
         )  # fmt: skip
     test = spec.sample_task(rng, **task_options)
     q_seed = int(rng.integers(2**63))
@@ -172,6 +198,8 @@ def fig2(
     executor: Executor | None = None,
     domain: str = "factory",
     feature_set: str | None = None,
+    policy: str = "optimal",
+    policy_episodes: int = 100,
 ) -> xr.Dataset:
     """Figure 2: learning curves of ε-greedy Q-learning with uniform and φ1–φ4 priors.
 
@@ -200,6 +228,12 @@ def fig2(
     domain, feature_set : str, optional
         The domain and its φ_full (see the module notes); the priors are the registry
         entry's (the factory's ``phi5x5`` adds a ``phi5x5`` curve).
+    policy : {"optimal", "qlearning"}, default "optimal"
+        How the training tasks are solved: exactly (value iteration), or by the paper's
+        learner, ε-greedy Q-learning for ``policy_episodes`` episodes, its greedy policy
+        counted over its tried actions at the states it updated.
+    policy_episodes : int, default 100
+        Q-learning episodes per training task (``policy="qlearning"``).
 
     Returns
     -------
@@ -218,9 +252,11 @@ def fig2(
     jobs = [
         {"seed": s, "training_policies": training_policies, "episodes": episodes,
          "task_options": task_options, "q_options": q_options, "states": states,
-         "domain": spec.name, "feature_set": spec.full_set}
+         "domain": spec.name, "feature_set": spec.full_set, "policy": policy,
+         "policy_episodes": policy_episodes}
         for s in seeds
     ]  # fmt: skip
+    _training_options(policy, policy_episodes, np.random.default_rng(0))  # checks only
     results = (executor or _serial()).map(_fig2_run, jobs, desc="fig2 runs")
     ds = _concat_runs(results).transpose("prior", "run", "episode")
     ds["returns"].attrs = {"long_name": "undiscounted return per episode"}
@@ -230,13 +266,20 @@ def fig2(
         "figure": "fig2",
         "training_policies": training_policies,
         "seed": -1 if seed is None else seed,
-        "counted_policy": "optimal (value iteration)",
+        "counted_policy": _counted(policy, policy_episodes),
         "counted_states": states,
         "task_options": repr(task_options),
         "q_options": repr(q_options),
         **_domain_attrs(spec),
     }
     return ds
+
+
+def _counted(policy: str, episodes: int) -> str:
+    """The ``counted_policy`` attr of Figs. 2–3."""
+    if policy == "optimal":
+        return "optimal (value iteration)"
+    return f"Q-learned greedy policy after {episodes} episodes (tried actions, updated states)"
 
 
 def _dense(counts: Any) -> xr.DataArray:
@@ -258,6 +301,8 @@ def fig3(
     prior: float = 0.5,
     domain: str = "factory",
     feature_set: str | None = None,
+    policy: str = "optimal",
+    policy_episodes: int = 100,
 ) -> xr.Dataset:
     """Figure 3: importance Δ_f of each feature within each of φ1–φ4 (Algorithm 2).
 
@@ -277,6 +322,8 @@ def fig3(
         The domain and its φ_full (see the module notes): the sets are the registry
         entry's importance sets (the factory's ``phi5x5`` adds a ``phi5x5`` row over all
         26 features).
+    policy, policy_episodes
+        How the training tasks are solved, as in :func:`fig2`.
 
     Returns
     -------
@@ -291,7 +338,8 @@ def fig3(
     training_policies = check_int(training_policies, "training_policies", 1)
     task_options = spec.options(task_options)
     counts = training_counts(training_policies, seed, task_options=task_options, states=states,
-                             domain=domain, feature_set=feature_set)  # fmt: skip
+                             domain=domain, feature_set=feature_set, policy=policy,
+                             policy_episodes=policy_episodes)  # fmt: skip
     sets = list(spec.importance_sets)
     per_set = []
     for name in sets:
@@ -325,7 +373,7 @@ def fig3(
         "training_policies": training_policies,
         "seed": -1 if seed is None else seed,
         "prior": prior,
-        "counted_policy": "optimal (value iteration)",
+        "counted_policy": _counted(policy, policy_episodes),
         "counted_states": states,
         "task_options": repr(task_options),
         "n_observed_contexts": _observed_contexts(counts),

@@ -17,11 +17,13 @@ on seeds it was not chosen on; ``docs/results/calibration.md`` has the study.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-__all__ = ["DEFAULT_PRESET", "PRESETS", "Preset", "get_preset"]
+__all__ = ["DEFAULT_PRESET", "PRESETS", "Preset", "calibration_record", "get_preset"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,20 @@ PRESETS: dict[str, Preset] = {
 
 #: The preset of the main job (``reproduce`` without ``--preset``).
 DEFAULT_PRESET = "segments"
+
+
+#: The calibration study's confirmation of each preset (claim → holds, margin), shipped with
+#: the package: what ``summary.md`` says of the preset that did not run.
+RECORD = Path(__file__).with_name("calibration_record.json")
+
+
+def calibration_record() -> dict[str, Any] | None:
+    """The shipped confirmation record (None when absent or unreadable)."""
+    try:
+        record = json.loads(RECORD.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) and "presets" in record else None
 
 
 def get_preset(name: str | None) -> Preset:

@@ -119,6 +119,8 @@ def reproduce(
     feature_set: str | None = None,
     preset: str | None = None,
     quick: bool = False,
+    training_policy: str = "optimal",
+    policy_episodes: int = 100,
 ) -> dict[str, xr.Dataset]:
     """Run one figure, all of them, the sensitivity study or the calibration, into ``out``.
 
@@ -164,6 +166,12 @@ def reproduce(
     quick : bool
         ``what="calibrate"``: the study's quick form (a minute or two) instead of its
         default size.
+    training_policy : {"optimal", "qlearning"}, default "optimal"
+        The policies counted: exact (value iteration), or the paper's learner — Figs. 2–3's
+        training tasks Q-learned for ``policy_episodes`` episodes, and Figs. 4–5's tasks
+        counted from the adaptive learner's own greedy policy (``online(policy=...)``).
+    policy_episodes : int, default 100
+        Q-learning episodes per training task of Figs. 2–3 (``training_policy="qlearning"``).
 
     Returns
     -------
@@ -230,20 +238,26 @@ def reproduce(
 
     q_on = ({"q_options": dict(chosen.q_options)}
             if spec.name == "factory" and chosen.q_options else {})  # fmt: skip
+    check_choice(training_policy, "training_policy", ("optimal", "qlearning"))
+    learned = ({} if training_policy == "optimal" else
+               {"policy": "qlearning", "policy_episodes": check_int(
+                   policy_episodes, "policy_episodes", 1)})  # fmt: skip
     if what in ("fig2", "all"):
         results["fig2"] = timed(
             "fig2", paper.fig2, runs=settings["runs"],
             training_policies=settings["training_policies"], episodes=settings["episodes"],
-            seed=seed, executor=executor, **on, **q_on,
+            seed=seed, executor=executor, **on, **q_on, **learned,
         )  # fmt: skip
     if what in ("fig3", "all"):
         results["fig3"] = timed(
-            "fig3", paper.fig3, training_policies=settings["training_policies"], seed=seed, **on
-        )
+            "fig3", paper.fig3, training_policies=settings["training_policies"], seed=seed,
+            **on, **learned,
+        )  # fmt: skip
     if what in ("fig4", "fig5", "all"):
         both = timed(
             "fig4+fig5", paper.online, runs=settings["runs"], tasks=settings["tasks"],
             seed=seed, executor=executor, **on, **q_on,
+            **({"policy": "qlearning"} if learned else {}),
         )  # fmt: skip
         if what in ("fig4", "all"):
             results["fig4"] = both[["returns"]].assign_attrs(both.attrs, figure="fig4")
@@ -253,6 +267,8 @@ def reproduce(
         origin = {"command": _command(what, spec, preset), "scale": scale, "seed": seed}
         if spec.name == "factory":
             origin["preset"] = chosen.name
+        if learned:
+            origin["training_policy"] = f"qlearning, {policy_episodes} episodes"
         origin |= {k: v for k, v in settings.items() if _used(k, key)}
         if key in BANDED:
             origin["band"] = band

@@ -18,7 +18,7 @@ from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES, OUTER_RING,
 
 __all__ = [
     "CLAIM_SHARE", "Claim", "claims", "domain_lines", "domain_of", "pooled_lines",
-    "render_summary", "rule_lines",
+    "preset_lines", "render_summary", "rule_lines",
 ]  # fmt: skip
 
 NSEW = FEATURE_SETS["phi2"]
@@ -457,6 +457,50 @@ def _origin(ds: xr.Dataset, settings: Mapping[str, object] | None) -> dict:
     return dict(settings or {})
 
 
+def preset_lines(
+    results: Mapping[str, xr.Dataset], settings: Mapping[str, object] | None = None
+) -> list[str]:
+    """Which factory preset ran, how the default was chosen, and the other preset's claims.
+
+    The other preset's claims come from the calibration study's confirmation run, shipped
+    with the package (:func:`~bayes_featsel.experiments.presets.calibration_record`).
+    """
+    from bayes_featsel.experiments.presets import DEFAULT_PRESET, PRESETS, calibration_record
+
+    ran = {_origin(ds, settings).get("preset") for ds in results.values()
+           if domain_of(ds)[0] == "factory"}  # fmt: skip
+    ran.discard(None)
+    if not ran:
+        return []
+    lines = []
+    for name in sorted(ran):
+        preset = PRESETS.get(str(name))
+        what = preset.description if preset is not None else "not a preset of this version"
+        lines.append(f"Preset: `{name}` ({what}).")
+    lines += [
+        "",
+        f"The default preset, `{DEFAULT_PRESET}`, is the configuration the calibration study "
+        "picked (`python -m bayes_featsel reproduce calibrate`: the report is "
+        "[calibration.md](calibration.md) when the study ran into this folder, and "
+        "`docs/results/calibration.md` in the repository).",
+    ]
+    record = calibration_record()
+    others = [p for p in (record or {}).get("presets", {}) if p not in ran]
+    for other in others:
+        rows = record["presets"][other]
+        held = [c for c, (h, _) in rows.items() if h]
+        lines += [
+            "",
+            f"Under the other preset, `{other}`, the study's confirmation run "
+            f"({record.get('sizes', 'paper sizes')}, seed {record.get('seed', '?')}) found "
+            f"{len(held)} of {len(rows)} claims holding:",
+            "",
+        ]
+        lines += [f"- {c}: {'yes' if h else 'no'} (margin {m:+.3f})"
+                  for c, (h, m) in rows.items()]  # fmt: skip
+    return lines + [""]
+
+
 def _band_lines(results: Mapping[str, xr.Dataset]) -> list[str]:
     from bayes_featsel.plots import band_description
 
@@ -521,6 +565,7 @@ def render_summary(
             ) + ". The paper's claims are judged on the factory's figures only.",
             "",
         ]  # fmt: skip
+    lines += preset_lines(results, settings)
     lines += ["| figure | from | settings |", "|---|---|---|"]
     for key, ds in results.items():
         origin = _origin(ds, settings)
