@@ -500,3 +500,28 @@ def test_fig3_claims():
     own_cell = paper_like | {"PosMM": 0.2}
     holds = [h for *_, h in summary.claims({"fig3": _fig3(own_cell)})]
     assert holds == [False, True, False, True]
+
+
+def _fig4(start: dict[str, float], end: dict[str, float], q_options: str) -> xr.Dataset:
+    learners = list(start)
+    data = np.array([[[[start[m], end[m]] for m in learners]] * 3] * 2)  # run, task, ...
+    ds = xr.Dataset({"returns": (("run", "task", "learner", "phase"), data)},
+                    coords={"learner": learners, "phase": ["start", "end"]},
+                    attrs={"q_options": q_options})  # fmt: skip
+    ds["returns"].attrs["episodes_per_task"] = 30
+    return ds
+
+
+def test_fig4_claims_margins_and_the_reason_they_fail():
+    start = {"uniform": -1000.0, "full": -400.0, "adaptive": -300.0}
+    met = summary.claims({"fig4": _fig4(start, {"uniform": -50.0, "full": -45.0,
+                                                "adaptive": -40.0}, "{}")})  # fmt: skip
+    assert [c.holds for c in met] == [True, True, True]
+    assert met[0].margin == pytest.approx(100 / 1000)  # (adaptive − full) / |uniform|
+    assert met[1].margin == pytest.approx(600 / 1000)  # (min of the two − uniform) / |uniform|
+    assert met[2].margin == pytest.approx((0.1 * 600 - 10) / 600)  # spread vs start gap
+    apart = summary.claims({"fig4": _fig4(start, {"uniform": -300.0, "full": -45.0,
+                                                  "adaptive": -40.0},
+                                          "{'epsilon_decay': 0.95}")})  # fmt: skip
+    assert not apart[2].holds
+    assert f"ε = {0.9 * 0.95**29:.2f}" in apart[2].measured and "episode 30" in apart[2].measured

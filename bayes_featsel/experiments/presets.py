@@ -8,7 +8,7 @@ are ones the text allows, as is any grid size.
 
 - ``segments``: walls as straight segments of 2–6 cells over 20 % of a 15×15 interior, 8
   component types, Items = ``stage`` (the library's original defaults).
-- ``cells``: single-cell walls over 12 % of a 20×20 interior, otherwise as ``segments``.
+- ``cells``: single-cell walls over 20 % of a 15×15 interior, otherwise as ``segments``.
 
 :data:`DEFAULT_PRESET` is the one the calibration study (``reproduce calibrate``,
 :mod:`bayes_featsel.experiments.calibrate`) found to satisfy the most of the paper's claims
@@ -57,14 +57,14 @@ PRESETS: dict[str, Preset] = {
     ),
     "cells": Preset(
         "cells",
-        "20×20 grid, single-cell walls over 12 % of the interior, 8 component types, "
-        "Items = stage",
-        task_options={"shape": (20, 20), "wall_density": 0.12, "segment_length": (1, 1)},
+        "15×15 grid, single-cell walls over 20 % of the interior, 8 component types, "
+        "Items = stage (the segments preset with its walls laid cell by cell)",
+        task_options={"segment_length": (1, 1)},
     ),
 }
 
 #: The preset of the main job (``reproduce`` without ``--preset``).
-DEFAULT_PRESET = "segments"
+DEFAULT_PRESET = "cells"
 
 
 #: The calibration study's confirmation of each preset (claim → holds, margin), shipped with

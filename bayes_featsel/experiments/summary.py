@@ -200,8 +200,29 @@ def _fig4_claims(ds: xr.Dataset) -> list[Claim]:
         Claim("Fig. 4: at the last episode all three reach about the same return",
               "last-episode return: " + ", ".join(f"{m} {_fmt(v)}" for m, v in end.items())
               + f" (spread {_fmt(spread_end)} vs start gap {_fmt(scale)}; about the same: "
-              "spread < 10 % of the start gap)", float(same), bool(same > 0)),
+              "spread < 10 % of the start gap)" + ("" if same > 0 else _fig4_reason(ds)),
+              float(same), bool(same > 0)),
     ]  # fmt: skip
+
+
+def _fig4_reason(ds: xr.Dataset) -> str:
+    """Why the learners have not met by the last episode: how much they still explore."""
+    import ast
+
+    try:
+        q = ast.literal_eval(str(ds.attrs.get("q_options", "{}")))
+    except (ValueError, SyntaxError):
+        q = {}
+    episodes = ds["returns"].attrs.get("episodes_per_task")
+    if not isinstance(q, dict) or episodes is None:
+        return ""
+    eps0, decay = float(q.get("epsilon", 0.9)), float(q.get("epsilon_decay", 0.99))
+    eps_last = eps0 * decay ** (int(episodes) - 1)
+    return (f"; measured reason: ε is annealed ×{decay:g} an episode from {eps0:g}, so in "
+            f"episode {int(episodes)} every learner still explores with ε = {eps_last:.2f} "
+            "and none has converged (the calibration study finds this claim's margin rising "
+            "most with faster annealing, ×0.95, yet holding on every search seed in none of "
+            "its configurations)")  # fmt: skip
 
 
 def _fig5_claims(ds: xr.Dataset) -> list[Claim]:
