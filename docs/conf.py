@@ -48,13 +48,14 @@ extensions = [
 root_doc = "index"
 templates_path = ["_templates"]
 # only these sources are read: docs/results/ holds the committed outputs of a reproduction
-# run, of which just the two markdown reports are pages (the rest is data and figures)
+# run, of which just the three markdown reports are pages (the rest is data and figures)
 include_patterns = [
     "*.md",
     "*.rst",
     "generated/*",
     "_notebooks/*.ipynb",
     "results/summary.md",
+    "results/calibration.md",
     "results/sensitivity.md",
 ]
 exclude_patterns = ["_build", "_templates", "**.ipynb_checkpoints"]
