@@ -11,9 +11,8 @@ first access (a module ``__getattr__``, PEP 562).
 
 from __future__ import annotations
 
-from typing import Any
-
 from bayes_featsel import domains as _domains
+from bayes_featsel._lazy import lazy_exports
 from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.collect import collect_counts
 from bayes_featsel.counts import (
@@ -125,14 +124,6 @@ __all__ = [
     "value_iteration",
 ]
 
-def __getattr__(name: str) -> Any:
-    """``FactoryEnv`` and ``ENV_ID``: the lazy names of :mod:`bayes_featsel.domains`."""
-    if name in _domains._LAZY:
-        value = getattr(_domains, name)  # imports domains.factory.env (and gymnasium)
-        globals()[name] = value  # later accesses skip __getattr__
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+# ``FactoryEnv`` and ``ENV_ID``: the lazy names of :mod:`bayes_featsel.domains` (importing
+# domains.factory.env, and gymnasium, on first access)
+__getattr__, __dir__ = lazy_exports(__name__, _domains._LAZY, __all__)

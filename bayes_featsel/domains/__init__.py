@@ -23,9 +23,7 @@ Nothing here knows of counts, entropies or selection (DESIGN.md §1).
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from bayes_featsel._lazy import lazy_exports
 from bayes_featsel.domains.base import Domain, TaskSampler
 from bayes_featsel.domains.factory import (
     ACTIONS,
@@ -90,14 +88,5 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """``FactoryEnv`` and ``ENV_ID``: import :mod:`.factory.env` (and gymnasium)."""
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value  # later accesses skip __getattr__
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+# ``FactoryEnv`` and ``ENV_ID``: import :mod:`.factory.env` (and gymnasium) on first access
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

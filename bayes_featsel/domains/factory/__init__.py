@@ -19,9 +19,7 @@ Every public name is also a name of :mod:`bayes_featsel.domains` (and most of th
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from bayes_featsel._lazy import lazy_exports
 from bayes_featsel.domains.factory.layout import (
     LAYOUT_DIR,
     LEGEND,
@@ -90,14 +88,5 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """``FactoryEnv`` and ``ENV_ID``: import :mod:`bayes_featsel.domains.factory.env`."""
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value  # later accesses skip __getattr__
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+# ``FactoryEnv`` and ``ENV_ID``: import :mod:`bayes_featsel.domains.factory.env` on first access
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

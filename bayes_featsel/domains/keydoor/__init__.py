@@ -18,9 +18,7 @@ does not import gymnasium.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from bayes_featsel._lazy import lazy_exports
 from bayes_featsel.domains.keydoor.tasks import (
     ACTIONS,
     DIAGONALS,
@@ -70,14 +68,5 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """``KeyDoorEnv`` and ``KEYDOOR_ENV_ID``: import :mod:`.keydoor.env` (and gymnasium)."""
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value  # later accesses skip __getattr__
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+# ``KeyDoorEnv`` and ``KEYDOOR_ENV_ID``: import :mod:`.keydoor.env` (and gymnasium) on first access
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)
