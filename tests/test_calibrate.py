@@ -154,11 +154,14 @@ def test_summary_names_the_preset_and_the_other_presets_claims(tmp_path, monkeyp
     path.write_text(json.dumps(record))
     monkeypatch.setattr(presets, "RECORD", path)
     ds = xr.Dataset(attrs={"reproduce": {"preset": "cells", "scale": "paper"}})
-    lines = summary.preset_lines({"fig3": ds})
+    lines = summary.preset_lines({"fig2": ds, "fig3": ds})
     text = "\n".join(lines)
     assert "Preset: `cells`" in text and f"`{presets.DEFAULT_PRESET}`" in text
-    assert "Under the other preset, `segments`" in text and "found 1 of 2 claims" in text
+    assert "Under the other preset, `segments`" in text and "found 1 of these 2 claims" in text
     assert "- Fig. 3: another: no (margin -0.500)" in text
+    # only the claims of the figures in the summary
+    only3 = "\n".join(summary.preset_lines({"fig3": ds}))
+    assert "found 0 of these 1 claims" in only3 and "Fig. 2: a claim" not in only3
     assert "`cells`, the study" not in text  # the preset that ran is not "the other"
     monkeypatch.setattr(presets, "RECORD", tmp_path / "absent.json")
     assert "Under the other preset" not in "\n".join(summary.preset_lines({"fig3": ds}))

@@ -507,19 +507,32 @@ def preset_lines(
     ]
     record = calibration_record()
     others = [p for p in (record or {}).get("presets", {}) if p not in ran]
+    figures = {k for k, ds in results.items() if domain_of(ds)[0] == "factory"}
     for other in others:
-        rows = record["presets"][other]
+        # the claims of the figures in this summary only, as for the preset that ran
+        rows = {c: v for c, v in record["presets"][other].items()
+                if _claim_figure(c) in figures}  # fmt: skip
+        if not rows:
+            continue
         held = [c for c, (h, _) in rows.items() if h]
         lines += [
             "",
             f"Under the other preset, `{other}`, the study's confirmation run "
             f"({record.get('sizes', 'paper sizes')}, seed {record.get('seed', '?')}) found "
-            f"{len(held)} of {len(rows)} claims holding:",
+            f"{len(held)} of these {len(rows)} claims holding:",
             "",
         ]
         lines += [f"- {c}: {'yes' if h else 'no'} (margin {m:+.3f})"
                   for c, (h, m) in rows.items()]  # fmt: skip
     return lines + [""]
+
+
+def _claim_figure(claim: str) -> str:
+    """The figure a claim is judged on: ``"Fig. 3: ..."`` → ``fig3``; the storage is Fig. 5's."""
+    if claim.startswith("Storage"):
+        return "fig5"
+    head = claim.split(":", 1)[0]
+    return "fig" + head.removeprefix("Fig.").strip() if head.startswith("Fig.") else ""
 
 
 def _band_lines(results: Mapping[str, xr.Dataset]) -> list[str]:
