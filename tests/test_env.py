@@ -168,3 +168,27 @@ def test_nothing_imported_by_the_package_imports_gymnasium():
         capture_output=True, text=True, timeout=120, check=True,
     )  # fmt: skip
     assert "gymnasium" not in out.stderr
+
+
+@pytest.mark.parametrize("observation", ["state", "features"])
+def test_a_pickled_or_copied_env_plays_on_as_the_original(observation):
+    import copy
+    import pickle
+
+    env = FactoryEnv(seed=4, observation=observation)
+    env.reset(seed=2)
+    for a in [0, 2, 1, 3]:
+        env.step(a)
+    twins = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
+    actions = np.random.default_rng(1).integers(6, size=300).tolist()
+    for a in actions:
+        want = env.step(a)
+        for twin in twins:
+            got = twin.step(a)
+            np.testing.assert_array_equal(got[0], want[0])
+            assert got[1:] == want[1:] and twin.state == env.state
+        if want[2]:
+            seed = a + 7
+            first = env.reset(seed=seed)[0]
+            for twin in twins:
+                np.testing.assert_array_equal(twin.reset(seed=seed)[0], first)

@@ -281,3 +281,30 @@ def test_the_env_steps_through_the_domain_tables():
         env.step(6)
     env.reset(options={"new_task": True})
     assert env.unwrapped.domain.layout.shape == task.layout.shape
+
+
+@pytest.mark.parametrize(
+    "action", [3, np.int64(3), np.int8(3), np.uint64(3), np.array(3)], ids=repr
+)
+def test_the_env_takes_python_and_numpy_ints(action):
+    from bayes_featsel.domains.keydoor.env import KeyDoorEnv
+
+    env = KeyDoorEnv(seed=0)
+    env.reset(seed=0)
+    expected = env.domain.next_state[env.state, 3]
+    env.step(action)
+    assert env.state == expected
+
+
+@pytest.mark.parametrize("action", [True, np.bool_(True), 1.0, "1", None, np.array([1])], ids=repr)
+def test_the_env_refuses_what_is_not_an_int_and_stays_put(action):
+    from bayes_featsel.domains.keydoor.env import KeyDoorEnv
+
+    env = KeyDoorEnv(seed=0)
+    env.reset(seed=0)
+    state = env.state
+    with pytest.raises(TypeError, match=r"action must be an int in \[0, 6\) \(an index into"):
+        env.step(action)
+    with pytest.raises(ValueError, match=r"action must be in \[0, 6\), got -1"):
+        env.step(-1)
+    assert env.state == state

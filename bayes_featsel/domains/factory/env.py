@@ -36,14 +36,13 @@ limit of 5000 steps.
 
 from __future__ import annotations
 
-import numbers
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from bayes_featsel._checks import check_int, check_seed
+from bayes_featsel._checks import check_int
+from bayes_featsel.domains._tabular_env import TabularEnv, register_env
 from bayes_featsel.domains.factory.layout import TERRAIN, WALL, Layout, random_layout
 from bayes_featsel.domains.factory.tasks import (
     ACTIONS,
@@ -66,23 +65,8 @@ ENV_ID = "bayes_featsel/Factory-v0"
 #: int64 (80).  Measured with ``tracemalloc`` on Python 3.11: 688 bytes.
 ENV_BYTES_PER_STATE = (8 + 104 + 6 * 32) + (8 + 104 + 6 * 24) + 8 + (8 + 32) + 10 * 8
 
-_LAYOUT_OPTIONS = ("shape", "wall_density", "n_types", "segment_length")
-_N_ACTIONS = len(ACTIONS)
 
-
-def _check_action(action: Any) -> int:
-    """An action index: an int (numpy ints and 0-d integer arrays too, ``bool`` refused)."""
-    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
-        action = action.item()
-    if isinstance(action, bool | np.bool_) or not isinstance(action, numbers.Integral):
-        raise TypeError(
-            f"action must be an int in [0, {_N_ACTIONS}) (an index into ACTIONS "
-            f"{list(ACTIONS)}), got {type(action).__name__} {action!r}"
-        )
-    return int(action)
-
-
-class FactoryEnv(gym.Env):
+class FactoryEnv(TabularEnv):
     """The factory domain (paper Section V-A) as a gymnasium environment.
 
     Parameters
@@ -123,7 +107,8 @@ class FactoryEnv(gym.Env):
     floor would take about 20 GB.
     """
 
-    metadata = {"render_modes": ["ansi"], "render_fps": 4}
+    _ACTIONS = ACTIONS
+    _LAYOUT_OPTIONS = ("shape", "wall_density", "n_types", "segment_length")
 
     def __init__(
         self,
@@ -136,41 +121,26 @@ class FactoryEnv(gym.Env):
         observation: str = "state",
         **layout_options: Any,
     ):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, "
-                f"got {render_mode!r}"
-            )
-        if observation not in ("state", "features"):
-            raise ValueError(f"observation must be 'state' or 'features', got {observation!r}")
-        unknown = sorted(set(layout_options) - set(_LAYOUT_OPTIONS))
-        if unknown:
-            raise TypeError(f"unknown layout option(s) {unknown}; known: {list(_LAYOUT_OPTIONS)}")
-        layout_options = {k: v for k, v in layout_options.items() if v is not None}
-        if layout is not None and layout_options:
-            raise ValueError(f"layout is given, so {sorted(layout_options)} cannot also be given")
-        self.render_mode = render_mode
-        self._observation = observation
-        self._fixed_layout = layout
         self._n_components = n_components
         self._items = items
-        self._layout_options = layout_options
-        domain = self._new_task(check_seed(seed, "seed"))
-        if layout is None:
-            self._layout_options["shape"] = domain.layout.shape
-        self._set_domain(domain)
-        rows, cols = domain.layout.shape
+        super().__init__(
+            render_mode,
+            seed=seed,
+            layout=layout,
+            observation=observation,
+            layout_options=layout_options,
+        )
+        rows, cols = self.domain.layout.shape
         self.action_space = spaces.Discrete(len(ACTIONS))
         if observation == "state":
-            self.observation_space = spaces.Discrete(rows * cols * domain.n_status)
+            self.observation_space = spaces.Discrete(rows * cols * self.domain.n_status)
         else:
             nvec = [len(TERRAIN)] * (len(FEATURES) - 1) + [len(ITEMS[items])]
             self.observation_space = spaces.MultiDiscrete(np.array(nvec, dtype=np.int64))
-        self.state = int(domain.start_states[0])
 
     def _new_task(self, rng: np.random.Generator) -> FactoryDomain:
         """Draw a task as ``sample_task`` does; first refuse one that cannot fit in memory."""
-        layout = self._fixed_layout
+        layout = self._layout
         if layout is None:
             layout = random_layout(rng, **self._layout_options)
         n_components = check_int(
@@ -184,80 +154,17 @@ class FactoryEnv(gym.Env):
         )
         return sample_task(rng, layout=layout, n_components=n_components, items=self._items)
 
-    def _set_domain(self, domain: FactoryDomain) -> None:
-        self.domain = domain
+    def _state_index(self, domain: FactoryDomain) -> np.ndarray:
+        """``(row·cols + col)·3**n_components + status code`` of every state."""
         cols = domain.layout.shape[1]
         flat_cell = domain.cells[:, 0] * cols + domain.cells[:, 1]
         codes = np.arange(domain.n_states) % domain.n_status
-        # Plain Python containers: list look-ups are the fastest thing in a Python step.
-        self._next = domain.next_state.tolist()
-        self._reward = domain.reward.tolist()
-        self._terminal = domain.terminal.tolist()
-        flat = np.repeat(flat_cell, domain.n_status) * domain.n_status + codes
-        self._obs_index = flat.tolist()
-        self._features = domain.observation_codes.astype(np.int64)
-
-    def _obs(self, state: int) -> Any:
-        if self._observation == "state":
-            return self._obs_index[state]
-        return self._features[state].copy()
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Any, dict[str, Any]]:
-        """Start an episode at a random start cell, nothing procured.
-
-        Parameters
-        ----------
-        seed : int, optional
-            Seeds ``np_random`` (start cells and new tasks).
-        options : dict, optional
-            ``{"new_task": True}`` draws a new task first (see the class notes).
-
-        Returns
-        -------
-        observation, info
-        """
-        super().reset(seed=seed)
-        if options:
-            unknown = set(options) - {"new_task"}
-            if unknown:
-                raise ValueError(f"options: unknown key(s) {sorted(unknown)}; known: ['new_task']")
-            if options.get("new_task"):
-                self._set_domain(self._new_task(self.np_random))
-        starts = self.domain.start_states
-        self.state = int(starts[self.np_random.integers(len(starts))])
-        return self._obs(self.state), {}
-
-    def step(self, action: int) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        """Take an action: returns ``(observation, reward, terminated, truncated, info)``.
-
-        ``action`` is an int in [0, 6) (an index into ``ACTIONS``): a Python or numpy
-        integer; a ``bool``, a float or a string is a ``TypeError``.
-        """
-        s = self.state
-        a = action if type(action) is int else _check_action(action)  # fast path: an int
-        if not 0 <= a < _N_ACTIONS:
-            raise ValueError(f"action must be in [0, {_N_ACTIONS}), got {action!r}")
-        s2 = self._next[s][a]
-        self.state = s2
-        return self._obs(s2), self._reward[s][a], self._terminal[s2], False, {}
-
-    def render(self) -> str | None:
-        """The map with the robot as ``@`` (``render_mode="ansi"``), else None."""
-        if self.render_mode == "ansi":
-            return self.domain.render(self.state)
-        return None
+        return np.repeat(flat_cell, domain.n_status) * domain.n_status + codes
 
 
 def register() -> None:
     """Register :class:`FactoryEnv` as ``bayes_featsel/Factory-v0`` (once per process)."""
-    if ENV_ID not in gym.registry:
-        gym.register(
-            id=ENV_ID,
-            entry_point="bayes_featsel.domains.factory.env:FactoryEnv",
-            max_episode_steps=5000,
-        )
+    register_env(ENV_ID, "bayes_featsel.domains.factory.env:FactoryEnv", max_episode_steps=5000)
 
 
 register()
