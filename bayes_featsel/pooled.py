@@ -78,9 +78,9 @@ from bayes_featsel._pooled_fit import (
     level_means,
     predictive_objective,
 )
-from bayes_featsel._validate import check_counts, check_observations, feature_names
+from bayes_featsel._validate import check_observations, feature_names
 from bayes_featsel.counts import _codes_to_positions, _declared_labels
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.sparse import SparseCounts, as_sparse
 
 __all__ = ["FITS", "PooledPrior", "pooled_prior"]
 
@@ -89,17 +89,6 @@ FITS: tuple[str, ...] = ("empirical_bayes", "predictive", "nuts", "advi")
 
 #: ``format`` attribute of a file written by :meth:`PooledPrior.to_netcdf`, and its version.
 FORMAT, FORMAT_VERSION = "bayes_featsel.PooledPrior", 1
-
-
-def _as_sparse(counts: Any) -> SparseCounts:
-    if isinstance(counts, SparseCounts):
-        return counts
-    if isinstance(counts, xr.DataArray):
-        return SparseCounts.from_dataarray(check_counts(counts))
-    raise TypeError(
-        f"counts must be an xarray.DataArray or SparseCounts of action counts, got "
-        f"{type(counts).__name__}"
-    )
 
 
 class PooledPrior:
@@ -401,7 +390,7 @@ def pooled_prior(
     >>> pooled.kappa.sizes["level"]
     2
     """
-    sp = _as_sparse(counts)
+    sp = as_sparse(counts)
     fit = check_choice(fit, "fit", FITS)
     levels = check_chain(chain, sp.features)
     if len(levels) < 2:

@@ -45,13 +45,12 @@ import xarray as xr
 from bayes_featsel._checks import check_choice
 from bayes_featsel._shared import DEFAULT_PRIOR, prior_attr
 from bayes_featsel._validate import (
-    check_counts,
     check_labels,
     check_observations,
     check_prior,
     feature_names,
 )
-from bayes_featsel.sparse import SparseCounts, pack_codes
+from bayes_featsel.sparse import SparseCounts, as_sparse, pack_codes
 
 __all__ = ["SCHEMES", "TaskStates", "task_predictive"]
 
@@ -188,7 +187,7 @@ class PredictiveProblem:
         states: TaskStates | None = None,
     ):
         self.scheme = _check_scheme(scheme)
-        sparse = _as_sparse(counts)
+        sparse = as_sparse(counts)
         self.has_task = "task" in sparse.dims
         self.features = list(sparse.features)
         self.cardinalities = list(sparse.cardinalities)
@@ -498,18 +497,6 @@ def mean_se(score: np.ndarray) -> tuple[float, float]:
 
 
 # ------------------------------------------------------------------------------ helpers
-def _as_sparse(counts: Any) -> SparseCounts:
-    """Counts as observed (context[, task]) entries: SparseCounts as they are, dense reduced."""
-    if isinstance(counts, SparseCounts):
-        return counts
-    if not isinstance(counts, xr.DataArray):
-        raise TypeError(
-            "counts must be an xarray.DataArray or a SparseCounts with an 'action' dim, got "
-            f"{type(counts).__name__}"
-        )
-    return SparseCounts.from_dataarray(check_counts(counts))
-
-
 def _theta(fold: np.ndarray, a0: np.ndarray) -> np.ndarray:
     """Posterior mean (fold + α⁰)/Σ per row; α⁰ > 0, so an empty row gets α⁰/Σα⁰."""
     post = fold + a0

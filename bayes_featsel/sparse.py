@@ -611,6 +611,26 @@ class SparseCounts:
         return cls.from_dataset(load_dataset(path))
 
 
+def as_sparse(counts: Any) -> SparseCounts:
+    """Counts as observed (context[, task]) entries: SparseCounts as they are, dense reduced.
+
+    Raises
+    ------
+    TypeError
+        For anything but a count DataArray or SparseCounts.
+    """
+    if isinstance(counts, SparseCounts):
+        return counts
+    if not isinstance(counts, xr.DataArray):
+        raise TypeError(
+            "counts must be an xarray.DataArray or a SparseCounts with an 'action' dim, got "
+            f"{type(counts).__name__}"
+        )
+    from bayes_featsel._validate import check_counts
+
+    return SparseCounts.from_dataarray(check_counts(counts))
+
+
 def _labels(counts: xr.DataArray, dim: Hashable) -> list:
     if dim in counts.coords:
         return [v.item() if hasattr(v, "item") else v for v in counts[dim].values]
