@@ -92,15 +92,25 @@ def fit_first_level(n: np.ndarray) -> tuple[float, np.ndarray, float]:
     return kappa, beta / kappa, -float(best.fun)
 
 
-def dm_loglik(kappa: float, n: np.ndarray, q: np.ndarray) -> float:
-    """Σ_c ln p(n_c | κ q_c) for fixed means q (``(C, |A|)``, rows summing to 1)."""
+def _dm_loglik_of(n: np.ndarray, q: np.ndarray):
+    """κ ↦ Σ_c ln p(n_c | κ q_c), the counts' summaries computed once."""
     totals = n.sum(axis=1)
     nu, nw = _multiplicities(totals[totals > 0])
     seen = n > 0
-    return float(
-        np.sum(nw * (gammaln(kappa) - gammaln(kappa + nu)))
-        + np.sum(gammaln(kappa * q[seen] + n[seen]) - gammaln(kappa * q[seen]))
-    )
+    nv, qv = n[seen], q[seen]
+
+    def loglik(kappa: float) -> float:
+        return float(
+            np.sum(nw * (gammaln(kappa) - gammaln(kappa + nu)))
+            + np.sum(gammaln(kappa * qv + nv) - gammaln(kappa * qv))
+        )
+
+    return loglik
+
+
+def dm_loglik(kappa: float, n: np.ndarray, q: np.ndarray) -> float:
+    """Σ_c ln p(n_c | κ q_c) for fixed means q (``(C, |A|)``, rows summing to 1)."""
+    return _dm_loglik_of(n, q)(kappa)
 
 
 def fit_kappa(n: np.ndarray, q: np.ndarray) -> tuple[float, float]:
@@ -113,17 +123,10 @@ def fit_kappa(n: np.ndarray, q: np.ndarray) -> tuple[float, float]:
     -------
     kappa, loglik : float, float
     """
-    totals = n.sum(axis=1)
-    nu, nw = _multiplicities(totals[totals > 0])
-    seen = n > 0
-    nv, qv = n[seen], q[seen]
+    loglik = _dm_loglik_of(n, q)
 
     def negative(log_kappa: float) -> float:
-        k = np.exp(log_kappa)
-        return -float(
-            np.sum(nw * (gammaln(k) - gammaln(k + nu)))
-            + np.sum(gammaln(k * qv + nv) - gammaln(k * qv))
-        )
+        return -loglik(np.exp(log_kappa))
 
     grid = np.linspace(*np.log(KAPPA_BOUNDS), 41)
     values = np.array([negative(g) for g in grid])
