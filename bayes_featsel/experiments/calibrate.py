@@ -141,7 +141,7 @@ def evaluate(
     fig3 = paper.fig3(training_policies=policies, seed=seed, task_options=task_options)
     both = paper.online(runs=runs, tasks=sizes["tasks"], seed=seed, task_options=task_options,
                         q_options=q_options, executor=executor)  # fmt: skip
-    results = {"fig2": fig2, "fig3": fig3, "fig4": both[["returns"]],
+    results = {"fig2": fig2, "fig3": fig3, "fig4": paper.fig4_dataset(both),
                "fig5": paper.fig5_dataset(both)}  # fmt: skip
     rows = claims(results)
     return xr.Dataset(

@@ -635,12 +635,16 @@ def online(
     return ds
 
 
-def fig4(**kwargs: Any) -> xr.Dataset:
-    """Figure 4: first- and last-episode returns over successive tasks; see :func:`online`."""
-    ds = online(**kwargs)
+def fig4_dataset(ds: xr.Dataset) -> xr.Dataset:
+    """Figure 4's part of :func:`online`'s result: the returns, with the run's attrs."""
     out = ds[["returns"]]
     out.attrs = dict(ds.attrs, figure="fig4")
     return out
+
+
+def fig4(**kwargs: Any) -> xr.Dataset:
+    """Figure 4: first- and last-episode returns over successive tasks; see :func:`online`."""
+    return fig4_dataset(online(**kwargs))
 
 
 #: The variables of Figure 5's Dataset (those that :func:`online` computed).

@@ -260,7 +260,7 @@ def reproduce(
             **({"policy": "qlearning"} if learned else {}),
         )  # fmt: skip
         if what in ("fig4", "all"):
-            results["fig4"] = both[["returns"]].assign_attrs(both.attrs, figure="fig4")
+            results["fig4"] = paper.fig4_dataset(both)
         if what in ("fig5", "all"):
             results["fig5"] = paper.fig5_dataset(both)
     for key, ds in results.items():
