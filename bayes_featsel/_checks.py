@@ -7,9 +7,17 @@ the same wording: ``TypeError("<name> must be <kind>, got <type>")`` when the ki
 The command line turns the same constraints into argparse ``type=`` converters
 (:func:`bayes_featsel.cli`), so a flag and its function argument fail alike.
 
+The two kinds of prior-like argument are told apart here too, so that every function refuses
+the other kind with one wording: the hyperprior α⁰ (``prior`` of the entropy, selection and
+count functions: a scalar or pseudo-counts over ``action``) and a θ table (``prior`` of
+:func:`~bayes_featsel.rl.q_learning` and :func:`~bayes_featsel.multitask.solve_task`: float
+``(n_states, n_actions)``, rows on the simplex) — :func:`check_alpha0_kind`,
+:func:`check_theta_kind` — and an argument that would have no effect is refused, not dropped
+(:func:`refuse_unused`).
+
 This module imports nothing from the package: ``domains/`` and ``rl/`` use it without pulling
-in the entropy kernels.  Checks of labelled inputs (counts, observations, priors, features)
-live in :mod:`bayes_featsel._validate`.
+in the entropy kernels.  Checks of labelled inputs (counts, observations, the values of α⁰,
+features) live in :mod:`bayes_featsel._validate`.
 """
 
 from __future__ import annotations
@@ -23,13 +31,19 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "ALPHA0_KIND",
+    "THETA_KIND",
     "Interval",
     "Options",
     "SeedLike",
+    "check_alpha0_kind",
     "check_choice",
     "check_int",
     "check_real",
     "check_seed",
+    "check_theta_kind",
+    "describe",
+    "refuse_unused",
 ]
 
 SeedLike = int | np.random.Generator | None
@@ -213,3 +227,193 @@ def check_seed(seed: SeedLike, name: str = "seed") -> np.random.Generator:
             f"{name} must be an int, a numpy.random.Generator or None, got {type(seed).__name__}"
         )
     return np.random.default_rng(check_int(seed, name, 0))
+
+
+# ------------------------------------------------------------------------------ prior kinds
+
+#: What the hyperprior α⁰ is, in error messages.
+ALPHA0_KIND = "the hyperprior α⁰ (a scalar or pseudo-counts over 'action')"
+
+#: What a θ table is, in error messages.
+THETA_KIND = "a θ table (float (n_states, n_actions), each row on the simplex)"
+
+#: Where each kind goes, in error messages.
+_THETA_GOES = "pass a θ table to q_learning(prior=...) (or solve_task(prior=...)) instead"
+_ALPHA0_GOES = (
+    "α⁰ goes to prior_table(counts, observations, prior=...), task_prior(counts, domain, "
+    "prior=...) or learn_task(domain, episodes, counts=..., prior=...), which turn counts "
+    "into the θ table"
+)
+_COUNTS_GOES = (
+    "a count tensor becomes a θ table through prior_table(counts, domain.observations) or "
+    "task_prior(counts, domain), or learn_task(domain, episodes, counts=counts) uses it"
+)
+_COUNTS_ARE = (
+    "a count tensor is the counts argument (action_prior(counts), prior_table(counts, "
+    "observations), task_prior(counts, domain)), not α⁰"
+)
+_FITTED_GOES = (
+    "pass its table, prior_table(fitted, domain.observations), or learn_task(domain, "
+    "episodes, counts=fitted)"
+)
+
+
+def _ndim(value: Any) -> int | None:
+    """The number of dims of an array-like value; None for anything else (or ragged)."""
+    if isinstance(value, bool | str | bytes) or value is None:
+        return None
+    if isinstance(value, numbers.Number):
+        return 0
+    if not hasattr(value, "shape") and not isinstance(value, list | tuple):
+        return None
+    try:
+        return int(np.ndim(value))
+    except (TypeError, ValueError):  # a ragged sequence
+        return None
+
+
+def _is_fitted_prior(value: Any) -> bool:
+    """A fitted prior object (duck-typed on ``table``, e.g. a PooledPrior)."""
+    return not hasattr(value, "shape") and callable(getattr(value, "table", None))
+
+
+def describe(value: Any) -> str:
+    """Say what a value is, for error messages: its type, and its shape for an array.
+
+    Parameters
+    ----------
+    value : Any
+        The argument.
+
+    Returns
+    -------
+    str
+        E.g. ``"the scalar 0.5"``, ``"a 2-D array of shape (9, 6)"``, ``"a 1-D
+        xarray.DataArray of shape (6,) with dims ('action',)"``, ``"a fitted prior
+        (PooledPrior)"``, ``"None"``.
+    """
+    if value is None:
+        return "None"
+    if isinstance(value, bool | np.bool_ | str | bytes):
+        return f"the {type(value).__name__} {value!r}"
+    if isinstance(value, numbers.Number):
+        return f"the scalar {value!r}"
+    if _is_fitted_prior(value):
+        return f"a fitted prior ({type(value).__name__})"
+    ndim = _ndim(value)
+    if ndim is None:
+        return f"a {type(value).__name__}"
+    dims = getattr(value, "dims", None)
+    if dims is not None:
+        kind = "xarray.DataArray"
+    elif isinstance(value, np.ndarray):
+        kind = "array"
+    else:
+        kind = type(value).__name__
+    where = "" if dims is None else f" with dims {tuple(dims)}"
+    return f"a {ndim}-D {kind} of shape {tuple(np.shape(value))}{where}"
+
+
+def check_alpha0_kind(value: Any, name: str = "prior") -> None:
+    """Refuse a θ table, a count tensor or a fitted prior where α⁰ belongs.
+
+    Only the kind is checked (the values, and the length against the actions, are
+    :func:`bayes_featsel._validate.check_prior`'s); None passes (each caller decides what it
+    means).
+
+    Parameters
+    ----------
+    value : Any
+        The argument.
+    name : str
+        Its name, for the error message.
+
+    Raises
+    ------
+    TypeError
+        For an array of two dims or more (a θ table, a count tensor) or a fitted prior.
+    """
+    if value is None:
+        return
+    if _is_fitted_prior(value):
+        raise TypeError(
+            f"{name} is {ALPHA0_KIND}; got {describe(value)}, which is a source of θ, not "
+            "α⁰ — a fitted prior takes the place of the counts (prior_table(fitted, "
+            "observations), task_prior(fitted, domain))"
+        )
+    ndim = _ndim(value)
+    if ndim is not None and ndim >= 2:
+        dims = tuple(getattr(value, "dims", ()))
+        counts = "action" in dims and "state" not in dims
+        raise TypeError(
+            f"{name} is {ALPHA0_KIND}; got {describe(value)} — "
+            + (_COUNTS_ARE if counts else _THETA_GOES)
+        )
+
+
+def check_theta_kind(value: Any, name: str = "prior") -> None:
+    """Refuse α⁰, a count tensor or a fitted prior where a θ table belongs.
+
+    Only the kind is checked (a two-dim array); its shape against the task and its rows are
+    the learner's to check.  None passes (uniform exploration).
+
+    Parameters
+    ----------
+    value : Any
+        The argument.
+    name : str
+        Its name, for the error message.
+
+    Raises
+    ------
+    TypeError
+        For anything but None or an array of exactly two dims.
+    """
+    if value is None:
+        return
+    ndim = _ndim(value)
+    if ndim == 2:
+        return
+    if _is_fitted_prior(value):
+        hint = _FITTED_GOES
+    elif ndim in (0, 1):
+        hint = _ALPHA0_GOES
+    elif ndim is not None:
+        hint = _COUNTS_GOES
+    else:
+        hint = "build one with prior_table(counts, domain.observations)"
+    raise TypeError(f"{name} is {THETA_KIND}; got {describe(value)} — {hint}")
+
+
+def _is_zero(value: Any) -> bool:
+    """A real scalar (numpy 0-d arrays included; bool excluded) equal to 0."""
+    if isinstance(value, bool | np.bool_) or _ndim(value) != 0:
+        return False
+    arr = np.asarray(value)
+    return arr.dtype.kind in "fiu" and bool(arr == 0)
+
+
+def refuse_unused(value: Any, name: str, why: str, remedy: str, *, zero_ok: bool = False) -> None:
+    """Refuse an argument that would have no effect, rather than drop it silently.
+
+    Parameters
+    ----------
+    value : Any
+        The argument; None (not given) passes.
+    name : str
+        Its name, for the error message.
+    why : str
+        Why it would have no effect (e.g. ``"the plug-in method uses no prior"``).
+    remedy : str
+        What to do instead (e.g. ``"pass prior=None or choose method='posterior'"``).
+    zero_ok : bool, default False
+        Let a real scalar 0 pass too (an α⁰ of 0 adds nothing, so it drops nothing).
+
+    Raises
+    ------
+    ValueError
+        ``"<name>: <why>, so it would have no effect; got <value>; <remedy>"``.
+    """
+    if value is None or (zero_ok and _is_zero(value)):
+        return
+    raise ValueError(f"{name}: {why}, so it would have no effect; got {describe(value)}; {remedy}")

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import Interval, check_int
+from bayes_featsel._checks import Interval, check_alpha0_kind, check_int, refuse_unused
 from bayes_featsel._kernels import tables
 from bayes_featsel._memory import check_allocation
 from bayes_featsel._validate import (
@@ -44,21 +44,49 @@ def check_base(base: Any) -> float:
     return float(np.log(float(base)))
 
 
+def check_prior_use(prior: Any, method: str, choose: str = "method='posterior'") -> None:
+    """Check what needs no counts: ``prior`` is α⁰ by kind, and the method uses one.
+
+    Parameters
+    ----------
+    prior : Any
+        The ``prior`` argument (None: the method's default).
+    method : str
+        The method (or score) it goes with; ``"plugin"`` takes no prior.
+    choose : str, default "method='posterior'"
+        The alternative the plug-in's refusal names.
+
+    Raises
+    ------
+    TypeError
+        For a θ table, a count tensor or a fitted prior
+        (:func:`~bayes_featsel._checks.check_alpha0_kind`).
+    ValueError
+        For a prior with the plug-in method, which would have no effect.
+    """
+    check_alpha0_kind(prior, "prior")
+    if method == "plugin":
+        refuse_unused(
+            prior,
+            "prior",
+            "the plug-in method uses no prior (Eq. 5 with α⁰ = 0)",
+            f"pass prior=None or choose {choose}",
+        )
+
+
 def resolve_prior(
     prior: Any, counts: xr.DataArray, method: str, table: tables.Table | None = None
 ) -> np.ndarray | None:
     """Apply DESIGN §4's defaults: plug-in takes no prior, the others α⁰ = 0.5 per cell.
 
-    With ``table`` (the counts' observed contexts), the posterior's whole mass, counts plus
-    α⁰ over every context (N + K_Φ·Σα⁰, the joint model's total, which bounds every
-    Dirichlet the methods use), must stay below :data:`MAX_TOTAL_COUNT`.
+    The prior is checked by :func:`check_prior_use` first, then its values by
+    :func:`~bayes_featsel._validate.check_prior`.  With ``table`` (the counts' observed
+    contexts), the posterior's whole mass, counts plus α⁰ over every context
+    (N + K_Φ·Σα⁰, the joint model's total, which bounds every Dirichlet the methods use),
+    must stay below :data:`MAX_TOTAL_COUNT`.
     """
+    check_prior_use(prior, method)
     if method == "plugin":
-        if prior is not None:
-            raise ValueError(
-                "prior: the plug-in method uses no prior (Eq. 5 with α⁰ = 0); pass prior=None "
-                "or choose method='posterior'"
-            )
         return None
     if prior is None:
         prior = DEFAULT_PRIOR

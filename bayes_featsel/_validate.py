@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._checks import check_alpha0_kind
 from bayes_featsel._memory import check_allocation
 
 #: The bound on the total count of α: a total must be below 2**53, the first integer whose +1
@@ -203,7 +204,17 @@ def check_prior(
     -------
     np.ndarray
         Shape ``(n_actions,)``, float64.
+
+    Raises
+    ------
+    TypeError
+        For a prior of the wrong kind: a θ table or a count tensor (two dims or more), a
+        fitted prior (:func:`~bayes_featsel._checks.check_alpha0_kind`), None, a bool, or
+        anything that is not numbers.
+    ValueError
+        For the wrong number of entries or labels, or a value out of range.
     """
+    check_alpha0_kind(prior, name)
     n_actions = counts.sizes["action"]
     if isinstance(prior, xr.DataArray) and prior.ndim == 1:
         if prior.dims != ("action",):

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._checks import refuse_unused
 from bayes_featsel._memory import check_allocation
 from bayes_featsel._validate import (
     DENSE_REMEDY,
@@ -514,7 +515,8 @@ def action_prior(
         Count tensor α (a ``task`` dim is summed out).
     prior : float or array_like, default 0.0
         Hyperprior α⁰: a scalar per cell or pseudo-counts over ``action``.  A context with no
-        mass gets the normalised prior (uniform for a scalar).
+        mass gets the normalised prior (uniform for a scalar).  Anything else (a θ table, a
+        count tensor, a fitted prior) is a ``TypeError``.
 
     Returns
     -------
@@ -565,7 +567,8 @@ def prior_table(
         counts look the states' contexts up among their observed ones.  Any other object
         with a ``table(observations)`` method (e.g. :class:`~bayes_featsel.PooledPrior`) is
         a fitted prior: its table is returned as it is (checked: one row per state, rows
-        summing to 1), and ``prior`` must stay 0.
+        summing to 1), and ``prior`` must stay 0 (or None): any other α⁰ would have no
+        effect and is a ``ValueError``.
     observations : xr.DataArray
         Dims (``state``, ``feature``) of integer codes; features that ``counts`` lacks are
         ignored.  Codes go through ``observations.attrs["values"]`` labels when present.
@@ -577,6 +580,14 @@ def prior_table(
     np.ndarray
         Shape ``(n_states, n_actions)``, float64, rows summing to 1, actions in the order of
         ``counts.action``.
+
+    Raises
+    ------
+    TypeError
+        When ``prior`` is not α⁰: a θ table or a count tensor (two dims or more), a fitted
+        prior.
+    ValueError
+        When ``prior`` is out of range, or not 0 with a fitted prior.
     """
     if not isinstance(counts, xr.DataArray | SparseCounts) and callable(
         getattr(counts, "table", None)
@@ -618,11 +629,13 @@ def prior_table(
 
 def _object_table(prior_object: Any, observations: xr.DataArray, prior: Any) -> np.ndarray:
     """The table of a fitted prior object (duck-typed on ``table``), checked."""
-    if not (np.ndim(prior) == 0 and float(prior) == 0.0):
-        raise ValueError(
-            f"prior: a fitted prior ({type(prior_object).__name__}) carries its own "
-            "pseudo-counts; leave prior at 0"
-        )
+    refuse_unused(
+        prior,
+        "prior",
+        f"a fitted prior ({type(prior_object).__name__}) carries its own pseudo-counts",
+        "leave prior at 0",
+        zero_ok=True,
+    )
     obs = check_observations(observations)
     table = np.ascontiguousarray(prior_object.table(obs), dtype=np.float64)
     n_states = obs.sizes["state"]

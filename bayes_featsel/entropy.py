@@ -63,7 +63,9 @@ def conditional_entropy(
     model : {"context", "joint"}
         Posterior model (see the module docstring); only ``"context"`` for the plug-in.
     prior : float or array_like, optional
-        Hyperprior α⁰ (posterior only; default 0.5 per cell).
+        Hyperprior α⁰, a scalar per cell or pseudo-counts over ``action`` (posterior only,
+        default 0.5 per cell: with the plug-in it would have no effect and is a
+        ``ValueError``).  A θ table, a count tensor or a fitted prior is a ``TypeError``.
     base : float, default 2
         Logarithm base (2: bits, e: nats).
 
@@ -160,7 +162,8 @@ def posterior_entropy(
     model : {"context", "joint"}
         Posterior model (module docstring).
     prior : float or array_like, optional
-        Hyperprior α⁰ (default 0.5 per cell).
+        Hyperprior α⁰, a scalar per cell or pseudo-counts over ``action`` (default 0.5 per
+        cell).  A θ table, a count tensor or a fitted prior is a ``TypeError``.
     draws : int, default 0
         Number of posterior draws of H(A|Φ); Gamma variates are drawn in log space where
         α < 0.1.

@@ -27,7 +27,14 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import SeedLike, check_choice, check_seed
+from bayes_featsel._checks import (
+    SeedLike,
+    check_alpha0_kind,
+    check_choice,
+    check_seed,
+    describe,
+    refuse_unused,
+)
 from bayes_featsel._validate import check_counts
 from bayes_featsel.counts import count_actions, prior_table
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, Domain
@@ -150,7 +157,10 @@ def solve_task(
     episodes : int, optional
         Episodes of Q-learning; required with ``policy="qlearning"``.
     prior : np.ndarray, optional
-        θ table for ε-QPAP (see :func:`task_prior`); only with ``policy="qlearning"``.
+        θ table for ε-QPAP, float ``(n_states, n_actions)`` (see :func:`task_prior`); only
+        with ``policy="qlearning"`` (with ``"optimal"`` it would have no effect and is a
+        ``ValueError``).  α⁰ (a scalar or pseudo-counts), a count tensor or a fitted prior
+        is a ``TypeError`` (:func:`~bayes_featsel.rl.q_learning`).
     seed : int, np.random.Generator or None
         For Q-learning.
     **q_options
@@ -469,7 +479,7 @@ def counts_and_states(
 
 
 def task_prior(
-    counts: xr.DataArray | None, domain: Domain, *, prior: Any = 0.0
+    counts: xr.DataArray | None, domain: Domain, *, prior: Any = None
 ) -> np.ndarray | None:
     """θ_φ(s) of every state of a task, from counts α: the ``prior`` of ε-QPAP.
 
@@ -481,9 +491,11 @@ def task_prior(
         :class:`~bayes_featsel.PooledPrior`).  None gives None (uniform exploration).
     domain : Domain
         The new task (any :class:`~bayes_featsel.domains.Domain`).
-    prior : float or array_like, default 0.0
-        Hyperprior α⁰ (see :func:`bayes_featsel.prior_table`); contexts without mass get
-        the normalised α⁰ (uniform for a scalar).
+    prior : float or array_like, optional
+        Hyperprior α⁰ of count tensors (see :func:`bayes_featsel.prior_table`); contexts
+        without mass get the normalised α⁰ (uniform for a scalar).  None: 0 per cell.  With
+        a fitted prior it must be None or 0, and with ``counts=None`` it must be None: there
+        it would have no effect.
 
     Returns
     -------
@@ -494,12 +506,24 @@ def task_prior(
     Raises
     ------
     TypeError
-        When ``counts`` is not a count tensor or a fitted prior.
+        When ``counts`` is not a count tensor or a fitted prior, or ``prior`` is not α⁰ (a θ
+        table, a count tensor, a fitted prior).
     ValueError
-        When ``counts`` is invalid or its ``action`` labels are not the domain's actions.
+        When ``counts`` is invalid or its ``action`` labels are not the domain's actions,
+        or ``prior`` is out of range or would have no effect.
     """
+    check_alpha0_kind(prior, "prior")
     if counts is None:
+        refuse_unused(
+            prior,
+            "prior",
+            "without counts (counts=None) there is no action prior for α⁰ to smooth: the "
+            "task is learnt by plain ε-greedy",
+            "pass the earlier tasks' counts= (e.g. from policy_counts) or leave prior=None",
+        )
         return None
+    if prior is None:
+        prior = 0.0
     _check_domain(domain, "domain")
     if isinstance(counts, SparseCounts):
         labels = counts.coords["action"]
@@ -509,9 +533,11 @@ def task_prior(
     elif callable(getattr(counts, "table", None)) and hasattr(counts, "actions"):
         labels = list(counts.actions)  # a fitted prior, e.g. a PooledPrior
     else:
+        theta = isinstance(counts, np.ndarray) and counts.ndim == 2
         raise TypeError(
             "counts must be a count tensor (xr.DataArray or SparseCounts) or a fitted prior "
-            f"with table() and actions, got {type(counts).__name__}"
+            f"with table() and actions, got {describe(counts)}"
+            + (" (a θ table goes to q_learning(prior=...) as it is)" if theta else "")
         )
     actions = list(domain.actions)
     if len(labels) != len(set(labels)) or set(labels) != set(actions):
@@ -531,7 +557,7 @@ def learn_task(
     episodes: int,
     *,
     counts: xr.DataArray | None = None,
-    prior: Any = 0.0,
+    prior: Any = None,
     seed: SeedLike = None,
     **q_options: Any,
 ) -> QLearningResult:
@@ -543,10 +569,13 @@ def learn_task(
         The new task (any :class:`~bayes_featsel.domains.Domain`).
     episodes : int
         Episodes of Q-learning.
-    counts : xr.DataArray, optional
-        α from earlier tasks; None learns with uniform exploration (plain ε-greedy).
-    prior : float or array_like, default 0.0
-        Hyperprior α⁰ of :func:`task_prior`.
+    counts : xr.DataArray, SparseCounts or fitted prior, optional
+        α from earlier tasks (or a fitted prior, as in :func:`task_prior`); None learns
+        with uniform exploration (plain ε-greedy).
+    prior : float or array_like, optional
+        Hyperprior α⁰ of :func:`task_prior` (None: 0 per cell).  Only with ``counts``: with
+        ``counts=None`` it would have no effect and is a ``ValueError``; a θ table is a
+        ``TypeError`` (it goes to :func:`~bayes_featsel.rl.q_learning` as ``prior=``).
     seed : int, np.random.Generator or None
         Seed of the run.
     **q_options

@@ -36,11 +36,11 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel import io, online_io
-from bayes_featsel._checks import check_choice, check_int, check_seed
+from bayes_featsel._checks import check_alpha0_kind, check_choice, check_int, check_seed
 from bayes_featsel._estimator import NotFittedError, ParamsMixin, SelectorMixin, check_is_fitted
 from bayes_featsel._rules import bayes_criterion
-from bayes_featsel._shared import MODELS
-from bayes_featsel._validate import dim_labels, feature_dims
+from bayes_featsel._shared import MODELS, check_prior_use
+from bayes_featsel._validate import check_prior, dim_labels, feature_dims
 from bayes_featsel.counts import count_actions, empty_counts, keep, prior_table
 from bayes_featsel.online_history import (
     NO_CRITERION,
@@ -95,7 +95,9 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
     model : {"context", "joint"}, default "context"
         Posterior model for ``method="posterior"``.
     prior : float or array_like, optional
-        Hyperprior α⁰ of the importance (none for the plug-in, 0.5 per cell otherwise).
+        Hyperprior α⁰ of the importance (none for the plug-in — giving one with it is a
+        ``ValueError`` in :meth:`partial_fit` — 0.5 per cell otherwise).  A θ table, a count
+        tensor or a fitted prior is a ``TypeError`` there.
     draws : int, default 0
         Posterior draws of Δ_f per task (``method="posterior"``): they give ``delta_sd``
         for the joint model; the selection itself never depends on them.
@@ -108,6 +110,8 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         (θ_φ(a) ∝ α_φ(a) + α⁰(a); contexts with no mass get the normalised α⁰, uniform for
         a scalar).  ``"pooled"``: θ is the pooled prior of :meth:`pooled_prior` instead,
         which pools all the features under the selected set (uniform before any task).
+        Checked in :meth:`partial_fit` and :meth:`prior_table`: a θ table, a count tensor or
+        a fitted prior is a ``TypeError``, another string or a bad α⁰ a ``ValueError``.
     seed : int, np.random.Generator or None
         Randomness of the posterior draws; the generator ``rng_`` is made from it on the
         first :meth:`partial_fit` and saved with the selector.
@@ -253,9 +257,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         OnlineFeatureSelector
             ``self``.
         """
-        method = resolve_rule(self.rule, self.method)[1]
-        check_choice(self.model, "model", MODELS)
-        _check_table_prior(self.table_prior)
+        method = self._check_params()
         options = {"model": self.model, "prior": self.prior, "base": self.base}
         check_seed(self.seed if self.seed is not None else 0, "seed")  # validates only
         fitted = self.is_fitted
@@ -272,6 +274,8 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             counts = count_actions(observations, optimal, values=values, counts=self.counts_)
         else:
             counts = _first_counts(observations, optimal, values)
+        if not isinstance(self.table_prior, str):  # "pooled" (checked above) has no α⁰
+            check_prior(self.table_prior, counts, "table_prior")
         task_counts = self._task_counts(observations, optimal, counts, t)
         rng = self.rng_ if fitted else check_seed(self.seed, "seed")
         state = rng.bit_generator.state
@@ -290,6 +294,20 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         history = append_row(self.history_, row) if fitted else row
         self._set_state(counts, history, rng, task_counts)
         return self
+
+    def _check_params(self) -> str:
+        """Check the parameters that need no counts; return the importance method.
+
+        The rule and method (:func:`~bayes_featsel.selection.resolve_rule`), the model, the
+        kind of ``table_prior`` (:func:`_check_table_prior`) and of ``prior``, and that the
+        method uses a prior when one is given (the plug-in does not:
+        :func:`~bayes_featsel._shared.check_prior_use`).
+        """
+        method = resolve_rule(self.rule, self.method)[1]
+        check_choice(self.model, "model", MODELS)
+        _check_table_prior(self.table_prior)
+        check_prior_use(self.prior, method)
+        return method
 
     def _task_counts(
         self, observations: xr.DataArray, optimal: Any, counts: xr.DataArray, t: int
@@ -361,9 +379,9 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 )
             if features is not None and list(features):
                 raise NotFittedError("features: no counts yet to keep features of")
-            return prior_table(
-                empty_counts({}, _action_labels(actions)), observations, prior=alpha0
-            )
+            empty = empty_counts({}, _action_labels(actions))
+            check_prior(alpha0, empty, "table_prior")
+            return prior_table(empty, observations, prior=alpha0)
         if actions is not None:
             labels = _labels(self.counts_, "action")
             given = _action_labels(actions)
@@ -373,6 +391,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 raise ValueError(f"actions {given} differ from the counts' actions {labels}")
         if pooled:
             return self.pooled_prior(features).table(observations)
+        check_prior(alpha0, self.counts_, "table_prior")
         return prior_table(self.marginal_counts(features), observations, prior=alpha0)
 
     def pooled_prior(self, features: Iterable[Hashable] | None = None) -> PooledPrior:
@@ -568,7 +587,13 @@ def _labels(counts: Any, dim: Hashable) -> list:
 
 
 def _check_table_prior(table_prior: Any) -> bool:
-    """Whether ``table_prior`` asks for the pooled prior (any other string is refused)."""
+    """Whether ``table_prior`` asks for the pooled prior.
+
+    Any other string is a ``ValueError``; a θ table, a count tensor or a fitted prior a
+    ``TypeError`` (:func:`~bayes_featsel._checks.check_alpha0_kind`).  The values of an α⁰
+    are checked against the counts' actions where they are known
+    (:func:`~bayes_featsel._validate.check_prior`).
+    """
     if isinstance(table_prior, str):
         if table_prior != "pooled":
             raise ValueError(
@@ -576,6 +601,7 @@ def _check_table_prior(table_prior: Any) -> bool:
                 f"got {table_prior!r}"
             )
         return True
+    check_alpha0_kind(table_prior, "table_prior")
     return False
 
 

@@ -55,9 +55,9 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_choice
+from bayes_featsel._checks import check_alpha0_kind, check_choice
 from bayes_featsel._kernels import tables
-from bayes_featsel._shared import DEFAULT_PRIOR, prior_attr, units
+from bayes_featsel._shared import DEFAULT_PRIOR, check_prior_use, prior_attr, units
 from bayes_featsel._validate import MAX_TOTAL_COUNT, check_counts, check_prior
 from bayes_featsel.counts import keep
 from bayes_featsel.entropy import conditional_entropy
@@ -98,7 +98,8 @@ def search_features(
     prior : float, array_like or object, optional
         α⁰: none for ``"plugin"`` (passing one is an error), else 0.5 per cell by default
         (> 0 for the evidence and the predictive); a prior object (``table(observations)``)
-        for the predictive is refused, as it cannot be refitted for each set.
+        for the predictive is refused, as it cannot be refitted for each set, and a θ table
+        or a count tensor (two dims or more) is a ``TypeError``.
     anchor : {"move", "counts"}, optional
         Where the evidence's α⁰ per cell is anchored (default ``"move"``); evidence only.
     scheme : {"loo", "sequential"}, optional
@@ -143,9 +144,9 @@ def search_features(
         For an unknown direction, score, anchor or scheme; options given to a score that
         takes none (``anchor`` outside the evidence, ``scheme``/``states`` outside the
         predictive); a predictive without a ``task`` dim or with fewer than 2 tasks; a prior
-        the score refuses.
+        the score refuses (any prior for ``"plugin"``, where it would have no effect).
     TypeError
-        For counts of the wrong kind.
+        For counts of the wrong kind, or a ``prior`` that is not α⁰.
 
     Examples
     --------
@@ -306,11 +307,7 @@ class _Importance(_Scorer):
         self.counts = counts
         self.features = [d for d in counts.dims if d not in ("task", "action")]
         self.prior, self.base = prior, base
-        if self.method == "plugin" and prior is not None:
-            raise ValueError(
-                "prior: the plug-in Δ_f uses no prior (Eq. 5 with α⁰ = 0); pass prior=None "
-                "or choose score='posterior'"
-            )
+        check_prior_use(prior, self.method, "score='posterior'")
         self.units = units(base)
         self.prior_attr = "none" if self.method == "plugin" else _prior_record(prior)
 
@@ -422,6 +419,7 @@ class _Predictive(_Scorer):
                 "prior: a search scores many feature sets, and a prior object fits one; pass "
                 "α⁰ (a number or pseudo-counts over 'action')"
             )
+        check_alpha0_kind(prior, "prior")
         self.problem = PredictiveProblem(counts, prior=prior, scheme=scheme, states=states)
         self.features = list(self.problem.features)
         self.units = "nats"

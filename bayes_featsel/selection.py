@@ -106,8 +106,10 @@ def feature_importance(
     model : {"context", "joint"}
         Posterior model for ``method="posterior"``.
     prior : float or array_like, optional
-        Hyperprior α⁰: none for the plug-in (passing one is an error), 0.5 per cell by default
-        otherwise; it must be > 0 for the evidence.
+        Hyperprior α⁰, a scalar per cell or pseudo-counts over ``action``: none for the
+        plug-in (passing one would have no effect and is a ``ValueError``), 0.5 per cell by
+        default otherwise; it must be > 0 for the evidence.  A θ table, a count tensor or a
+        fitted prior is a ``TypeError``.
     draws : int, default 0
         Posterior draws of every Δ_f (``method="posterior"`` only).
     hdi_prob : float, default 0.94
@@ -241,7 +243,9 @@ def select_features(
         Importance method (default ``"plugin"``, or ``"evidence"`` for the evidence and
         bayes rules).
     **kwargs
-        Passed to :func:`feature_importance` (``prior``, ``model``, ...).
+        Passed to :func:`feature_importance` (``prior``, ``model``, ...); ``prior`` also to
+        the search of ``rule="bayes"``.  A prior with the plug-in method (the default of
+        ``"mean"`` and a float rule) is a ``ValueError``, a θ table a ``TypeError``.
 
     Returns
     -------

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
+from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed, check_theta_kind
 from bayes_featsel._kernels.rl import cumulative_prior, q_learning_kernel
 from bayes_featsel._memory import check_allocation
 from bayes_featsel._rng import kernel_seed
@@ -107,6 +107,7 @@ class QLearningResult:
 
 def _cumulative_prior(prior: Any, shape: tuple[int, int]) -> np.ndarray:
     """Validate θ rows and return their row-wise cumulative sums for the kernel."""
+    check_theta_kind(prior, "prior")
     theta = prior.values if isinstance(prior, xr.DataArray) else prior
     theta = np.asarray(theta)
     if theta.shape != shape:
@@ -184,7 +185,8 @@ def q_learning(
     prior : np.ndarray, optional
         θ_φ(s) per state, float ``(n_states, n_actions)``, rows summing to 1, as returned by
         ``bayes_featsel.prior_table(counts, domain.observations)``.  None: uniform
-        exploration (plain ε-greedy).
+        exploration (plain ε-greedy).  A θ table only: α⁰ (a scalar or pseudo-counts), a
+        count tensor or a fitted prior is a ``TypeError`` naming where it goes instead.
     epsilon : float, default 0.9
         Initial exploration probability ε (paper: 0.9).
     learning_rate : float, default 0.5
@@ -209,6 +211,9 @@ def q_learning(
 
     Raises
     ------
+    TypeError
+        When ``prior`` is not a θ table (not a two-dim array), or another argument is of
+        the wrong kind.
     ValueError
         On a bad argument, or when the learned Q is not finite (the rewards are too large
         for float64 with this γ).
