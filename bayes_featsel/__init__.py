@@ -4,15 +4,12 @@ Feature selection for action priors learned from the optimal policies of many ta
 (Rosman, "Feature Selection for Domain Knowledge Representation through Multitask
 Learning"), with Bayesian uncertainty.  ``import bayes_featsel as bfs``.
 
-gymnasium is not imported here: ``FactoryEnv`` and ``ENV_ID`` are imported from
-:mod:`bayes_featsel.domains.factory.env` (which imports gymnasium and registers the env) on
-first access (a module ``__getattr__``, PEP 562).
+Importing the package registers its domains' gymnasium envs (``bayes_featsel/Factory-v0``,
+``bayes_featsel/KeyDoor-v0``), as importing minigrid registers its ids.
 """
 
 from __future__ import annotations
 
-from bayes_featsel import domains as _domains
-from bayes_featsel._lazy import lazy_exports
 from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.collect import collect_counts
 from bayes_featsel.counts import (
@@ -25,12 +22,14 @@ from bayes_featsel.counts import (
 )
 from bayes_featsel.domains import (
     ACTIONS,
+    ENV_ID,
     FEATURE_SETS,
     FEATURES,
     ITEMS,
     TERRAIN,
     Domain,
     FactoryDomain,
+    FactoryEnv,
     Layout,
     LayoutError,
     list_layouts,
@@ -123,7 +122,3 @@ __all__ = [
     "to_inference_data",
     "value_iteration",
 ]
-
-# ``FactoryEnv`` and ``ENV_ID``: the lazy names of :mod:`bayes_featsel.domains` (importing
-# domains.factory.env, and gymnasium, on first access)
-__getattr__, __dir__ = lazy_exports(__name__, _domains._LAZY, __all__)

@@ -46,7 +46,7 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_int, check_seed
-from bayes_featsel.domains import Domain, TaskSampler, sample_task
+from bayes_featsel.domains import DEFAULT_PRESET, Domain, TaskSampler, sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
 from bayes_featsel.online import GROUP, OnlineFeatureSelector, warn_legacy
 from bayes_featsel.online_io import HEADER_VERSIONS, no_task_counts_message, warn_no_task_counts
@@ -192,6 +192,23 @@ def _options(options: Any, name: str, reserved: Sequence[str] = ()) -> dict[str,
     return dict(options)
 
 
+#: The options of ``sample_task`` that fix the wall form of the factory's random layouts.
+_WALL_OPTIONS = ("preset", "segment_length", "layout")
+#: The wall form of runs whose checkpoints name none: the default before presets had names.
+_UNNAMED_WALLS = "segments"
+
+
+def _named_walls(task_options: dict[str, Any], default: str) -> dict[str, Any]:
+    """``task_options`` with the wall form named: ``preset=default`` unless one is given.
+
+    A run records the preset it draws its tasks with, so that its checkpoint keeps meaning
+    the same tasks whatever the library's default later becomes.
+    """
+    if any(key in task_options for key in _WALL_OPTIONS):
+        return task_options
+    return {**task_options, "preset": default}
+
+
 def _run_params(**params: Any) -> dict[str, Any]:
     """The settings that define a run, as plain JSON (compared when resuming)."""
     try:
@@ -273,6 +290,9 @@ def _settings_record(value: Any, where: str) -> dict[str, Any]:
 
 
 def _check_settings(path: Path, saved: Mapping[str, Any], params: Mapping[str, Any]) -> None:
+    if "task_sampler" not in saved and isinstance(saved.get("task_options"), dict):
+        # a checkpoint that names no wall form was drawn with the segments of its day
+        saved = {**saved, "task_options": _named_walls(saved["task_options"], _UNNAMED_WALLS)}
     if saved != params:
         keys = sorted(k for k in set(saved) | set(params) if saved.get(k) != params.get(k))
         raise ValueError(
@@ -478,7 +498,9 @@ def run_online(
         resumed run continues the generator saved in the file.
     selector : OnlineFeatureSelector, optional
         Template whose parameters the run's selector takes (default: the paper's ω = mean
-        plug-in Δ_f); it is not modified.
+        plug-in Δ_f); it is not modified.  Its ``prior`` and ``table_prior`` are checked
+        before any task (a θ table is a ``TypeError``, a prior with the plug-in method a
+        ``ValueError``).
     features : str or list of str, optional
         φ_full: a key of ``FEATURE_SETS`` or feature names (default: all ten).
     learners : str or list of {"adaptive", "full", "uniform"}, default "adaptive"
@@ -591,6 +613,8 @@ def run_online(
     check_choice(states, "states", STATES)
     check_choice(ties, "ties", TIES)
     task_options = _options(task_options, "task_options")
+    if task_sampler is None:
+        task_options = _named_walls(task_options, DEFAULT_PRESET)
     learning_options = _options(learning_options, "learning_options", _RESERVED_LEARNING)
     if selector is None:
         selector = OnlineFeatureSelector()
@@ -598,6 +622,7 @@ def run_online(
         raise TypeError(
             f"selector must be an OnlineFeatureSelector, got {type(selector).__name__}"
         )
+    selector._check_params()  # its prior and table_prior fail here, before any task
     every = check_int(checkpoint_every, "checkpoint_every", 1)
     if callback is not None and not callable(callback):
         raise TypeError(f"callback must be callable, got {type(callback).__name__}")

@@ -495,9 +495,8 @@ def test_the_factory_folder_and_the_former_module_names_export_the_same_objects(
         assert getattr(old_layout, name) is getattr(new_layout, name) is getattr(dom, name)
     for name in ("WALL", "FREE", "PROCURE", "ASSEMBLE"):
         assert getattr(old_layout, name) == getattr(new_layout, name)
-    lazy = {"FactoryEnv", "ENV_ID"}
-    assert set(factory.__all__) - lazy <= set(dom.__all__)
-    for name in set(factory.__all__) - lazy:
+    assert set(factory.__all__) <= set(dom.__all__)
+    for name in factory.__all__:
         assert getattr(factory, name) is getattr(dom, name)
     assert factory.table_nbytes is tasks.table_nbytes  # as the former factory module had it
     task = dom.sample_task(0, shape=(7, 7), n_types=3, n_components=2)
@@ -552,3 +551,71 @@ def test_the_default_observations_are_the_ten_features_of_phi4():
     assert task.features == FEATURES and "neighbourhood" not in repr(task)
     with pytest.raises(ValueError, match="neighbourhood"):
         sample_task(3, neighbourhood=4)
+
+
+# ----------------------------------------------------------------------------- presets
+def _same_task(a, b) -> bool:
+    return (np.array_equal(a.layout.grid, b.layout.grid)
+            and list(a.components) == list(b.components))  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", [0, 7, 123])
+def test_presets_are_the_wall_forms_they_name(seed):
+    import bayes_featsel as bfs
+    from bayes_featsel.domains import DEFAULT_PRESET, PRESETS
+
+    assert DEFAULT_PRESET == "cells" and set(PRESETS) == {"cells", "segments"}
+    default = bfs.sample_task(seed)
+    assert _same_task(default, bfs.sample_task(seed, preset="cells"))
+    assert _same_task(default, bfs.sample_task(seed, segment_length=(1, 1)))
+    segments = bfs.sample_task(seed, preset="segments")
+    assert _same_task(segments, bfs.sample_task(seed, segment_length=(2, 6)))
+    assert not np.array_equal(default.layout.grid, segments.layout.grid)
+    lay = random_layout(seed, preset="segments")
+    assert np.array_equal(lay.grid, random_layout(seed, segment_length=(2, 6)).grid)
+    assert np.array_equal(random_layout(seed).grid, random_layout(seed, preset="cells").grid)
+    many = bfs.sample_tasks(3, seed, preset="segments")
+    again = bfs.sample_tasks(3, seed, segment_length=(2, 6))
+    assert all(_same_task(a, b) for a, b in zip(many, again, strict=True))
+
+
+def test_the_env_and_the_experiments_share_the_library_default():
+    import bayes_featsel as bfs
+    from bayes_featsel.domains import DEFAULT_PRESET, PRESETS, FactoryEnv
+    from bayes_featsel.experiments import presets as experiment_presets
+
+    assert experiment_presets.DEFAULT_PRESET == DEFAULT_PRESET
+    for name, preset in experiment_presets.PRESETS.items():
+        assert _same_task(bfs.sample_task(5, **preset.task_options),
+                          bfs.sample_task(5, preset=name))  # fmt: skip
+        assert dict(preset.task_options) == PRESETS[name]
+    env = FactoryEnv(seed=4)
+    for name in PRESETS:
+        named = FactoryEnv(seed=4, preset=name)
+        same = np.array_equal(env.domain.layout.grid, named.domain.layout.grid)
+        assert same == (name == DEFAULT_PRESET)
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: random_layout(0, preset="maze"),
+         r"preset must be one of \['cells', 'segments'\]"),
+        (lambda: random_layout(0, preset=["cells"]), "preset must be one of"),
+        (lambda: random_layout(0, preset="cells", segment_length=(2, 3)),
+         "preset='cells' fixes segment_length"),
+        (lambda: sample_task(0, preset="maze"), "preset must be one of"),
+        (lambda: sample_task(0, layout=load_layout("rooms"), preset="cells"),
+         r"layout is given, so \['preset'\] cannot"),
+    ],
+)
+def test_bad_presets_are_refused(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+def test_run_online_takes_a_preset_by_name():
+    import bayes_featsel as bfs
+
+    with pytest.raises(ValueError, match="preset must be one of"):
+        bfs.run_online(1, seed=0, task_options={"preset": "maze"}, episodes=1)

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from bayes_featsel.domains import ENV_ID, FactoryEnv, load_layout
+import bayes_featsel as bfs
+from bayes_featsel.domains import ENV_ID, FEATURES, FactoryEnv, load_layout
 
 
 @pytest.mark.parametrize("observation", ["state", "features"])
@@ -102,20 +103,73 @@ def _fresh(code):
     return out.stdout
 
 
-def test_import_does_not_import_gymnasium_and_env_names_are_lazy():
+#: Every env id the package registers, with the class gymnasium must build for it.
+REGISTERED = {
+    "bayes_featsel/Factory-v0": "FactoryEnv",
+    "bayes_featsel/KeyDoor-v0": "KeyDoorEnv",
+}
+
+
+@pytest.mark.parametrize("env_id", sorted(REGISTERED))
+def test_gym_make_works_after_import_bayes_featsel(env_id):
+    # the gymnasium convention (minigrid, ale-py): importing the package registers its ids
     out = _fresh(
-        """
-        import sys
-        import bayes_featsel as bfs
-        import bayes_featsel.domains as dom
-        print("gymnasium" in sys.modules, "FactoryEnv" in dir(bfs), "ENV_ID" in dir(dom))
-        print("FactoryEnv" in bfs.__all__, "ENV_ID" in dom.__all__)
-        from bayes_featsel import ENV_ID, FactoryEnv
-        print("gymnasium" in sys.modules, ENV_ID, FactoryEnv is dom.FactoryEnv)
+        f"""
+        import gymnasium as gym
+        import bayes_featsel
+        env = gym.make({env_id!r}, seed=0)
+        print(env.spec.id, type(env.unwrapped).__name__)
         """
     )
-    assert out.split() == ["False", "True", "True", "True", "True", "True",
-                           "bayes_featsel/Factory-v0", "True"]  # fmt: skip
+    assert out.split() == [env_id, REGISTERED[env_id]]
+
+
+@pytest.mark.parametrize("env_id", sorted(REGISTERED))
+def test_gym_make_with_the_package_in_the_id_in_a_fresh_interpreter(env_id):
+    # "module:id": gymnasium imports the module named before the colon, which registers
+    out = _fresh(
+        f"""
+        import sys
+        import gymnasium as gym
+        print("bayes_featsel" in sys.modules)
+        env = gym.make("bayes_featsel:" + {env_id!r}, seed=0)
+        print(env.spec.id, type(env.unwrapped).__name__)
+        """
+    )
+    assert out.split() == ["False", env_id, REGISTERED[env_id]]
+
+
+def test_every_registered_id_of_the_package_is_tested():
+    # a domain that registers an env gets a row above, or this fails
+    out = _fresh(
+        """
+        import gymnasium as gym
+        import bayes_featsel
+        print(*sorted(k for k in gym.registry if k.startswith("bayes_featsel/")))
+        """
+    )
+    assert out.split() == sorted(REGISTERED)
+
+
+def test_observations_and_info_are_as_documented():
+    # the README: observation="state" is one Discrete index, "features" the ten codes of
+    # FEATURES (MultiDiscrete); info is empty, the task is env.unwrapped.domain
+    for observation in ("state", "features"):
+        env = gym.make(ENV_ID, seed=0, observation=observation)
+        obs, info = env.reset(seed=1)
+        domain, state = env.unwrapped.domain, env.unwrapped.state
+        assert info == {}
+        if observation == "state":
+            assert isinstance(env.observation_space, gym.spaces.Discrete)
+            assert env.observation_space.contains(obs)
+        else:
+            assert env.observation_space.shape == (len(FEATURES),)
+            np.testing.assert_array_equal(obs, domain.observations.values[state])
+        obs, reward, terminated, truncated, info = env.step(0)
+        assert info == {}
+        if observation == "features":
+            np.testing.assert_array_equal(obs, domain.observations.values[env.unwrapped.state])
+    assert bfs.FactoryEnv is FactoryEnv and bfs.ENV_ID == ENV_ID
 
 
 def test_gym_make_with_the_module_in_the_id_or_after_importing_the_env_module():
@@ -160,14 +214,6 @@ def test_the_env_module_under_its_new_and_its_former_name_is_one_env():
     assert out.split() == [
         ENV_ID, "True", "bayes_featsel.domains.factory.env:FactoryEnv", "True", "True"
     ]
-
-
-def test_nothing_imported_by_the_package_imports_gymnasium():
-    out = subprocess.run(
-        [sys.executable, "-X", "importtime", "-c", "import bayes_featsel"],
-        capture_output=True, text=True, timeout=120, check=True,
-    )  # fmt: skip
-    assert "gymnasium" not in out.stderr
 
 
 @pytest.mark.parametrize("observation", ["state", "features"])

@@ -142,7 +142,8 @@ def _digest(*arrays: np.ndarray) -> str:
 
 def _runs(small_only: bool = False) -> dict[str, str]:
     """Digests of Q-learning, value iteration and greedy rollouts on a few seeds."""
-    task = sample_task(3, shape=(10, 10), n_components=3)
+    # the tasks the digests were recorded on: the "segments" wall form, named explicitly
+    task = sample_task(3, shape=(10, 10), n_components=3, preset="segments")
     prior = np.random.default_rng(9).dirichlet(np.ones(6), size=task.n_states)
     out = {}
 
@@ -162,7 +163,7 @@ def _runs(small_only: bool = False) -> dict[str, str]:
         learned(f"qpap{seed}", q_learning(task, 40, prior=prior, seed=seed))
     if small_only:
         return out
-    learned("big", q_learning(sample_task(11), 30, seed=0))
+    learned("big", q_learning(sample_task(11, preset="segments"), 30, seed=0))
     for gamma in (0.99, 0.5):
         Q = value_iteration(task, gamma)
         out[f"vi{gamma}"] = _digest(Q.values, np.array(Q.attrs["sweeps"]))

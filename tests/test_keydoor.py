@@ -240,12 +240,10 @@ def _fresh(code: str) -> str:
     return out.stdout
 
 
-def test_the_env_passes_check_env_and_gym_make_and_is_imported_lazily():
+def test_the_env_passes_check_env_and_gym_make():
     out = _fresh(
         """
-        import sys
         import bayes_featsel.domains.keydoor as kd
-        print("gymnasium" in sys.modules)
         import gymnasium as gym
         from gymnasium.utils.env_checker import check_env
         for observation in ("state", "features"):
@@ -255,8 +253,7 @@ def test_the_env_passes_check_env_and_gym_make_and_is_imported_lazily():
         print(env.spec.id, env.spec.max_episode_steps, kd.KEYDOOR_ENV_ID)
         """
     )
-    assert out.split() == ["False", "bayes_featsel/KeyDoor-v0", "500",
-                           "bayes_featsel/KeyDoor-v0"]  # fmt: skip
+    assert out.split() == ["bayes_featsel/KeyDoor-v0", "500", "bayes_featsel/KeyDoor-v0"]
 
 
 def test_the_env_steps_through_the_domain_tables():

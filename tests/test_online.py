@@ -778,7 +778,9 @@ def test_checkpoint_from_before_the_learner_rename_resumes_exactly(tmp_path):
     """tests/data/checkpoint_v1_methods.nc was written by commit 6c23a83 (format 1, the
     'method' dim and run_online(methods=...)): run_online(2, seed=4, features="phi2",
     methods=["uniform", "adaptive"], episodes=3, task_options=<7x7, 3 types, 2 components>)."""
-    options = {"episodes": 3, "task_options": {"shape": (7, 7), "n_types": 3, "n_components": 2}}
+    # the file names no wall form: its tasks were drawn with the segments of its day
+    options = {"episodes": 3, "task_options": {"shape": (7, 7), "n_types": 3, "n_components": 2,
+                                               "preset": "segments"}}  # fmt: skip
     path = tmp_path / "old.nc"
     shutil.copy(Path(__file__).parent / "data" / "checkpoint_v1_methods.nc", path)
     kwargs = {"seed": 4, "features": "phi2", "learners": ["uniform", "adaptive"], **options}
@@ -921,8 +923,14 @@ def test_version_2_checkpoints_resume(tmp_path):
     selector=OnlineFeatureSelector(rule="bayes")."""
     path = tmp_path / "v2.nc"
     shutil.copy(DATA / "checkpoint_v2.nc", path)
-    resumed = run_online(3, seed=13, checkpoint=path, **SMALL)
-    straight = run_online(3, seed=13, **SMALL)
+    # the file names no wall form: its tasks were drawn with the segments of its day
+    segments = {**SMALL, "task_options": {**SMALL["task_options"], "preset": "segments"}}
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match=r"\['task_options'\] differ.*'preset': 'segments'"):
+        run_online(3, seed=13, checkpoint=path, **SMALL)  # today's default wall form: cells
+    assert path.read_bytes() == before
+    resumed = run_online(3, seed=13, checkpoint=path, **segments)
+    straight = run_online(3, seed=13, **segments)
     xr.testing.assert_identical(resumed.results, straight.results)
     xr.testing.assert_identical(resumed.selector.history_, straight.selector.history_)
     xr.testing.assert_identical(resumed.selector.counts_, straight.selector.counts_)
@@ -932,7 +940,7 @@ def test_version_2_checkpoints_resume(tmp_path):
     assert again.task_counts_ is None and again.n_tasks_ == 3
     bayes = tmp_path / "v2_bayes.nc"
     shutil.copy(DATA / "checkpoint_v2_bayes.nc", bayes)
-    options = {"seed": 13, "selector": OnlineFeatureSelector(rule="bayes"), **SMALL}
+    options = {"seed": 13, "selector": OnlineFeatureSelector(rule="bayes"), **segments}
     before = bayes.read_bytes()
     with pytest.raises(ValueError, match="needs each task's counts"):
         run_online(3, checkpoint=bayes, **options)
@@ -940,3 +948,17 @@ def test_version_2_checkpoints_resume(tmp_path):
     with pytest.warns(io.FormatWarning, match="no per-task counts"):
         done = run_online(2, checkpoint=bayes, **options)  # finished: it only loads
     assert done.n_tasks == 2
+
+
+def test_a_run_records_the_wall_form_it_draws_its_tasks_with(tmp_path):
+    # task_options that name no wall form get the default preset's name in the settings,
+    # so the checkpoint keeps meaning the same tasks whatever the default later becomes
+    from bayes_featsel.domains import DEFAULT_PRESET
+
+    run = run_online(1, seed=2, **SMALL)
+    assert run.settings["task_options"]["preset"] == DEFAULT_PRESET
+    named = run_online(1, seed=2, **{**SMALL, "task_options": {**SMALL["task_options"],
+                                                                "preset": DEFAULT_PRESET}})
+    xr.testing.assert_identical(run.results, named.results)
+    walls = {**SMALL, "task_options": {**SMALL["task_options"], "segment_length": (1, 1)}}
+    assert "preset" not in run_online(1, seed=2, **walls).settings["task_options"]

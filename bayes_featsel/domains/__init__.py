@@ -14,20 +14,25 @@
 
 A new domain is one new folder beside ``factory/`` whose tasks satisfy :class:`Domain`.
 
-The factory's gymnasium env (:class:`~bayes_featsel.FactoryEnv`, ``ENV_ID``) lives in
-:mod:`bayes_featsel.domains.factory.env`, which imports gymnasium and registers the env.  That
-module is imported only on first access of ``FactoryEnv`` or ``ENV_ID`` here (a module
-``__getattr__``, PEP 562), so ``import bayes_featsel`` does not import gymnasium.
+Importing this package imports every domain folder in it, and each registers its gymnasium
+envs as it is imported (the convention of minigrid and ale-py: importing the package
+registers its ids), so after ``import bayes_featsel``, ``gymnasium.make("bayes_featsel/
+Factory-v0")`` and ``gymnasium.make("bayes_featsel/KeyDoor-v0")`` work, and in a fresh
+interpreter so does ``gymnasium.make("bayes_featsel:bayes_featsel/Factory-v0")``.
 Nothing here knows of counts, entropies or selection (DESIGN.md §1).
 """
 
 from __future__ import annotations
 
-from bayes_featsel._lazy import lazy_exports
+import importlib
+import pkgutil
+
 from bayes_featsel.domains.base import Domain, TaskSampler
 from bayes_featsel.domains.factory import (
     ACTIONS,
+    DEFAULT_PRESET,
     DIAGONALS,
+    ENV_ID,
     FEATURE_SETS,
     FEATURES,
     FEATURES_5X5,
@@ -36,10 +41,12 @@ from bayes_featsel.domains.factory import (
     LEGEND,
     NEIGHBOURHOODS,
     OUTER_RING,
+    PRESETS,
     REWARDS,
     STATUS,
     TERRAIN,
     FactoryDomain,
+    FactoryEnv,
     Layout,
     LayoutError,
     layout_dirs,
@@ -53,6 +60,7 @@ from bayes_featsel.domains.factory import (
 
 __all__ = [
     "ACTIONS",
+    "DEFAULT_PRESET",
     "DIAGONALS",
     "ENV_ID",
     "FEATURES",
@@ -63,6 +71,7 @@ __all__ = [
     "LEGEND",
     "NEIGHBOURHOODS",
     "OUTER_RING",
+    "PRESETS",
     "REWARDS",
     "STATUS",
     "TERRAIN",
@@ -81,12 +90,8 @@ __all__ = [
     "sample_tasks",
 ]
 
-#: Names exported lazily: name → the module that defines them (imported on first access).
-_LAZY = {
-    "ENV_ID": "bayes_featsel.domains.factory.env",
-    "FactoryEnv": "bayes_featsel.domains.factory.env",
-}
-
-
-# ``FactoryEnv`` and ``ENV_ID``: import :mod:`.factory.env` (and gymnasium) on first access
-__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)
+# every domain folder, imported so that each registers its gymnasium envs
+for _module in pkgutil.iter_modules(__path__):
+    if _module.ispkg:
+        importlib.import_module(f"{__name__}.{_module.name}")
+del _module

@@ -6,9 +6,12 @@ policies were obtained).  A preset fixes those choices.  Its Fig. 1 is not in th
 have; its caption says grey obstacle cells and gives no wall shape, so both wall forms below
 are ones the text allows, as is any grid size.
 
-- ``segments``: walls as straight segments of 2–6 cells over 20 % of a 15×15 interior, 8
-  component types, Items = ``stage`` (the library's original defaults).
-- ``cells``: single-cell walls over 20 % of a 15×15 interior, otherwise as ``segments``.
+- ``cells``: single-cell walls over 20 % of a 15×15 interior, 8 component types, Items =
+  ``stage`` (the default of the library and of the CLI);
+- ``segments``: walls as straight segments of 2–6 cells, otherwise as ``cells``.
+
+Their task options are the wall forms of :data:`bayes_featsel.domains.factory.PRESETS`, which
+``sample_task(rng, preset=...)`` takes by name.
 
 :data:`DEFAULT_PRESET` is the one the calibration study (``reproduce calibrate``,
 :mod:`bayes_featsel.experiments.calibrate`) found to satisfy the most of the paper's claims
@@ -22,6 +25,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from bayes_featsel.domains.factory import DEFAULT_PRESET as FACTORY_DEFAULT_PRESET
+from bayes_featsel.domains.factory import PRESETS as FACTORY_PRESETS
 
 __all__ = ["DEFAULT_PRESET", "PRESETS", "Preset", "calibration_record", "get_preset"]
 
@@ -53,18 +59,19 @@ PRESETS: dict[str, Preset] = {
     "segments": Preset(
         "segments",
         "15×15 grid, straight wall segments of 2–6 cells over 20 % of the interior, 8 "
-        "component types, Items = stage (the library's original configuration)",
+        "component types, Items = stage",
+        task_options=FACTORY_PRESETS["segments"],
     ),
     "cells": Preset(
         "cells",
         "15×15 grid, single-cell walls over 20 % of the interior, 8 component types, "
-        "Items = stage (the segments preset with its walls laid cell by cell)",
-        task_options={"segment_length": (1, 1)},
+        "Items = stage (the default, chosen by the calibration study)",
+        task_options=FACTORY_PRESETS["cells"],
     ),
 }
 
-#: The preset of the main job (``reproduce`` without ``--preset``).
-DEFAULT_PRESET = "cells"
+#: The preset of the main job (``reproduce`` without ``--preset``): the library's own default.
+DEFAULT_PRESET = FACTORY_DEFAULT_PRESET
 
 
 #: The calibration study's confirmation of each preset (claim → holds, margin), shipped with

@@ -8,10 +8,9 @@ One folder, one domain:
   components to build) as the tables of the :class:`~bayes_featsel.domains.Domain` protocol,
   the observations φ(s) (:data:`FEATURES`, the paper's feature sets :data:`FEATURE_SETS`) and
   the task sampler :func:`sample_task`;
-- :mod:`bayes_featsel.domains.factory.env`: :class:`FactoryEnv`, the gymnasium env, registered
-  as :data:`ENV_ID` when that module is imported.  Here ``FactoryEnv`` and ``ENV_ID`` are
-  imported on first access (a module ``__getattr__``, PEP 562), so importing this package
-  does not import gymnasium.
+- :mod:`bayes_featsel.domains.factory.env`: :class:`FactoryEnv`, the gymnasium env,
+  registered as :data:`ENV_ID` (``"bayes_featsel/Factory-v0"``) when this package is imported
+  (so ``import bayes_featsel`` registers it, as importing minigrid registers its ids).
 
 Every public name is also a name of :mod:`bayes_featsel.domains` (and most of the top level
 ``bayes_featsel``).  Nothing here knows of counts, entropies or selection (DESIGN.md §1).
@@ -19,10 +18,12 @@ Every public name is also a name of :mod:`bayes_featsel.domains` (and most of th
 
 from __future__ import annotations
 
-from bayes_featsel._lazy import lazy_exports
+from bayes_featsel.domains.factory.env import ENV_ID, FactoryEnv
 from bayes_featsel.domains.factory.layout import (
+    DEFAULT_PRESET,
     LAYOUT_DIR,
     LEGEND,
+    PRESETS,
     TERRAIN,
     Layout,
     LayoutError,
@@ -55,6 +56,7 @@ from bayes_featsel.domains.factory.tasks import table_nbytes as table_nbytes
 
 __all__ = [
     "ACTIONS",
+    "DEFAULT_PRESET",
     "DIAGONALS",
     "ENV_ID",
     "FEATURES",
@@ -65,6 +67,7 @@ __all__ = [
     "LEGEND",
     "NEIGHBOURHOODS",
     "OUTER_RING",
+    "PRESETS",
     "REWARDS",
     "STATUS",
     "TERRAIN",
@@ -80,13 +83,3 @@ __all__ = [
     "sample_task",
     "sample_tasks",
 ]
-
-#: Names exported lazily: name → the module that defines them (imported on first access).
-_LAZY = {
-    "ENV_ID": "bayes_featsel.domains.factory.env",
-    "FactoryEnv": "bayes_featsel.domains.factory.env",
-}
-
-
-# ``FactoryEnv`` and ``ENV_ID``: import :mod:`bayes_featsel.domains.factory.env` on first access
-__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

@@ -3,32 +3,19 @@
 The task is fixed at construction (seeded), so the ``Discrete`` spaces are defined; its
 transitions are the precomputed tables of :class:`FactoryDomain`, looked up in ``step``.
 
-This is the one module of the factory domain that imports gymnasium at import time, and
-importing it registers the env (once per process: importing it again, or calling
-:func:`register`, changes nothing).  ``import bayes_featsel`` does not import it;
-``bayes_featsel.FactoryEnv`` and ``bayes_featsel.ENV_ID`` (and the same names of
-:mod:`bayes_featsel.domains` and :mod:`bayes_featsel.domains.factory`) do, on first access.
-``bayes_featsel.domains.env``, where this module lived before the factory became a folder of
-its own, re-exports it (and so registers the env too), so ids and imports written against
-that name keep working.  Two ways to make the env with ``gymnasium.make``:
+Importing the package (``import bayes_featsel``, or any of its modules) registers the env,
+once per process.  Two ways to make it with ``gymnasium.make``::
 
-- name the module in the id, ``"module:env id"``: gymnasium 1.x imports the module before
-  the colon, which registers the env, then looks up the registered id after it (so the
-  part after the colon is the whole id, namespace included)::
+    import gymnasium as gym
+    import bayes_featsel
 
-      import gymnasium as gym
+    env = gym.make("bayes_featsel/Factory-v0", seed=0)
 
-      env = gym.make("bayes_featsel.domains.env:bayes_featsel/Factory-v0", seed=0)
-      # the same env: "bayes_featsel.domains.factory.env:bayes_featsel/Factory-v0"
+or, in an interpreter that has not imported the package, with the package named in the id
+(gymnasium imports the module before the colon, which registers the env, then looks up the
+whole id after it)::
 
-  (``"bayes_featsel.domains.env:Factory-v0"`` imports the module too, but then finds no env
-  called ``Factory-v0``: gymnasium 1.4 looks the part after the colon up as it stands.)
-- import the module first, then use :data:`ENV_ID`::
-
-      import bayes_featsel.domains.env
-      from bayes_featsel.domains.env import ENV_ID
-
-      env = gym.make(ENV_ID, seed=0)  # "bayes_featsel/Factory-v0"
+    env = gym.make("bayes_featsel:bayes_featsel/Factory-v0", seed=0)
 
 Keyword arguments of ``gym.make`` go to :class:`FactoryEnv`; the registration adds a time
 limit of 5000 steps.
@@ -88,7 +75,9 @@ class FactoryEnv(TabularEnv):
         ``MultiDiscrete`` of the ten codes of ``FEATURES`` (terrain of the 3×3 cells around
         the robot, then Items).
     **layout_options
-        ``shape``, ``wall_density``, ``n_types``, ``segment_length`` of ``random_layout``.
+        ``shape``, ``wall_density``, ``n_types``, ``segment_length``, ``preset`` of
+        ``random_layout`` (the default wall form is the ``"cells"`` preset, as
+        ``sample_task``'s).
 
     Notes
     -----
@@ -108,7 +97,7 @@ class FactoryEnv(TabularEnv):
     """
 
     _ACTIONS = ACTIONS
-    _LAYOUT_OPTIONS = ("shape", "wall_density", "n_types", "segment_length")
+    _LAYOUT_OPTIONS = ("shape", "wall_density", "n_types", "segment_length", "preset")
 
     def __init__(
         self,

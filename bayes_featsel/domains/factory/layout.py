@@ -3,9 +3,10 @@
 A layout is a rectangular grid of terrain codes (``TERRAIN``): free floor, walls through which
 the robot cannot move, and one procurement point and one assembly point per component type.
 Layouts come from a seeded random generator (:func:`random_layout`: a wall border and interior
-walls laid as straight segments, every non-wall cell reachable from every other) or from
-plain-text maps (:func:`parse_layout`, :func:`load_layout`; the legend is in
-``data/layouts/README.md`` and in :data:`LEGEND`).
+walls laid as single cells or straight segments, every non-wall cell reachable from every
+other; :data:`PRESETS` names the two wall forms) or from plain-text maps
+(:func:`parse_layout`, :func:`load_layout`; the legend is in ``data/layouts/README.md`` and
+in :data:`LEGEND`).
 """
 
 from __future__ import annotations
@@ -24,8 +25,10 @@ from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel._memory import check_allocation
 
 __all__ = [
+    "DEFAULT_PRESET",
     "LAYOUT_DIR",
     "LEGEND",
+    "PRESETS",
     "TERRAIN",
     "Layout",
     "LayoutError",
@@ -49,6 +52,24 @@ LEGEND: dict[str, str] = {
     "A-Z": "assembly point of the same type ('A' assembles what 'a' procures)",
 }
 _MAX_TYPES = 26
+
+#: The factory's named configurations, by name: the options of :func:`random_layout` that
+#: each fixes.  The paper's text gives no wall shape (its Fig. 1 caption speaks of grey
+#: obstacle cells), so both are forms it allows:
+#:
+#: - ``"cells"``: single-cell walls (the default);
+#: - ``"segments"``: straight wall segments of 2–6 cells.
+#:
+#: Both have a 15×15 grid, walls over 20 % of the interior and 8 component types.
+#: ``random_layout``, ``sample_task``, ``sample_tasks``, ``run_online`` (through
+#: ``task_options={"preset": ...}``), ``FactoryEnv`` and ``reproduce --preset`` take them by
+#: name.  ``docs/results/calibration.md`` has the study that chose the default.
+PRESETS: dict[str, dict[str, tuple[int, int]]] = {
+    "cells": {"segment_length": (1, 1)},
+    "segments": {"segment_length": (2, 6)},
+}
+#: The preset used when none is named (and the options it fixes are not given).
+DEFAULT_PRESET = "cells"
 #: Largest grid side and wall-segment length of :func:`random_layout` (a C int32).
 _MAX_SIDE = 2**31 - 1
 #: Peak bytes per grid cell while :func:`random_layout` draws: the wall mask and its
@@ -219,21 +240,46 @@ class Layout:
         return f"<Layout{name} {rows}x{cols}, {self.n_types} types, {walls} wall cells>"
 
 
+def preset_options(preset: str | None) -> dict[str, tuple[int, int]]:
+    """The options of :func:`random_layout` that the preset ``preset`` fixes.
+
+    Parameters
+    ----------
+    preset : str or None
+        A key of :data:`PRESETS`; None is :data:`DEFAULT_PRESET`.
+
+    Returns
+    -------
+    dict
+        A fresh copy (the caller may change it).
+
+    Raises
+    ------
+    ValueError
+        When ``preset`` is not a known name, naming the known ones.
+    """
+    name = DEFAULT_PRESET if preset is None else preset
+    if not isinstance(name, str) or name not in PRESETS:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {preset!r}")
+    return dict(PRESETS[name])
+
+
 def random_layout(
     rng: SeedLike = None,
     *,
     shape: tuple[int, int] = (15, 15),
     wall_density: float = 0.2,
     n_types: int = 8,
-    segment_length: tuple[int, int] = (2, 6),
+    segment_length: tuple[int, int] | None = None,
     max_tries: int = 2000,
+    preset: str | None = None,
 ) -> Layout:
     """Draw a random factory layout like the paper's Figure 1.
 
-    The grid gets a wall border; interior walls are straight horizontal or vertical segments
-    of random length, each kept only if all non-wall cells stay connected (4-neighbour moves),
-    until ``wall_density`` of the interior is wall.  Then one procurement and one assembly
-    point per component type go on distinct free cells.
+    The grid gets a wall border; interior walls are single cells or straight horizontal or
+    vertical segments of random length, each kept only if all non-wall cells stay connected
+    (4-neighbour moves), until ``wall_density`` of the interior is wall.  Then one
+    procurement and one assembly point per component type go on distinct free cells.
 
     Parameters
     ----------
@@ -246,11 +292,14 @@ def random_layout(
         Fraction of interior (non-border) cells that become wall, in ``[0, 1)``.
     n_types : int, default 8
         Number of component types (paper: one procurement and one assembly point each).
-    segment_length : (int, int), default (2, 6)
+    segment_length : (int, int), optional
         Smallest and largest length of a wall segment, at most 2**31 − 1.  ``(1, 1)`` gives
-        single-cell walls.
+        single-cell walls.  Default: the preset's, ``(1, 1)`` for ``"cells"``.
     max_tries : int, default 2000
         Segments tried before giving up.
+    preset : {"cells", "segments"}, optional
+        A named wall form of :data:`PRESETS` (default :data:`DEFAULT_PRESET`, ``"cells"``);
+        an error together with ``segment_length``, which it fixes.
 
     Returns
     -------
@@ -263,6 +312,13 @@ def random_layout(
         ``wall_density`` with the free cells connected.
     """
     rng = check_seed(rng, "rng")
+    if segment_length is None:
+        segment_length = preset_options(preset)["segment_length"]
+    elif preset is not None:
+        preset_options(preset)
+        raise ValueError(
+            f"preset={preset!r} fixes segment_length; give one of preset and segment_length"
+        )
     if not isinstance(shape, Sequence) or len(shape) != 2:
         raise TypeError(f"shape must be a pair (rows, cols), got {shape!r}")
     rows, cols = (check_int(v, "shape", 3, _MAX_SIDE) for v in shape)

@@ -495,6 +495,7 @@ def sample_task(
     wall_density: float | None = None,
     n_types: int | None = None,
     segment_length: tuple[int, int] | None = None,
+    preset: str | None = None,
 ) -> FactoryDomain:
     """Draw a task: a layout (new and random unless given) and distinct components.
 
@@ -513,8 +514,12 @@ def sample_task(
         Cells observed around the robot: φ4's 3×3, or the 5×5 of ``phi5x5``
         (:class:`FactoryDomain`).
     shape, wall_density, n_types, segment_length : optional
-        Options of :func:`random_layout` (defaults there: 15×15, 0.2, 8 types, segments of
-        2–6 cells); an error when ``layout`` is given.
+        Options of :func:`random_layout` (defaults there: 15×15, 0.2, 8 types, the preset's
+        wall form); an error when ``layout`` is given.
+    preset : {"cells", "segments"}, optional
+        The named wall form of :data:`~bayes_featsel.domains.factory.PRESETS` (default
+        ``"cells"``, single-cell walls; ``"segments"``: straight segments of 2–6 cells);
+        an error when ``layout`` or ``segment_length`` is given.
 
     Returns
     -------
@@ -522,7 +527,7 @@ def sample_task(
     """
     rng = check_seed(rng, "rng")
     options = {"shape": shape, "wall_density": wall_density, "n_types": n_types,
-               "segment_length": segment_length}  # fmt: skip
+               "segment_length": segment_length, "preset": preset}  # fmt: skip
     options = {k: v for k, v in options.items() if v is not None}
     if layout is None:
         layout = random_layout(rng, **options)

@@ -10,15 +10,14 @@ never the diagonals (:data:`DIAGONALS`).  ``sample_task(rng)`` draws a random ta
 ``run_online(task_sampler=sample_task, features=list(FEATURES))`` and
 ``bayes-featsel reproduce --domain keydoor``.
 
-The gymnasium env :class:`~bayes_featsel.domains.keydoor.env.KeyDoorEnv` (registered as
-``bayes_featsel/KeyDoor-v0``) is in :mod:`bayes_featsel.domains.keydoor.env`, imported on
-first access of ``KeyDoorEnv`` or ``KEYDOOR_ENV_ID`` here, so that importing this package
-does not import gymnasium.
+The gymnasium env :class:`~bayes_featsel.domains.keydoor.env.KeyDoorEnv` is in
+:mod:`bayes_featsel.domains.keydoor.env`; importing this package (and so
+``import bayes_featsel``) registers it as ``bayes_featsel/KeyDoor-v0``.
 """
 
 from __future__ import annotations
 
-from bayes_featsel._lazy import lazy_exports
+from bayes_featsel.domains.keydoor.env import KEYDOOR_ENV_ID, KeyDoorEnv
 from bayes_featsel.domains.keydoor.tasks import (
     ACTIONS,
     DIAGONALS,
@@ -60,13 +59,3 @@ __all__ = [
     "sample_task",
     "sample_tasks",
 ]
-
-#: Names exported lazily: name → the module that defines them (imported on first access).
-_LAZY = {
-    "KEYDOOR_ENV_ID": "bayes_featsel.domains.keydoor.env",
-    "KeyDoorEnv": "bayes_featsel.domains.keydoor.env",
-}
-
-
-# ``KeyDoorEnv`` and ``KEYDOOR_ENV_ID``: import :mod:`.keydoor.env` (and gymnasium) on first access
-__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

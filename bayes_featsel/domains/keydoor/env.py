@@ -1,13 +1,10 @@
 """Gymnasium env of the key-and-door domain: ``KeyDoorEnv``, id ``bayes_featsel/KeyDoor-v0``.
 
 The task is drawn at construction (seeded); ``step`` looks its transitions up in the tables
-of :class:`~bayes_featsel.domains.keydoor.KeyDoorDomain`.  Importing this module imports
-gymnasium and registers the env (once per process); ``import bayes_featsel`` does not.
-As for the factory, ``gymnasium.make`` takes the module in the id::
-
-    import gymnasium as gym
-
-    env = gym.make("bayes_featsel.domains.keydoor.env:bayes_featsel/KeyDoor-v0", seed=0)
+of :class:`~bayes_featsel.domains.keydoor.KeyDoorDomain`.  ``import bayes_featsel`` registers
+it (once per process), so ``gymnasium.make("bayes_featsel/KeyDoor-v0", seed=0)`` works after
+it, and ``gymnasium.make("bayes_featsel:bayes_featsel/KeyDoor-v0", seed=0)`` in a fresh
+interpreter.
 
 The registration adds a time limit of 500 steps.
 """
