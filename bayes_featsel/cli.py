@@ -58,10 +58,23 @@ def _draws(text: str) -> int:
     return int(value)
 
 
+def _tasks(text: str) -> int:
+    """Successive tasks of Figs. 4-5: at least ``MIN_TASKS`` (Fig. 4 starts at the second)."""
+    from bayes_featsel.experiments.paper import MIN_TASKS
+
+    value = _number(POSITIVE)(text)
+    if value < MIN_TASKS:
+        raise argparse.ArgumentTypeError(
+            f"must be at least {MIN_TASKS}, got {value}: the first task has no prior for any "
+            "learner, so Fig. 4 compares the priors from the second task on"
+        )
+    return int(value)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``bayes-featsel``."""
     from bayes_featsel import __version__
-    from bayes_featsel.experiments.paper import SCALES
+    from bayes_featsel.experiments.paper import MIN_TASKS, SCALES
     from bayes_featsel.experiments.presets import DEFAULT_PRESET, PRESETS
     from bayes_featsel.experiments.registry import DOMAINS
     from bayes_featsel.experiments.reproduce import TARGETS
@@ -122,7 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     rep.add_argument(
         "--quick", action="store_true",
-        help="calibrate: the study's quick form (a minute or two) instead of its default size",
+        help="calibrate: the study's quick form (its smallest sizes, for a look at the report) "
+        "instead of its default size",
     )  # fmt: skip
     rep.add_argument(
         "--training-policy", choices=("optimal", "qlearning"), default="optimal",
@@ -140,8 +154,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--training-policies", type=_number(POSITIVE), help="Figs 2-3 training policies (paper 80)"
     )
     rep.add_argument(
-        "--tasks", type=_number(POSITIVE), help="Figs 4-5 successive tasks (paper 30)"
-    )
+        "--tasks", type=_tasks,
+        help=f"Figs 4-5 successive tasks, at least {MIN_TASKS} (Fig. 4 compares the priors "
+        "from the second task on; paper 30)",
+    )  # fmt: skip
     rep.add_argument(
         "--episodes", type=_number(POSITIVE), help="Fig 2 episodes per learning curve"
     )

@@ -40,6 +40,10 @@ BAD_VALUES = {
     "runs -3": (["reproduce", "fig2", "--runs", "-3"], "--runs: must be in [1, 2147483647]"),
     "runs 1.5": (["reproduce", "fig2", "--runs", "1.5"], "--runs: must be an int"),
     "tasks 0": (["reproduce", "fig4", "--tasks", "0"], "--tasks: must be in [1, "),
+    "tasks 1, fewer than Fig. 4 compares": (
+        ["reproduce", "all", "--tasks", "1"],
+        "--tasks: must be at least 2, got 1: the first task has no prior",
+    ),
     "episodes 0": (["reproduce", "fig2", "--episodes", "0"], "--episodes: must be in [1, "),
     "episodes 2**40": (["reproduce", "fig2", "--episodes", str(2**40)], "--episodes: must be"),
     "policies 0": (["reproduce", "fig3", "--training-policies", "0"], "--training-policies"),

@@ -262,7 +262,7 @@ def test_entropy_moments_match_mpmath_over_the_grid():
         worst_var = max(worst_var, _rel(float(v), ev))
         # the same row as a prior on an empty row takes the shared-ψ path of zero counts
         m0, v0 = tables.entropy_moments(np.zeros(len(row)), np.array(row))
-        assert (m0, v0) == pytest.approx((m, v), rel=1e-14, abs=0)
+        np.testing.assert_allclose([m0, v0], [m, v], rtol=1e-14, atol=0)
         m1, v1 = tables.entropy_moments(np.array(row), variance=False)
         assert m1 == m and v1 == 0.0
     # reached: 6e-15 and 4e-11 (the old E[H²] − E[H]² gave 0 for K = 50, α = 1e8)

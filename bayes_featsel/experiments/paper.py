@@ -39,6 +39,7 @@ from bayes_featsel.selection import apply_rule, feature_importance, select_featu
 
 __all__ = [
     "LEARNERS",
+    "MIN_TASKS",
     "PRIORS",
     "REFERENCE_SETS",
     "SCALES",
@@ -59,6 +60,10 @@ PRIORS: tuple[str, ...] = ("uniform", "phi1", "phi2", "phi3", "phi4", "phi4_pool
 #: selections' on the factory's φ4 (the paper's φ2 = N/S/E/W, φ3, and φ4 = all ten; other
 #: domains: their registry entry's ``reference_sets``).
 REFERENCE_SETS: tuple[str, ...] = ("phi2", "phi3", "phi4")
+
+#: The fewest successive tasks of Figs. 4–5: the first task has no prior for any learner,
+#: so Fig. 4 compares the priors from the second task on.
+MIN_TASKS = 2
 
 #: Sizes of each scale; the paper's are 10 runs, 80 training policies, 30 tasks.
 SCALES: dict[str, dict[str, int]] = {
@@ -581,7 +586,8 @@ def online(
     """
     check_choice(policy, "policy", POLICIES)
     runs = check_int(runs, "runs", 1)
-    tasks = check_int(tasks, "tasks", 1)
+    tasks = check_int(tasks, f"tasks (Fig. 4 compares the priors from task {MIN_TASKS} on)",
+                      MIN_TASKS)  # fmt: skip
     episodes = check_int(episodes, "episodes", 1)
     heldout = check_int(heldout, "heldout", 0)
     spec = get_domain(domain, feature_set)
