@@ -8,7 +8,11 @@ Figures 2 and 4 summarise the runs at each episode or task by a line and a band,
 ``band=`` from :data:`BANDS` (:func:`band_description` says what each one is).  Every band is
 clipped to the range of the runs at each x, so it never reaches values no run took: on these
 heavy-tailed returns the paper's mean ± 1 sd would otherwise reach far above the best run.
-Features are coloured by :func:`feature_palette`, one fixed colour per factory feature.
+Their return axis is chosen from the values drawn (linear when they all lie within ±100, else
+symmetric-logarithmic), and its label names the scale as drawn.  Priors, feature sets and
+learners are coloured by :data:`PRIOR_COLORS` (:func:`prior_palette`), one fixed
+colour-blind-safe colour each in every figure; features by :func:`feature_palette`, one fixed
+colour per factory feature.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
 
 __all__ = [
     "BANDS",
+    "OKABE_ITO",
+    "PRIOR_COLORS",
     "band_description",
     "band_interval",
     "feature_palette",
@@ -33,6 +39,7 @@ __all__ = [
     "plot_fig5",
     "plot_history",
     "plot_importance",
+    "prior_palette",
 ]
 
 LABELS = {
@@ -69,6 +76,37 @@ _AXIS_LABELS = {
 #: Width of the linear part of the symlog return axis of Figs. 2 and 4.
 _LINTHRESH = 100
 
+#: Okabe & Ito's eight colours ("Color Universal Design", 2008), chosen to stay apart under
+#: the common colour-vision deficiencies (protan-, deuteran- and tritanopia).
+OKABE_ITO: dict[str, str] = {
+    "black": "#000000", "orange": "#E69F00", "sky blue": "#56B4E9", "bluish green": "#009E73",
+    "yellow": "#F0E442", "blue": "#0072B2", "vermillion": "#D55E00",
+    "reddish purple": "#CC79A7",
+}  # fmt: skip
+
+#: The one colour of each prior (Fig. 2), feature set (Fig. 3) and learner (Fig. 4), from
+#: :data:`OKABE_ITO`.  A learner has the colour of its prior: ``uniform`` (plain ε-greedy) that
+#: of the uniform prior, ``full`` (the prior over all ten features) that of φ4.  The pooled
+#: priors of φ4 and of phi5x5 share one colour: each is the pooled prior of its φ_full, and a
+#: figure holds only one of them.  Other names get :func:`prior_palette`'s free colours.
+PRIOR_COLORS: dict[str, str] = {
+    "uniform": OKABE_ITO["black"],
+    "phi1": OKABE_ITO["sky blue"],
+    "phi2": OKABE_ITO["blue"],
+    "phi3": OKABE_ITO["bluish green"],
+    "phi4": OKABE_ITO["reddish purple"],
+    "phi4_pooled": OKABE_ITO["vermillion"],
+    "phi5x5_pooled": OKABE_ITO["vermillion"],
+    "phi5x5": OKABE_ITO["yellow"],
+    "full": OKABE_ITO["reddish purple"],
+    "adaptive": OKABE_ITO["orange"],
+}
+
+#: The order in which names outside :data:`PRIOR_COLORS` take the colours no name holds
+#: (black stays the uniform prior's).
+_FREE_ORDER = ("sky blue", "blue", "bluish green", "reddish purple", "vermillion", "orange",
+               "yellow")  # fmt: skip
+
 
 def _axes(ax: Any, figsize: tuple[float, float] = (6.4, 4.2)):
     import matplotlib.pyplot as plt
@@ -82,6 +120,54 @@ def _palette(n: int):
     import seaborn as sns
 
     return sns.color_palette("colorblind", n)
+
+
+def _golden_hue(k: int) -> tuple[float, float, float]:
+    """The ``k``-th of a fixed sequence of hues: golden-ratio steps round the hue circle."""
+    return colorsys.hls_to_rgb((0.11 + 0.618034 * k) % 1.0, 0.45, 0.7)
+
+
+def prior_palette(names: Iterable[str]) -> dict[str, tuple[float, float, float]]:
+    """The colour of each prior, feature set or learner in ``names``, the same in every figure.
+
+    A name of :data:`PRIOR_COLORS` gets its colour there, unless an earlier name in ``names``
+    already holds that colour; the other names get, in the order given, the Okabe–Ito colours
+    that no name in ``names`` holds (sky blue, blue, bluish green, reddish purple, vermillion,
+    orange, yellow; black is the uniform prior's), then further hues from a fixed sequence.
+    So every colour of one call is distinct, and a name keeps its colour across figures.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Prior names (Fig. 2's ``prior``), feature-set names (Fig. 3's ``feature_set``) or
+        learner names (Fig. 4's ``learner``).
+
+    Returns
+    -------
+    dict
+        Name → RGB tuple, in the order of ``names`` (duplicates dropped).
+    """
+    from matplotlib.colors import to_rgb
+
+    order = list(dict.fromkeys(str(n) for n in names))
+    palette: dict[str, tuple[float, float, float]] = {}
+    held: set[str] = set()
+    for name in order:
+        color = PRIOR_COLORS.get(name)
+        if color is not None and color not in held:
+            palette[name] = to_rgb(color)
+            held.add(color)
+    free = [OKABE_ITO[c] for c in _FREE_ORDER if OKABE_ITO[c] not in held]
+    extra = 0
+    for name in order:
+        if name in palette:
+            continue
+        if free:
+            palette[name] = to_rgb(free.pop(0))
+        else:
+            palette[name] = _golden_hue(extra)
+            extra += 1
+    return {name: palette[name] for name in order}
 
 
 def band_description(band: str) -> str:
@@ -189,23 +275,51 @@ def _format_return(value: float, _pos: Any = None) -> str:
     return text if value >= 0 else f"\u2212{text}"
 
 
-def _return_axis(ax: Any, band: str, n_runs: int) -> None:
-    """Symlog return axis: labelled ticks at 1, 2, 5 × 10^k, minor ticks between."""
+def _return_axis(ax: Any, band: str, n_runs: int, values: np.ndarray) -> None:
+    """Return axis fitted to ``values`` (every centre and band edge drawn), labelled as drawn.
+
+    Values all within ±100 (``_LINTHRESH``): a linear axis.  Otherwise a symlog axis (linear
+    within ±100, logarithmic beyond) with labelled ticks at 1, 2, 5 × 10^k and minor ticks
+    between, its limits the values' range padded by 5 % in the axis' own coordinates; the
+    label says which part is drawn: both (the linear part is in view), or only the
+    logarithmic part, where the axis is a plain log scale of the returns' magnitude.
+    """
     from matplotlib.ticker import FuncFormatter, NullFormatter, SymmetricalLogLocator
 
-    ax.set_yscale("symlog", linthresh=_LINTHRESH)
-    ax.yaxis.set_major_locator(
-        SymmetricalLogLocator(linthresh=_LINTHRESH, base=10, subs=(1.0, 2.0, 5.0))
-    )
-    ax.yaxis.set_minor_locator(
-        SymmetricalLogLocator(linthresh=_LINTHRESH, base=10, subs=(3.0, 4.0, 6.0, 7.0, 8.0, 9.0))
-    )
-    ax.yaxis.set_major_formatter(FuncFormatter(_format_return))
-    ax.yaxis.set_minor_formatter(NullFormatter())
-    ax.set_ylabel(f"return (undiscounted; symlog, linear within ±{_LINTHRESH})\n"
-                  f"{_band_label(band, n_runs)}")  # fmt: skip
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)
+    if max(abs(lo), abs(hi)) <= _LINTHRESH:
+        ax.set_yscale("linear")
+        scale = "linear scale"
+    else:
+        ax.set_yscale("symlog", linthresh=_LINTHRESH)
+        ax.yaxis.set_major_locator(
+            SymmetricalLogLocator(linthresh=_LINTHRESH, base=10, subs=(1.0, 2.0, 5.0))
+        )
+        ax.yaxis.set_minor_locator(SymmetricalLogLocator(
+            linthresh=_LINTHRESH, base=10, subs=(3.0, 4.0, 6.0, 7.0, 8.0, 9.0)))  # fmt: skip
+        ax.yaxis.set_major_formatter(FuncFormatter(_format_return))
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        forward = ax.yaxis.get_transform()
+        a, b = forward.transform(np.array([lo, hi]))
+        pad = 0.05 * (b - a) if b > a else 0.5
+        bottom, top = forward.inverted().transform(np.array([a - pad, b + pad]))
+        ax.set_ylim(bottom, top)
+        if top <= -_LINTHRESH:
+            scale = "all negative: log scale of the magnitude"
+        elif bottom >= _LINTHRESH:
+            scale = "log scale"
+        else:
+            scale = f"linear within ±{_LINTHRESH}, log scale beyond"
+    ax.set_ylabel(f"return (undiscounted)\n{scale}\n{_band_label(band, n_runs)}")
     ax.grid(True, which="major", axis="y", color="0.9", linewidth=0.8)
     ax.set_axisbelow(True)
+
+
+def _drawn(stats: xr.Dataset) -> np.ndarray:
+    """Every value a line or band of ``stats`` draws (centre, lower and upper edges)."""
+    return np.concatenate([stats[v].values.ravel() for v in ("center", "lower", "upper")])
 
 
 def plot_fig2(
@@ -249,14 +363,14 @@ def plot_fig2(
         returns = returns.rolling(episode=smooth, min_periods=1).mean()
     stats = band_interval(returns, band, dim="run", seed=seed, n_boot=n_boot)
     episodes = ds["episode"].values
-    for color, prior in zip(_palette(ds.sizes["prior"]), ds["prior"].values, strict=True):
+    for prior, color in prior_palette(ds["prior"].values.tolist()).items():
         s = stats.sel(prior=prior)
         ax.plot(episodes, s["center"].values, color=color, label=LABELS.get(prior, prior),
                 gid=f"center:{prior}")  # fmt: skip
         ax.fill_between(episodes, s["lower"].values, s["upper"].values, color=color,
                         alpha=0.2, linewidth=0, gid=f"band:{prior}")  # fmt: skip
     ax.set_xlabel("episode" if smooth == 1 else f"episode (moving average over {smooth})")
-    _return_axis(ax, band, ds.sizes["run"])
+    _return_axis(ax, band, ds.sizes["run"], _drawn(stats))
     ax.set_title(f"Action priors from {ds.attrs.get('training_policies', '?')} training policies")
     ax.legend(title="prior", loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)
     return ax
@@ -274,20 +388,25 @@ def plot_importance(ds: xr.Dataset, ax: Any = None, *, variable: str = "plugin")
     variable : {"plugin", "posterior"}
         The paper's plug-in Δ_f, or the mean of the coherent posterior of Δ_f (model (b))
         with ±1 sd error bars: an uncertainty band (every draw is ≥ 0), not a test.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        Each feature set's bars in its colour of :func:`prior_palette`.
     """
     ax = _axes(ax, (8.0, 4.2))
     sets = ds["feature_set"].values.tolist()
     features = ds["feature"].values.tolist()
     width = 0.8 / len(sets)
     x = np.arange(len(features))
-    for k, (color, fs) in enumerate(zip(_palette(len(sets)), sets, strict=True)):
+    for k, (fs, color) in enumerate(prior_palette(sets).items()):
         vals = ds[variable].sel(feature_set=fs).values
         err = ds["posterior_sd"].sel(feature_set=fs).values if variable == "posterior" else None
         ax.bar(x + (k - (len(sets) - 1) / 2) * width, np.nan_to_num(vals), width, yerr=err,
                color=color, label=LABELS.get(fs, fs), capsize=2)  # fmt: skip
     ax.axhline(0, color="0.3", linewidth=0.8)
     ax.set_xticks(x, features, rotation=45, ha="right")
-    ax.set_ylabel("Δ_f (bits)")
+    ax.set_ylabel("Δ_f (bits)" if variable == "plugin" else "posterior mean of Δ_f ± 1 sd (bits)")
     title = "plug-in Δ_f (Eq. 5)" if variable == "plugin" else "posterior Δ_f ± 1 sd (model (b))"
     ax.set_title(f"Feature importance: {title}")
     ax.legend(title="feature set")
@@ -339,8 +458,7 @@ def plot_fig4(
     ax = _axes(ax, (8.0, 4.2))
     stats = band_interval(ds["returns"], band, dim="run", seed=seed, n_boot=n_boot)
     tasks = ds["task"].values
-    colors = _palette(ds.sizes["learner"])
-    for color, learner in zip(colors, ds["learner"].values, strict=True):
+    for learner, color in prior_palette(ds["learner"].values.tolist()).items():
         for phase, style in zip(ds["phase"].values, ("-", "--"), strict=False):
             s = stats.sel(learner=learner, phase=phase)
             ax.plot(tasks, s["center"].values, style, color=color,
@@ -350,7 +468,7 @@ def plot_fig4(
                             alpha=0.15, linewidth=0, gid=f"band:{learner}:{phase}")  # fmt: skip
     ax.set_xlabel("task")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    _return_axis(ax, band, ds.sizes["run"])
+    _return_axis(ax, band, ds.sizes["run"], _drawn(stats))
     ax.set_title("Online feature selection: first and last episode of each task")
     ax.legend(title="learner, episode of the task", fontsize="small",
               loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)  # fmt: skip
@@ -388,10 +506,9 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
         raise ValueError(f"rule: {rule!r} is not one of the rules drawn here, {rules}")
     ax = _axes(ax, (7.5, 3.8))
     share = selected.astype(float).mean("run").transpose("feature", "task")
-    sns.heatmap(
-        share.to_pandas(), ax=ax, vmin=0, vmax=1, cmap="gray", cbar_kws={"label": "share of runs"}
-    )
-    ax.set_xlabel("task")
+    sns.heatmap(share.to_pandas(), ax=ax, vmin=0, vmax=1, cmap="gray",
+                cbar_kws={"label": "share of runs selecting the feature"})  # fmt: skip
+    ax.set_xlabel("task (the selection after it)")
     ax.set_ylabel("feature")
     title = "Features selected during online feature selection"
     ax.set_title(title if rule is None else f"{title}, rule={rule!r}")
@@ -438,7 +555,7 @@ def feature_palette(features: Iterable[str] | None = None) -> dict[str, tuple]:
         elif free:
             palette[name] = tuple(free.pop(0))
         else:  # golden-ratio steps round the hue circle: distinct and prefix-stable
-            palette[name] = colorsys.hls_to_rgb((0.11 + 0.618034 * extra) % 1.0, 0.45, 0.7)
+            palette[name] = _golden_hue(extra)
             extra += 1
     return palette
 

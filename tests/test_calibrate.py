@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 import xarray as xr
@@ -85,6 +86,34 @@ def test_render_and_plot(quick):
     matplotlib.use("Agg")
     ax = cal.plot_calibration(ds)
     assert len(ax.get_yticklabels()) == 12
+    plt.close("all")
+
+
+def test_calibration_report_gives_every_claim_in_full(quick):
+    _, ds = quick
+    claims = [str(c) for c in ds["claim"].values]
+    assert max(map(len, claims)) > 60  # long enough that a cut would show
+    text = cal.render_calibration(ds)
+    ids = {f"C{i + 1}": c for i, c in enumerate(claims)}
+    # the legend keys every id to its claim's full text
+    for ident, claim in ids.items():
+        assert f"- {ident}: {claim}\n" in text
+    # every table row naming a claim names it in full, after its id
+    named = [line.split(" | ")[0].removeprefix("| ") for line in text.splitlines()
+             if line.startswith("| C")]  # fmt: skip
+    assert len(named) >= 2 * len(claims)  # the confirmation and the effects tables
+    for cell in named:
+        ident, claim = cell.split(": ", 1)
+        assert ids[ident] == claim, cell
+    # the heatmap's rows: id and full text, wrapped only where a space was (a line break
+    # read back as a space gives the full text; a cut inside a word would not)
+    ax = cal.plot_calibration(ds)
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    assert any("\n" in label for label in labels)
+    assert [label.replace("\n", " ") for label in labels] == [
+        f"{i}: {c}" for i, c in ids.items()
+    ]
+    plt.close("all")
 
 
 def test_presets(tmp_path):
@@ -154,15 +183,39 @@ def test_summary_names_the_preset_and_the_other_presets_claims(tmp_path, monkeyp
     path.write_text(json.dumps(record))
     monkeypatch.setattr(presets, "RECORD", path)
     ds = xr.Dataset(attrs={"reproduce": {"preset": "cells", "scale": "paper"}})
-    lines = summary.preset_lines({"fig2": ds, "fig3": ds})
-    text = "\n".join(lines)
-    assert "Preset: `cells`" in text and f"`{presets.DEFAULT_PRESET}`" in text
+    head = "\n".join(summary.preset_lines({"fig2": ds, "fig3": ds}))
+    assert "Preset: `cells`" in head and f"`{presets.DEFAULT_PRESET}`" in head
+    assert "segments" not in head  # the other preset's claims come later
+    text = "\n".join(summary.other_preset_lines({"fig2": ds, "fig3": ds}))
     assert "Under the other preset, `segments`" in text and "found 1 of these 2 claims" in text
     assert "- Fig. 3: another: no (margin -0.500)" in text
     # only the claims of the figures in the summary
-    only3 = "\n".join(summary.preset_lines({"fig3": ds}))
+    only3 = "\n".join(summary.other_preset_lines({"fig3": ds}))
     assert "found 0 of these 1 claims" in only3 and "Fig. 2: a claim" not in only3
-    assert "`cells`, the study" not in text  # the preset that ran is not "the other"
+    assert "`cells`" not in text  # the preset that ran is not "the other"
     monkeypatch.setattr(presets, "RECORD", tmp_path / "absent.json")
-    assert "Under the other preset" not in "\n".join(summary.preset_lines({"fig3": ds}))
+    assert summary.other_preset_lines({"fig3": ds}) == []
     assert summary.preset_lines({"fig3": xr.Dataset()}) == []  # an older file: none recorded
+    assert summary.other_preset_lines({"fig3": xr.Dataset()}) == []
+
+
+def test_summary_leads_with_this_runs_claims(tmp_path, monkeypatch):
+    import json
+
+    from bayes_featsel.experiments import summary
+
+    name = "Fig. 3: the diagonal cells are relatively unimportant (each below every N/S/E/W)"
+    record = {"seed": 2026, "sizes": "paper sizes",
+              "presets": {"segments": {name: [False, -0.25]}}}  # fmt: skip
+    path = tmp_path / "record.json"
+    path.write_text(json.dumps(record))
+    monkeypatch.setattr(presets, "RECORD", path)
+    reproduce("fig3", training_policies=3, out=tmp_path, preset="cells", progress=False)
+    text = (tmp_path / "summary.md").read_text()
+    ours = text.index("| claim of the paper | measured | margin | holds |")
+    other = text.index("Under the other preset, `segments`")
+    assert ours < other
+    # the first line naming this claim is this run's row, not the record's
+    first = next(line for line in text.splitlines() if name in line)
+    assert first.startswith(f"| {name} | φ4 plug-in Δ_f") and "-0.250" not in first
+    assert summary.format_margin(-0.25) in text[other:]

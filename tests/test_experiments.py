@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import matplotlib.axes
 import matplotlib.pyplot as plt
@@ -149,8 +150,9 @@ def test_seeds_and_executor_arguments():
     assert Executor("processes", workers=np.int64(2)).workers == 2
     with pytest.raises(ValueError, match="runs must be >= 1"):
         paper.fig2(**{**FIG2, "runs": 0})
-    with pytest.raises(ValueError, match="tasks must be >= 1"):
-        paper.online(**{**ONLINE, "tasks": 0})
+    for tasks in (0, 1):  # Fig. 4 compares the priors from the second task on
+        with pytest.raises(ValueError, match=r"tasks \(Fig. 4 compares .*\) must be >= 2"):
+            paper.online(**{**ONLINE, "tasks": tasks})
     with pytest.raises(ValueError, match="seeds must be >= 1"):
         sensitivity(seeds=0)
 
@@ -393,7 +395,9 @@ def test_claim_margins_are_the_stated_differences():
     assert rows[1].margin == pytest.approx((0.1 - 0.01) / omega)
     # PosMM and Items left out: (ω − max of the two) / ω
     assert rows[2].margin == pytest.approx((omega - 0.02) / omega)
-    assert rows[3].margin == 0.0 and rows[3].holds
+    # consistency: the closest clearly ordered pair within φ3 (PosMM 0.02 over Items 0.005;
+    # φ2's N/S/E/W tie in φ4, so none of its pairs is judged), over ω
+    assert rows[3].holds and rows[3].margin == pytest.approx((0.02 - 0.005) / omega)
     returns = {"uniform": -100.0, "phi1": -110.0, "phi2": -20.0, "phi3": -30.0, "phi4": -50.0,
                "phi4_pooled": -10.0}  # the pooled prior is ours: not among the paper's priors
     ds = xr.Dataset({"returns": (("prior", "run", "episode"),
@@ -431,7 +435,8 @@ def test_fig2_claim_gives_the_collisions_where_a_prior_loses_to_uniform(phi1_hit
     # (written before they were recorded) gives the returns only
     old = summary.claims({"fig2": ds.drop_vars("collisions")})[2]
     assert (row.holds, row.margin) == (old.holds, old.margin) == (False, pytest.approx(-0.1))
-    assert old.measured.startswith("first 10 episodes: ") and "collisions" not in old.measured
+    assert old.measured.startswith("mean return over the first 10 episodes: ")
+    assert "collisions" not in old.measured
     assert row.measured.startswith(old.measured)
     text = summary.render_summary({"fig2": ds})
     assert reason in text
@@ -525,3 +530,71 @@ def test_fig4_claims_margins_and_the_reason_they_fail():
                                           "{'epsilon_decay': 0.95}")})  # fmt: skip
     assert not apart[2].holds
     assert f"ε = {0.9 * 0.95**29:.2f}" in apart[2].measured and "episode 30" in apart[2].measured
+
+
+def test_consistency_margin_is_signed_by_the_closest_pair():
+    paper_like = {f: 0.01 for f in bfs.FEATURES} | {f: 0.1 for f in bfs.FEATURE_SETS["phi2"]}
+    paper_like |= {"PosMM": 0.02, "Items": 0.005}
+    ds = _fig3(paper_like)
+    omega = float(ds["plugin"].sel(feature_set="phi4").mean())
+    # within φ3, Items rises above PosMM (0.03 vs 0.02): one of the 9 judged pairs reverses
+    flipped = ds.copy(deep=True)
+    flipped["plugin"].loc[{"feature_set": "phi3", "feature": "Items"}] = 0.03
+    row = summary.claims({"fig3": flipped})[3]
+    assert not row.holds and "8 of 9 clearly ordered pairs" in row.measured
+    assert row.margin == pytest.approx((0.02 - 0.03) / omega)
+    # the verdict is the count's: every pair in order, however close, holds
+    close = ds.copy(deep=True)
+    close["plugin"].loc[{"feature_set": "phi3", "feature": "Items"}] = 0.0199
+    row = summary.claims({"fig3": close})[3]
+    assert row.holds and "9 of 9" in row.measured
+    assert row.margin == pytest.approx(0.0001 / omega) and row.margin > 0
+
+
+def _margin_cell(text: str, claim: str) -> str:
+    row = next(line for line in text.splitlines() if line.startswith(f"| {claim}"))
+    return row.split(" | ")[-2]
+
+
+def test_margins_print_with_meaningful_digits():
+    paper_like = {f: 0.01 for f in bfs.FEATURES} | {f: 0.1 for f in bfs.FEATURE_SETS["phi2"]}
+    paper_like |= {"PosMM": 0.02, "Items": 0.005}
+    text = summary.render_summary({"fig3": _fig3(paper_like)})
+    claim = "Fig. 3: relative importance is consistent across φ2, φ3, φ4"
+    cell = _margin_cell(text, claim)
+    assert "9 of 9" in text and cell != "+0.000"
+    margin = summary.claims({"fig3": _fig3(paper_like)})[3].margin
+    assert margin > 0 and float(cell) == pytest.approx(margin, abs=5e-4)
+    # tiny margins keep two significant digits; distinct margins print distinctly
+    for m in (4.2e-4, -3e-5, 0.0123, -0.5):
+        assert float(summary.format_margin(m)) == pytest.approx(m, rel=0.05)
+        assert summary.format_margin(m)[0] == ("+" if m > 0 else "-")
+    assert "boundary" in summary.format_margin(0.0)
+
+
+def test_fig4_claims_explain_the_spread_and_the_start_gap():
+    start = {"uniform": -1000.0, "full": -400.0, "adaptive": -300.0}
+    end = {"uniform": -50.0, "full": -45.0, "adaptive": -40.0}
+    same = summary.claims({"fig4": _fig4(start, end, "{}")})[2].measured
+    # the spread is the highest minus the lowest last-episode return (10 here); the start
+    # gap is |full − uniform| at the first episode (600 here)
+    assert "spread (highest minus lowest) is 10.0" in same
+    assert "start gap of 600.0 (|full − uniform| in mean first-episode return" in same
+    assert "spread below 10 % of the start gap" in same
+    both = summary.claims({"fig4": _fig4(start, end, "{}")})[1].measured
+    assert all(f"{m} {v:,.1f}" in both for m, v in start.items())
+
+
+def test_summary_explains_every_figure_in_one_sentence(online_serial):
+    fig3 = paper.fig3(training_policies=2, seed=1, task_options=SMALL)
+    results = {"fig3": fig3, "fig4": paper.fig4_dataset(online_serial),
+               "fig5": paper.fig5_dataset(online_serial)}  # fmt: skip
+    text = summary.render_summary(results)
+    figures = text.split("\n## Figures\n")[1].split("\n## ")[0]
+    for key in results:
+        line = next(ln for ln in figures.splitlines() if ln.startswith(f"- [{key}.png]"))
+        sentence = line.split(": ", 1)[1]
+        assert sentence.endswith(".") and not re.search(r"\. [A-Z]", sentence), sentence
+    assert "[fig2.png]" not in figures  # only the figures in the summary
+    fig5_line = next(ln for ln in figures.splitlines() if ln.startswith("- [fig5.png]"))
+    assert "rule='bayes' on the right" in fig5_line

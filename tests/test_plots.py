@@ -348,3 +348,179 @@ def test_plot_history_legend_is_beside_the_axes(history):
     assert box.x0 >= 1, box
     ticks = ax.get_xticks()
     np.testing.assert_array_equal(ticks, np.round(ticks))
+
+
+# --- one colour-blind-safe colour per prior and learner ---------------------------------
+
+# Machado, Oliveira & Fernandes (2009), severity 1: linear-RGB matrices simulating each
+# dichromacy (the matrices of colorspacious and DaltonLens).
+_CVD = {
+    "normal": np.eye(3),
+    "protanopia": np.array([[0.152286, 1.052583, -0.204868], [0.114503, 0.786281, 0.099216],
+                            [-0.003882, -0.048116, 1.051998]]),
+    "deuteranopia": np.array([[0.367322, 0.860646, -0.227968], [0.280085, 0.672501, 0.047413],
+                              [-0.011820, 0.042940, 0.968881]]),
+    "tritanopia": np.array([[1.255528, -0.076749, -0.178779], [-0.078411, 0.930809, 0.147602],
+                            [0.004733, 0.691367, 0.303900]]),
+}  # fmt: skip
+#: Least CIE76 colour difference between two colours of one figure, under every simulation:
+#: seaborn's "colorblind" colours as Fig. 2 used them (φ1/φ3 at 12.6 under deuteranopia) fail.
+MIN_DELTA_E = 15.0
+
+
+def _lab(rgb, cvd: str = "normal") -> np.ndarray:
+    """CIELAB (D65) of an sRGB colour as seen under ``cvd``."""
+    c = np.asarray(to_rgb(rgb), dtype=float)
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    lin = np.clip(_CVD[cvd] @ lin, 0, 1)
+    xyz = np.array([[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750],
+                    [0.0193339, 0.1191920, 0.9503041]]) @ lin  # fmt: skip
+    t = xyz / np.array([0.95047, 1.0, 1.08883])
+    f = np.where(t > (6 / 29) ** 3, np.cbrt(t), t / (3 * (6 / 29) ** 2) + 4 / 29)
+    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+
+def _least_delta_e(colours) -> tuple[float, str]:
+    colours = list(colours)
+    worst = (np.inf, "")
+    for cvd in _CVD:
+        labs = [_lab(c, cvd) for c in colours]
+        for i in range(len(labs)):
+            for j in range(i + 1, len(labs)):
+                worst = min(worst, (float(np.linalg.norm(labs[i] - labs[j])), cvd))
+    return worst
+
+
+def test_least_delta_e_is_a_colour_distance():
+    # the check itself: black and white are far apart, a colour is at 0 from itself
+    assert _least_delta_e(["#000000", "#ffffff"])[0] == pytest.approx(100.0, abs=0.01)
+    assert _least_delta_e(["#D55E00", "#D55E00"])[0] == 0.0
+    # red and green, far apart to normal vision, come together under deuteranopia
+    d, cvd = _least_delta_e(["#cc3333", "#559900"])
+    assert cvd in ("protanopia", "deuteranopia") and d < MIN_DELTA_E
+    assert np.linalg.norm(_lab("#cc3333") - _lab("#559900")) > 3 * MIN_DELTA_E
+
+
+# every set of names that shares one figure: Fig. 2 on φ4 and on phi5x5, Fig. 3 with
+# phi5x5, Fig. 4's learners, the keydoor domain's priors
+FIGURE_NAMES = [
+    ["uniform", "phi1", "phi2", "phi3", "phi4", "phi4_pooled"],
+    ["uniform", "phi1", "phi2", "phi3", "phi4", "phi5x5_pooled"],
+    ["phi1", "phi2", "phi3", "phi4", "phi5x5"],
+    ["uniform", "full", "adaptive"],
+    ["uniform", "here", "cross", "local", "all"],
+]
+
+
+@pytest.mark.parametrize("names", FIGURE_NAMES)
+def test_prior_colours_of_a_figure_stay_apart_under_colour_vision_deficiencies(names):
+    palette = plots.prior_palette(names)
+    assert list(palette) == names
+    distance, cvd = _least_delta_e(palette.values())
+    assert distance >= MIN_DELTA_E, f"two colours of {names} at ΔE {distance:.1f} ({cvd})"
+
+
+def test_every_colour_of_the_palette_stays_apart_from_every_other():
+    distinct = set(plots.PRIOR_COLORS.values())
+    assert distinct <= set(plots.OKABE_ITO.values())
+    assert len(distinct) == 8  # the full, colour-blind-safe set of Okabe and Ito
+    distance, cvd = _least_delta_e(distinct)
+    assert distance >= MIN_DELTA_E, (distance, cvd)
+
+
+def test_a_learner_has_its_priors_colour_and_other_names_free_ones():
+    c = plots.prior_palette(["uniform", "phi4", "full", "adaptive"])
+    assert c["full"] != c["phi4"]  # never the same colour within one figure ...
+    alone = plots.prior_palette(["uniform", "full", "adaptive"])
+    prior = plots.prior_palette(["uniform", "phi4"])
+    assert alone["full"] == prior["phi4"] and alone["uniform"] == prior["uniform"]  # ... else so
+    keydoor = plots.prior_palette(["uniform", "here", "cross", "local", "all"])
+    sets = plots.prior_palette(["here", "cross", "local", "all"])
+    assert all(keydoor[k] == sets[k] for k in sets)  # a set keeps its colour without uniform
+    assert to_rgb("#000000") not in sets.values()  # black is the uniform prior's alone
+    many = plots.prior_palette([f"set{i}" for i in range(12)])
+    assert len(set(many.values())) == 12
+
+
+def _bar_colours(ax) -> dict[str, tuple]:
+    handles, labels = ax.get_legend_handles_labels()
+    return {label: to_rgb(h.patches[0].get_facecolor())
+            for h, label in zip(handles, labels, strict=True)}  # fmt: skip
+
+
+def test_every_figure_draws_a_prior_in_its_palette_colour(fig2_ds, fig4_ds):
+    palette = plots.prior_palette(PRIORS)
+    lines = _line_colours(plots.plot_fig2(fig2_ds), "center:")
+    assert lines == {p: pytest.approx(palette[p]) for p in PRIORS}
+    fig3 = xr.Dataset(
+        {"plugin": (("feature_set", "feature"), np.full((4, 10), 0.05))},
+        coords={"feature_set": PRIORS[1:], "feature": list(FEATURES)},
+    )
+    bars = _bar_colours(plots.plot_fig3(fig3))
+    assert bars == {plots.LABELS[p]: pytest.approx(palette[p]) for p in PRIORS[1:]}
+    learners = _line_colours(plots.plot_fig4(fig4_ds), "center:")
+    assert learners["uniform:start"] == learners["uniform:end"] == pytest.approx(
+        palette["uniform"]
+    )
+    assert learners["full:start"] == pytest.approx(palette["phi4"])  # the prior over all ten
+    assert len({learners[f"{m}:start"] for m in LEARNERS}) == 3
+
+
+# --- the return axis is labelled with the scale it draws ----------------------------------
+
+
+def _returns_ds(values: np.ndarray) -> xr.Dataset:
+    """Fig. 4's layout with the given (run, task) values for every learner and phase."""
+    data = np.broadcast_to(values[None, :, :, None], (3, *values.shape, 2))
+    return xr.Dataset(
+        {"returns": (("learner", "run", "task", "phase"), data)},
+        coords={"learner": LEARNERS, "task": np.arange(1, values.shape[1] + 1),
+                "phase": PHASES},
+    )  # fmt: skip
+
+
+def _data_y(ax, y: float) -> float:
+    """Screen height of the data value ``y``."""
+    return float(ax.transData.transform((0.0, y))[1])
+
+
+@pytest.mark.parametrize("figure_name", ["fig2", "fig4"])
+def test_all_negative_returns_are_drawn_and_labelled_as_a_log_scale(figure_name):
+    rng = np.random.default_rng(4)
+    values = -np.exp(rng.uniform(np.log(2500.0), np.log(150000.0), (5, 6)))  # all < -2000
+    ds = _returns_ds(values)
+    if figure_name == "fig2":
+        ds = xr.Dataset({"returns": (("prior", "run", "episode"),
+                                     np.broadcast_to(values, (5, *values.shape)))},
+                        coords={"prior": PRIORS, "episode": np.arange(1, 7)})  # fmt: skip
+    ax = _plot(figure_name, ds)
+    ax.figure.canvas.draw()
+    bottom, top = ax.get_ylim()
+    # what is drawn: every line in view, no linear part, equal ratios as equal steps (log)
+    drawn = np.concatenate([line.get_ydata() for line in ax.get_lines()])
+    assert bottom < drawn.min() and drawn.max() < top <= -100
+    step = _data_y(ax, -2000.0) - _data_y(ax, -20000.0)
+    assert _data_y(ax, -20000.0) - _data_y(ax, -200000.0) == pytest.approx(step)
+    label = ax.get_ylabel()
+    assert "log scale" in label and "negative" in label
+    assert "linear" not in label and "±100" not in label
+
+
+def test_returns_crossing_zero_are_labelled_with_the_linear_part_in_view():
+    runs = np.array([-30000.0, -3000.0, -300.0, 200.0, 400.0])  # each task's runs
+    ax = plots.plot_fig4(_returns_ds(np.repeat(runs[:, None], 4, axis=1)), band="quantile")
+    bottom, top = ax.get_ylim()
+    assert bottom < -100 < top  # the linear part (±100) is at least partly in view
+    assert ax.get_yscale() == "symlog" and "linear within ±100, log scale beyond" in (
+        ax.get_ylabel()
+    )
+    # linear within ±100: equal differences are equal steps
+    up, down = _data_y(ax, 50.0) - _data_y(ax, 0.0), _data_y(ax, 0.0) - _data_y(ax, -50.0)
+    assert up == pytest.approx(down)
+
+
+def test_small_returns_get_a_linear_axis_labelled_so():
+    values = np.linspace(-80.0, 60.0, 30).reshape(5, 6)
+    ax = plots.plot_fig4(_returns_ds(values))
+    assert ax.get_yscale() == "linear"
+    assert "linear scale" in ax.get_ylabel() and "log" not in ax.get_ylabel()

@@ -40,7 +40,7 @@ from bayes_featsel._checks import check_int
 from bayes_featsel.experiments import paper
 from bayes_featsel.experiments.presets import PRESETS
 from bayes_featsel.experiments.runner import Executor
-from bayes_featsel.experiments.summary import claims
+from bayes_featsel.experiments.summary import claims, format_margin
 
 __all__ = [
     "CHOICES",
@@ -315,28 +315,46 @@ def sensitivity_table(ds: xr.Dataset) -> xr.DataArray:
                         name="effect")  # fmt: skip
 
 
-def _short(claim: str) -> str:
-    return claim.split(":", 1)[0] + ": " + claim.split(":", 1)[-1].strip()[:48]
+def _claim_ids(ds: xr.Dataset) -> dict[str, str]:
+    """Claim text → its short id (``C1``, ``C2``, … in the order of ``ds["claim"]``)."""
+    return {str(c): f"C{i + 1}" for i, c in enumerate(ds["claim"].values)}
+
+
+def _claim_label(claim: str, ident: str, width: int = 60) -> str:
+    """``"C3: <the claim>"``, wrapped at word boundaries into lines of at most ``width``."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(f"{ident}: {claim}", width, break_long_words=False))
 
 
 def plot_calibration(ds: xr.Dataset, ax: Any = None) -> Any:
-    """Heatmap of the claims × configurations, coloured by the mean margin (clipped ±1)."""
+    """Heatmap of the claims × configurations, coloured by the mean margin (clipped ±1).
+
+    Each row is labelled with its claim's id (as in ``calibration.md``) and full text,
+    wrapped at word boundaries; each cell holds the share of search seeds where it holds.
+    """
     import matplotlib.pyplot as plt
     import seaborn as sns
 
     mean = ds["margin"].clip(-1, 1).mean("seed").transpose("claim", "config")
     share = ds["holds"].mean("seed").transpose("claim", "config")
+    ids = _claim_ids(ds)
+    labels = [_claim_label(c, ids[c]) for c in map(str, ds["claim"].values)]
     if ax is None:
-        _, ax = plt.subplots(figsize=(1.1 * ds.sizes["config"] + 5, 0.45 * ds.sizes["claim"] + 2))
+        rows = sum(label.count("\n") + 1 for label in labels)
+        _, ax = plt.subplots(figsize=(1.1 * ds.sizes["config"] + 6, 0.3 * rows + 2.5),
+                             layout="constrained")  # fmt: skip
     sns.heatmap(
         mean.values, ax=ax, cmap="RdBu", vmin=-1, vmax=1,  # symmetric: 0 is the centre
         annot=np.vectorize(lambda v: f"{v:.0%}")(share.values), fmt="",
         xticklabels=[str(c) for c in ds["config"].values],
-        yticklabels=[_short(str(c)) for c in ds["claim"].values],
+        yticklabels=labels,
         cbar_kws={"label": "margin (mean over seeds, clipped to ±1)"},
     )  # fmt: skip
     ax.set_title("Where the paper's claims hold: margin by configuration (cells: share of seeds)")
     ax.tick_params(axis="x", rotation=60)
+    ax.tick_params(axis="y", rotation=0, labelsize="small")
+    ax.set_xlabel("configuration")
     return ax
 
 
@@ -371,8 +389,8 @@ def render_calibration(ds: xr.Dataset) -> str:
         cells = " | ".join(f"{float(v):.0%}" for v in share.sel(config=c).values)
         lines.append(f"| {c} | {str(ds['stage'].sel(config=c).values)} | "
                      f"{float(held.sel(config=c)):.2f} | {cells} |")  # fmt: skip
-    lines += ["", "Claims: " + "; ".join(f"C{i + 1} {c}" for i, c in
-                                         enumerate(ds["claim"].values)), ""]  # fmt: skip
+    ids = _claim_ids(ds)
+    lines += ["", "Claims:", ""] + [f"- {ident}: {c}" for c, ident in ids.items()] + [""]
     lines += [
         f"**Picked:** {ds.attrs['picked']} — the most claims on average over the search seeds"
         " (ties: the fewest choices away from `segments`, then the larger mean margin).",
@@ -387,8 +405,8 @@ def render_calibration(ds: xr.Dataset) -> str:
         for p in ds["preset"].values:
             m = float(ds["confirm_margin"].sel(preset=p, claim=claim))
             h = bool(ds["confirm_holds"].sel(preset=p, claim=claim))
-            cells.append(f"{'yes' if h else '**no**'} ({m:+.3f})")
-        lines.append(f"| {claim} | " + " | ".join(cells) + " |")
+            cells.append(f"{'yes' if h else '**no**'} ({format_margin(m)})")
+        lines.append(f"| {ids[str(claim)]}: {claim} | " + " | ".join(cells) + " |")
     totals = ds["confirm_holds"].sum("claim")
     lines += ["", "Claims holding: " + ", ".join(
         f"{p}: {int(totals.sel(preset=p))} of {ds.sizes['claim']}" for p in ds["preset"].values
@@ -400,7 +418,8 @@ def render_calibration(ds: xr.Dataset) -> str:
         for c in nowhere:
             best = ds["margin"].sel(claim=c).mean("seed")
             where = str(best.idxmax("config").values)
-            lines.append(f"- {c}: best mean margin {float(best.max()):+.3f} ({where})")
+            lines.append(f"- {c}: best mean margin {format_margin(float(best.max()))} "
+                         f"({where})")  # fmt: skip
     else:
         lines.append("None: every claim holds in some searched configuration.")
     effect = sensitivity_table(ds)
@@ -420,7 +439,8 @@ def render_calibration(ds: xr.Dataset) -> str:
             row = effect.sel(claim=claim).values
             top = int(np.argmax(np.abs(row)))
             cells = [f"**{v:+.2f}**" if j == top else f"{v:+.2f}" for j, v in enumerate(row)]
-            lines.append(f"| {_short(str(claim))} | " + " | ".join(cells) + " |")
+            claim = str(claim)
+            lines.append(f"| {ids[claim]}: {claim} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

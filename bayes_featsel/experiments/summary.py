@@ -17,8 +17,9 @@ import xarray as xr
 from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES, OUTER_RING, REWARDS
 
 __all__ = [
-    "CLAIM_SHARE", "Claim", "claims", "domain_lines", "domain_of", "pooled_lines",
-    "preset_lines", "render_summary", "rule_lines",
+    "CLAIM_SHARE", "Claim", "claims", "domain_lines", "domain_of", "figure_lines",
+    "format_margin", "other_preset_lines", "pooled_lines", "preset_lines", "render_summary",
+    "rule_lines",
 ]  # fmt: skip
 
 NSEW = FEATURE_SETS["phi2"]
@@ -36,8 +37,10 @@ class Claim(NamedTuple):
 
     ``margin`` is signed and scaled per claim (0 at the boundary; the claim holds when it is
     ≥ 0, > 0 for strict comparisons): differences of returns over the magnitude of the
-    uniform learner's, differences of Δ_f over ω (the mean Δ_f), shares of runs minus
-    :data:`CLAIM_SHARE`; see :func:`claims`.
+    uniform learner's, differences of Δ_f over ω (the mean Δ_f over φ4; for the consistency
+    of Fig. 3, the smallest difference by which a clearly ordered pair keeps its order),
+    shares of runs minus :data:`CLAIM_SHARE`; see :func:`claims`.  :func:`format_margin`
+    writes it.
     """
 
     claim: str
@@ -48,6 +51,21 @@ class Claim(NamedTuple):
 
 def _fmt(x: float) -> str:
     return f"{x:,.1f}"
+
+
+def format_margin(margin: float) -> str:
+    """A claim's margin as text: three decimals, or two significant digits below 0.001.
+
+    ``0.0123`` → ``"+0.012"``, ``0.00042`` → ``"+4.2e-04"``, ``-0.5`` → ``"-0.500"``; an
+    exact 0 (a claim at its boundary) → ``"0, at the boundary"``, so no nonzero margin
+    reads as zero.
+    """
+    margin = float(margin)
+    if margin == 0:
+        return "0, at the boundary"
+    if not np.isfinite(margin):
+        return str(margin)
+    return f"{margin:+.3f}" if abs(margin) >= 0.001 else f"{margin:+.1e}"
 
 
 def _fig2_claims(ds: xr.Dataset) -> list[Claim]:
@@ -67,10 +85,11 @@ def _fig2_claims(ds: xr.Dataset) -> list[Claim]:
         Claim("Fig. 2: φ2 and φ3 are the most beneficial priors",
               f"mean return over all episodes: {measured}", float(top2), bool(top2 > 0)),
         Claim("Fig. 2: φ4 is below φ2 and φ3 (too many contexts for the data)",
-              f"φ4 {_fmt(mean['phi4'])} vs φ2 {_fmt(mean['phi2'])}, φ3 {_fmt(mean['phi3'])}",
+              f"mean return over all episodes: φ4 {_fmt(mean['phi4'])} vs φ2 "
+              f"{_fmt(mean['phi2'])}, φ3 {_fmt(mean['phi3'])}",
               float(phi4_below), bool(phi4_below > 0)),
         Claim("Fig. 2: every feature-set prior beats uniform (plain ε-greedy)",
-              f"first 10 episodes: {measured_early}"
+              f"mean return over the first 10 episodes: {measured_early}"
               + ("" if above > 0 else _collision_reason(ds, early)), float(above),
               bool(above > 0)),
     ]  # fmt: skip
@@ -108,10 +127,14 @@ def _clear_pairs(within: xr.DataArray, reference: xr.DataArray, margin: float = 
     """Count feature pairs ordered the same way in ``within`` as in ``reference``.
 
     Only pairs whose Δ_f in ``reference`` differ by more than ``margin`` (relative) are
-    judged; near-ties are not.  Returns (agreeing pairs, judged pairs).
+    judged; near-ties are not.  Returns (agreeing pairs, judged pairs, closest), where
+    ``closest`` is the smallest signed difference in ``within`` over the judged pairs, taken
+    in the order of ``reference`` (the higher minus the lower there): > 0 exactly when every
+    judged pair keeps its order, ``inf`` when none is judged.
     """
     names = [f for f in within.feature.values if np.isfinite(float(within.sel(feature=f)))]
     agree = total = 0
+    closest = np.inf
     for a_i, a in enumerate(names):
         for b in names[a_i + 1 :]:
             ra, rb = float(reference.sel(feature=a)), float(reference.sel(feature=b))
@@ -120,7 +143,8 @@ def _clear_pairs(within: xr.DataArray, reference: xr.DataArray, margin: float = 
             total += 1
             wa, wb = float(within.sel(feature=a)), float(within.sel(feature=b))
             agree += (ra > rb) == (wa > wb)
-    return agree, total
+            closest = min(closest, (wa - wb) if ra > rb else (wb - wa))
+    return agree, total, closest
 
 
 def _fig3_claims(ds: xr.Dataset) -> list[Claim]:
@@ -135,27 +159,34 @@ def _fig3_claims(ds: xr.Dataset) -> list[Claim]:
     order = ", ".join(f"{f} {v:.4f}" for f, v in phi4.items())
     kept = [f for f in FEATURES if bool(ds["selected"].sel(feature_set="phi4", feature=f))]
     agree = total = 0
+    closest = np.inf
     for fs in ("phi2", "phi3"):
-        a, t = _clear_pairs(plug.sel(feature_set=fs), plug.sel(feature_set="phi4"))
-        agree, total = agree + a, total + t
+        a, t, c = _clear_pairs(plug.sel(feature_set=fs), plug.sel(feature_set="phi4"))
+        agree, total, closest = agree + a, total + t, min(closest, c)
     top_margin = (nsew_min - phi4[others].max()) / omega
     diag_margin = (nsew_min - diag_max) / omega
     # Algorithm 2 keeps f iff Δ_f ≥ ω: the margin of leaving both out
     own_margin = (omega - max(phi4["PosMM"], phi4["Items"])) / omega
-    pair_margin = (agree - total) / total if total else 0.0
+    # the smallest Δ_f difference by which a clearly ordered pair keeps (> 0) or reverses
+    # (< 0) its φ4 order within φ2 or φ3, over ω; 0 when no pair is clearly ordered
+    pair_margin = closest / omega if total else 0.0
     return [
         Claim("Fig. 3: N, S, E, W neighbours (PosUM, PosDM, PosML, PosMR) are the most "
               "important", f"φ4 plug-in Δ_f (bits), high to low: {order}", float(top_margin),
               set(top4) == set(NSEW)),
         Claim("Fig. 3: the diagonal cells are relatively unimportant (each below every "
-              "N/S/E/W)", f"max diagonal Δ {diag_max:.4f} vs min N/S/E/W Δ {nsew_min:.4f}",
+              "N/S/E/W)", f"φ4 plug-in Δ_f (bits): max diagonal {diag_max:.4f} vs min "
+              f"N/S/E/W {nsew_min:.4f}",
               float(diag_margin), bool(diag_max < nsew_min)),
         Claim("Fig. 3: the own cell (PosMM) and Items are not among the relevant features",
               f"Algorithm 2 (ω = mean Δ_f) on φ4 keeps {kept}", float(own_margin),
               "PosMM" not in kept and "Items" not in kept),
         Claim("Fig. 3: relative importance is consistent across φ2, φ3, φ4",
               f"{agree} of {total} clearly ordered pairs (Δ differing by > 10 % in φ4) keep "
-              "their order within φ2 and φ3", float(pair_margin), agree == total),
+              "their order within φ2 and φ3"
+              + (f"; the closest of these pairs differs by {closest:+.4f} bits within φ2/φ3 "
+                 "(positive: in φ4's order)" if total else ""), float(pair_margin),
+              agree == total),
     ] + _outer_ring_fig3(ds)  # fmt: skip
 
 
@@ -191,16 +222,23 @@ def _fig4_claims(ds: xr.Dataset) -> list[Claim]:
     first = (start["adaptive"] - start["full"]) / unit
     better = (min(start["adaptive"], start["full"]) - start["uniform"]) / unit
     same = (0.1 * scale - spread_end) / scale
+    tasks = "tasks 2… (task 1 has no earlier task to learn a prior from)"
+    starts = ", ".join(f"{m} {_fmt(v)}" for m, v in start.items())
     return [
         Claim("Fig. 4: in the first episode, adaptive (selected) prior ≥ full 10-feature prior",
-              f"mean first-episode return, tasks 2…: adaptive {_fmt(start['adaptive'])}, "
-              f"full {_fmt(start['full'])}", float(first), bool(first >= 0)),
+              f"mean first-episode return over runs and {tasks}: adaptive "
+              f"{_fmt(start['adaptive'])}, full {_fmt(start['full'])}", float(first),
+              bool(first >= 0)),
         Claim("Fig. 4: both priors are considerably better than none at the start",
-              f"uniform {_fmt(start['uniform'])}", float(better), bool(better > 0)),
+              f"mean first-episode return, tasks 2…: {starts} (uniform: no prior)",
+              float(better), bool(better > 0)),
         Claim("Fig. 4: at the last episode all three reach about the same return",
-              "last-episode return: " + ", ".join(f"{m} {_fmt(v)}" for m, v in end.items())
-              + f" (spread {_fmt(spread_end)} vs start gap {_fmt(scale)}; about the same: "
-              "spread < 10 % of the start gap)" + ("" if same > 0 else _fig4_reason(ds)),
+              "mean last-episode return, tasks 2…: "
+              + ", ".join(f"{m} {_fmt(v)}" for m, v in end.items())
+              + f"; their spread (highest minus lowest) is {_fmt(spread_end)}, against a start "
+              f"gap of {_fmt(scale)} (|full − uniform| in mean first-episode return: what the "
+              "full prior gains at the start); about the same means a spread below 10 % of "
+              "the start gap" + ("" if same > 0 else _fig4_reason(ds)),
               float(same), bool(same > 0)),
     ]  # fmt: skip
 
@@ -256,7 +294,8 @@ def _fig5_claims(ds: xr.Dataset) -> list[Claim]:
               f"runs ({exact_share:.0%}; {need}); share of runs selecting each feature: "
               f"{shares}", float(exact_share - CLAIM_SHARE), exact_share >= CLAIM_SHARE),
         Claim("Storage: 4⁹·3 = 786,432 configurations → 256 (0.033 %)",
-              f"configurations kept after the last task: 256 in {n_256} of {runs} runs "
+              "configurations kept after the last task (∏ K_f over the selected features: "
+              f"the contexts the prior stores): 256 in {n_256} of {runs} runs "
               f"({need}); median {int(np.median(conf)):,} "
               f"({np.median(conf) / FULL_CONFIGURATIONS:.3%}), range {int(conf.min()):,}–"
               f"{int(conf.max()):,}", float(n_256 / runs - CLAIM_SHARE),
@@ -306,9 +345,11 @@ def pooled_lines(ds: xr.Dataset) -> list[str]:
         "| Fig. 2: the pooled φ4 prior (`pooled_prior`, φ2 → φ3 → φ4) closes the gap to "
         "φ2/φ3 (not more than 2 paired se below the better of them) | mean return over all "
         f"episodes: pooled φ4 {fmt['phi4_pooled']}, φ2 {fmt['phi2']}, φ3 {fmt['phi3']}, "
-        f"per-context φ4 {fmt['phi4']}; pooled − {best} {_fmt(gap)} ± {_fmt(se)} (paired se); "
-        f"first 10 episodes: pooled φ4 {fmt_early['phi4_pooled']}, φ2 {fmt_early['phi2']}, "
-        f"φ3 {fmt_early['phi3']}, φ4 {fmt_early['phi4']} | {verdict} |",
+        f"per-context φ4 {fmt['phi4']}; pooled − {best} {_fmt(gap)} ± {_fmt(se)} (paired se: "
+        "the standard error over runs of each run's difference, every run learning the same "
+        "task under both priors); mean return over the first 10 episodes: pooled φ4 "
+        f"{fmt_early['phi4_pooled']}, φ2 {fmt_early['phi2']}, φ3 {fmt_early['phi3']}, "
+        f"φ4 {fmt_early['phi4']} | {verdict} |",
     ]
 
 
@@ -478,24 +519,31 @@ def _origin(ds: xr.Dataset, settings: Mapping[str, object] | None) -> dict:
     return dict(settings or {})
 
 
+def _ran_presets(
+    results: Mapping[str, xr.Dataset], settings: Mapping[str, object] | None
+) -> set[str]:
+    """The factory presets the figures in ``results`` ran under (none for older files)."""
+    ran = {_origin(ds, settings).get("preset") for ds in results.values()
+           if domain_of(ds)[0] == "factory"}  # fmt: skip
+    return {str(p) for p in ran if p is not None}
+
+
 def preset_lines(
     results: Mapping[str, xr.Dataset], settings: Mapping[str, object] | None = None
 ) -> list[str]:
-    """Which factory preset ran, how the default was chosen, and the other preset's claims.
+    """Which factory preset ran and how the default was chosen (summary.md's head).
 
-    The other preset's claims come from the calibration study's confirmation run, shipped
-    with the package (:func:`~bayes_featsel.experiments.presets.calibration_record`).
+    Empty when no factory figure records its preset (files of an older version).  The other
+    preset's claims come later in the summary, after this run's (:func:`other_preset_lines`).
     """
-    from bayes_featsel.experiments.presets import DEFAULT_PRESET, PRESETS, calibration_record
+    from bayes_featsel.experiments.presets import DEFAULT_PRESET, PRESETS
 
-    ran = {_origin(ds, settings).get("preset") for ds in results.values()
-           if domain_of(ds)[0] == "factory"}  # fmt: skip
-    ran.discard(None)
+    ran = _ran_presets(results, settings)
     if not ran:
         return []
     lines = []
     for name in sorted(ran):
-        preset = PRESETS.get(str(name))
+        preset = PRESETS.get(name)
         what = preset.description if preset is not None else "not a preset of this version"
         lines.append(f"Preset: `{name}` ({what}).")
     lines += [
@@ -505,9 +553,28 @@ def preset_lines(
         "[calibration.md](calibration.md) when the study ran into this folder, and "
         "`docs/results/calibration.md` in the repository).",
     ]
+    return lines + [""]
+
+
+def other_preset_lines(
+    results: Mapping[str, xr.Dataset], settings: Mapping[str, object] | None = None
+) -> list[str]:
+    """summary.md's section on the claims under the factory preset that did not run.
+
+    They come from the calibration study's confirmation run, shipped with the package
+    (:func:`~bayes_featsel.experiments.presets.calibration_record`), for the claims of the
+    figures in ``results`` only.  Empty when no factory figure records its preset or no
+    record is shipped.
+    """
+    from bayes_featsel.experiments.presets import calibration_record
+
+    ran = _ran_presets(results, settings)
+    if not ran:
+        return []
     record = calibration_record()
     others = [p for p in (record or {}).get("presets", {}) if p not in ran]
     figures = {k for k, ds in results.items() if domain_of(ds)[0] == "factory"}
+    lines: list[str] = []
     for other in others:
         # the claims of the figures in this summary only, as for the preset that ran
         rows = {c: v for c, v in record["presets"][other].items()
@@ -517,14 +584,17 @@ def preset_lines(
         held = [c for c, (h, _) in rows.items() if h]
         lines += [
             "",
-            f"Under the other preset, `{other}`, the study's confirmation run "
+            f"## Under the other preset, `{other}` (not this run)",
+            "",
+            f"The calibration study's confirmation run of `{other}` "
             f"({record.get('sizes', 'paper sizes')}, seed {record.get('seed', '?')}) found "
-            f"{len(held)} of these {len(rows)} claims holding:",
+            f"{len(held)} of these {len(rows)} claims holding (margins scaled as in this "
+            "run's table):",
             "",
         ]
-        lines += [f"- {c}: {'yes' if h else 'no'} (margin {m:+.3f})"
+        lines += [f"- {c}: {'yes' if h else 'no'} (margin {format_margin(m)})"
                   for c, (h, m) in rows.items()]  # fmt: skip
-    return lines + [""]
+    return lines
 
 
 def _claim_figure(claim: str) -> str:
@@ -535,6 +605,52 @@ def _claim_figure(claim: str) -> str:
     return "fig" + head.removeprefix("Fig.").strip() if head.startswith("Fig.") else ""
 
 
+def _fig5_panels(ds: xr.Dataset) -> str:
+    """The rules of fig5.png's panels, in words."""
+    rule = str(ds.attrs.get("rule", "mean"))
+    own = f"rule={rule!r}" + (", the paper's ω = mean Δ_f" if rule == "mean" else "")
+    if "selected_bayes" in ds:
+        return f"the selector's own rule ({own}) on the left and rule='bayes' on the right"
+    return f"the selector's own rule ({own})"
+
+
+def figure_lines(results: Mapping[str, xr.Dataset]) -> list[str]:
+    """One sentence per figure in ``results``: what ``figN.png`` plots and how to read it."""
+    lines = []
+    for key, ds in results.items():
+        if key == "fig2":
+            policies = ds.attrs.get("training_policies", "the")
+            text = (f"return of each episode of ε-greedy Q-learning on a new task under each "
+                    f"action prior learnt from {policies} training policies, one colour per "
+                    "prior with its line and band over runs (below): higher is better, and a "
+                    "prior helps where its line lies above uniform's (black, no prior), "
+                    "above all in the first episodes")  # fmt: skip
+        elif key == "fig3":
+            text = ("feature importance Δ_f, in bits (how much the entropy of the action prior "
+                    "rises when feature f is marginalised out, Eq. 5), of each feature within "
+                    "each feature set, one colour per set, the plug-in value left and the "
+                    "posterior mean ± 1 sd right: a taller bar is a more important feature, "
+                    "and Algorithm 2 keeps the features whose Δ_f reaches ω, the mean Δ_f of "
+                    "the set")  # fmt: skip
+        elif key == "fig4":
+            text = ("return in the first (solid) and the last (dashed) episode of each task of "
+                    "online feature selection, for plain ε-greedy (uniform, black), the prior "
+                    f"over every feature of φ_full = {domain_of(ds)[1]} (full) and the "
+                    "online-selected prior (adaptive), with bands over runs (below): higher "
+                    "is better; the "
+                    "solid lines are what a prior gives on a new task before any learning, "
+                    "the dashed ones where learning has got to by the task's end")  # fmt: skip
+        elif key == "fig5":
+            text = ("the share of runs selecting each feature (rows) after each task "
+                    f"(columns), from black (no run) to white (every run), under "
+                    f"{_fig5_panels(ds)}: a row that turns white is a feature every run "
+                    "keeps, one that turns black a feature every run drops")  # fmt: skip
+        else:
+            continue
+        lines.append(f"- [{key}.png]({key}.png): {text}.")
+    return lines
+
+
 def _band_lines(results: Mapping[str, xr.Dataset]) -> list[str]:
     from bayes_featsel.plots import band_description
 
@@ -542,15 +658,17 @@ def _band_lines(results: Mapping[str, xr.Dataset]) -> list[str]:
     bands = {key: band for key, band in bands.items() if band is not None}
     if not bands:
         return []
-    lines = ["", "## Bands in the figures", ""]
+    lines = ["", "### Bands in the figures", ""]
     for key, band in bands.items():
-        lines.append(f"- {key}.png: {band_description(band)}")
+        lines.append(f"- {key}.png: {band_description(band)}.")
     lines += [
         "",
         "The paper's Figures 2 and 4 show ±1 standard deviation over runs. Returns here are "
         "heavy-tailed (rare runs of many collisions), so a ±1 sd band reaches returns no run "
         "had (above the best one); the default band is a 95 % bootstrap interval of the mean "
-        "over runs, and `--band sd` draws the paper's band, clipped to the runs' range.",
+        "over runs, and `--band sd` draws the paper's band, clipped to the runs' range. The "
+        "return axis is linear within ±100 and logarithmic beyond (its label says which part "
+        "is in view): equal steps there are equal ratios of return.",
     ]
     return lines
 
@@ -600,31 +718,26 @@ def render_summary(
             "",
         ]  # fmt: skip
     lines += preset_lines(results, settings)
-    lines += ["| figure | from | settings |", "|---|---|---|"]
-    for key, ds in results.items():
-        origin = _origin(ds, settings)
-        command = origin.pop("command", None)
-        when = "this run" if key in fresh else "an earlier run"
-        source = f"{when} (`{command}`)" if command else when
-        shown = ", ".join(f"{k}={v}" for k, v in origin.items()) or "not recorded"
-        lines.append(f"| {key} | {source} | {shown} |")
-    for key, reason in (unreadable or {}).items():
-        lines.append(f"| {key} | {key}.nc could not be read: {reason} | |")
+    lines += ["What each figure shows and the settings it ran with: [Figures](#figures).", ""]
     rows = claims(results)
     factory = {k: ds for k, ds in results.items() if domain_of(ds)[0] == "factory"}
     if factory:
-        lines += ["", "| claim of the paper | measured | margin | holds |",
-                  "|---|---|---|---|"]  # fmt: skip
+        lines += [
+            "## The paper's claims, judged on this run",
+            "",
+            "The margin is signed (≥ 0 where a claim holds, 0 at the boundary) and scaled per "
+            "claim: differences of returns over the magnitude of the uniform learner's, "
+            "differences of Δ_f over ω (the mean Δ_f over φ4; for the consistency across "
+            "feature sets, the smallest difference by which a clearly ordered pair keeps its "
+            f"order), shares of runs minus {CLAIM_SHARE:.0%} for the claims about every run "
+            f"(they hold when at least {CLAIM_SHARE:.0%} of the runs satisfy them).",
+            "",
+            "| claim of the paper | measured | margin | holds |",
+            "|---|---|---|---|",
+        ]
         for claim, measured, margin, holds in rows:
             verdict = "yes" if holds else "**no**"
-            lines.append(f"| {claim} | {measured} | {margin:+.3f} | {verdict} |")
-        lines += [
-            "",
-            "The margin is signed (≥ 0 where a claim holds) and scaled per claim: returns "
-            "over the magnitude of the uniform learner's, Δ_f over ω (the mean Δ_f), shares "
-            f"of runs minus {CLAIM_SHARE:.0%} for the claims about every run (they hold when "
-            f"at least {CLAIM_SHARE:.0%} of the runs satisfy them).",
-        ]
+            lines.append(f"| {claim} | {measured} | {format_margin(margin)} | {verdict} |")
     differ = [c.claim for c in rows if not c.holds]
     lines += ["", "## Where these results differ from the paper", ""]
     if not factory:
@@ -648,6 +761,19 @@ def render_summary(
     if "fig5" in results and domain_of(results["fig5"])[0] == "factory":
         lines += rule_lines(results["fig5"])
     lines += domain_lines(results)
+    lines += other_preset_lines(results, settings)
+    lines += ["", "## Figures", ""]
+    lines += figure_lines(results)
+    lines += ["", "| figure | from | settings |", "|---|---|---|"]
+    for key, ds in results.items():
+        origin = _origin(ds, settings)
+        command = origin.pop("command", None)
+        when = "this run" if key in fresh else "an earlier run"
+        source = f"{when} (`{command}`)" if command else when
+        shown = ", ".join(f"{k}={v}" for k, v in origin.items()) or "not recorded"
+        lines.append(f"| {key} | {source} | {shown} |")
+    for key, reason in (unreadable or {}).items():
+        lines.append(f"| {key} | {key}.nc could not be read: {reason} | |")
     lines += _band_lines(results)
     lines += ["", "## What was counted", ""]
     for key, ds in results.items():
