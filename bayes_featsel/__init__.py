@@ -43,7 +43,7 @@ from bayes_featsel.entropy import conditional_entropy, entropy_moments, posterio
 from bayes_featsel.multitask import SolvedTask, learn_task, policy_counts, solve_task, task_prior
 from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
 from bayes_featsel.online_loop import CheckpointError, OnlineRun, run_online
-from bayes_featsel.pooled import PooledPrior, pooled_prior
+from bayes_featsel.pooled import KappaEdgeWarning, PooledPrior, pooled_prior
 from bayes_featsel.predictive import task_predictive
 from bayes_featsel.rl import (
     QLearningResult,
@@ -75,6 +75,7 @@ __all__ = [
     "Domain",
     "FactoryDomain",
     "FactoryEnv",
+    "KappaEdgeWarning",
     "Layout",
     "LayoutError",
     "MemoryBudgetError",

@@ -42,8 +42,9 @@ def check_chain(chain: object, features: Sequence[Hashable]) -> list[list[Hashab
 
     Each level is a list of feature names of the counts; each must contain the one before it
     (strictly: two equal levels pool a context with itself).  ``None`` means
-    ``[[], features]``.  A chain that does not start with ``[]`` gets it prepended (the
-    root, whose θ is the domain-wide m).
+    ``[[], features]`` (:func:`~bayes_featsel.pooled_prior` chooses its own default before
+    it gets here).  A chain that does not start with ``[]`` gets it prepended (the root,
+    whose θ is the domain-wide m).
     """
     if chain is None:
         return [[], list(features)]

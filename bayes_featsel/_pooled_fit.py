@@ -19,13 +19,18 @@ observed contexts.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 from scipy.special import digamma, gammaln
 
 __all__ = [
+    "EDGE_FACTOR",
     "KAPPA_BOUNDS",
+    "PREDICTIVE_BOUNDS",
     "dm_loglik",
+    "edges",
     "fit_first_level",
     "fit_kappa",
     "leave_out_parent",
@@ -33,8 +38,14 @@ __all__ = [
     "predictive_objective",
 ]
 
-#: Range searched for every κ (and every β_a = κ m_a of the first level).
+#: Range searched for every κ (and every β_a = κ m_a of the first level) by empirical Bayes.
 KAPPA_BOUNDS: tuple[float, float] = (1e-6, 1e8)
+
+#: Range searched for every κ by the predictive fit.
+PREDICTIVE_BOUNDS: tuple[float, float] = (1e-3, 1e6)
+
+#: A κ within this factor of an end of its range is at the range's edge (:func:`edges`).
+EDGE_FACTOR: float = 10.0
 
 
 def _multiplicities(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -195,20 +206,73 @@ def level_means(
     return theta
 
 
+def edges(
+    kappa: np.ndarray, bounds: tuple[float, float], first_scale: float = 1.0
+) -> list[str | None]:
+    r"""Which κ_ℓ lie at an edge of the range their fit searched.
+
+    κ_ℓ is at the upper edge when κ_ℓ ≥ hi / :data:`EDGE_FACTOR` and at the lower edge when
+    κ_ℓ ≤ :data:`EDGE_FACTOR` · lo (for the first level of empirical Bayes, whose κ_1 = Σ_a β_a
+    sums |A| bounded β_a, the lower end is |A|·lo: ``first_scale``).  There the score is flat
+    towards the end (κ ≫ every context's count N_c, or κ ≪ it), so the maximum may lie beyond
+    the range: the level's contexts equal their parent's θ̄ (upper), or keep their own counts
+    whatever their parent (lower).
+
+    Parameters
+    ----------
+    kappa : np.ndarray
+        ``(K,)`` κ of each non-root level, coarse to fine.
+    bounds : tuple of float
+        ``(lo, hi)``: :data:`KAPPA_BOUNDS` or :data:`PREDICTIVE_BOUNDS`.
+    first_scale : float, default 1
+        Factor on ``lo`` for the first level.
+
+    Returns
+    -------
+    list of {"upper", "lower", None}
+        One per level.
+    """
+    lo, hi = bounds
+    out: list[str | None] = []
+    for ell, k in enumerate(np.asarray(kappa, dtype=np.float64)):
+        low = lo * (first_scale if ell == 0 else 1.0)
+        if k >= hi / EDGE_FACTOR:
+            out.append("upper")
+        elif k <= low * EDGE_FACTOR:
+            out.append("lower")
+        else:
+            out.append(None)
+    return out
+
+
 def predictive_objective(
     rows: np.ndarray,
     task: np.ndarray,
     others: list[np.ndarray],
+    parents: list[np.ndarray],
     root_other: np.ndarray,
-) -> tuple:
+) -> Callable[..., tuple]:
     r"""The leave-one-task-out predictive score as a function of log κ (one per level).
 
     For an entry e (a finest context observed in task t) θ^{−t} is built from the counts of
     the other tasks: θ_0 = (o_0 + 1)/(O_0 + |A|) at the root (a uniform Dir(1) hyperprior on
     m), then θ_ℓ = (o_ℓ + κ_ℓ θ_{ℓ−1}) / (O_ℓ + κ_ℓ), with o_ℓ the other tasks' counts of
-    the entry's level-ℓ context.  The score is the mean over tasks of
+    the entry's level-ℓ context.  The score is the mean over the T scored tasks of
     Σ_{e ∈ t} Σ_a n_ea ln θ_L(a) / Σ_{e ∈ t} Σ_a n_ea (nats): each counted (state, action)
     pair scored as a state, as :func:`bayes_featsel.task_predictive` does from counts.
+
+    θ_ℓ^{−t} depends on the entry through its level-ℓ context and its task only, so each
+    level is computed once per observed (level-ℓ context, task) pair, a "unit", and each unit
+    points to its parent unit (the same task's parent context).  The gradient is exact: with
+    w_ℓ = κ_ℓ / (O_ℓ + κ_ℓ),
+
+    .. math::
+
+        \frac{∂θ_ℓ}{∂ \ln κ_ℓ} = w_ℓ (θ_{ℓ−1} − θ_ℓ), \qquad
+        \frac{∂θ_L}{∂ \ln κ_ℓ} = \Bigl(\prod_{j > ℓ} w_j\Bigr) w_ℓ (θ_{ℓ−1} − θ_ℓ),
+
+    and ∂score/∂ ln κ_ℓ = (1/T) Σ_t Σ_{e ∈ t} Σ_a (n_ea / (N_t θ_L(a))) ∂θ_L(a)/∂ ln κ_ℓ,
+    accumulated from the finest level down (the chain rule through each unit's parent).
 
     Parameters
     ----------
@@ -217,32 +281,61 @@ def predictive_objective(
     task : np.ndarray
         ``(E,)`` task index of each entry.
     others : list of np.ndarray
-        ``(E, |A|)`` the other tasks' counts of each entry's context, per non-root level.
+        Per non-root level, coarse to fine: ``(U_ℓ, |A|)`` the other tasks' counts of each
+        unit's context.  The finest level's units are the entries, in ``rows`` order.
+    parents : list of np.ndarray
+        Per non-root level: ``(U_ℓ,)`` each unit's parent unit (at the first level: its row
+        of ``root_other``).
     root_other : np.ndarray
-        ``(E, |A|)`` the other tasks' total counts.
+        ``(U_0, |A|)`` the other tasks' total counts (one row per task).
 
     Returns
     -------
     score : callable
-        ``score(log_kappa) -> (mean over tasks, per-task scores)``.
+        ``score(log_kappa) -> (mean over tasks, per-task scores)``;
+        ``score(log_kappa, gradient=True)`` adds the gradient ``(K,)`` of the mean.
     """
     n_actions = rows.shape[1]
     tasks, t_inv = np.unique(task, return_inverse=True)
     weight = rows.sum(axis=1)
     per_task_n = np.bincount(t_inv, weights=weight, minlength=len(tasks))
+    scored = per_task_n > 0
     theta0 = (root_other + 1.0) / (root_other.sum(axis=1, keepdims=True) + n_actions)
     other_tot = [o.sum(axis=1, keepdims=True) for o in others]
+    sizes = [len(root_other)] + [len(o) for o in others]
     seen = rows > 0
     entry_of_cell = np.nonzero(seen)[0]
+    # d mean / d θ_L(a) per entry, times θ_L(a): n_ea / N_t / T
+    scale = np.where(scored, 1.0 / np.where(scored, per_task_n, 1.0), 0.0) / scored.sum()
+    weighted = rows * scale[t_inv][:, None]
 
-    def score(log_kappa: np.ndarray) -> tuple[float, np.ndarray]:
-        theta = theta0
-        for o, tot, lk in zip(others, other_tot, np.atleast_1d(log_kappa), strict=True):
+    def score(log_kappa: np.ndarray, gradient: bool = False) -> tuple:
+        thetas, ws = [theta0], []
+        for o, tot, up, lk in zip(others, other_tot, parents, np.atleast_1d(log_kappa),
+                                  strict=True):  # fmt: skip
             k = np.exp(lk)
-            theta = (o + k * theta) / (tot + k)
+            w = k / (tot + k)
+            thetas.append((o + k * thetas[-1][up]) / (tot + k))
+            ws.append(w)
+        theta = thetas[-1]
         cell = rows[seen] * np.log(theta[seen])
         per_task = np.bincount(t_inv[entry_of_cell], weights=cell, minlength=len(tasks))
-        s = per_task / np.where(per_task_n > 0, per_task_n, 1.0)
-        return float(np.mean(s[per_task_n > 0])), s
+        s = per_task / np.where(scored, per_task_n, 1.0)
+        mean = float(np.mean(s[scored]))
+        if not gradient:
+            return mean, s
+        # back-propagate d mean / d θ through the levels, finest first
+        upstream = np.where(seen, weighted / np.where(seen, theta, 1.0), 0.0)
+        grad = np.empty(len(others))
+        for ell in range(len(others) - 1, -1, -1):
+            w, up = ws[ell], parents[ell]
+            grad[ell] = float(np.sum(upstream * w * (thetas[ell][up] - thetas[ell + 1])))
+            if ell:
+                down = upstream * w
+                upstream = np.column_stack(
+                    [np.bincount(up, weights=down[:, a], minlength=sizes[ell])
+                     for a in range(n_actions)]
+                )  # fmt: skip
+        return mean, s, grad
 
     return score

@@ -28,8 +28,8 @@ so a context never seen gets its parent's θ, and one seen often keeps its own c
 integrated analytically given its parent, so the levels are fitted coarse to fine:
 
 1. Level 1: κ_1 and m maximise the Dirichlet–multinomial marginal
-   Σ_c ln p(n_c | κ_1 m) of the level-1 contexts' counts (θ integrated out; with chain
-   ``[[], F]``, the default, this is the whole model and the fit is exact empirical Bayes).
+   Σ_c ln p(n_c | κ_1 m) of the level-1 contexts' counts (θ integrated out; with a chain
+   ``[[], F]`` this is the whole model and the fit is exact empirical Bayes).
 2. Level ℓ ≥ 2: each parent is fixed at its posterior mean, and κ_ℓ maximises
    Σ_c ln p(n_c | κ_ℓ q_c) with q_c the parent's mean *without the context's own counts*,
    q_c = (n_{p(c)} − n_c + κ_{ℓ−1} θ̄_{p(p(c))}) / (N_{p(c)} − N_c + κ_{ℓ−1}) (a parent that
@@ -42,27 +42,38 @@ many children); what is uncertain, and what the fits differ in, is κ.
 **The fits** (``fit=``):
 
 - ``"empirical_bayes"``: the maxima above (scipy: L-BFGS-B in log β = log κ_1 m with the
-  exact gradient, then a grid and Brent's method in log κ_ℓ).  Observed contexts only, one
-  pass each: seconds on 10⁵ contexts.
+  exact gradient, then a grid and Brent's method in log κ_ℓ, each β_a and κ_ℓ in
+  :data:`~bayes_featsel._pooled_fit.KAPPA_BOUNDS`).  Observed contexts only, one pass each:
+  seconds on 10⁵ contexts.  The default without a ``task`` dim of ≥ 2 tasks.
 - ``"predictive"``: κ maximises the leave-one-task-out predictive score (counts with a
   ``task`` dim, ≥ 2 tasks): for each task, θ from the other tasks' counts with these κ, and
   the mean over the task's counted (state, action) pairs of ln θ(a), as
-  :func:`bayes_featsel.task_predictive` scores from counts.  States of one task share a
-  layout and tied actions each add +1, so the state-level marginal likelihood is overconfident
-  about κ in the way it keeps every feature; a new task is what the prior is for.  m is the
-  root's posterior mean under Dir(1, …, 1).
+  :func:`bayes_featsel.task_predictive` scores from counts (L-BFGS-B in log κ with the exact
+  gradient, each κ_ℓ in :data:`~bayes_featsel._pooled_fit.PREDICTIVE_BOUNDS`).  States of one
+  task share a layout and tied actions each add +1, so the state-level marginal likelihood
+  is overconfident about κ in the way it keeps every feature; a new task is what the prior is
+  for.  m is the root's posterior mean under Dir(1, …, 1).  The default with such a dim.
 - ``"nuts"`` and ``"advi"``: pymc, with the Dirichlet–multinomial likelihood of each level
   (θ integrated out, parents as in 2.), priors m ~ Dir(1, …, 1) and ln κ_ℓ ~ Logistic(0, 1)
   (κ_ℓ/(1 + κ_ℓ) uniform: the prior weight a context of one count gives its parent).  θ̄ is
   averaged over the draws of κ.  At most :data:`~bayes_featsel._pooled_pymc.MAX_CONTEXTS`
   observed contexts; the result carries ``.idata``.
+
+**κ at an edge.**  A κ_ℓ within a factor 10 of an end of the range its scipy fit searches
+is at that range's edge, where the score is flat and the maximum may lie beyond it.  At the
+upper edge (κ_ℓ ≫ every N_c) the level's contexts equal their parent's θ̄: the level adds
+nothing.  At the lower edge (κ_ℓ ≪ N_c) its observed contexts keep their own counts.
+:func:`pooled_prior` warns about both (the lower edge under empirical Bayes only) and, for
+the chain it chooses itself, drops the levels at the upper edge.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Hashable, Iterable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -72,20 +83,33 @@ from scipy.optimize import minimize
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
 from bayes_featsel._hierarchy import Hierarchy, check_chain, group_rows
 from bayes_featsel._pooled_fit import (
+    KAPPA_BOUNDS,
+    PREDICTIVE_BOUNDS,
+    edges,
     fit_first_level,
     fit_kappa,
     leave_out_parent,
     level_means,
     predictive_objective,
 )
+from bayes_featsel._rules import bayes_criterion
 from bayes_featsel._validate import check_observations, feature_names
 from bayes_featsel.counts import _codes_to_positions, _declared_labels
+from bayes_featsel.search import search_features
 from bayes_featsel.sparse import SparseCounts, as_sparse
 
-__all__ = ["FITS", "PooledPrior", "pooled_prior"]
+__all__ = ["FITS", "KappaEdgeWarning", "PooledPrior", "pooled_prior"]
 
 #: The fits of :func:`pooled_prior`.
 FITS: tuple[str, ...] = ("empirical_bayes", "predictive", "nuts", "advi")
+
+class KappaEdgeWarning(RuntimeWarning):
+    """A fitted κ_ℓ lies at an edge of the range its fit searched (:func:`pooled_prior`).
+
+    A RuntimeWarning, so ``warnings.simplefilter("ignore", KappaEdgeWarning)`` silences it
+    alone, e.g. where a chain is fixed by design.
+    """
+
 
 #: ``format`` attribute of a file written by :meth:`PooledPrior.to_netcdf`, and its version.
 FORMAT, FORMAT_VERSION = "bayes_featsel.PooledPrior", 1
@@ -112,7 +136,10 @@ class PooledPrior:
     idata : arviz.InferenceData or None
         The posterior draws of the pymc fits (None otherwise, and after :meth:`load`).
     attrs : dict
-        Provenance: the fit's score (``loglik`` or ``predictive``, nats) and sizes.
+        Provenance: the fit's score (``loglik`` or ``predictive``, nats) and sizes;
+        ``chain_rule`` (how the chain was chosen), and for the default chain ``selected``
+        (the search's set) and ``dropped`` (the levels left out); ``edges`` (each level's
+        κ at the ``"upper"`` or ``"lower"`` edge of its range, or None; the scipy fits).
     """
 
     def __init__(
@@ -341,7 +368,7 @@ def pooled_prior(
     counts: xr.DataArray | SparseCounts,
     *,
     chain: Iterable[Iterable[Hashable]] | None = None,
-    fit: str = "empirical_bayes",
+    fit: str | None = None,
     draws: int = 1000,
     chains: int = 2,
     tune: int = 1000,
@@ -355,13 +382,14 @@ def pooled_prior(
     ----------
     counts : xr.DataArray or SparseCounts
         Action counts α (Eq. 2), dense or sparse, with or without a ``task`` dim (summed,
-        except by ``fit="predictive"``, which needs it).
+        except by ``fit="predictive"`` and the default chain's search, which use it).
     chain : list of list of str, optional
         Nested feature sets, coarse to fine, e.g. ``[[], PHI2, PHI4]``; a chain that does
-        not start with ``[]`` gets it (the root, m).  Default ``[[], all features]``.
-        Features of ``counts`` outside the finest set are summed out.
-    fit : {"empirical_bayes", "predictive", "nuts", "advi"}, default "empirical_bayes"
-        How κ is fitted (module docstring).
+        not start with ``[]`` gets it (the root, m).  Features of ``counts`` outside the
+        finest set are summed out.  Default: the data choose it (Notes).
+    fit : {"empirical_bayes", "predictive", "nuts", "advi"}, optional
+        How κ is fitted (module docstring).  Default ``"predictive"`` when ``counts`` has a
+        ``task`` dim of at least 2 tasks, else ``"empirical_bayes"``.
     draws, chains, tune : int
         Posterior draws per chain, chains and NUTS tuning steps (``"nuts"``, ``"advi"``).
     seed : int, np.random.Generator or None
@@ -370,6 +398,8 @@ def pooled_prior(
     Returns
     -------
     PooledPrior
+        ``attrs["chain_rule"]`` says how the chain was chosen (``"given"``, or the default's
+        search and the levels it dropped, ``attrs["dropped"]``).
 
     Raises
     ------
@@ -377,23 +407,63 @@ def pooled_prior(
         For a chain that is not nested or names a feature absent from ``counts``; an unknown
         fit; ``fit="predictive"`` without a ``task`` dim of ≥ 2 tasks; ``fit="nuts"`` or
         ``"advi"`` on more than 5 000 observed contexts (use ``"empirical_bayes"``) or on
-        non-integer counts; counts with no mass.
+        non-integer counts; counts with no mass, or (default chain) no feature dims.
     TypeError
         For counts that are not a count tensor, or a malformed chain.
+
+    Warns
+    -----
+    KappaEdgeWarning
+        A RuntimeWarning, when a fitted κ_ℓ of ``"empirical_bayes"`` or ``"predictive"``
+        lies at the upper edge of the range its fit searches (module docstring): the
+        level's contexts are indistinguishable from their parent's and the level adds
+        nothing (drop it from the chain).  Under ``"empirical_bayes"`` also at the lower
+        edge: its observed contexts keep their own counts, so an action a context never had
+        gets a prior of about 0 in a new task (fit by ``"predictive"``).  Under
+        ``"predictive"`` a lower edge was chosen by the other tasks' actions and is only
+        recorded.  Each level's edge (``"upper"``, ``"lower"`` or None) is in
+        ``attrs["edges"]``.
+
+    Notes
+    -----
+    **The default chain** is the nested sets of the backward path of
+    :func:`~bayes_featsel.search_features` on ``counts``, with the score that
+    ``select_features(rule="bayes")`` uses: the task-level predictive (leave one task out,
+    α⁰ = 0.5) when ``counts`` has a ``task`` dim of at least 2 tasks, else the state-level
+    evidence.  The path removes one feature per step, from every feature to none, so read
+    backwards it is a chain ``[[], S_{F−1}, …, S_1, S_0]`` (S_0 all features) in which each
+    level adds the feature the search found most useful given the coarser ones; the set the
+    search selects is one of its levels.  The whole path is used, not only its part up to
+    the selected set: the search judges a feature by whether it pays for its own contexts
+    in a per-context prior, and a feature that does not (thin data: the search drops it,
+    relevant or not) can still refine a pooled prior, whose thin contexts fall back to
+    their parent.  On held-out tasks (``benchmarks/bench_pooled.py``: the factory, and a
+    synthetic layered policy at several sizes) the whole path scored as well as the best of
+    the alternatives (its coarse part up to the selected set; the selected set with the
+    finer sets of the path; ``[[], selected, all]``) or better, and clearly better where the
+    selected set lacked a relevant feature.  The chain is then fitted, and the levels whose
+    κ lies at the upper edge (they add nothing: θ̄_c = θ̄_{p(c)}) are dropped and the rest
+    refitted, until none is (at least the coarsest level is kept).
+
+    An explicit ``chain=`` and ``fit=`` fit exactly that chain, and warn about an edge κ
+    instead of dropping its level.
 
     Examples
     --------
     >>> import bayes_featsel as bfs
     >>> from bayes_featsel.datasets import synthetic_counts
-    >>> counts = synthetic_counts(2000, relevant=["f0"], n_features=3, seed=0)
+    >>> counts = synthetic_counts(2000, {"f0": 3, "f1": 2, "f2": 5}, ["f0", "f1"], seed=0)
+    >>> bfs.pooled_prior(counts).chain  # no task dim: the evidence's path, empirical Bayes
+    [[], ['f0'], ['f0', 'f1'], ['f0', 'f1', 'f2']]
     >>> pooled = bfs.pooled_prior(counts, chain=[[], ["f0"], ["f0", "f1", "f2"]])
     >>> pooled.kappa.sizes["level"]
     2
     """
     sp = as_sparse(counts)
-    fit = check_choice(fit, "fit", FITS)
-    levels = check_chain(chain, sp.features)
-    if len(levels) < 2:
+    if fit is not None:
+        fit = check_choice(fit, "fit", FITS)
+    levels = None if chain is None else check_chain(chain, sp.features)
+    if levels is not None and len(levels) < 2:
         raise ValueError("chain needs at least one level with features under the root")
     total = sp.rows.sum()
     if not total > 0:
@@ -401,22 +471,23 @@ def pooled_prior(
     draws = check_int(draws, "draws", 1)
     chains = check_int(chains, "chains", 1)
     tune = check_int(tune, "tune", 0)
-    h = Hierarchy(sp, levels)
-    ns = [lv.n for lv in h.levels]
-    parents = [lv.parent for lv in h.levels]
-    kappa, m, thetas, qs, loglik = _empirical_bayes(ns, parents)
-    attrs: dict[str, Any] = {
-        "n_contexts": [int(n.shape[0]) for n in ns],
-        "loglik": float(loglik),
-    }
+    if fit is None:
+        fit = "predictive" if bayes_criterion(sp) == "predictive" else "empirical_bayes"
+    # the scipy fit that gives the result (or, for pymc, the parents and the default chain)
+    base_fit = fit if fit in ("empirical_bayes", "predictive") else "empirical_bayes"
+    if levels is None:
+        levels, result, chain_attrs = _data_chain(sp, base_fit)
+    else:
+        result = _fit_scipy(Hierarchy(sp, levels), base_fit)
+        chain_attrs = {"chain_rule": "given"}
+    h, kappa, thetas = result.h, result.kappa, result.thetas
+    m = result.m
+    attrs: dict[str, Any] = {**result.attrs, **chain_attrs}
     idata = None
-    if fit == "predictive":
-        kappa, m, score, se = _predictive(h, kappa)
-        thetas = _means(ns, parents, m, [np.array([k]) for k in kappa])
-        attrs.update(predictive=score, predictive_se=se)
-    elif fit in ("nuts", "advi"):
+    if fit in ("nuts", "advi"):
         from bayes_featsel._pooled_pymc import MAX_CONTEXTS, fit_pymc
 
+        ns = [lv.n for lv in h.levels]
         n_ctx = sum(n.shape[0] for n in ns)
         if n_ctx > MAX_CONTEXTS:
             raise ValueError(
@@ -431,16 +502,128 @@ def pooled_prior(
             )
         rng = check_seed(seed)
         kappa_draws, m_draws, idata = fit_pymc(
-            ns, qs, fit=fit, draws=draws, chains=chains, tune=tune,
+            ns, result.qs, fit=fit, draws=draws, chains=chains, tune=tune,
             seed=int(rng.integers(2**31 - 1)),
         )  # fmt: skip
         m = m_draws.mean(axis=0)
         kappa = kappa_draws.mean(axis=0)
-        thetas = _means(ns, parents, m, list(kappa_draws.T))
+        thetas = _means(ns, [lv.parent for lv in h.levels], m, list(kappa_draws.T))
         attrs["draws"] = int(kappa_draws.shape[0])
+    else:
+        attrs["edges"] = _warn_edges(h.chain, kappa, fit, h.n_actions)
     return PooledPrior(
         h.chain, [lv.counts for lv in h.levels], thetas, kappa, m, fit, idata=idata, attrs=attrs
     )
+
+
+@dataclass
+class _Fit:
+    """A scipy fit of one chain: κ, m and θ̄ per level, the parents q, and provenance."""
+
+    h: Hierarchy
+    kappa: np.ndarray
+    m: np.ndarray
+    thetas: list[np.ndarray]
+    qs: list[np.ndarray | None]
+    attrs: dict[str, Any]
+
+
+def _fit_scipy(h: Hierarchy, fit: str) -> _Fit:
+    """Empirical Bayes, then (``fit="predictive"``) the predictive κ from its start."""
+    ns = [lv.n for lv in h.levels]
+    parents = [lv.parent for lv in h.levels]
+    kappa, m, thetas, qs, loglik = _empirical_bayes(ns, parents)
+    attrs: dict[str, Any] = {
+        "n_contexts": [int(n.shape[0]) for n in ns],
+        "loglik": float(loglik),
+    }
+    if fit == "predictive":
+        kappa, m, score, se = _predictive(h, kappa)
+        thetas = _means(ns, parents, m, [np.array([k]) for k in kappa])
+        attrs.update(predictive=score, predictive_se=se)
+    return _Fit(h, kappa, m, thetas, qs, attrs)
+
+
+def _bounds(fit: str) -> tuple[float, float]:
+    return PREDICTIVE_BOUNDS if fit == "predictive" else KAPPA_BOUNDS
+
+
+def _edges(kappa: np.ndarray, fit: str, n_actions: int) -> list[str | None]:
+    """Each level's edge; empirical Bayes bounds each β_a of the first level, not κ_1."""
+    return edges(kappa, _bounds(fit), first_scale=1.0 if fit == "predictive" else n_actions)
+
+
+def _data_chain(sp: SparseCounts, fit: str) -> tuple[list[list[Hashable]], _Fit, dict[str, Any]]:
+    """The default chain (the search's backward path, edge levels dropped) and its fit."""
+    if not sp.features:
+        raise ValueError(
+            "counts have no feature dims (only 'action'): there is no chain of feature sets "
+            "to pool over"
+        )
+    score = bayes_criterion(sp)
+    path = search_features(sp, direction="backward", score=score)
+    names = path["feature"].values.tolist()
+    # the path from every feature to none, read backwards: [], one feature, ..., all
+    levels = [[f for f, kept in zip(names, row, strict=True) if kept]
+              for row in path["selected"].values[::-1]]  # fmt: skip
+    dropped: list[list[Hashable]] = []
+    while True:
+        result = _fit_scipy(Hierarchy(sp, levels), fit)
+        flags = _edges(result.kappa, fit, result.h.n_actions)
+        upper = {ell for ell, flag in enumerate(flags, start=1) if flag == "upper"}
+        if not upper or len(levels) == 2:
+            break
+        kept = [lv for ell, lv in enumerate(levels) if ell not in upper]
+        if len(kept) == 1:  # every level adds nothing: keep the coarsest, and say so
+            kept.append(levels[1])
+        dropped += [lv for lv in levels if lv not in kept]
+        levels = kept
+    attrs = {
+        "chain_rule": f"search_features backward path (score={score!r}), edge levels dropped",
+        "dropped": dropped,
+        "selected": list(path.attrs["selected"]),
+    }
+    return result.h.chain, result, attrs
+
+
+def _warn_edges(
+    chain: list[list[Hashable]], kappa: np.ndarray, fit: str, n_actions: int
+) -> list[str | None]:
+    """Each κ_ℓ's edge (:func:`~bayes_featsel._pooled_fit.edges`), warning where it matters.
+
+    The upper edge always warns.  The lower edge warns for empirical Bayes only: there the
+    state-level likelihood made each observed context keep its own counts, so an action a
+    context never had gets about 0 in a new task; under the predictive fit the other tasks'
+    optimal actions chose that, so it is recorded (``attrs["edges"]``) but not warned about.
+    """
+    lo, hi = _bounds(fit)
+    flags = _edges(kappa, fit, n_actions)
+    for ell, flag in enumerate(flags, start=1):
+        if flag is None or (flag == "lower" and fit == "predictive"):
+            continue
+        names = ", ".join(map(str, chain[ell]))
+        new = ", ".join(str(f) for f in chain[ell] if f not in chain[ell - 1])
+        head = (
+            f"pooled_prior(fit={fit!r}): κ_{ell} = {kappa[ell - 1]:.3g} of level {ell} "
+            f"[{names}] is at the {flag} edge of its range [{lo:g}, {hi:g}]"
+        )
+        if flag == "upper":
+            message = (
+                f"{head}: this level's contexts are indistinguishable from their parent's "
+                f"(θ̄_c = θ̄_parent), so the level adds nothing; drop level {ell} (the "
+                f"feature(s) {new}) from the chain, or leave chain=None to let the data "
+                "choose the chain"
+            )
+        else:
+            message = (
+                f"{head}: the state-level likelihood makes this level's observed contexts "
+                "keep their own counts whatever their parent (θ̄_c = n_c/N_c), so an action "
+                "a context never had gets a prior of about 0 in a new task; fit by "
+                "fit='predictive' on counts with a 'task' dim, which chooses κ by how well "
+                "the other tasks predict each task's actions"
+            )
+        warnings.warn(message, KappaEdgeWarning, stacklevel=3)
+    return flags
 
 
 def _means(ns, parents, m, kappa_draws) -> list[np.ndarray]:
@@ -484,24 +667,38 @@ def _predictive(h: Hierarchy, kappa_eb: np.ndarray) -> tuple[np.ndarray, np.ndar
     per_level_ctx = [ctx]
     for level in reversed(h.levels[1:]):
         per_level_ctx.insert(0, level.parent[per_level_ctx[0]])
-    others = []
-    for level, c in zip(h.levels, per_level_ctx, strict=True):
-        _, sums, inverse = group_rows(np.column_stack([c, task]).astype(np.uint64), rows)
-        others.append(np.maximum(level.n[c] - sums[inverse], 0.0))
+    # each level's units: its observed (context, task) pairs; the finest units are the entries
+    others, parents, previous = [], [], task
+    for ell, (level, c) in enumerate(zip(h.levels, per_level_ctx, strict=True)):
+        if ell == len(h.levels) - 1:
+            unit_ctx, sums, inverse = c, rows, np.arange(len(c))
+        else:
+            ukeys, sums, inverse = group_rows(np.column_stack([c, task]).astype(np.uint64), rows)
+            unit_ctx = ukeys[:, 0].astype(np.int64)
+        parent = np.empty(len(sums), np.int64)
+        parent[inverse] = previous  # every entry of a unit has the same parent unit
+        others.append(np.maximum(level.n[unit_ctx] - sums, 0.0))
+        parents.append(parent)
+        previous = inverse
     task_totals = np.zeros((n_tasks, h.n_actions))
     np.add.at(task_totals, task, rows)
-    root_other = np.maximum(h.total[None, :] - task_totals[task], 0.0)
-    score = predictive_objective(rows, task, others, root_other)
-    lo, hi = np.log(1e-3), np.log(1e6)
+    root_other = np.maximum(h.total[None, :] - task_totals, 0.0)
+    score = predictive_objective(rows, task, others, parents, root_other)
+    lo, hi = np.log(PREDICTIVE_BOUNDS)
     starts = [np.clip(np.log(kappa_eb), lo, hi)]
     grid = np.linspace(lo, hi, 19)
     common = grid[int(np.argmax([score(np.full(len(h.levels), g))[0] for g in grid]))]
     starts.append(np.full(len(h.levels), common))
+
+    def negative(x: np.ndarray) -> tuple[float, np.ndarray]:
+        mean, _, grad = score(x, gradient=True)
+        return -mean, -grad
+
     best = None
     for x0 in starts:
-        res = minimize(lambda x: -score(x)[0], x0, method="L-BFGS-B",
+        res = minimize(negative, x0, jac=True, method="L-BFGS-B",
                        bounds=[(lo, hi)] * len(h.levels),
-                       options={"ftol": 1e-14, "gtol": 1e-10})  # fmt: skip
+                       options={"ftol": 1e-12, "gtol": 1e-9})  # fmt: skip
         if best is None or res.fun < best.fun:
             best = res
     mean, per_task = score(best.x)
@@ -509,4 +706,3 @@ def _predictive(h: Hierarchy, kappa_eb: np.ndarray) -> tuple[np.ndarray, np.ndar
     se = float(np.std(per_task, ddof=1) / math.sqrt(len(per_task))) if len(per_task) > 1 else 0.0
     m = (h.total + 1.0) / (h.total.sum() + h.n_actions)
     return np.exp(best.x), m, mean, se
-

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_choice
+from bayes_featsel._checks import check_choice, describe
 from bayes_featsel._shared import DEFAULT_PRIOR, prior_attr
 from bayes_featsel._validate import (
     check_labels,
@@ -91,7 +91,9 @@ def task_predictive(
         for a scalar).  Or any object with a ``table(observations)`` method returning θ per
         state (``(n_states, |A|)``, actions in the order of ``counts``), such as a pooled
         prior: θ then comes from it, ``features`` must be None (the object reads its own) and
-        ``scheme`` must be ``"heldout"`` (a fitted prior cannot leave a task out).
+        ``scheme`` must be ``"heldout"``, with ``states`` of tasks it was not fitted on (it has
+        seen every task of its counts, so it cannot leave one out).  Not a θ table (an
+        ``(n_states, |A|)`` array holds one task's states; pass the object that makes it).
     scheme : {"loo", "sequential", "heldout"}, default "loo"
         ``"loo"``: θ from every other task (totals minus the task's counts);
         ``"sequential"``: θ from the earlier tasks, in the order of the ``task`` dim (the
@@ -127,9 +129,11 @@ def task_predictive(
         For an unknown scheme; ``"loo"``/``"sequential"`` on counts without a ``task`` dim or
         with fewer than 2 tasks; a feature not in ``counts``; ``states`` that miss or add
         tasks, lack a feature of ``counts``, or disagree with the counted totals; a prior
-        that is not > 0; ``"heldout"`` without ``states``.
+        that is not > 0; ``"heldout"`` without ``states``; a prior object under ``"loo"`` or
+        ``"sequential"`` (the error names ``scheme="heldout"``).
     TypeError
-        For counts, states or a prior of the wrong kind.
+        For counts or states of the wrong kind, or a prior that is neither α⁰ nor a prior
+        object (a θ table or a count tensor: an array of two dims or more).
 
     Examples
     --------
@@ -218,12 +222,18 @@ class PredictiveProblem:
         if hasattr(prior, "table") and callable(prior.table):
             if self.scheme != "heldout":
                 raise ValueError(
-                    f"prior: a prior object ({type(prior).__name__}) was fitted on some tasks "
-                    f"and cannot leave one out; use scheme='heldout' with states= of tasks it "
-                    f"was not fitted on (not scheme={self.scheme!r})"
+                    f"prior: a fitted prior ({type(prior).__name__}) has seen every task of "
+                    f"the counts it was fitted on and cannot leave one out, so "
+                    f"scheme={self.scheme!r} would score it on tasks it was fitted on; use "
+                    "scheme='heldout' with states= of tasks it was not fitted on, e.g. "
+                    "task_predictive(counts, prior=pooled, scheme='heldout', states=held) with "
+                    "_, held = counts_and_states(new_tasks, ...) (a pooled prior fitted by "
+                    "fit='predictive' keeps its own leave-one-task-out score in "
+                    "attrs['predictive'])"
                 )
             self.prior_object = prior
         else:
+            _refuse_a_table(prior)
             dummy = xr.DataArray(
                 np.zeros(len(self.actions)), dims=["action"], coords={"action": self.actions}
             )
@@ -497,6 +507,25 @@ def mean_se(score: np.ndarray) -> tuple[float, float]:
 
 
 # ------------------------------------------------------------------------------ helpers
+def _refuse_a_table(prior: Any) -> None:
+    """Refuse an array of two dims or more (a θ table, a count tensor) as ``prior``."""
+    if isinstance(prior, str | bytes) or not hasattr(prior, "__len__"):
+        return
+    try:
+        ndim = np.ndim(prior)
+    except (TypeError, ValueError):  # ragged: check_prior says what it is
+        return
+    if ndim >= 2:
+        raise TypeError(
+            "prior: task_predictive takes the hyperprior α⁰ (a scalar or pseudo-counts over "
+            "'action') or a fitted prior with a table(observations) method (a PooledPrior); "
+            f"got {describe(prior)} (a θ table, or a count tensor?): a θ table holds θ of "
+            "one task's states, and task_predictive builds θ for the states it scores, so "
+            "pass the fitted prior itself (prior=pooled, with scheme='heldout'), or counts as "
+            "the counts argument and α⁰ as prior"
+        )
+
+
 def _theta(fold: np.ndarray, a0: np.ndarray) -> np.ndarray:
     """Posterior mean (fold + α⁰)/Σ per row; α⁰ > 0, so an empty row gets α⁰/Σα⁰."""
     post = fold + a0

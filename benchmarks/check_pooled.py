@@ -4,8 +4,10 @@
    empirical-Bayes κ against the truth, and the NUTS posterior mean against empirical Bayes.
 2. NUTS on a two-level model of 300 contexts × 6 actions: r̂, bulk ESS and the time of a fit
    after the first (compiled) one.
-3. The empirical-Bayes fit on the φ4 benchmark tensor of bench_core.py (≈ 20 000 observed
-   contexts), best of 3, beside the time of summing the tensor to its observed contexts.
+3. The empirical-Bayes fit of the chain ``[[], φ4]`` on the φ4 benchmark tensor of
+   bench_core.py (≈ 20 000 observed contexts), best of 3, beside the time of summing the
+   tensor to its observed contexts; and the default ``pooled_prior(counts)`` on it (no
+   ``task`` dim: the evidence search's chain, empirical Bayes), best of 3.
 
     python benchmarks/check_pooled.py
 """
@@ -14,12 +16,14 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import arviz as az
 import numpy as np
 
 import bayes_featsel as bfs
 from bayes_featsel.datasets import synthetic_counts
+from bayes_featsel.pooled import KappaEdgeWarning
 from bayes_featsel.sparse import SparseCounts
 
 
@@ -41,13 +45,14 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     m = rng.dirichlet(np.full(6, 3.0))
     counts = simulate(args.contexts, args.kappa, m, rng)
-    eb = bfs.pooled_prior(counts)
+    one_level = {"chain": [[], ["context"]]}
+    eb = bfs.pooled_prior(counts, **one_level, fit="empirical_bayes")
     k_eb = float(eb.kappa[0])
     print(f"1. {args.contexts} contexts, true κ {args.kappa}: empirical Bayes κ {k_eb:.3f} "
           f"({100 * (k_eb / args.kappa - 1):+.1f} %), max |m − m_true| "
           f"{np.abs(eb.m.values - m).max():.4f}")  # fmt: skip
     t0 = time.perf_counter()
-    nuts = bfs.pooled_prior(counts, fit="nuts", draws=1000, chains=2, seed=1)
+    nuts = bfs.pooled_prior(counts, **one_level, fit="nuts", draws=1000, chains=2, seed=1)
     first = time.perf_counter() - t0
     k_nuts = float(nuts.kappa[0])
     print(f"   NUTS posterior mean κ {k_nuts:.3f} ({100 * (k_nuts / k_eb - 1):+.1f} % of "
@@ -55,7 +60,7 @@ def main() -> None:
 
     small = simulate(300, args.kappa, m, rng)
     t0 = time.perf_counter()
-    fit = bfs.pooled_prior(small, fit="nuts", draws=1000, chains=2, seed=2)
+    fit = bfs.pooled_prior(small, **one_level, fit="nuts", draws=1000, chains=2, seed=2)
     dt = time.perf_counter() - t0
     summary = az.summary(fit.idata, var_names=["kappa_1"])
     rhat, ess = float(summary["r_hat"].iloc[0]), float(summary["ess_bulk"].iloc[0])
@@ -67,17 +72,25 @@ def main() -> None:
     dense = synthetic_counts(20_000, phi4, ["PosUM", "PosML", "PosMR", "PosDM"], n_actions=6,
                              seed=0)  # fmt: skip
     sparse = SparseCounts.from_dataarray(dense)
-    times = []
+    times, default_times = [], []
     for _ in range(3):
         t0 = time.perf_counter()
-        bfs.pooled_prior(sparse)
+        with warnings.catch_warnings():  # the one-level κ is at the upper edge here
+            warnings.simplefilter("ignore", KappaEdgeWarning)
+            one = bfs.pooled_prior(sparse, chain=[[], list(phi4)], fit="empirical_bayes")
         times.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        default = bfs.pooled_prior(sparse)
+        default_times.append(time.perf_counter() - t0)
     t0 = time.perf_counter()
     SparseCounts.from_dataarray(dense)
     base = time.perf_counter() - t0
     print(f"3. φ4 benchmark ({sparse.n_observed:,} observed contexts): empirical Bayes "
           f"{min(times):.3f} s (best of 3); baseline dense→sparse {base:.3f} s, ratio "
-          f"{min(times) / base:.2f}")  # fmt: skip
+          f"{min(times) / base:.2f}; κ {float(one.kappa[0]):.3g}, edge "
+          f"{one.attrs['edges'][0]}")  # fmt: skip
+    print(f"   default pooled_prior(counts): {min(default_times):.3f} s (best of 3), chain of "
+          f"{len(default.chain) - 1} levels, dropped {len(default.attrs['dropped'])}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 
 import matplotlib.axes
 import matplotlib.pyplot as plt
@@ -77,8 +78,10 @@ def test_fig2_pooled_curve_is_the_pooled_prior():
     test = bfs.sample_task(rng, **SMALL)
     q_seed = int(rng.integers(2**63))
     sets = bfs.FEATURE_SETS
-    pooled = bfs.pooled_prior(per_task, chain=[[], sets["phi2"], sets["phi3"], sets["phi4"]],
-                              fit="predictive")  # fmt: skip
+    with warnings.catch_warnings():  # the figure's fixed chain keeps a level at κ's edge
+        warnings.simplefilter("ignore", bfs.KappaEdgeWarning)
+        pooled = bfs.pooled_prior(per_task, chain=[[], sets["phi2"], sets["phi3"],
+                                                   sets["phi4"]], fit="predictive")  # fmt: skip
     learned = bfs.q_learning(test, FIG2["episodes"], prior=pooled.table(test.observations),
                              seed=q_seed)  # fmt: skip
     np.testing.assert_array_equal(ds["returns"].sel(prior="phi4_pooled", run=0), learned.returns)

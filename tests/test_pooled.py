@@ -1,6 +1,10 @@
-"""The pooled action prior (bayes_featsel.pooled): recovery, closed forms, plain loops, I/O."""
+"""The pooled action prior (bayes_featsel.pooled): recovery, closed forms, plain loops, I/O,
+its default chain and fit on held-out tasks, and the κ-edge warnings."""
 
 from __future__ import annotations
+
+import itertools
+import warnings
 
 import numpy as np
 import pytest
@@ -9,8 +13,10 @@ import xarray as xr
 from scipy.optimize import minimize
 
 import bayes_featsel as bfs
-from bayes_featsel._pooled_fit import dm_loglik, fit_first_level
+from bayes_featsel._pooled_fit import PREDICTIVE_BOUNDS, dm_loglik, edges, fit_first_level
 from bayes_featsel.datasets import synthetic_policy
+from bayes_featsel.domains import FEATURE_SETS
+from bayes_featsel.multitask import counts_and_states
 from bayes_featsel.sparse import SparseCounts
 
 ACTIONS = ["a0", "a1", "a2", "a3"]
@@ -41,6 +47,66 @@ def three_level(n_parents, n_children, kappa1, kappa2, m, seed):
 
 
 M = np.array([0.5, 0.25, 0.15, 0.1])
+
+
+def layered_tasks(
+    n_tasks, n_states, seed, *, depths=(2, 4, 6), n_features=8, values=3, keep=0.6, noise=0.1,
+    ties=0.1, n_actions=4, rule_seed=0, prefix="t",
+):  # fmt: skip
+    """Tasks of one layered policy (as ``layered_tasks`` of benchmarks/bench_pooled.py).
+
+    The preferred action is a random table over the first ``depths[0]`` features, refined
+    over the first ``depths[1]``, ...: each finer context keeps its parent's action with
+    probability ``keep``, else draws its own; features past ``depths[-1]`` are irrelevant.
+    The tables come from ``rule_seed`` (shared by every task), the states from ``seed``.
+    """
+    names = [f"f{i}" for i in range(n_features)]
+    card = [values] * n_features if isinstance(values, int) else list(values)
+    rules = np.random.default_rng(rule_seed)
+    table = rules.integers(0, n_actions, tuple(card[: depths[0]]))
+    for depth in depths[1:]:
+        shape = tuple(card[:depth])
+        parent = np.broadcast_to(table.reshape(table.shape + (1,) * (depth - table.ndim)), shape)
+        table = np.where(rules.random(shape) < keep, parent, rules.integers(0, n_actions, shape))
+    rng = np.random.default_rng(seed)
+    out = {}
+    for t in range(n_tasks):
+        codes = np.column_stack([rng.integers(0, k, n_states) for k in card])
+        best = table[tuple(codes[:, : depths[-1]].T)]
+        best = np.where(rng.random(n_states) < noise, rng.integers(0, n_actions, n_states), best)
+        optimal = np.zeros((n_states, n_actions), dtype=bool)
+        optimal[np.arange(n_states), best] = True
+        tied = np.flatnonzero(rng.random(n_states) < ties)
+        optimal[tied, rng.integers(0, n_actions, tied.size)] = True
+        labels = {f: list(range(k)) for f, k in zip(names, card, strict=True)}
+        obs = xr.DataArray(codes, dims=("state", "feature"), coords={"feature": names},
+                           attrs={"values": labels})  # fmt: skip
+        mask = xr.DataArray(optimal, dims=("state", "action"),
+                            coords={"action": [f"a{k}" for k in range(n_actions)]})  # fmt: skip
+        out[f"{prefix}{t}"] = (obs, mask)
+    return out
+
+
+def task_counts(states):
+    """Sparse counts with a ``task`` dim of per-task (observations, optimal) pairs."""
+    counts = None
+    for label, (obs, opt) in states.items():
+        counts = bfs.count_actions(obs, opt, counts=counts, task=label, sparse=True)
+    return counts
+
+
+def path_levels(counts, score):
+    """The sets of search_features' backward path, coarse to fine ([] first, all last)."""
+    path = bfs.search_features(counts, direction="backward", score=score)
+    names = path["feature"].values.tolist()
+    rows = path["selected"].values
+    return [[f for f, kept in zip(names, row, strict=True) if kept] for row in rows[::-1]]
+
+
+def heldout(counts, held, **kwargs):
+    """Mean held-out-task score (task_predictive, scheme="heldout")."""
+    out = bfs.task_predictive(counts, scheme="heldout", states=held, **kwargs)
+    return float(out["mean"])
 
 
 # ----------------------------------------------------------------------------- the fits
@@ -97,7 +163,9 @@ def test_a_parent_with_one_child_does_not_pull_kappa_up():
 # ----------------------------------------------------------------------------- θ̄
 @pytest.fixture(scope="module")
 def small():
-    obs, opt = synthetic_policy(3000, {"f0": 3, "f1": 4, "f2": 5}, ["f0", "f1"], seed=4)
+    # the action (f0 + f1) mod 4 with f1 binary: f0 alone narrows it to two actions, f1 picks
+    # one, f2 is irrelevant; so both levels of the chain below hold their κ inside the range
+    obs, opt = synthetic_policy(3000, {"f0": 3, "f1": 2, "f2": 5}, ["f0", "f1"], seed=4)
     counts = bfs.count_actions(obs, opt)
     pooled = bfs.pooled_prior(counts, chain=[[], ["f0"], ["f0", "f1", "f2"]])
     return obs, counts, pooled
@@ -110,8 +178,8 @@ def test_theta_is_the_posterior_mean_formula(small):
     n0 = counts.sum(["f1", "f2"]).transpose("f0", "action").values
     for f0 in range(3):
         parent = (n0[f0] + k1 * m) / (n0[f0].sum() + k1)
-        for f1 in range(4):
-            for f2 in range(5):
+        for f1 in range(counts.sizes["f1"]):
+            for f2 in range(counts.sizes["f2"]):
                 n = counts.isel(f0=f0, f1=f1, f2=f2).transpose("action").values
                 expected = (n + k2 * parent) / (n.sum() + k2) if n.sum() > 0 else parent
                 got = pooled.theta(f0=counts.f0.values[f0], f1=counts.f1.values[f1],
@@ -154,6 +222,7 @@ def test_round_trip(tmp_path, small):
     np.testing.assert_array_equal(back.kappa.values, pooled.kappa.values)
     assert back.chain == pooled.chain and back.fit == pooled.fit
     assert back.attrs["loglik"] == pooled.attrs["loglik"]
+    assert back.attrs == pooled.attrs  # chain_rule, edges (None per level) included
 
 
 def test_dense_and_sparse_counts_give_the_same_prior(small):
@@ -188,6 +257,126 @@ def plain_loo_score(dense, kappa):
 
 
 def test_predictive_fit_maximises_the_plain_loo_score():
+    # f0 chooses among actions, f1 (8 values: thin contexts) refines it: both κ inside the
+    # range, so the maximum is a true one in both directions of both levels
+    counts = task_counts(layered_tasks(4, 40, 0, depths=(1, 2), n_features=2, values=(3, 8),
+                                       noise=0.2))  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no κ at an edge
+        pooled = bfs.pooled_prior(counts, chain=[[], ["f0"], ["f0", "f1"]], fit="predictive")
+    assert pooled.attrs["edges"] == [None, None]
+    dense = counts.to_dataarray().transpose("task", "f0", "f1", "action")
+    kappa = pooled.kappa.values
+    lo, hi = PREDICTIVE_BOUNDS
+    assert all(10 * lo < k < hi / 10 for k in kappa)
+    best = plain_loo_score(dense, kappa)
+    assert pooled.attrs["predictive"] == pytest.approx(best, rel=1e-10)
+    for scale in (0.8, 1.25):
+        for level in range(2):
+            moved = kappa.copy()
+            moved[level] *= scale
+            assert plain_loo_score(dense, moved) <= best + 1e-9
+
+
+def test_predictive_needs_tasks(small):
+    _, counts, _ = small
+    with pytest.raises(ValueError, match="'task' dim of at least 2 tasks"):
+        bfs.pooled_prior(counts, fit="predictive")
+
+
+# ----------------------------------------------------------------------------- the default
+@pytest.fixture(scope="module")
+def layered():
+    """15 training tasks of a layered policy over 8 features (f6, f7 irrelevant), 6 held out."""
+    counts = task_counts(layered_tasks(15, 60, 1))
+    held = layered_tasks(6, 60, 2, prefix="h")
+    return counts, held, bfs.pooled_prior(counts)
+
+
+def test_the_default_beats_every_per_context_set_on_held_out_tasks(layered):
+    counts, held, pooled = layered
+    assert pooled.fit == "predictive"
+    subsets = itertools.chain.from_iterable(
+        itertools.combinations(counts.features, r) for r in range(len(counts.features) + 1)
+    )
+    best = max(heldout(counts, held, features=list(s), prior=0.5) for s in subsets)
+    assert heldout(counts, held, prior=pooled) >= best
+    # the one-level prior over every feature (the chain [[], all]) does not
+    one_level = bfs.pooled_prior(counts, chain=[[], list(counts.features)])
+    assert heldout(counts, held, prior=one_level) < best
+
+
+def test_the_default_chain_is_the_backward_path_less_its_edge_levels(layered):
+    counts, _, pooled = layered
+    levels = path_levels(counts, "predictive")  # the score rule="bayes" uses with tasks
+    assert len(levels) == len(counts.features) + 1
+    dropped = pooled.attrs["dropped"]
+    assert dropped  # this case has levels that add nothing (f6, f7 are irrelevant)
+    assert pooled.chain == [lv for lv in levels if lv not in dropped]
+    assert sorted(map(tuple, pooled.chain + dropped)) == sorted(map(tuple, levels))
+    assert "search_features backward path (score='predictive')" in pooled.attrs["chain_rule"]
+    # the whole path, fitted as given, warns of κ at the upper edge; those levels go first
+    with pytest.warns(RuntimeWarning, match="upper edge") as record:
+        full = bfs.pooled_prior(counts, chain=levels, fit="predictive")
+    flagged = [lv for lv, e in zip(levels[1:], full.attrs["edges"], strict=True) if e == "upper"]
+    assert flagged and all(lv in dropped for lv in flagged)
+    assert len(record) == len(flagged)
+    # the chain kept, fitted as given, is the default fit, with no κ at the upper edge
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = bfs.pooled_prior(counts, chain=pooled.chain, fit="predictive")
+    np.testing.assert_allclose(again.kappa.values, pooled.kappa.values, rtol=1e-12)
+    assert "upper" not in pooled.attrs["edges"]
+
+
+def test_factory_default_is_the_backward_path_and_beats_the_per_context_sets():
+    counts, _ = counts_and_states(bfs.sample_tasks(15, 0), "phi4", task=list(range(15)))
+    _, held = counts_and_states(bfs.sample_tasks(5, 1), "phi4", task=list(range(5)))
+    pooled = bfs.pooled_prior(counts)
+    levels = path_levels(counts, "predictive")
+    assert pooled.fit == "predictive"
+    assert pooled.chain == levels and pooled.attrs["dropped"] == []
+    nsew_mm = [*FEATURE_SETS["phi2"], "PosMM"]
+    candidates = [*FEATURE_SETS.values(), nsew_mm, *levels]  # levels: [] … every feature
+    best = max(heldout(counts, held, features=s, prior=0.5) for s in candidates)
+    assert heldout(counts, held, prior=pooled) >= best
+
+
+def test_without_tasks_the_default_is_the_evidence_path_and_empirical_bayes():
+    counts = task_counts(layered_tasks(15, 60, 1, n_features=6)).sum("task")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pooled = bfs.pooled_prior(counts)
+    assert pooled.fit == "empirical_bayes"
+    assert pooled.chain == path_levels(counts, "evidence")  # rule="bayes" without tasks
+    assert pooled.attrs["dropped"] == []
+    explicit = bfs.pooled_prior(counts, chain=pooled.chain, fit="empirical_bayes")
+    np.testing.assert_array_equal(explicit.kappa.values, pooled.kappa.values)
+
+
+def test_the_default_fit_follows_the_task_dim(layered):
+    counts, _, _ = layered
+    chain = [[], ["f0", "f1"], ["f0", "f1", "f2", "f3"]]
+    given = bfs.pooled_prior(counts, chain=chain)
+    assert given.fit == "predictive" and given.attrs["chain_rule"] == "given"
+    np.testing.assert_array_equal(
+        given.kappa.values, bfs.pooled_prior(counts, chain=chain, fit="predictive").kappa.values
+    )
+    summed = bfs.pooled_prior(counts.sum("task"), chain=chain)
+    assert summed.fit == "empirical_bayes"
+
+
+def test_task_predictive_of_a_pooled_prior_names_the_heldout_scheme(layered):
+    counts, held, pooled = layered
+    with pytest.raises(ValueError, match=r"cannot leave one out.*scheme='heldout' with "
+                                         r"states= of tasks it was not fitted on"):  # fmt: skip
+        bfs.task_predictive(counts, prior=pooled)  # the default scheme, "loo"
+    assert np.isfinite(heldout(counts, held, prior=pooled))
+
+
+# ----------------------------------------------------------------------------- κ at an edge
+def irrelevant_finest_level():
+    """4 tasks in which the action depends on f0 only: f1 refines nothing."""
     per_task = []
     for t in range(4):
         obs, opt = synthetic_policy(300, {"f0": 3, "f1": 6}, ["f0"], seed=10 + t)
@@ -195,23 +384,64 @@ def test_predictive_fit_maximises_the_plain_loo_score():
     counts = per_task[0]
     for more in per_task[1:]:
         counts = counts + more
-    pooled = bfs.pooled_prior(counts, chain=[[], ["f0"], ["f0", "f1"]], fit="predictive")
-    dense = counts.to_dataarray().transpose("task", "f0", "f1", "action")
-    kappa = pooled.kappa.values
-    best = plain_loo_score(dense, kappa)
-    assert pooled.attrs["predictive"] == pytest.approx(best, rel=1e-10)
-    for scale in (0.8, 1.25):
-        for level in range(2):
-            moved = kappa.copy()
-            moved[level] *= scale
-            if 1e-3 < moved[level] < 1e6:
-                assert plain_loo_score(dense, moved) <= best + 1e-9
+    return counts
 
 
-def test_predictive_needs_tasks(small):
+def test_kappa_at_the_upper_edge_warns_and_names_the_level():
+    counts = irrelevant_finest_level()
+    chain = [[], ["f0"], ["f0", "f1"]]
+    with pytest.warns(RuntimeWarning) as record:
+        pooled = bfs.pooled_prior(counts, chain=chain, fit="predictive")
+    assert len(record) == 1
+    message = str(record[0].message)
+    assert f"κ_2 = {float(pooled.kappa[1]):.3g} of level 2 [f0, f1]" in message
+    assert "upper edge" in message and "adds nothing" in message
+    assert "drop level 2 (the feature(s) f1)" in message
+    assert pooled.attrs["edges"] == [None, "upper"]
+    assert float(pooled.kappa[1]) >= PREDICTIVE_BOUNDS[1] / 10
+    # empirical Bayes: an uninformative level in the middle ((f0 + f1) mod 4, f1 uniform)
+    obs, opt = synthetic_policy(3000, {"f0": 3, "f1": 4, "f2": 5}, ["f0", "f1"], seed=4)
+    with pytest.warns(RuntimeWarning, match=r"κ_1 = .* of level 1 \[f0\] is at the upper edge"):
+        bfs.pooled_prior(bfs.count_actions(obs, opt), chain=[[], ["f0"], ["f0", "f1", "f2"]],
+                         fit="empirical_bayes")  # fmt: skip
+    # the default chain drops such a level instead of warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        default = bfs.pooled_prior(counts)
+    assert default.chain == [[], ["f0"]] and default.attrs["dropped"] == [["f0", "f1"]]
+
+
+def test_edges_are_the_outer_decades_of_the_range():
+    lo, hi = 1e-6, 1e8
+    kappa = np.array([1.1e7, 9e6, 9.9e-6, 1.1e-5, 3.9e-5])
+    assert edges(kappa, (lo, hi)) == ["upper", None, "lower", None, None]
+    # the first level of empirical Bayes sums |A| bounded β_a: its lower end is |A|·lo
+    assert edges(kappa[[4, 0]], (lo, hi), first_scale=4) == ["lower", "upper"]
+
+
+def test_kappa_inside_the_range_does_not_warn(small):
     _, counts, _ = small
-    with pytest.raises(ValueError, match="'task' dim of at least 2 tasks"):
-        bfs.pooled_prior(counts, fit="predictive")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pooled = bfs.pooled_prior(counts, chain=[[], ["f0"], ["f0", "f1", "f2"]])
+    assert pooled.attrs["edges"] == [None, None]
+
+
+def test_kappa_at_the_lower_edge_warns_under_empirical_bayes_only():
+    # every task's action is f0 mod 4, without noise: every f0 context holds one action
+    per_task = []
+    for t in range(3):
+        obs, opt = synthetic_policy(200, {"f0": 4, "f1": 2}, ["f0"], noise=0.0, ties=0.0,
+                                    seed=30 + t)  # fmt: skip
+        per_task.append(bfs.count_actions(obs, opt, sparse=True, task=t))
+    counts = per_task[0] + per_task[1] + per_task[2]
+    with pytest.warns(RuntimeWarning, match=r"κ_1 = .* \[f0\] is at the lower edge.*about 0"):
+        eb = bfs.pooled_prior(counts, chain=[[], ["f0"]], fit="empirical_bayes")
+    assert eb.attrs["edges"] == ["lower"]
+    with warnings.catch_warnings():  # the other tasks chose it: recorded, not warned about
+        warnings.simplefilter("error")
+        pred = bfs.pooled_prior(counts, chain=[[], ["f0"]], fit="predictive")
+    assert pred.attrs["edges"] == ["lower"]
 
 
 # ----------------------------------------------------------------------------- bad input

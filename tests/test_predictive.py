@@ -190,10 +190,33 @@ def test_a_prior_object_gives_theta(tasks):
     via_counts = task_predictive(dense, ["x"], scheme="heldout", states=held)
     np.testing.assert_allclose(via_object["score"], via_counts["score"], atol=1e-12)
     assert via_object.attrs["prior"] == "object: TablePrior"
-    with pytest.raises(ValueError, match="cannot leave one out"):
-        task_predictive(dense, prior=TablePrior(dense), states=states)
+    leaky = r"cannot leave one out.*scheme='heldout' with states= of tasks it was not fitted on"
+    for scheme in ("loo", "sequential"):  # "loo" is the default
+        with pytest.raises(ValueError, match=leaky):
+            task_predictive(dense, prior=TablePrior(dense), states=states,
+                            **({} if scheme == "loo" else {"scheme": scheme}))  # fmt: skip
     with pytest.raises(ValueError, match="reads its own features"):
         task_predictive(dense, ["x"], prior=TablePrior(dense), scheme="heldout", states=held)
+
+
+def test_a_theta_table_or_count_tensor_is_refused_as_prior(tasks):
+    dense, states = tasks
+    _, held = make_tasks(n_tasks=2, seed=5)
+    obs = held["t0"][0]
+    table = bfs.prior_table(bfs.keep(dense, ["x"]), obs, prior=0.5)  # θ per state
+    assert table.shape == (obs.sizes["state"], 3)
+    wanted = r"prior: task_predictive takes the hyperprior α⁰ .* or a fitted prior"
+    for scheme, extra in (("loo", {}), ("heldout", {"states": held})):
+        with pytest.raises(TypeError, match=wanted + r".*2-D array of shape \(60, 3\)"):
+            task_predictive(dense, ["x"], prior=table, scheme=scheme, **extra)
+    with pytest.raises(TypeError, match=wanted + r".*4-D xarray.DataArray"):
+        task_predictive(dense, ["x"], prior=dense.sum("task"))
+    with pytest.raises(TypeError, match=r"^prior\b.*α⁰.*2-D"):  # so does the search's predictive
+        bfs.search_features(dense, score="predictive", prior=table.tolist())
+    # α⁰ as pseudo-counts over the actions is still α⁰
+    a0 = np.array([0.5, 1.0, 1.5])
+    out = task_predictive(dense, ["x"], prior=a0)
+    assert out.attrs["prior"] == a0.tolist()
 
 
 def test_factory_states_make_ties_exact(small_task):

@@ -20,6 +20,7 @@ registered, bit for bit, and its Datasets carry no ``domain`` attr (the others r
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -32,7 +33,7 @@ from bayes_featsel.experiments.registry import ExperimentDomain, get_domain
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.multitask import POLICIES, counts_and_states, policy_counts, task_prior
 from bayes_featsel.online_loop import LEARNERS
-from bayes_featsel.pooled import pooled_prior
+from bayes_featsel.pooled import KappaEdgeWarning, pooled_prior
 from bayes_featsel.predictive import task_predictive
 from bayes_featsel.rl import q_learning
 from bayes_featsel.selection import apply_rule, feature_importance, select_features
@@ -181,13 +182,18 @@ def _pooled_table(per_task: Any, spec: ExperimentDomain, chain: Any, test: Any) 
 
     κ is fitted by the leave-one-task-out predictive (``fit="predictive"``: in the factory
     it beats empirical Bayes on held-out tasks, ``benchmarks/bench_pooled.py``); with one
-    training task, by empirical Bayes; with no counts, None (uniform).
+    training task, by empirical Bayes; with no counts, None (uniform).  The chain is the
+    figure's, fixed by design, so a level whose κ lands at the edge of its range (it adds
+    nothing to its parent, :class:`~bayes_featsel.pooled.KappaEdgeWarning`) stays in it
+    without a warning.
     """
     if per_task.n_observed == 0:
         return None
     fit = "predictive" if per_task.sizes["task"] >= 2 else "empirical_bayes"
     levels = [list(spec.feature_sets[name]) for name in chain]
-    prior = pooled_prior(per_task, chain=[[], *levels], fit=fit)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", KappaEdgeWarning)
+        prior = pooled_prior(per_task, chain=[[], *levels], fit=fit)
     return prior.table(test.observations)
 
 
