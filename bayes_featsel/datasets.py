@@ -22,6 +22,7 @@ known to differ (issue 9), each with its relevant set in ``observations.attrs["r
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -37,6 +38,7 @@ __all__ = [
     "STRUCTURAL",
     "fresh_noise_distractors",
     "identifying_features",
+    "layered_tasks",
     "many_valued_distractors",
     "plugin_bias",
     "small_effect",
@@ -171,6 +173,90 @@ def _labelled(
         attrs={"relevant": list(relevant), "case": case},
     )
     return observations, mask
+
+
+def layered_tasks(
+    n_tasks: int,
+    n_states: int,
+    seed: SeedLike,
+    *,
+    depths: Sequence[int] = (2, 4, 6),
+    n_features: int = 8,
+    values: int | Sequence[int] = 3,
+    keep: float = 0.6,
+    noise: float = 0.1,
+    ties: float = 0.1,
+    n_actions: int = 4,
+    rule_seed: SeedLike = 0,
+    prefix: str = "t",
+) -> dict[str, tuple[xr.DataArray, xr.DataArray]]:
+    """Tasks of one layered policy: per task, random states and their optimal-action masks.
+
+    A policy whose feature sets nest, as a pooled prior's chain does: features f0, f1, …
+    (``values`` values each).  The preferred action is a random table over the first
+    ``depths[0]`` features, refined over the first ``depths[1]``, and so on: each finer
+    context keeps its parent's action with probability ``keep``, else draws its own.  The
+    tables come from ``rule_seed`` and are shared by every task; the features past
+    ``depths[-1]`` are irrelevant.  Each state's optimal action is the preferred one,
+    uniformly random with probability ``noise``, with a tied second action with probability
+    ``ties`` (as :func:`synthetic_policy`).
+
+    Parameters
+    ----------
+    n_tasks, n_states : int
+        Tasks, and states drawn uniformly per task.
+    seed : int, np.random.Generator or None
+        The states, noise and ties.
+    depths : sequence of int, default (2, 4, 6)
+        Increasing numbers of leading features each level of the policy reads.
+    n_features : int, default 8
+        Features in all (at least ``depths[-1]``).
+    values : int or sequence of int, default 3
+        Values of every feature, or of each.
+    keep : float, default 0.6
+        Probability that a finer context keeps its parent's action, in [0, 1].
+    noise, ties : float, default 0.1
+        Probabilities in [0, 1], as :func:`synthetic_policy`'s.
+    n_actions : int, default 4
+        Actions, at least 2.
+    rule_seed : int, np.random.Generator or None, default 0
+        The policy's tables.
+    prefix : str, default "t"
+        Task labels are ``f"{prefix}{t}"``.
+
+    Returns
+    -------
+    dict
+        Task label → (observations, optimal) as :func:`synthetic_policy` returns them
+        (``attrs["relevant"]``: the first ``depths[-1]`` features).
+    """
+    n_tasks = check_int(n_tasks, "n_tasks", 0)
+    n_states, n_actions, noise, ties = _check_common(n_states, n_actions, noise, ties)
+    n_features = check_int(n_features, "n_features", 1)
+    depths = [check_int(d, "depths", 1, n_features) for d in depths]
+    if not depths or any(b <= a for a, b in zip(depths, depths[1:], strict=False)):
+        raise ValueError(f"depths must be increasing and non-empty, got {depths}")
+    card = [values] * n_features if isinstance(values, numbers.Integral) else list(values)
+    if len(card) != n_features:
+        raise ValueError(f"values must give one number per feature ({n_features}), got {card}")
+    card = [check_int(k, "values", 1) for k in card]
+    keep = check_real(keep, "keep", 0.0, 1.0)
+    names = [f"f{i}" for i in range(n_features)]
+    rules = check_seed(rule_seed, "rule_seed")
+    table = rules.integers(0, n_actions, tuple(card[: depths[0]]))
+    for depth in depths[1:]:
+        shape = tuple(card[:depth])
+        parent = np.broadcast_to(table.reshape(table.shape + (1,) * (depth - table.ndim)), shape)
+        table = np.where(rules.random(shape) < keep, parent, rules.integers(0, n_actions, shape))
+    rng = check_seed(seed, "seed")
+    cardinalities = dict(zip(names, card, strict=True))
+    out = {}
+    for t in range(n_tasks):
+        codes = _draw_codes(rng, cardinalities, n_states)
+        optimal = _optimal(table[tuple(codes[:, : depths[-1]].T)], n_actions, noise, ties, rng)
+        out[f"{prefix}{t}"] = _labelled(codes, cardinalities, optimal, names[: depths[-1]],
+                                        "layered")  # fmt: skip
+    return out
 
 
 def _draw_codes(rng: np.random.Generator, cardinalities: Mapping[str, int], n: int) -> np.ndarray:

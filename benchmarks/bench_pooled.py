@@ -1,22 +1,21 @@
 """Held-out-task scores of the per-context and pooled action priors (the README's numbers).
 
-One command prints every held-out score the README quotes.  **Factory** (the default
-``cells`` preset): counts of the optimal policies of ``--train`` tasks
-(``sample_tasks(train, seed)``) with a ``task`` dim, scored on ``--heldout`` fresh tasks
-(``sample_tasks(heldout, heldout_seed)``) by the mean over their states of
-ln Σ_{a optimal} θ(a) (``task_predictive(..., scheme="heldout", states=...)``, ties exact):
-per-context priors (α⁰ = 0.5) of no features, φ1–φ4, N/S/E/W+PosMM and the set
-``select_features(rule="bayes")`` keeps; the pooled default ``pooled_prior(counts)`` (its
-chain, κ and time, with the time of its search alone); the README's chain
-``[[], φ2, φ3, φ4]`` and the one-level ``[[], φ4]`` under both scipy fits.  **Synthetic**: a
-layered policy (:func:`layered_tasks`: 8 features, the action a table over f0, f1 refined by
-f2, f3 and by f4, f5; f6, f7 irrelevant), ``--synthetic-train`` tasks of each of
-``--synthetic-states`` states per task against 10 held-out tasks of the same policy: the
-best per-context set over all 256 subsets, every feature per context, the one-level pooled
-prior and the pooled default.  In both, the chains the default was chosen over (the search's
-whole path, its coarse part up to the selected set, the selected set with the finer path
-sets, and ``[[], selected, every]``, all by the predictive fit).  Times are wall-clock on
-this machine (BLAS threads: set ``OMP_NUM_THREADS=1`` on a loaded machine).
+One command prints every held-out score the README quotes. **Factory** (the default ``cells``
+preset): counts of the optimal policies of ``--train`` tasks (``sample_tasks(train, seed)``)
+with a ``task`` dim, scored on ``--heldout`` fresh tasks (``sample_tasks(heldout,
+heldout_seed)``) by the mean over their states of ln Σ_{a optimal} θ(a) (``task_predictive(...,
+scheme="heldout", states=...)``, ties exact): per-context priors (α⁰ = 0.5) of no features,
+φ1–φ4, N/S/E/W+PosMM and the set ``select_features(rule="bayes")`` keeps; the pooled default
+``pooled_prior(counts)`` (its chain, κ and time, with the time of its search alone); the
+README's chain ``[[], φ2, φ3, φ4]`` and the one-level ``[[], φ4]`` under both scipy fits.
+**Synthetic**: a layered policy (:func:`bayes_featsel.datasets.layered_tasks`: 8 features, the
+action a table over f0, f1 refined by f2, f3 and by f4, f5; f6, f7 irrelevant),
+``--synthetic-train`` tasks of each of ``--synthetic-states`` states per task against 10
+held-out tasks of the same policy: the best per-context set over all 256 subsets, every feature
+per context, the one-level pooled prior and the pooled default. In both, the chains the default
+was chosen over (the search's whole path, its coarse part up to the selected set, the selected
+set with the finer path sets, and ``[[], selected, every]``, all by the predictive fit). Times
+are wall-clock on this machine (BLAS threads: set ``OMP_NUM_THREADS=1`` on a loaded machine).
 
     python benchmarks/bench_pooled.py --train 30 --heldout 10 --seed 0 --heldout-seed 1
 """
@@ -32,65 +31,13 @@ import numpy as np
 import xarray as xr
 
 import bayes_featsel as bfs
+from bayes_featsel.datasets import layered_tasks
 from bayes_featsel.domains import FEATURE_SETS, sample_tasks
 from bayes_featsel.multitask import counts_and_states
 
 PHI2, PHI3, PHI4 = FEATURE_SETS["phi2"], FEATURE_SETS["phi3"], FEATURE_SETS["phi4"]
 NSEW_MM = [f for f in PHI4 if f in {*PHI2, "PosMM"}]
 CHAINS = {"[[], φ2, φ3, φ4]": [[], PHI2, PHI3, PHI4], "[[], φ4]": [[], PHI4]}
-
-
-def layered_tasks(
-    n_tasks: int,
-    n_states: int,
-    seed: int,
-    *,
-    depths: tuple[int, ...] = (2, 4, 6),
-    n_features: int = 8,
-    values: int | tuple[int, ...] = 3,
-    keep: float = 0.6,
-    noise: float = 0.1,
-    ties: float = 0.1,
-    n_actions: int = 4,
-    rule_seed: int = 0,
-    prefix: str = "t",
-) -> dict[str, tuple[xr.DataArray, xr.DataArray]]:
-    """Tasks of one layered policy: per task, random states and their optimal-action masks.
-
-    Features f0, f1, … (``values`` values each).  The preferred action is a random table over
-    the first ``depths[0]`` features, refined over the first ``depths[1]``, and so on: each
-    finer context keeps its parent's action with probability ``keep``, else draws its own
-    (the tables come from ``rule_seed`` and are shared by every task); the features past
-    ``depths[-1]`` are irrelevant.  Each state's optimal action is the preferred one,
-    uniformly random with probability ``noise``, with a tied second action with probability
-    ``ties`` (as :func:`bayes_featsel.datasets.synthetic_policy`).  The same function is in
-    ``tests/test_pooled.py``.
-    """
-    names = [f"f{i}" for i in range(n_features)]
-    card = [values] * n_features if isinstance(values, int) else list(values)
-    rules = np.random.default_rng(rule_seed)
-    table = rules.integers(0, n_actions, tuple(card[: depths[0]]))
-    for depth in depths[1:]:
-        shape = tuple(card[:depth])
-        parent = np.broadcast_to(table.reshape(table.shape + (1,) * (depth - table.ndim)), shape)
-        table = np.where(rules.random(shape) < keep, parent, rules.integers(0, n_actions, shape))
-    rng = np.random.default_rng(seed)
-    out = {}
-    for t in range(n_tasks):
-        codes = np.column_stack([rng.integers(0, k, n_states) for k in card])
-        best = table[tuple(codes[:, : depths[-1]].T)]
-        best = np.where(rng.random(n_states) < noise, rng.integers(0, n_actions, n_states), best)
-        optimal = np.zeros((n_states, n_actions), dtype=bool)
-        optimal[np.arange(n_states), best] = True
-        tied = np.flatnonzero(rng.random(n_states) < ties)
-        optimal[tied, rng.integers(0, n_actions, tied.size)] = True
-        labels = {f: list(range(k)) for f, k in zip(names, card, strict=True)}
-        obs = xr.DataArray(codes, dims=("state", "feature"), coords={"feature": names},
-                           attrs={"values": labels})  # fmt: skip
-        mask = xr.DataArray(optimal, dims=("state", "action"),
-                            coords={"action": [f"a{k}" for k in range(n_actions)]})  # fmt: skip
-        out[f"{prefix}{t}"] = (obs, mask)
-    return out
 
 
 def task_counts(states: dict) -> bfs.SparseCounts:

@@ -14,7 +14,7 @@ from scipy.optimize import minimize
 
 import bayes_featsel as bfs
 from bayes_featsel._pooled_fit import PREDICTIVE_BOUNDS, dm_loglik, edges, fit_first_level
-from bayes_featsel.datasets import synthetic_policy
+from bayes_featsel.datasets import layered_tasks, synthetic_policy
 from bayes_featsel.domains import FEATURE_SETS
 from bayes_featsel.multitask import counts_and_states
 from bayes_featsel.sparse import SparseCounts
@@ -47,44 +47,6 @@ def three_level(n_parents, n_children, kappa1, kappa2, m, seed):
 
 
 M = np.array([0.5, 0.25, 0.15, 0.1])
-
-
-def layered_tasks(
-    n_tasks, n_states, seed, *, depths=(2, 4, 6), n_features=8, values=3, keep=0.6, noise=0.1,
-    ties=0.1, n_actions=4, rule_seed=0, prefix="t",
-):  # fmt: skip
-    """Tasks of one layered policy (as ``layered_tasks`` of benchmarks/bench_pooled.py).
-
-    The preferred action is a random table over the first ``depths[0]`` features, refined
-    over the first ``depths[1]``, ...: each finer context keeps its parent's action with
-    probability ``keep``, else draws its own; features past ``depths[-1]`` are irrelevant.
-    The tables come from ``rule_seed`` (shared by every task), the states from ``seed``.
-    """
-    names = [f"f{i}" for i in range(n_features)]
-    card = [values] * n_features if isinstance(values, int) else list(values)
-    rules = np.random.default_rng(rule_seed)
-    table = rules.integers(0, n_actions, tuple(card[: depths[0]]))
-    for depth in depths[1:]:
-        shape = tuple(card[:depth])
-        parent = np.broadcast_to(table.reshape(table.shape + (1,) * (depth - table.ndim)), shape)
-        table = np.where(rules.random(shape) < keep, parent, rules.integers(0, n_actions, shape))
-    rng = np.random.default_rng(seed)
-    out = {}
-    for t in range(n_tasks):
-        codes = np.column_stack([rng.integers(0, k, n_states) for k in card])
-        best = table[tuple(codes[:, : depths[-1]].T)]
-        best = np.where(rng.random(n_states) < noise, rng.integers(0, n_actions, n_states), best)
-        optimal = np.zeros((n_states, n_actions), dtype=bool)
-        optimal[np.arange(n_states), best] = True
-        tied = np.flatnonzero(rng.random(n_states) < ties)
-        optimal[tied, rng.integers(0, n_actions, tied.size)] = True
-        labels = {f: list(range(k)) for f, k in zip(names, card, strict=True)}
-        obs = xr.DataArray(codes, dims=("state", "feature"), coords={"feature": names},
-                           attrs={"values": labels})  # fmt: skip
-        mask = xr.DataArray(optimal, dims=("state", "action"),
-                            coords={"action": [f"a{k}" for k in range(n_actions)]})  # fmt: skip
-        out[f"{prefix}{t}"] = (obs, mask)
-    return out
 
 
 def task_counts(states):
