@@ -1,8 +1,9 @@
 """How much the paper's selection results depend on choices it leaves open.
 
 Online selection (Algorithm 3, counting each task's optimal policy) is rerun under each
-configuration of :data:`CONFIGS` — wall density, grid size, number of component types, the
-Items definition, tie counting, and counting all states against only the visited ones — and
+configuration of :data:`CONFIGS` — wall form and density, grid size, number of component
+types, the Items definition, tie counting, and counting all states against only the visited
+ones — and
 the final selection and Δ_f are compared with the paper's (N/S/E/W only).
 """
 
@@ -21,9 +22,12 @@ from bayes_featsel.selection import select_features
 
 __all__ = ["CONFIGS", "render_sensitivity", "sensitivity"]
 
-#: name → (task options of ``sample_task``, counting options of ``run_online``).
+#: name → (task options of ``sample_task``, counting options of ``run_online``); each row
+#: changes one choice of the default configuration (the ``cells`` preset: single-cell walls
+#: over 20 % of a 15×15 interior, 8 component types, Items = stage).
 CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     "default": ({}, {}),
+    "wall segments of 2–6 cells": ({"preset": "segments"}, {}),
     "walls 10 %": ({"wall_density": 0.1}, {}),
     "walls 30 %": ({"wall_density": 0.3}, {}),
     "single-cell walls 12 %": ({"wall_density": 0.12, "segment_length": (1, 1)}, {}),
