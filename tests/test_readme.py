@@ -39,21 +39,26 @@ assert bfs.select_features(counts, rule="bayes") == ["r0", "r1", "r2"]
 assert path.attrs["selected"] == ["r0", "r1", "r2"] and path.attrs["stop"] == 7
 """,
     "bfs.pooled_prior(": """
-assert pooled.kappa.sizes["level"] == 3
-assert all(abs(k / ref - 1) < 0.01 for k, ref in zip(pooled.kappa.values, [183, 58.4, 510]))
-pooled_score, phi4_score, phi2_score = score(prior=pooled), score(features=phi4, prior=0.5), \
-    score(features=phi2, prior=0.5)
-assert abs(pooled_score - (-0.816)) < 0.0005 and abs(phi4_score - (-0.987)) < 0.0005
-assert abs(phi2_score - (-0.864)) < 0.0005
-assert pooled_score > phi2_score > phi4_score
+assert pooled.kappa.sizes["level"] == 10 and pooled.attrs["dropped"] == []
+assert pooled.attrs["selected"] == ["PosUM", "PosML", "PosMM", "PosMR", "PosDM"]
+assert chain.kappa.sizes["level"] == 3
+assert all(abs(k / ref - 1) < 0.01 for k, ref in zip(chain.kappa.values, [262, 51.0, 398]))
+scores = [score(prior=pooled), score(prior=chain), score(features=phi4, prior=0.5),
+          score(features=phi2, prior=0.5)]
+assert all(abs(got - want) < 0.0005 for got, want in zip(scores, [-0.796, -0.803, -1.073,
+                                                                  -0.856]))
+assert scores[0] > scores[1] > scores[3] > scores[2]  # the default above the README's chain
 """,
     "bfs.learn_task(": """
 assert bfs.evaluate_greedy(task, Q).completed.all()
 assert with_prior.returns[:10].mean() > without.returns[:10].mean()
+assert round(float(with_prior.returns[:10].mean()), 1) == -20543.3
+assert round(float(without.returns[:10].mean()), 1) == -69693.1
 """,
     "OnlineFeatureSelector()": """
 import os
 assert sel.n_tasks_ == 10 and os.path.exists("agent.nc")
+assert sel.selected_ == ["PosUM", "PosML", "PosMR", "PosDM"]  # N/S/E/W on the default preset
 assert run.results["returns"].dims == ("task", "learner", "phase")
 """,
 }
@@ -85,3 +90,45 @@ def test_readme_block_runs_alone(block, tmp_path):
         timeout=600,
     )
     assert res.returncode == 0, res.stderr[-3000:]
+
+
+# ----------------------------------------------------------------- the two commands and CI
+CI_RUN = README.parent / ".ci" / "run"
+
+
+def _ci_command(name: str) -> str:
+    """The command ``.ci/run`` executes as ``NAME='...'`` (single-quoted, one line)."""
+    found = re.findall(rf"^{name}='([^'\n]*)'$", CI_RUN.read_text(encoding="utf-8"), re.M)
+    assert len(found) == 1, f".ci/run must define {name} once, found {found}"
+    return found[0]
+
+
+def _readme_commands() -> list[str]:
+    """The lines of the README's "Two commands" block that are commands (not comments)."""
+    text = README.read_text(encoding="utf-8")
+    section = text[text.index("## Two commands"):]
+    block = re.search(r"```bash\n(.*?)```", section, re.S)
+    assert block, "the README's 'Two commands' section has no bash block"
+    return [ln for ln in block.group(1).splitlines() if ln.strip() and not ln.startswith("#")]
+
+
+def test_the_readme_commands_are_the_ones_ci_runs():
+    # the same strings, so the README and CI cannot drift apart
+    assert _readme_commands() == [_ci_command("MAIN_COMMAND"), _ci_command("TEST_COMMAND")]
+    text = CI_RUN.read_text(encoding="utf-8")
+    assert 'bash -c "$MAIN_COMMAND"' in text and 'bash -c "$TEST_COMMAND"' in text
+
+
+def test_the_test_command_installs_every_optional_dependency_the_suite_imports():
+    # the test extra pulls minigrid and the notebook runner: nothing in the suite is
+    # skipped for want of an extra (what a fresh clone would otherwise trip over)
+    import tomllib
+
+    project = tomllib.loads((README.parent / "pyproject.toml").read_text())["project"]
+    test = " ".join(project["optional-dependencies"]["test"])
+    for name in ("minigrid", "nbconvert", "nbformat", "ipykernel", "pytest", "hypothesis"):
+        assert re.search(rf"\b{name}\b", test), f"the test extra lacks {name}"
+    # the test tools are bounded above (an API that changed under us: pytest 9.2's approx)
+    for req in project["optional-dependencies"]["test"]:
+        if req.split(">")[0].split("[")[0] in {"pytest", "hypothesis", "ruff", "nbmake"}:
+            assert "<" in req, f"{req} has no upper bound"
