@@ -23,8 +23,8 @@ import pytest
 import bayes_featsel as bfs
 from bayes_featsel.datasets import synthetic_counts, synthetic_policy
 
-#: Handled elsewhere (their own prior arguments have their own tests).
-EXCLUDED = {"task_predictive", "pooled_prior"}
+#: Callables of ``bfs.__all__`` the walk leaves out (none: every prior argument has rows).
+EXCLUDED: set[str] = set()
 
 #: Callables that take a prior through ``**kwargs`` or another argument, besides those whose
 #: signature has one.
@@ -220,6 +220,21 @@ CASES = [
          lambda d: bfs.search_features(d.by_task, score="predictive", prior=d.theta)),
     Case(("search_features", "prior"), "plugin",
          lambda d: bfs.search_features(d.synthetic, score="plugin", prior=0.5)),
+    # --- α⁰ (or a fitted prior, on held-out tasks only): the task-level predictive
+    Case(("task_predictive", "prior"), "theta-for-alpha0",
+         lambda d: bfs.task_predictive(d.by_task, prior=d.theta),
+         says=r"takes the hyperprior α⁰ .* or a fitted prior .*; got a 2-D array"),
+    Case(("task_predictive", "prior"), "counts-for-alpha0",
+         lambda d: bfs.task_predictive(d.by_task, prior=d.by_task),
+         says=r"takes the hyperprior α⁰ .* or a fitted prior .*; got a [3-9]-D xarray"),
+    Case(("task_predictive", "prior"), "ignored",
+         lambda d: bfs.task_predictive(d.by_task, prior=d.pooled),
+         says=r"has seen every task .* scheme='loo' would score it on tasks it was fitted "
+              r"on; use scheme='heldout'"),
+    Case(("task_predictive", "prior"), "ignored",
+         lambda d: bfs.task_predictive(d.by_task, prior=d.pooled, scheme="sequential"),
+         says=r"scheme='sequential' would score it on tasks it was fitted on; use "
+              r"scheme='heldout'"),
     # --- α⁰: the online selector (checked in partial_fit, before anything changes)
     Case(("OnlineFeatureSelector", "prior"), "theta-for-alpha0",
          lambda d: bfs.OnlineFeatureSelector(method="posterior", prior=d.syn_theta)
