@@ -220,6 +220,22 @@ def _feature_sets() -> dict[str, tuple[str, ...]]:
     return {name: sets for name, (sets, _) in DOMAINS.items()}
 
 
+def _emit(text: str) -> int:
+    """Print ``text``; the exit status (1 when the reader closed the pipe, as ``| head`` does).
+
+    The work is done and saved by then, so a closed pipe is not an error worth a traceback:
+    the rest of the output goes to ``os.devnull`` (so that the flush at exit does not raise
+    again), as the Python documentation recommends for SIGPIPE.
+    """
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
@@ -227,8 +243,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "demo":
         from bayes_featsel.demo import run_demo
 
-        print(run_demo(n_states=args.states, draws=args.draws, seed=args.seed))
-        return 0
+        return _emit(run_demo(n_states=args.states, draws=args.draws, seed=args.seed))
 
     rep = args.subparser
     offered = _feature_sets().get(args.domain, ())
@@ -281,9 +296,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     target = {"sensitivity": "sensitivity.md", "calibrate": "calibration.md"}.get(
         args.what, "summary.md"
     )
-    print(f"wrote {args.out}/{target} in {time.perf_counter() - t0:.1f} s")
-    print(Path(args.out, target).read_text(encoding="utf-8"))
-    return 0
+    return _emit(f"wrote {args.out}/{target} in {time.perf_counter() - t0:.1f} s\n"
+                 + Path(args.out, target).read_text(encoding="utf-8"))
 
 
 if __name__ == "__main__":

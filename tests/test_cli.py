@@ -190,3 +190,16 @@ def test_reproduce_phi5x5_runs_figs_2_and_3_over_the_26_features(tmp_path, capsy
     assert "| phi5x5 (not the paper's; issue 8): the outer ring's cells come out below" in summary
     assert "reproduce fig3 --feature-set phi5x5" in summary
     capsys.readouterr()
+
+
+def test_a_reader_that_closes_the_pipe_gets_no_traceback():
+    # `bayes-featsel demo | head` : the reader is gone before the output is written
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bayes_featsel", "demo", "--states", "50", "--draws", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert proc.wait(timeout=300) == 1
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
