@@ -252,6 +252,13 @@ _COUNTS_ARE = (
     "a count tensor is the counts argument (action_prior(counts), prior_table(counts, "
     "observations), task_prior(counts, domain)), not α⁰"
 )
+#: A fitted prior, where one is accepted beside α⁰ (``check_alpha0_kind(fitted_ok=True)``).
+_FITTED_KIND = "a fitted prior with a table(observations) method (a PooledPrior)"
+_FITTED_INSTEAD = (
+    "a θ table holds θ of one task's states, and this function builds θ for the states it "
+    "scores: pass the fitted prior itself (prior=pooled), or counts as the counts argument "
+    "and α⁰ as prior"
+)
 _FITTED_GOES = (
     "pass its table, prior_table(fitted, domain.observations), or learn_task(domain, "
     "episodes, counts=fitted)"
@@ -314,7 +321,7 @@ def describe(value: Any) -> str:
     return f"a {ndim}-D {kind} of shape {tuple(np.shape(value))}{where}"
 
 
-def check_alpha0_kind(value: Any, name: str = "prior") -> None:
+def check_alpha0_kind(value: Any, name: str = "prior", *, fitted_ok: bool = False) -> None:
     """Refuse a θ table, a count tensor or a fitted prior where α⁰ belongs.
 
     Only the kind is checked (the values, and the length against the actions, are
@@ -327,13 +334,26 @@ def check_alpha0_kind(value: Any, name: str = "prior") -> None:
         The argument.
     name : str
         Its name, for the error message.
+    fitted_ok : bool, default False
+        A fitted prior is accepted too (the caller handles it: ``task_predictive``), so it
+        passes, and the message of a refused array says to pass the fitted prior itself.
 
     Raises
     ------
     TypeError
-        For an array of two dims or more (a θ table, a count tensor) or a fitted prior.
+        For an array of two dims or more (a θ table, a count tensor), or a fitted prior
+        unless ``fitted_ok``.
     """
     if value is None:
+        return
+    if fitted_ok:
+        if _is_fitted_prior(value):
+            return
+        if (_ndim(value) or 0) >= 2:
+            raise TypeError(
+                f"{name} is {ALPHA0_KIND} or {_FITTED_KIND}; got {describe(value)} — "
+                f"{_FITTED_INSTEAD}"
+            )
         return
     if _is_fitted_prior(value):
         raise TypeError(

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_choice, describe
+from bayes_featsel._checks import check_alpha0_kind, check_choice
 from bayes_featsel._shared import DEFAULT_PRIOR, prior_attr
 from bayes_featsel._validate import (
     check_labels,
@@ -233,7 +233,7 @@ class PredictiveProblem:
                 )
             self.prior_object = prior
         else:
-            _refuse_a_table(prior)
+            check_alpha0_kind(prior, "prior", fitted_ok=True)
             dummy = xr.DataArray(
                 np.zeros(len(self.actions)), dims=["action"], coords={"action": self.actions}
             )
@@ -507,25 +507,6 @@ def mean_se(score: np.ndarray) -> tuple[float, float]:
 
 
 # ------------------------------------------------------------------------------ helpers
-def _refuse_a_table(prior: Any) -> None:
-    """Refuse an array of two dims or more (a θ table, a count tensor) as ``prior``."""
-    if isinstance(prior, str | bytes) or not hasattr(prior, "__len__"):
-        return
-    try:
-        ndim = np.ndim(prior)
-    except (TypeError, ValueError):  # ragged: check_prior says what it is
-        return
-    if ndim >= 2:
-        raise TypeError(
-            "prior: task_predictive takes the hyperprior α⁰ (a scalar or pseudo-counts over "
-            "'action') or a fitted prior with a table(observations) method (a PooledPrior); "
-            f"got {describe(prior)} (a θ table, or a count tensor?): a θ table holds θ of "
-            "one task's states, and task_predictive builds θ for the states it scores, so "
-            "pass the fitted prior itself (prior=pooled, with scheme='heldout'), or counts as "
-            "the counts argument and α⁰ as prior"
-        )
-
-
 def _theta(fold: np.ndarray, a0: np.ndarray) -> np.ndarray:
     """Posterior mean (fold + α⁰)/Σ per row; α⁰ > 0, so an empty row gets α⁰/Σα⁰."""
     post = fold + a0

@@ -205,7 +205,7 @@ def test_a_theta_table_or_count_tensor_is_refused_as_prior(tasks):
     obs = held["t0"][0]
     table = bfs.prior_table(bfs.keep(dense, ["x"]), obs, prior=0.5)  # θ per state
     assert table.shape == (obs.sizes["state"], 3)
-    wanted = r"prior: task_predictive takes the hyperprior α⁰ .* or a fitted prior"
+    wanted = r"prior is the hyperprior α⁰ .* or a fitted prior"
     for scheme, extra in (("loo", {}), ("heldout", {"states": held})):
         with pytest.raises(TypeError, match=wanted + r".*2-D array of shape \(60, 3\)"):
             task_predictive(dense, ["x"], prior=table, scheme=scheme, **extra)

@@ -223,10 +223,11 @@ CASES = [
     # --- α⁰ (or a fitted prior, on held-out tasks only): the task-level predictive
     Case(("task_predictive", "prior"), "theta-for-alpha0",
          lambda d: bfs.task_predictive(d.by_task, prior=d.theta),
-         says=r"takes the hyperprior α⁰ .* or a fitted prior .*; got a 2-D array"),
+         says=r"is the hyperprior α⁰ .* or a fitted prior .*; got a 2-D array .* pass the "
+              r"fitted prior itself"),
     Case(("task_predictive", "prior"), "counts-for-alpha0",
          lambda d: bfs.task_predictive(d.by_task, prior=d.by_task),
-         says=r"takes the hyperprior α⁰ .* or a fitted prior .*; got a [3-9]-D xarray"),
+         says=r"is the hyperprior α⁰ .* or a fitted prior .*; got a [3-9]-D xarray"),
     Case(("task_predictive", "prior"), "ignored",
          lambda d: bfs.task_predictive(d.by_task, prior=d.pooled),
          says=r"has seen every task .* scheme='loo' would score it on tasks it was fitted "
