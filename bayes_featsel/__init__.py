@@ -12,14 +12,7 @@ from __future__ import annotations
 
 from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.collect import collect_counts
-from bayes_featsel.counts import (
-    action_prior,
-    count_actions,
-    empty_counts,
-    keep,
-    marginalise,
-    prior_table,
-)
+from bayes_featsel.counts import SparseCounts, count_actions, empty_counts, keep, marginalise
 from bayes_featsel.domains import (
     ACTIONS,
     ENV_ID,
@@ -41,10 +34,16 @@ from bayes_featsel.domains import (
 )
 from bayes_featsel.entropy import conditional_entropy, entropy_moments, posterior_entropy
 from bayes_featsel.multitask import SolvedTask, learn_task, policy_counts, solve_task, task_prior
-from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
-from bayes_featsel.online_loop import CheckpointError, OnlineRun, run_online
+from bayes_featsel.online import (
+    CheckpointError,
+    NotFittedError,
+    OnlineFeatureSelector,
+    OnlineRun,
+    n_configurations,
+    run_online,
+)
 from bayes_featsel.pooled import KappaEdgeWarning, PooledPrior, pooled_prior
-from bayes_featsel.predictive import task_predictive
+from bayes_featsel.priors import action_prior, prior_table
 from bayes_featsel.rl import (
     QLearningResult,
     evaluate_greedy,
@@ -53,14 +52,14 @@ from bayes_featsel.rl import (
     q_learning,
     value_iteration,
 )
-from bayes_featsel.search import search_features
 from bayes_featsel.selection import (
     feature_importance,
+    search_features,
     select_features,
     select_from_importance,
+    task_predictive,
     to_inference_data,
 )
-from bayes_featsel.sparse import SparseCounts
 
 __version__ = "0.1.0"
 

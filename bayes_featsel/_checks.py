@@ -10,7 +10,7 @@ The command line turns the same constraints into argparse ``type=`` converters
 The two kinds of prior-like argument are told apart here too, so that every function refuses
 the other kind with one wording: the hyperprior α⁰ (``prior`` of the entropy, selection and
 count functions: a scalar or pseudo-counts over ``action``) and a θ table (``prior`` of
-:func:`~bayes_featsel.rl.q_learning` and :func:`~bayes_featsel.multitask.solve_task`: float
+:func:`~bayes_featsel.q_learning` and :func:`~bayes_featsel.solve_task`: float
 ``(n_states, n_actions)``, rows on the simplex) — :func:`check_alpha0_kind`,
 :func:`check_theta_kind` — and an argument that would have no effect is refused, not dropped
 (:func:`refuse_unused`).

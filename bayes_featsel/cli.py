@@ -241,7 +241,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command == "demo":
-        from bayes_featsel.demo import run_demo
+        from bayes_featsel.experiments.demo import run_demo
 
         return _emit(run_demo(n_states=args.states, draws=args.draws, seed=args.seed))
 

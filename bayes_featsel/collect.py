@@ -30,9 +30,9 @@ import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel._validate import check_labels
-from bayes_featsel.counts import count_actions
+from bayes_featsel.counts._count import count_actions
+from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.rl import value_iteration
-from bayes_featsel.sparse import SparseCounts
 
 __all__ = ["DENSE_MAX_CELLS", "collect_counts", "tabular_q"]
 

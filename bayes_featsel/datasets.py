@@ -140,7 +140,7 @@ def synthetic_counts(
     **kwargs,
 ) -> xr.DataArray:
     """Count tensor α of :func:`synthetic_policy` (Eq. 2); keyword arguments pass through."""
-    from bayes_featsel.counts import count_actions
+    from bayes_featsel.counts._count import count_actions
 
     return count_actions(*synthetic_policy(n_states, cardinalities, relevant, **kwargs))
 
@@ -637,7 +637,7 @@ def structural_counts(name: str, n_states: int | None = None, **kwargs: Any) -> 
         α (Eq. 2); ``attrs["relevant"]`` is the relevant set by construction and
         ``attrs["case"]`` the name.
     """
-    from bayes_featsel.counts import count_actions
+    from bayes_featsel.counts._count import count_actions
 
     check_choice(name, "name", tuple(STRUCTURAL))
     if n_states is not None:

@@ -23,7 +23,8 @@ import xarray as xr
 from bayes_featsel._checks import check_choice
 from bayes_featsel._kernels import sampling, tables
 from bayes_featsel._rng import make_seeds
-from bayes_featsel._shared import (
+from bayes_featsel._validate import check_counts
+from bayes_featsel.counts._table import (
     MODELS,
     check_base,
     check_draws,
@@ -36,7 +37,6 @@ from bayes_featsel._shared import (
     resolve_prior,
     units,
 )
-from bayes_featsel._validate import check_counts
 
 __all__ = ["conditional_entropy", "entropy_moments", "posterior_entropy"]
 

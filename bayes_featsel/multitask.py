@@ -11,9 +11,9 @@ nothing of RL; this module joins them:
 - :func:`task_prior` — the per-state table θ_φ(s) of a new task, for ε-QPAP (Algorithm 1);
 - :func:`learn_task` — Algorithm 1 on a new task with the prior of some counts.
 
-A task is any :class:`~bayes_featsel.domains.Domain` (the protocol of
+A task is any :class:`~bayes_featsel.Domain` (the protocol of
 :mod:`bayes_featsel.domains.base`: MDP tables, start states, action labels, observations),
-checked by its attributes, not its class; :class:`~bayes_featsel.domains.FactoryDomain` is
+checked by its attributes, not its class; :class:`~bayes_featsel.FactoryDomain` is
 one.  Feature sets are validated against the features of the tasks' observations: the
 factory's keys of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``) name factory features.
 """
@@ -36,8 +36,10 @@ from bayes_featsel._checks import (
     refuse_unused,
 )
 from bayes_featsel._validate import check_counts
-from bayes_featsel.counts import count_actions, prior_table
+from bayes_featsel.counts._count import count_actions
+from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, Domain
+from bayes_featsel.priors import prior_table
 from bayes_featsel.rl import (
     QLearningResult,
     evaluate_greedy,
@@ -45,7 +47,6 @@ from bayes_featsel.rl import (
     q_learning,
     value_iteration,
 )
-from bayes_featsel.sparse import SparseCounts
 
 __all__ = [
     "POLICIES",
@@ -75,7 +76,7 @@ class SolvedTask:
     Attributes
     ----------
     domain : Domain
-        The task (any :class:`~bayes_featsel.domains.Domain`).
+        The task (any :class:`~bayes_featsel.Domain`).
     Q : xr.DataArray
         Action values (``state``, ``action``); the policy is their tie-aware arg-max set.
     counted : np.ndarray or None
@@ -96,7 +97,7 @@ class SolvedTask:
 
     @classmethod
     def from_qlearning(cls, domain: Domain, result: QLearningResult) -> SolvedTask:
-        """Wrap a :func:`~bayes_featsel.rl.q_learning` run (counted where ``.updated``)."""
+        """Wrap a :func:`~bayes_featsel.q_learning` run (counted where ``.updated``)."""
         return cls(domain, result.Q, result.updated, "qlearning", result)
 
     def optimal(
@@ -145,11 +146,11 @@ def solve_task(
     Parameters
     ----------
     domain : Domain
-        The task: a :class:`~bayes_featsel.domains.FactoryDomain` or any other object with
-        the attributes of the :class:`~bayes_featsel.domains.Domain` protocol.
+        The task: a :class:`~bayes_featsel.FactoryDomain` or any other object with
+        the attributes of the :class:`~bayes_featsel.Domain` protocol.
     policy : {"optimal", "qlearning"}, default "optimal"
-        ``"optimal"``: Q* by :func:`~bayes_featsel.rl.value_iteration`, counted at every
-        state.  ``"qlearning"``: :func:`~bayes_featsel.rl.q_learning` for ``episodes``
+        ``"optimal"``: Q* by :func:`~bayes_featsel.value_iteration`, counted at every
+        state.  ``"qlearning"``: :func:`~bayes_featsel.q_learning` for ``episodes``
         episodes (ε-QPAP when ``prior`` is given), counted where Q was updated, each
         state's arg-max set over the actions tried there (:meth:`SolvedTask.optimal`).
     gamma : float, default 0.99
@@ -160,11 +161,11 @@ def solve_task(
         θ table for ε-QPAP, float ``(n_states, n_actions)`` (see :func:`task_prior`); only
         with ``policy="qlearning"`` (with ``"optimal"`` it would have no effect and is a
         ``ValueError``).  α⁰ (a scalar or pseudo-counts), a count tensor or a fitted prior
-        is a ``TypeError`` (:func:`~bayes_featsel.rl.q_learning`).
+        is a ``TypeError`` (:func:`~bayes_featsel.q_learning`).
     seed : int, np.random.Generator or None
         For Q-learning.
     **q_options
-        Further options of :func:`~bayes_featsel.rl.q_learning` (``epsilon``,
+        Further options of :func:`~bayes_featsel.q_learning` (``epsilon``,
         ``learning_rate``, ``max_steps``, …).
 
     Returns
@@ -236,7 +237,7 @@ def feature_list(
 
 
 def _check_domain(domain: Any, name: str) -> None:
-    """A :class:`~bayes_featsel.domains.Domain` (by its attributes), else a TypeError."""
+    """A :class:`~bayes_featsel.Domain` (by its attributes), else a TypeError."""
     if not isinstance(domain, Domain):
         missing = [
             a
@@ -275,8 +276,8 @@ def policy_counts(
     Parameters
     ----------
     tasks : Domain, SolvedTask, or a sequence of them
-        Tasks; a bare :class:`~bayes_featsel.domains.Domain` (a
-        :class:`~bayes_featsel.domains.FactoryDomain` or any object of the protocol) is
+        Tasks; a bare :class:`~bayes_featsel.Domain` (a
+        :class:`~bayes_featsel.FactoryDomain` or any object of the protocol) is
         solved here with ``policy``; a :class:`SolvedTask` (e.g.
         ``SolvedTask.from_qlearning(domain, result)``) is counted as it is.
     feature_set : str or list of str, default "phi4"
@@ -307,7 +308,7 @@ def policy_counts(
     seed : int, np.random.Generator or None
         One generator for all tasks' Q-learning runs.
     **q_options
-        Further options of :func:`~bayes_featsel.rl.q_learning`.
+        Further options of :func:`~bayes_featsel.q_learning`.
 
     Returns
     -------
@@ -490,7 +491,7 @@ def task_prior(
         sparse, or a fitted prior with ``table`` and ``actions`` (a
         :class:`~bayes_featsel.PooledPrior`).  None gives None (uniform exploration).
     domain : Domain
-        The new task (any :class:`~bayes_featsel.domains.Domain`).
+        The new task (any :class:`~bayes_featsel.Domain`).
     prior : float or array_like, optional
         Hyperprior α⁰ of count tensors (see :func:`bayes_featsel.prior_table`); contexts
         without mass get the normalised α⁰ (uniform for a scalar).  None: 0 per cell.  With
@@ -566,7 +567,7 @@ def learn_task(
     Parameters
     ----------
     domain : Domain
-        The new task (any :class:`~bayes_featsel.domains.Domain`).
+        The new task (any :class:`~bayes_featsel.Domain`).
     episodes : int
         Episodes of Q-learning.
     counts : xr.DataArray, SparseCounts or fitted prior, optional
@@ -575,11 +576,11 @@ def learn_task(
     prior : float or array_like, optional
         Hyperprior α⁰ of :func:`task_prior` (None: 0 per cell).  Only with ``counts``: with
         ``counts=None`` it would have no effect and is a ``ValueError``; a θ table is a
-        ``TypeError`` (it goes to :func:`~bayes_featsel.rl.q_learning` as ``prior=``).
+        ``TypeError`` (it goes to :func:`~bayes_featsel.q_learning` as ``prior=``).
     seed : int, np.random.Generator or None
         Seed of the run.
     **q_options
-        Options of :func:`~bayes_featsel.rl.q_learning` (``epsilon``, ``learning_rate``,
+        Options of :func:`~bayes_featsel.q_learning` (``epsilon``, ``learning_rate``,
         ``gamma``, ``max_steps``, …).
 
     Returns

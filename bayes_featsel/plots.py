@@ -524,7 +524,7 @@ def _fig5_rule(ds: xr.Dataset) -> str | None:
 def feature_palette(features: Iterable[str] | None = None) -> dict[str, tuple]:
     """One fixed colour per feature, the same in every figure.
 
-    The ten factory features (:data:`bayes_featsel.domains.FEATURES`, PosUL … Items) always
+    The ten factory features (:data:`bayes_featsel.FEATURES`, PosUL … Items) always
     get the ten colours of seaborn's ``"colorblind"`` palette, in that order.  Other features
     get, in the order given, the colorblind colours that no factory feature in ``features``
     holds, then further colours from a fixed sequence of hues; so a set of features that

@@ -80,7 +80,7 @@ def probe(
         "errors_naming_file"}`` per kind.
     """
     from bayes_featsel import io
-    from bayes_featsel.online_loop import run_online
+    from bayes_featsel.online.loop import run_online
 
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory(prefix="bfs_probe_") as tmp:
@@ -395,7 +395,7 @@ def _same(run, reference) -> bool:
 
 HOLDER = """
 import sys
-from bayes_featsel.online_loop import run_online
+from bayes_featsel.online.loop import run_online
 
 def hold(run):
     if run.n_tasks == 1:
@@ -410,8 +410,8 @@ def _trial(spec: dict, folder: Path, base: bytes, reference: dict) -> dict:
     import resource
     import warnings
 
-    from bayes_featsel import online_loop
-    from bayes_featsel.online_loop import CheckpointError, run_online
+    from bayes_featsel.online import loop as online_loop
+    from bayes_featsel.online.loop import CheckpointError, run_online
 
     out = {"crash": 0, "silent_wrong": 0, "lost_progress": 0, "names_file": 0}
     path = folder / "run.nc"

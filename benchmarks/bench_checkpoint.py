@@ -26,8 +26,8 @@ from pathlib import Path
 import h5py
 
 import bayes_featsel as bfs
-from bayes_featsel import online_loop
-from bayes_featsel.online import OnlineFeatureSelector
+from bayes_featsel.online import loop as online_loop
+from bayes_featsel.online.selector import OnlineFeatureSelector
 
 
 def best_of(fn, repeat):

@@ -22,9 +22,9 @@ import arviz as az
 import numpy as np
 
 import bayes_featsel as bfs
+from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.datasets import synthetic_counts
-from bayes_featsel.pooled import KappaEdgeWarning
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.pooled.model import KappaEdgeWarning
 
 
 def simulate(n_contexts: int, kappa: float, m: np.ndarray, rng: np.random.Generator):

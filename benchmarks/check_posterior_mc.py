@@ -21,9 +21,9 @@ import numpy as np
 from scipy.special import xlogy
 
 import bayes_featsel as bfs
-from bayes_featsel._delta import partitions
-from bayes_featsel._shared import prepare
+from bayes_featsel.counts._table import prepare
 from bayes_featsel.datasets import synthetic_counts
+from bayes_featsel.selection._delta import partitions
 
 PHI4 = {f"Pos{y}{x}": 4 for y in "UMD" for x in "LMR"} | {"Items": 3}
 

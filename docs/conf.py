@@ -313,7 +313,7 @@ def _reset_documented(app, env) -> None:
 def resolve_alias(app, env, node, contnode):
     """Resolve ``bayes_featsel.sub.module.name`` to where the same object is documented.
 
-    Docstrings refer to objects by their defining module (``bayes_featsel.selection.
+    Docstrings refer to objects by their defining module (``bayes_featsel.selection.importance.
     select_features``); the API pages document them where users import them
     (``bayes_featsel.select_features``).
     """

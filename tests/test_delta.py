@@ -17,14 +17,14 @@ import xarray as xr
 from scipy.special import xlogy
 
 import bayes_featsel as bfs
-from bayes_featsel._delta import delta_draws, delta_moments, partitions
 from bayes_featsel._kernels.mutual import (
     EXACT_BELOW,
     mutual_information_moments,
     new_cache,
 )
-from bayes_featsel._shared import prepare
+from bayes_featsel.counts._table import prepare
 from bayes_featsel.datasets import synthetic_counts
+from bayes_featsel.selection._delta import delta_draws, delta_moments, partitions
 
 N_MC = 60_000
 

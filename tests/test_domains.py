@@ -482,35 +482,16 @@ def test_factory_domain_satisfies_the_domain_protocol(small_layout):
     assert isinstance(task, Domain)
 
 
-def test_the_factory_folder_and_the_former_module_names_export_the_same_objects():
+def test_a_factory_task_pickles_to_an_equal_task():
     import pickle
 
     import bayes_featsel.domains as dom
-    import bayes_featsel.domains.factory as factory
-    import bayes_featsel.domains.factory.layout as new_layout
-    import bayes_featsel.domains.factory.tasks as tasks
-    import bayes_featsel.domains.layout as old_layout
 
-    for name in old_layout.__all__:
-        assert getattr(old_layout, name) is getattr(new_layout, name) is getattr(dom, name)
-    for name in ("WALL", "FREE", "PROCURE", "ASSEMBLE"):
-        assert getattr(old_layout, name) == getattr(new_layout, name)
-    assert set(factory.__all__) <= set(dom.__all__)
-    for name in factory.__all__:
-        assert getattr(factory, name) is getattr(dom, name)
-    assert factory.table_nbytes is tasks.table_nbytes  # as the former factory module had it
     task = dom.sample_task(0, shape=(7, 7), n_types=3, n_components=2)
     assert type(task).__module__ == "bayes_featsel.domains.factory.tasks"
     again = pickle.loads(pickle.dumps(task))
     assert again.layout == task.layout
     np.testing.assert_array_equal(again.next_state, task.next_state)
-    # a pickle written when Layout lived in bayes_featsel.domains.layout still loads
-    # (protocol 0 names the class as a line of text, so the module name can be edited)
-    old = pickle.dumps(task.layout, protocol=0).replace(
-        b"bayes_featsel.domains.factory.layout", b"bayes_featsel.domains.layout"
-    )
-    assert b"bayes_featsel.domains.layout" in old
-    assert pickle.loads(old) == task.layout
 
 
 def test_phi5x5_codes_match_a_plain_loop_over_states_and_phi4_is_inside_it():

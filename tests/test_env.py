@@ -176,10 +176,10 @@ def test_gym_make_with_the_module_in_the_id_or_after_importing_the_env_module():
     out = _fresh(
         """
         import gymnasium as gym
-        env = gym.make("bayes_featsel.domains.env:bayes_featsel/Factory-v0", seed=0)
+        env = gym.make("bayes_featsel.domains.factory.env:bayes_featsel/Factory-v0", seed=0)
         print(env.spec.id, type(env.unwrapped).__name__, env.spec.max_episode_steps)
         try:
-            gym.make("bayes_featsel.domains.env:Factory-v0")
+            gym.make("bayes_featsel.domains.factory.env:Factory-v0")
         except gym.error.NameNotFound:
             print("short-id-not-found")
         """
@@ -188,32 +188,14 @@ def test_gym_make_with_the_module_in_the_id_or_after_importing_the_env_module():
     out = _fresh(
         """
         import gymnasium as gym
-        import bayes_featsel.domains.env
-        from bayes_featsel.domains.env import ENV_ID, register
+        import bayes_featsel.domains.factory.env
+        from bayes_featsel.domains.factory.env import ENV_ID, register
         register()  # idempotent
         env = gym.make(ENV_ID, seed=1, observation="features")
         print(env.spec.id, env.observation_space.shape)
         """
     )
     assert out.split() == [ENV_ID, "(10,)"]
-
-
-def test_the_env_module_under_its_new_and_its_former_name_is_one_env():
-    # the factory moved to domains/factory/; domains/env.py re-exports domains/factory/env.py
-    out = _fresh(
-        """
-        import sys
-        import gymnasium as gym
-        env = gym.make("bayes_featsel.domains.factory.env:bayes_featsel/Factory-v0", seed=0)
-        import bayes_featsel.domains.env as old
-        import bayes_featsel.domains.factory.env as new
-        print(env.spec.id, type(env.unwrapped) is new.FactoryEnv is old.FactoryEnv)
-        print(env.spec.entry_point, old.register is new.register, old.ENV_ID is new.ENV_ID)
-        """
-    )
-    assert out.split() == [
-        ENV_ID, "True", "bayes_featsel.domains.factory.env:FactoryEnv", "True", "True"
-    ]
 
 
 @pytest.mark.parametrize("observation", ["state", "features"])

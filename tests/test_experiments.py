@@ -209,8 +209,8 @@ def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
     tasks' policies; the held-out scores are task_predictive(scheme="heldout") of each final
     selection on fresh tasks."""
     from bayes_featsel.multitask import counts_and_states
-    from bayes_featsel.online import OnlineFeatureSelector
-    from bayes_featsel.online_loop import run_online
+    from bayes_featsel.online.loop import run_online
+    from bayes_featsel.online.selector import OnlineFeatureSelector
 
     ds = online_serial
     run_seed = spawn_seeds(ONLINE["seed"], ONLINE["runs"])[0]
@@ -474,7 +474,7 @@ def test_sensitivity_table():
     assert text.count("\n| small") == 2
     assert "exactly N/S/E/W, rule=bayes" in text and "posterior" not in text
     # selected_bayes is rule="bayes" on each run's per-task counts
-    from bayes_featsel.online_loop import run_online
+    from bayes_featsel.online.loop import run_online
 
     run = run_online(2, seed=spawn_seeds(0, 2)[1], learners="uniform", episodes=1,
                      task_options=SMALL)  # fmt: skip

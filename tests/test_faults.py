@@ -24,10 +24,11 @@ import xarray as xr
 from conftest import to_format_version_1
 
 import bayes_featsel as bfs
-from bayes_featsel import io, online_loop
+from bayes_featsel import io
 from bayes_featsel.datasets import synthetic_policy
-from bayes_featsel.online import OnlineFeatureSelector
-from bayes_featsel.online_loop import CheckpointError, run_online
+from bayes_featsel.online import loop as online_loop
+from bayes_featsel.online.loop import CheckpointError, run_online
+from bayes_featsel.online.selector import OnlineFeatureSelector
 
 SMALL = {
     "features": "phi3",
@@ -92,7 +93,7 @@ WRITE_FAILURES = """
 import errno, json, os, resource, signal, sys
 import xarray as xr
 from bayes_featsel import io
-from bayes_featsel.online_loop import CheckpointError, run_online
+from bayes_featsel.online.loop import CheckpointError, run_online
 
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # past RLIMIT_FSIZE, write() fails: EFBIG
 path, small, seed = sys.argv[1], {small!r}, {seed}
@@ -165,7 +166,7 @@ def test_checkpoint_error_carries_the_run_and_pickles(tmp_path, monkeypatch):
 # ------------------------------------------------------------------ one writer at a time
 HOLDER = """
 import sys
-from bayes_featsel.online_loop import run_online
+from bayes_featsel.online.loop import run_online
 
 def hold(run):
     if run.n_tasks == 1:

@@ -97,8 +97,8 @@ def test_env_refuses_a_task_before_building_the_domain(monkeypatch):
 
 def test_the_size_estimates_match_the_measured_peaks():
     """Within 2 % from 10⁵ states on (fixed costs of about 100 kB aside, 0.1 % at 10⁶)."""
-    from bayes_featsel.domains.env import ENV_BYTES_PER_STATE
     from bayes_featsel.domains.factory import table_nbytes
+    from bayes_featsel.domains.factory.env import ENV_BYTES_PER_STATE
 
     n_components = 6
     layout = random_layout(1, n_types=8)

@@ -26,7 +26,7 @@ from bayes_featsel.datasets import synthetic_policy
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, TERRAIN, sample_task
 from bayes_featsel.multitask import SolvedTask, solve_task
 from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
-from bayes_featsel.online_loop import run_online
+from bayes_featsel.online.loop import run_online
 from bayes_featsel.rl import optimal_actions, q_learning, value_iteration
 
 #: A small, fast online setting: 7×7 floors, 2 of 3 component types, few episodes.
@@ -278,9 +278,9 @@ def test_history_records_the_omega_of_the_rule(tasks):
             sel.partial_fit(obs, opt)
             one = bfs.count_actions(obs, opt)
             total = one if total is None else total + one
-            rule, method = bfs.selection.resolve_rule(sel.rule, sel.method)
+            rule, method = bfs.selection.select.resolve_rule(sel.rule, sel.method)
             imp = bfs.feature_importance(total, method=method)
-            expect = bfs.selection.apply_rule(imp, rule)
+            expect = bfs.selection.select.apply_rule(imp, rule)
             assert float(sel.history_["omega"].sel(task=t)) == expect.omega
             np.testing.assert_array_equal(sel.history_["selected"].sel(task=t), expect.support)
 
@@ -715,7 +715,7 @@ def test_checkpoint_with_a_dataarray_table_prior(tmp_path):
 
 KILLED_RUN = """
 import sys, time
-from bayes_featsel.online_loop import run_online
+from bayes_featsel.online.loop import run_online
 run_online({n}, seed={seed}, checkpoint=sys.argv[1], callback=lambda run: time.sleep(0.2),
            **{small!r})
 """

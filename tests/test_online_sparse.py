@@ -7,8 +7,10 @@ import pytest
 import xarray as xr
 
 import bayes_featsel as bfs
-from bayes_featsel import io, online
+from bayes_featsel import io
 from bayes_featsel.datasets import synthetic_policy
+from bayes_featsel.online import checkpoint
+from bayes_featsel.online import selector as online
 
 CARD = {"f0": 3, "f1": 4, "f2": 2, "f3": 5}
 
@@ -58,8 +60,8 @@ def test_a_corrupt_sparse_counts_group_is_refused(monkeypatch, tmp_path):
     bad["rows"] = bad["rows"] * 2  # no longer the sum of the per-task counts
     groups["selector/counts"] = bad
     path = tmp_path / "bad.nc"
-    io.save_groups(path, groups, format_name=online.FORMAT,
-                   format_version=online.FORMAT_VERSION)  # fmt: skip
+    io.save_groups(path, groups, format_name=checkpoint.FORMAT,
+                   format_version=checkpoint.FORMAT_VERSION)  # fmt: skip
     with pytest.raises(ValueError, match="do not sum to the counts"):
         bfs.OnlineFeatureSelector.load(path)
 

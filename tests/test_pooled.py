@@ -1,4 +1,4 @@
-"""The pooled action prior (bayes_featsel.pooled): recovery, closed forms, plain loops, I/O,
+"""The pooled action prior (bayes_featsel.pooled.model): recovery, closed forms, plain loops, I/O,
 its default chain and fit on held-out tasks, and the κ-edge warnings."""
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ import xarray as xr
 from scipy.optimize import minimize
 
 import bayes_featsel as bfs
-from bayes_featsel._pooled_fit import PREDICTIVE_BOUNDS, dm_loglik, edges, fit_first_level
+from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.datasets import layered_tasks, synthetic_policy
 from bayes_featsel.domains import FEATURE_SETS
 from bayes_featsel.multitask import counts_and_states
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.pooled.fits import PREDICTIVE_BOUNDS, dm_loglik, edges, fit_first_level
 
 ACTIONS = ["a0", "a1", "a2", "a3"]
 

@@ -11,7 +11,7 @@ import xarray as xr
 import bayes_featsel as bfs
 from bayes_featsel.datasets import synthetic_policy
 from bayes_featsel.multitask import counts_and_states
-from bayes_featsel.predictive import task_predictive
+from bayes_featsel.selection.predictive import task_predictive
 
 CARD = {"x": 3, "y": 2, "z": 4}
 

@@ -19,7 +19,7 @@ from bayes_featsel.datasets import (
     synthetic_policy,
     xor_features,
 )
-from bayes_featsel.search import search_features
+from bayes_featsel.selection.search import search_features
 
 
 @pytest.fixture(scope="module")

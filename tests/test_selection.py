@@ -9,11 +9,10 @@ import pytest
 import xarray as xr
 
 import bayes_featsel as bfs
-from bayes_featsel import _importance as importance
-from bayes_featsel import _rules as rules
 from bayes_featsel import datasets
-from bayes_featsel import selection as select
 from bayes_featsel.datasets import synthetic_counts, synthetic_policy
+from bayes_featsel.selection import _methods as importance
+from bayes_featsel.selection import rules, select
 
 
 def polya_log_evidence(contexts: np.ndarray, actions: np.ndarray, a0: np.ndarray) -> float:
@@ -283,8 +282,8 @@ def test_rule_bayes_recovers_every_structural_case(name):
 
 
 def test_rule_bayes_is_the_backward_search_and_task_level_with_tasks():
-    from bayes_featsel._rules import bayes_criterion
-    from bayes_featsel.search import search_features
+    from bayes_featsel.selection.rules import bayes_criterion
+    from bayes_featsel.selection.search import search_features
 
     counts = datasets.structural_counts("plugin_bias", 4000, seed=2)
     path = search_features(counts, direction="backward", score="evidence")

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from bayes_featsel.sparse import SparseCounts, pack_codes, plan_words
+from bayes_featsel.counts._sparse import SparseCounts, pack_codes, plan_words
 
 
 @st.composite

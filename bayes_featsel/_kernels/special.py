@@ -158,7 +158,7 @@ def dirichlet_entropy_moments(
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""E[H] and Var[H] (nats) of Dir(rows[i] + a0) for every row, in one pass.
 
-    The moments are those of :func:`bayes_featsel._kernels.tables.entropy_moments`, rewritten
+    The moments are those of :func:`bayes_featsel.entropy_moments`, rewritten
     so that nothing cancels.  With A = Σα_k over the non-zero entries, weights w_k = α_k/A,
     G_k = ψ(A+1) − ψ(α_k+1) ≥ 0 and q(t) = tψ′(t) − 1 (decreasing),
 

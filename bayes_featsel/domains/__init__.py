@@ -5,12 +5,12 @@
 - :mod:`bayes_featsel.domains.factory`: the factory domain of the paper (Section V-A): its
   layouts (``factory/layout.py``), tasks as MDP tables and observations (``factory/tasks.py``)
   and gymnasium env (``factory/env.py``).  Its public names are re-exported here, as before
-  the factory had a folder of its own; ``bayes_featsel.domains.layout`` and
-  ``bayes_featsel.domains.env`` still import (they re-export the new modules).
+  the factory had a folder of its own; ``bayes_featsel.domains.factory.layout`` and
+  ``bayes_featsel.domains.factory.env`` still import (they re-export the new modules).
 
 - :mod:`bayes_featsel.domains.keydoor`: a second, small domain (two rooms, a locked door, a
   key, a goal) whose relevant features differ from the factory's; its names stay in its own
-  namespace (``bayes_featsel.domains.keydoor.FEATURES``, ...).
+  namespace (``bayes_featsel.FEATURES``, ...).
 
 A new domain is one new folder beside ``factory/`` whose tasks satisfy :class:`Domain`.
 

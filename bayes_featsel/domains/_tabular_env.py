@@ -1,6 +1,6 @@
 """What the factory's and the key-and-door domain's gymnasium envs share: :class:`TabularEnv`.
 
-Both envs play one task (a :class:`~bayes_featsel.domains.base.Domain`) by looking its
+Both envs play one task (a :class:`~bayes_featsel.Domain`) by looking its
 deterministic tables up: ``step`` reads ``next_state``, ``reward`` and ``terminal``,
 ``reset`` draws a start state from ``start_states``, the observation is the state's index
 on the grid (``"state"``) or its feature codes φ(s) (``"features"``), and ``render`` is the

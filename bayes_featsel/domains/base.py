@@ -6,16 +6,16 @@ the action labels, and the observations φ(s) as integer feature codes.  Nothing
 inherit from it: :class:`Domain` is a :func:`typing.runtime_checkable` protocol, so
 ``isinstance(task, Domain)`` checks that the six attributes are present (not their shapes;
 :func:`bayes_featsel.rl.planning.tables` checks those where the tables are used).
-:class:`~bayes_featsel.domains.FactoryDomain` is one.
+:class:`~bayes_featsel.FactoryDomain` is one.
 
 Who reads what:
 
-- planning and learning (:func:`~bayes_featsel.rl.value_iteration`,
-  :func:`~bayes_featsel.rl.q_learning`, :func:`~bayes_featsel.rl.evaluate_greedy`):
+- planning and learning (:func:`~bayes_featsel.value_iteration`,
+  :func:`~bayes_featsel.q_learning`, :func:`~bayes_featsel.evaluate_greedy`):
   ``next_state``, ``reward``, ``terminal``, ``start_states``, and ``actions`` as the labels of
-  the Q-values' ``action`` coord; :func:`~bayes_featsel.rl.q_learning` also reads the
+  the Q-values' ``action`` coord; :func:`~bayes_featsel.q_learning` also reads the
   optional ``collision`` table (below) to count collisions per episode;
-- counting (:func:`~bayes_featsel.multitask.policy_counts`,
+- counting (:func:`~bayes_featsel.policy_counts`,
   :func:`~bayes_featsel.multitask.counts_and_states`): ``observations`` and ``terminal``
   (terminal states are never counted);
 - the online loop (:func:`~bayes_featsel.run_online`): all of them, through a
@@ -63,7 +63,7 @@ class Domain(Protocol):
     Optional, and not among the attributes that ``isinstance(task, Domain)`` checks:
     ``collision``, bool ``(n_states, n_actions)``, True where taking ``a`` in ``s`` is a
     collision (the factory: a move into a wall or off the grid, reward −100, the robot
-    stays; the key-and-door domain: a bump).  :func:`~bayes_featsel.rl.q_learning` counts
+    stays; the key-and-door domain: a bump).  :func:`~bayes_featsel.q_learning` counts
     the steps of each episode that it marks (``QLearningResult.collisions``).  A domain
     without it has no collisions: its counts are all zeros.  A table of another dtype or
     shape is an error (``TypeError`` / ``ValueError``).

@@ -22,7 +22,7 @@ r"""MiniGrid DoorKey end to end: which cells of its egocentric 7×7 view an agen
    backward search), in each of ``runs`` independent runs of ``n_tasks`` fresh layouts.  The
    share of runs that keep a cell and the mean Δ_f are drawn on the 7×7 view
    (:func:`plot_view`).
-4. **Transfer.**  ε-QPAP (Algorithm 1, :func:`bayes_featsel.rl.q_learning` with ``prior=``,
+4. **Transfer.**  ε-QPAP (Algorithm 1, :func:`bayes_featsel.q_learning` with ``prior=``,
    the compiled kernel) learns ``heldout`` new layouts, with the action prior θ of the
    selected cells, against uniform exploration (plain ε-greedy), with common random numbers
    (the same learning seeds for every prior); :func:`early_returns` summarises the early
@@ -43,7 +43,8 @@ import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel.collect import collect_counts
-from bayes_featsel.counts import count_actions, keep, prior_table
+from bayes_featsel.counts._count import count_actions, keep
+from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.domains.minigrid import (
     ACTIONS,
     GOAL_REWARD,
@@ -57,9 +58,10 @@ from bayes_featsel.domains.minigrid import (
     plan_doorkey,
     view_features,
 )
+from bayes_featsel.priors import prior_table
 from bayes_featsel.rl import q_learning
-from bayes_featsel.selection import feature_importance, select_features
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.selection.importance import feature_importance
+from bayes_featsel.selection.select import select_features
 
 __all__ = [
     "COUNTING",
@@ -265,7 +267,7 @@ def minigrid_study(
         The one source of randomness: the layouts, the tie-breaking of the path counts and
         the learning seeds.
     q_options : Mapping, optional
-        Options of :func:`~bayes_featsel.rl.q_learning` (defaults: the paper's ε = 0.9,
+        Options of :func:`~bayes_featsel.q_learning` (defaults: the paper's ε = 0.9,
         α^Q = 0.5, γ = 0.99, decays 0.99; ``max_steps`` MiniGrid's own limit ``10·size²``).
 
     Returns

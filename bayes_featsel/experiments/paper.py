@@ -7,7 +7,7 @@ results depend on the seed only.  Each run returns a small Dataset, and the runs
 with ``xr.concat(..., dim="run")``.  The policy counted from a solved task is its exact optimal
 policy (value iteration: a learner that converged) at every non-terminal state unless an
 experiment says otherwise (``policy=`` / ``states=``).  ``task_options`` are the options of
-the domain's ``sample_task`` (the factory's :func:`~bayes_featsel.domains.sample_task`: grid,
+the domain's ``sample_task`` (the factory's :func:`~bayes_featsel.sample_task`: grid,
 walls, component types, Items).
 
 ``domain=`` names the domain (:data:`~bayes_featsel.experiments.registry.DOMAINS`: the
@@ -28,15 +28,16 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_int
-from bayes_featsel.counts import keep
+from bayes_featsel.counts._count import keep
 from bayes_featsel.experiments.registry import ExperimentDomain, get_domain
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.multitask import POLICIES, counts_and_states, policy_counts, task_prior
-from bayes_featsel.online_loop import LEARNERS
-from bayes_featsel.pooled import KappaEdgeWarning, pooled_prior
-from bayes_featsel.predictive import task_predictive
+from bayes_featsel.online.loop import LEARNERS
+from bayes_featsel.pooled.model import KappaEdgeWarning, pooled_prior
 from bayes_featsel.rl import q_learning
-from bayes_featsel.selection import apply_rule, feature_importance, select_features
+from bayes_featsel.selection.importance import feature_importance
+from bayes_featsel.selection.predictive import task_predictive
+from bayes_featsel.selection.select import apply_rule, select_features
 
 __all__ = [
     "LEARNERS",
@@ -184,7 +185,7 @@ def _pooled_table(per_task: Any, spec: ExperimentDomain, chain: Any, test: Any) 
     it beats empirical Bayes on held-out tasks, ``benchmarks/bench_pooled.py``); with one
     training task, by empirical Bayes; with no counts, None (uniform).  The chain is the
     figure's, fixed by design, so a level whose κ lands at the edge of its range (it adds
-    nothing to its parent, :class:`~bayes_featsel.pooled.KappaEdgeWarning`) stays in it
+    nothing to its parent, :class:`~bayes_featsel.KappaEdgeWarning`) stays in it
     without a warning.
     """
     if per_task.n_observed == 0:
@@ -228,10 +229,10 @@ def fig2(
     seed : int, optional
         Root seed.
     task_options : Mapping, optional
-        Options of :func:`~bayes_featsel.domains.sample_task` (``shape``, ``wall_density``,
+        Options of :func:`~bayes_featsel.sample_task` (``shape``, ``wall_density``,
         ``n_types``, ``items``, ...).
     q_options : Mapping, optional
-        Options of :func:`~bayes_featsel.rl.q_learning` (paper: ε = 0.9, α^Q = 0.5, γ = 0.99).
+        Options of :func:`~bayes_featsel.q_learning` (paper: ε = 0.9, α^Q = 0.5, γ = 0.99).
     states : {"all", "visited"}
         Which states of the training policies are counted.
     executor : Executor, optional
@@ -324,7 +325,7 @@ def fig3(
     seed : int, optional
         Seed of the tasks.
     task_options : Mapping, optional
-        Options of :func:`~bayes_featsel.domains.sample_task`.
+        Options of :func:`~bayes_featsel.sample_task`.
     states : {"all", "visited"}
         Which states are counted.
     prior : float
@@ -414,8 +415,8 @@ def _online_run(
     domain: str = "factory",
     feature_set: str | None = None,
 ) -> xr.Dataset:
-    from bayes_featsel.online import OnlineFeatureSelector
-    from bayes_featsel.online_loop import run_online
+    from bayes_featsel.online.loop import run_online
+    from bayes_featsel.online.selector import OnlineFeatureSelector
 
     spec = get_domain(domain, feature_set)
     features = list(spec.features)
@@ -533,7 +534,7 @@ def online(
 ) -> xr.Dataset:
     """Figures 4 and 5: online feature selection (Algorithm 3) over successive tasks.
 
-    Each run is one :func:`~bayes_featsel.online_loop.run_online` over ``tasks`` random
+    Each run is one :func:`~bayes_featsel.run_online` over ``tasks`` random
     tasks.  Each task is learned for ``episodes`` episodes three times, with the same seed:
     plain ε-greedy (``uniform``), ε-QPAP with the prior over all ten features counted from the
     earlier tasks (``full``), and ε-QPAP with the online-selected, marginalised prior θ^{t-1}
@@ -560,7 +561,7 @@ def online(
     task_options, q_options : Mapping, optional
         Options of ``sample_task`` and ``q_learning``.
     selector : Mapping, optional
-        Options of :class:`~bayes_featsel.online.OnlineFeatureSelector` (default: the
+        Options of :class:`~bayes_featsel.OnlineFeatureSelector` (default: the
         paper's ω = mean plug-in Δ_f).
     policy : {"optimal", "qlearning"}
         Which policy of a solved task is counted: its optimal policy (value iteration), or

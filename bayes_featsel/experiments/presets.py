@@ -43,9 +43,9 @@ class Preset:
     description : str
         One line for ``summary.md``.
     task_options : Mapping
-        Options of :func:`~bayes_featsel.domains.sample_task` (grid, walls, types, Items).
+        Options of :func:`~bayes_featsel.sample_task` (grid, walls, types, Items).
     q_options : Mapping
-        Options of :func:`~bayes_featsel.rl.q_learning` (ε and α^Q annealing, step cap).
+        Options of :func:`~bayes_featsel.q_learning` (ε and α^Q annealing, step cap).
     """
 
     name: str

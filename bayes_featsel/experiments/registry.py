@@ -48,7 +48,7 @@ class ExperimentDomain:
     reference_sets : tuple of str
         The fixed sets whose held-out predictive Fig. 5 reports.
     counted : str or tuple of str
-        What :func:`~bayes_featsel.multitask.policy_counts` is given for φ_full.
+        What :func:`~bayes_featsel.policy_counts` is given for φ_full.
     full_set : str
         The name of φ_full (``--feature-set``).
     relevant : tuple of str
@@ -99,7 +99,7 @@ class ExperimentDomain:
 
     @property
     def counted_features(self) -> str | list[str]:
-        """``counted`` as :func:`~bayes_featsel.multitask.policy_counts` takes it."""
+        """``counted`` as :func:`~bayes_featsel.policy_counts` takes it."""
         return self.counted if isinstance(self.counted, str) else list(self.counted)
 
 

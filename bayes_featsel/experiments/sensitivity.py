@@ -18,7 +18,7 @@ import xarray as xr
 from bayes_featsel._checks import check_int
 from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
-from bayes_featsel.selection import select_features
+from bayes_featsel.selection.select import select_features
 
 __all__ = ["CONFIGS", "render_sensitivity", "sensitivity"]
 
@@ -47,7 +47,7 @@ CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
 def _selection_run(
     *, seed: int, tasks: int, task_options: Mapping[str, Any], counting: Mapping[str, Any]
 ) -> dict[str, np.ndarray]:
-    from bayes_featsel.online_loop import run_online
+    from bayes_featsel.online.loop import run_online
 
     # selection only needs the counted optimal policies: one plain ε-greedy episode per task
     # is the cheapest learner run_online accepts

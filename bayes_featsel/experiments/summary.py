@@ -784,7 +784,7 @@ def render_summary(
     if factory:
         lines += [
             "",
-            "The Items flag follows the `stage` definition of `bayes_featsel.domains.ITEMS` "
+            "The Items flag follows the `stage` definition of `bayes_featsel.ITEMS` "
             "unless the domain options above say otherwise.",
         ]
     lines += ["", "## Sensitivity", ""]

@@ -2,7 +2,7 @@
 
 A *domain* here is anything with the arrays ``next_state[s, a]`` (int), ``reward[s, a]``
 (float), ``terminal[s]`` (bool), ``start_states`` and the labels ``actions``, such as a
-:class:`bayes_featsel.domains.FactoryDomain`.
+:class:`bayes_featsel.FactoryDomain`.
 
 The compiled loops run in chunks of bounded work (:data:`CHUNK_STEPS`,
 :data:`CHUNK_BACKUPS`), so Ctrl-C stops a long call within a fraction of a second; the chunks

@@ -67,7 +67,7 @@ class QLearningResult:
     collisions : np.ndarray
         int64 ``(episodes,)``: the steps of each episode whose (state, action) is marked in
         the domain's optional ``collision`` table (the factory: a move into a wall or off
-        the grid, reward −100, the robot stays; :class:`~bayes_featsel.domains.Domain`).
+        the grid, reward −100, the robot stays; :class:`~bayes_featsel.Domain`).
         A domain without that table has no collisions: then a read-only array of zeros
         that takes no memory (``np.broadcast_to``), as when not given.
     updated : np.ndarray

@@ -5,7 +5,7 @@ One folder, one domain:
 - :mod:`bayes_featsel.domains.factory.layout`: factory floors (:class:`Layout`), random
   (:func:`random_layout`) or from the text maps of ``data/layouts/``;
 - :mod:`bayes_featsel.domains.factory.tasks`: a task (:class:`FactoryDomain`: a layout and the
-  components to build) as the tables of the :class:`~bayes_featsel.domains.Domain` protocol,
+  components to build) as the tables of the :class:`~bayes_featsel.Domain` protocol,
   the observations φ(s) (:data:`FEATURES`, the paper's feature sets :data:`FEATURE_SETS`) and
   the task sampler :func:`sample_task`;
 - :mod:`bayes_featsel.domains.factory.env`: :class:`FactoryEnv`, the gymnasium env,

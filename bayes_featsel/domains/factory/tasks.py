@@ -182,7 +182,7 @@ def check_tables_fit(
 ) -> None:
     """Refuse, before building them, tables that exceed the memory budget.
 
-    Raises :class:`~bayes_featsel._memory.MemoryBudgetError` with the size, the number of
+    Raises :class:`~bayes_featsel.MemoryBudgetError` with the size, the number of
     states and the remedy (fewer components).
     """
     n_states = n_cells * 3**n_components

@@ -4,7 +4,7 @@ The benchmark asks the paper's question at scale: *which cells of its egocentric
 does an agent need?*  Each seed of ``MiniGrid-DoorKey-{size}x{size}-v0`` is one task (one
 layout); :func:`plan_doorkey` enumerates its reachable states over MiniGrid's own
 deterministic dynamics and gives a :class:`DoorKeyTask` (a
-:class:`~bayes_featsel.domains.Domain`: tables, start, actions, observations), with the
+:class:`~bayes_featsel.Domain`: tables, start, actions, observations), with the
 breadth-first distances and every tied optimal action.  The features (50: the 49 view cells'
 object types and ``Carrying``) are named in :mod:`bayes_featsel.domains.minigrid.features`.
 :func:`make_env` wraps the real gymnasium env of a task so that

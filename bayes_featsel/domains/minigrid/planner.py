@@ -25,7 +25,7 @@ the optimal actions of a state are exactly those of the breadth-first distances:
 :math:`a` is optimal at ``s`` iff ``d(next(s, a)) = d(s) − 1``, ``d`` the number of steps to
 the goal.  (A state with no path to the goal, if any, has every action tied.)
 
-The result, :class:`DoorKeyTask`, satisfies :class:`bayes_featsel.domains.base.Domain`, so
+The result, :class:`DoorKeyTask`, satisfies :class:`bayes_featsel.Domain`, so
 value iteration, Q-learning and ε-QPAP (Algorithm 1) run on it with the compiled kernels,
 and its observations are the view features of
 :mod:`bayes_featsel.domains.minigrid.features`.
@@ -129,7 +129,7 @@ def state_key(env: Any) -> StateKey:
 
 @dataclass(frozen=True, eq=False)
 class DoorKeyTask:
-    """One DoorKey layout (one seed) as MDP tables: a :class:`~bayes_featsel.domains.Domain`.
+    """One DoorKey layout (one seed) as MDP tables: a :class:`~bayes_featsel.Domain`.
 
     States are numbered in breadth-first order from the start (state 0).
 

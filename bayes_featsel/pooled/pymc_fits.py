@@ -1,7 +1,7 @@
 r"""The pymc fits of the pooled action prior (NUTS, ADVI), θ integrated out.
 
 pymc (and pytensor) are imported here only, inside the functions, so that
-``import bayes_featsel`` stays fast.  The model is that of :mod:`bayes_featsel.pooled`, with
+``import bayes_featsel`` stays fast.  The model is that of :mod:`bayes_featsel.pooled.model`, with
 the parents of levels ≥ 2 fixed at their empirical-Bayes means (the same leave-own-counts-out
 means the empirical-Bayes fit uses), so each level's likelihood is a Dirichlet–multinomial:
 

@@ -57,13 +57,13 @@ import xarray as xr
 
 from bayes_featsel._checks import check_alpha0_kind, check_choice
 from bayes_featsel._kernels import tables
-from bayes_featsel._shared import DEFAULT_PRIOR, check_prior_use, prior_attr, units
 from bayes_featsel._validate import MAX_TOTAL_COUNT, check_counts, check_prior
-from bayes_featsel.counts import keep
+from bayes_featsel.counts._count import keep
+from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.counts._table import DEFAULT_PRIOR, check_prior_use, prior_attr, units
 from bayes_featsel.entropy import conditional_entropy
-from bayes_featsel.predictive import PredictiveProblem
-from bayes_featsel.selection import feature_importance
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.selection.importance import feature_importance
+from bayes_featsel.selection.predictive import PredictiveProblem
 
 __all__ = ["ANCHORS", "DIRECTIONS", "SCORES", "search_features"]
 

@@ -5,11 +5,11 @@ netCDF file, encoded in memory and written atomically through :mod:`bayes_featse
 behind a header with its SHA-256; loading it verifies the checksum first and validates
 every group, variable and attribute as user input.  ``OnlineFeatureSelector.to_groups``,
 ``from_groups``, ``save`` and ``load`` are these functions; a run checkpoint
-(:mod:`bayes_featsel.online_loop`) holds the same groups below its root.
+(:mod:`bayes_featsel.online.loop`) holds the same groups below its root.
 
 Layout: group :data:`GROUP` (attributes ``format``, ``format_version``, ``params`` (JSON),
 ``n_tasks``, ``rng_state`` (JSON) once fitted), ``GROUP/counts``, ``GROUP/history`` once
-fitted (:func:`bayes_featsel.online_history.read_history` validates it), and the optional
+fitted (:func:`bayes_featsel.online.history.read_history` validates it), and the optional
 groups of :data:`OPTIONAL_GROUPS` (format_version 2 and later).
 
 Versions:
@@ -45,8 +45,8 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._validate import check_counts
-from bayes_featsel.online_history import is_real, read_history, real_or_list
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.online.history import is_real, read_history, real_or_list
 
 __all__ = [
     "CONTAINERS",

@@ -35,7 +35,7 @@ decoding off (``decode_cf=False``, ``mask_and_scale=False``, ``decode_times=Fals
 ``decode_coords=False``); the attributes that would make a netCDF reader change the data
 (``scale_factor``, ``add_offset``, ``_Unsigned``, ``_FillValue``, ``missing_value``,
 ``valid_*``, ``calendar``, time ``units``, ``_Encoding``) are refused, and the reader of
-each format (:meth:`~bayes_featsel.online.OnlineFeatureSelector.load`, ``run_online``)
+each format (:meth:`~bayes_featsel.online.selector.OnlineFeatureSelector.load`, ``run_online``)
 checks every group, variable and attribute against an allow-list.  A file without the
 header (format_version 1) is still read, with :class:`FormatWarning`, and validated the
 same way; only its checksum is missing.  Every error of a load names the file

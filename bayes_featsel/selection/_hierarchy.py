@@ -4,8 +4,8 @@ A chain ``[[], L_1, ..., L_{K}]`` of feature sets, coarse to fine (``L_{k-1} ⊂
 the observed contexts of counts α at every level: a context ``c`` of level ``k`` is a value
 of the features ``L_k``, its counts are the named sum of α over the other features, and its
 parent is ``c`` projected onto ``L_{k-1}`` (level 0, the empty set, is one root context).
-Only observed contexts are ever formed (packed keys, :mod:`bayes_featsel.sparse`), so this
-works where the dense tensor does not fit.  Used by :mod:`bayes_featsel.pooled`.
+Only observed contexts are ever formed (packed keys, :mod:`bayes_featsel.counts._sparse`), so this
+works where the dense tensor does not fit.  Used by :mod:`bayes_featsel.pooled.model`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bayes_featsel.sparse import SparseCounts, _order, pack_codes
+from bayes_featsel.counts._sparse import SparseCounts, _order, pack_codes
 
 __all__ = ["Hierarchy", "Level", "check_chain", "group_rows"]
 

@@ -1,7 +1,7 @@
-r"""The selection rules of :func:`~bayes_featsel.selection.select_features`, one function each.
+r"""The selection rules of :func:`~bayes_featsel.select_features`, one function each.
 
 A rule takes a :class:`RuleInput` (the importance Dataset of
-:func:`~bayes_featsel.selection.feature_importance`, the rule as given, and the counts and
+:func:`~bayes_featsel.feature_importance`, the rule as given, and the counts and
 importance options when the caller has them) and returns the bool mask of the kept
 features over ``importance.feature`` and the threshold ω it used (Algorithm 2, line 7).  A
 :class:`Rule` record says which importance method the rule needs; :data:`RULES` names them,
@@ -9,8 +9,8 @@ and a float rule is :data:`THRESHOLD` with that ω.
 
 Adding a rule is one function here and one line in :data:`RULES`: the name then becomes a
 choice of ``rule=`` in ``select_features``, ``select_from_importance``,
-:func:`~bayes_featsel.selection.apply_rule` and ``OnlineFeatureSelector``, and the selector's
-history records the ω it returns.
+:func:`~bayes_featsel.selection.select.apply_rule` and ``OnlineFeatureSelector``, and the
+selector's history records the ω it returns.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
+
+from bayes_featsel.selection.search import search_features
 
 __all__ = ["RULES", "THRESHOLD", "Rule", "RuleInput"]
 
@@ -93,7 +95,7 @@ def bayes(given: RuleInput) -> tuple[np.ndarray, float]:
     r"""Threshold-free: a backward subset search that stops where no removal improves.
 
     With a ``task`` dim of at least two tasks, the score of a feature set is the task-level
-    predictive (:func:`~bayes_featsel.predictive.task_predictive`, leave one task out: the
+    predictive (:func:`~bayes_featsel.task_predictive`, leave one task out: the
     mean over tasks of the mean log probability, under the other tasks' posterior-mean
     prior, that an action drawn from it is optimal).  States of one task share a layout and
     are not independent draws, so this is the measure that counts for a new task.  Without
@@ -102,12 +104,10 @@ def bayes(given: RuleInput) -> tuple[np.ndarray, float]:
     BDeu-consistent).  The search starts from every feature and removes, at each step, the
     feature whose removal raises the score most, until none does; features that matter only
     jointly (XOR-like) stay together, which a forward search from nothing cannot see.  Its
-    path is :func:`~bayes_featsel.search.search_features` with the same score.  Defaults:
+    path is :func:`~bayes_featsel.search_features` with the same score.  Defaults:
     α⁰ = 0.5 per cell (``prior=``).  ω is 0, the boundary of a log Bayes factor or of a
     score gain.
     """
-    from bayes_featsel.search import search_features  # floor above this module
-
     path = search_features(
         given.counts,
         direction="backward",

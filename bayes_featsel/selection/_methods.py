@@ -1,4 +1,4 @@
-r"""The importance methods of :func:`~bayes_featsel.selection.feature_importance`, one each.
+r"""The importance methods of :func:`~bayes_featsel.feature_importance`, one each.
 
 Each method is one function of the reduced counts (:class:`Tables`) that returns an
 :class:`Estimate` (Δ_f per feature, its posterior sd or None, and the value of the full set),
@@ -9,7 +9,7 @@ takes the sd from the draws where the method has no other, adds the HDI and the 
 
 Adding a method is one function here and one line in :data:`METHODS`; its name becomes a
 choice of ``method=`` (and of ``select_features(method=...)``) by that line alone.  The
-prior's default follows the name (:func:`bayes_featsel._shared.resolve_prior`: ``"plugin"``
+prior's default follows the name (:func:`bayes_featsel.counts._table.resolve_prior`: ``"plugin"``
 takes none, ``"evidence"`` needs α⁰ > 0, any other name gets α⁰ = 0.5 per cell).
 """
 
@@ -22,16 +22,16 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._delta import Partition, delta_draws, delta_moments, partitions
 from bayes_featsel._kernels import sampling, tables
 from bayes_featsel._rng import make_seeds
-from bayes_featsel._shared import (
+from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.counts._table import (
     check_joint_draws,
     leave_out_groups,
     require_joint_mass,
     require_mass,
 )
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.selection._delta import Partition, delta_draws, delta_moments, partitions
 
 __all__ = ["METHODS", "Estimate", "Method", "Tables"]
 

@@ -22,8 +22,8 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._validate import feature_dims
-from bayes_featsel.selection import Selection
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.selection.select import Selection
 
 __all__ = [
     "CRITERIA",

@@ -32,26 +32,22 @@ marginalised out.  Three methods:
     Dir(K_f·α⁰·1) (BDeu-consistent); log BF_f > 0 favours keeping f.
 
 Each method is one function of the reduced counts in the registry
-:data:`bayes_featsel._importance.METHODS` (keyed by ``(method, model)``), which
+:data:`bayes_featsel.selection._methods.METHODS` (keyed by ``(method, model)``), which
 :func:`feature_importance` dispatches to; each selection rule is one function in
-:data:`bayes_featsel._rules.RULES`, which :func:`apply_rule` (behind
+:data:`bayes_featsel.selection.rules.RULES`, which :func:`apply_rule` (behind
 :func:`select_features` and :func:`select_from_importance`) dispatches to, and which also
 returns the threshold ω it used.  A new method or rule is one function and one line there.
 """
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Mapping
-from numbers import Real
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_real
-from bayes_featsel._importance import METHODS, Tables
-from bayes_featsel._rules import RULES, THRESHOLD, Rule, RuleInput
-from bayes_featsel._shared import (
+from bayes_featsel.counts._table import (
     MODELS,
     check_base,
     check_draws,
@@ -62,16 +58,9 @@ from bayes_featsel._shared import (
     resolve_prior,
     units,
 )
+from bayes_featsel.selection._methods import METHODS, Tables
 
-__all__ = [
-    "Selection",
-    "apply_rule",
-    "feature_importance",
-    "resolve_rule",
-    "select_features",
-    "select_from_importance",
-    "to_inference_data",
-]
+__all__ = ["IMPORTANCE_METHODS", "feature_importance", "to_inference_data"]
 
 
 def _method_names() -> tuple[str, ...]:
@@ -80,7 +69,7 @@ def _method_names() -> tuple[str, ...]:
 
 
 #: The importance methods, in the order of their registry
-#: (:data:`bayes_featsel._importance.METHODS`).
+#: (:data:`bayes_featsel.selection._methods.METHODS`).
 IMPORTANCE_METHODS = _method_names()
 
 
@@ -203,166 +192,6 @@ def _hdi(draws: xr.DataArray, hdi_prob: float) -> xr.DataArray:
     interval = interval.transpose("feature", "hdi").drop_attrs()
     interval.attrs["hdi_prob"] = float(hdi_prob)
     return interval
-
-
-class Selection(NamedTuple):
-    """The outcome of a selection rule (:func:`apply_rule`)."""
-
-    #: The kept features φ̃*, in the order of ``importance.feature``.
-    features: list[Hashable]
-    #: bool mask of the kept features over ``importance.feature``.
-    support: np.ndarray
-    #: The threshold ω the rule used: mean Δ_f for ``"mean"``, the float itself, 0 for
-    #: ``"evidence"`` (the boundary log BF_f = 0); NaN for ``"mean"`` without features.
-    omega: float
-
-
-def select_features(
-    counts: xr.DataArray,
-    *,
-    rule: str | float = "mean",
-    method: str | None = None,
-    **kwargs: Any,
-) -> list[Hashable]:
-    r"""Select features by their importance Δ_f (Algorithm 2, line 7).
-
-    Parameters
-    ----------
-    counts : xr.DataArray or SparseCounts
-        Count tensor α (``rule="bayes"`` uses a ``task`` dim when it has one).
-    rule : {"mean", "evidence", "bayes"} or float
-        ``"mean"``: the paper's automatic threshold ω = mean Δ_f, keep Δ_f ≥ ω;
-        a float: that ω; ``"evidence"``: keep log BF_f > 0 (forces ``method="evidence"``),
-        judging each feature alone; ``"bayes"``: threshold-free, a backward subset search
-        that stops where no removal improves the score — the task-level predictive
-        (:func:`~bayes_featsel.predictive.task_predictive`, leave one task out) when the
-        counts have a ``task`` dim of ≥ 2 tasks, else the state-level evidence; its path is
-        :func:`~bayes_featsel.search.search_features` with that score (see
-        :func:`bayes_featsel._rules.bayes`).
-    method : str, optional
-        Importance method (default ``"plugin"``, or ``"evidence"`` for the evidence and
-        bayes rules).
-    **kwargs
-        Passed to :func:`feature_importance` (``prior``, ``model``, ...); ``prior`` also to
-        the search of ``rule="bayes"``.  A prior with the plug-in method (the default of
-        ``"mean"`` and a float rule) is a ``ValueError``, a θ table a ``TypeError``.
-
-    Returns
-    -------
-    list
-        The kept features φ̃*, in the order of the counts' dims.
-    """
-    rule, method = resolve_rule(rule, method)
-    importance = feature_importance(counts, method=method, **kwargs)
-    return apply_rule(importance, rule, counts=counts, options=kwargs).features
-
-
-def _rule_entry(rule: str | float) -> Rule:
-    return RULES[rule] if isinstance(rule, str) else THRESHOLD
-
-
-def resolve_rule(rule: Any, method: Any = None) -> tuple[str | float, str]:
-    """Check a selection rule and the importance method it goes with.
-
-    Parameters
-    ----------
-    rule : {"mean", "evidence", "bayes"} or float
-        See :func:`select_features`.
-    method : str, optional
-        Importance method; None picks the rule's default: ``"plugin"``, or ``"evidence"``
-        for that rule.
-
-    Returns
-    -------
-    (rule, method)
-        ``rule`` as given (a float ω as float) and the resolved method.
-    """
-    if isinstance(rule, bool) or not isinstance(rule, str | Real):
-        names = ", ".join(repr(name) for name in RULES)
-        raise TypeError(f"rule must be {names} or a float ω, got {rule!r}")
-    if isinstance(rule, str):
-        check_choice(rule, "rule", tuple(RULES))
-    elif not np.isfinite(rule):
-        raise ValueError(f"rule: the threshold ω must be finite, got {rule}")
-    else:
-        rule = float(rule)
-    if method is not None:
-        check_choice(method, "method", _method_names())
-    entry = _rule_entry(rule)
-    if entry.method is not None:
-        if method not in (None, entry.method):
-            raise ValueError(
-                f"rule={rule!r} {entry.reason} and needs method={entry.method!r}, "
-                f"not method={method!r}"
-            )
-        return rule, entry.method
-    return rule, entry.default_method if method is None else method
-
-
-def apply_rule(
-    importance: xr.Dataset,
-    rule: str | float = "mean",
-    *,
-    counts: Any = None,
-    options: Mapping[str, Any] | None = None,
-) -> Selection:
-    """Apply a selection rule to Δ_f: the kept features, their mask and the threshold ω.
-
-    The one place where a rule is applied: :func:`select_features`,
-    :func:`select_from_importance`, the online selector's history and the experiments call
-    it (the rules are the functions of :data:`bayes_featsel._rules.RULES`).
-
-    Parameters
-    ----------
-    importance : xr.Dataset
-        A result of :func:`feature_importance`.
-    rule : {"mean", "evidence", "bayes"} or float
-        As in :func:`select_features`; ``"evidence"`` needs an evidence result.
-    counts : xr.DataArray or SparseCounts, optional
-        The counts the importance came from, as the caller holds them (a ``task`` dim
-        kept); needed by rules that work on the counts, not only on Δ_f.
-    options : Mapping, optional
-        The options the importance was computed with (``prior``, ``model``, ...), for such
-        rules.
-
-    Returns
-    -------
-    Selection
-        ``features`` (in the order of ``importance.feature``), ``support`` (bool mask over
-        ``importance.feature``) and ``omega``.
-    """
-    if not isinstance(importance, xr.Dataset) or "delta" not in importance:
-        raise TypeError("importance must be the Dataset of feature_importance")
-    rule, _ = resolve_rule(rule, importance.attrs.get("method"))
-    entry = _rule_entry(rule)
-    if entry.needs_counts and counts is None:
-        raise ValueError(
-            f"rule={rule!r} works on the counts, not only on Δ_f: pass counts= (the counts "
-            "the importance came from)"
-        )
-    keep, omega = entry.select(RuleInput(importance, rule, counts, dict(options or {})))
-    keep = np.asarray(keep, dtype=bool)
-    features = importance["feature"].values.tolist()
-    kept = [f for f, k in zip(features, keep, strict=True) if k]
-    return Selection(kept, keep, float(omega))
-
-
-def select_from_importance(importance: xr.Dataset, rule: str | float = "mean") -> list[Hashable]:
-    """Apply a selection rule to Δ_f already computed by :func:`feature_importance`.
-
-    Parameters
-    ----------
-    importance : xr.Dataset
-        A result of :func:`feature_importance`.
-    rule : {"mean", "evidence", "bayes"} or float
-        As in :func:`select_features`; ``"evidence"`` needs an evidence result.
-
-    Returns
-    -------
-    list
-        The kept features, in the order of ``importance.feature``.
-    """
-    return apply_rule(importance, rule).features
 
 
 def to_inference_data(importance: xr.Dataset):

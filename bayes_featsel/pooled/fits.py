@@ -1,6 +1,6 @@
 r"""Fits of the pooled action prior's concentrations κ (scipy): empirical Bayes and predictive.
 
-The model and the notation are those of :mod:`bayes_featsel.pooled`.  Everything here works
+The model and the notation are those of :mod:`bayes_featsel.pooled.model`.  Everything here works
 on plain arrays of observed contexts.
 
 Dirichlet–multinomial marginal of one context's counts n_c (N_c = Σ_a n_ca) under

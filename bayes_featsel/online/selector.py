@@ -3,28 +3,28 @@ r"""Online feature selection (paper Algorithm 3, lines 6–8) as a scikit-learn-
 :class:`OnlineFeatureSelector` holds the full count tensor θ_full (the Dirichlet counts α over
 every feature of φ_full), adds one task's optimal-action mask per :meth:`partial_fit` call
 (Eq. 1–2), re-selects the features φ^t by any rule of
-:func:`~bayes_featsel.selection.select_features` (default: Algorithm 2 with the paper's
+:func:`~bayes_featsel.select_features` (default: Algorithm 2 with the paper's
 ω = mean Δ_f on the plug-in entropy), and gives the marginalised prior θ^t of the next task
 (:meth:`~OnlineFeatureSelector.prior_table`).  It knows nothing of RL: it takes observations
 and optimal masks, whatever produced them.  The loop that learns each task with the prior
-of the one before (Algorithm 3, line 5) is :func:`bayes_featsel.online_loop.run_online`.
+of the one before (Algorithm 3, line 5) is :func:`bayes_featsel.run_online`.
 
 It is shaped as scikit-learn's selectors are: its parameters come from the ``__init__``
 signature (``get_params`` / ``set_params``), and ``get_support``, ``transform`` and
-``get_feature_names_out`` from its support mask (the mixins of ``bayes_featsel._estimator``).
-The history's rows are built in :mod:`bayes_featsel.online_history`.
+``get_feature_names_out`` from its support mask (the estimator mixins).
+The history's rows are built in :mod:`bayes_featsel.online.history`.
 
 With ``rule="bayes"`` it selects by the task-level predictive of the per-task counts it
 keeps (``task_counts_``, one task per :meth:`~OnlineFeatureSelector.partial_fit` call, over
 observed contexts), from the second task on; after the first task, which has no other task
-to predict it, by the state-level evidence (:func:`bayes_featsel._rules.bayes_criterion`).
+to predict it, by the state-level evidence (:func:`bayes_featsel.selection.rules.bayes_criterion`).
 
 The selector's whole state (counts, history, parameters and random state) saves to one
 netCDF file (:meth:`~OnlineFeatureSelector.save`), encoded in memory and written
 atomically through :mod:`bayes_featsel.io`, behind a header with its SHA-256; loading it
 verifies the checksum first and validates every group, variable and attribute as user
 input (:meth:`~OnlineFeatureSelector.from_groups`); both live in
-:mod:`bayes_featsel.online_io`.
+:mod:`bayes_featsel.online.checkpoint`.
 """
 
 from __future__ import annotations
@@ -35,38 +35,38 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel import io, online_io
+from bayes_featsel import io
 from bayes_featsel._checks import check_alpha0_kind, check_choice, check_int, check_seed
-from bayes_featsel._estimator import NotFittedError, ParamsMixin, SelectorMixin, check_is_fitted
-from bayes_featsel._rules import bayes_criterion
-from bayes_featsel._shared import MODELS, check_prior_use
 from bayes_featsel._validate import check_prior, dim_labels, feature_dims
-from bayes_featsel.counts import count_actions, empty_counts, keep, prior_table
-from bayes_featsel.online_history import (
+from bayes_featsel.counts._count import count_actions, empty_counts, keep
+from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.counts._table import MODELS, check_prior_use
+from bayes_featsel.online import checkpoint as online_io
+from bayes_featsel.online._estimator import (
+    NotFittedError,
+    ParamsMixin,
+    SelectorMixin,
+    check_is_fitted,
+)
+from bayes_featsel.online.checkpoint import (
+    GROUP,
+    no_task_counts_message,
+)
+from bayes_featsel.online.history import (
     NO_CRITERION,
     Criterion,
     append_row,
     history_row,
     n_configurations,
 )
-
-# the selector file's constants lived here before online_io: bayes_featsel.online.GROUP etc.
-from bayes_featsel.online_io import (  # noqa: F401
-    CONTAINERS,
-    FORMAT,
-    FORMAT_VERSION,
-    GROUP,
-    OPTIONAL_GROUPS,
-    READ_VERSIONS,
-    no_task_counts_message,
-    warn_legacy,
-)
-from bayes_featsel.pooled import PooledPrior
-from bayes_featsel.pooled import pooled_prior as fit_pooled
-from bayes_featsel.predictive import task_predictive
-from bayes_featsel.search import search_features
-from bayes_featsel.selection import apply_rule, feature_importance, resolve_rule
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.pooled.model import PooledPrior
+from bayes_featsel.pooled.model import pooled_prior as fit_pooled
+from bayes_featsel.priors import prior_table
+from bayes_featsel.selection.importance import feature_importance
+from bayes_featsel.selection.predictive import task_predictive
+from bayes_featsel.selection.rules import bayes_criterion
+from bayes_featsel.selection.search import search_features
+from bayes_featsel.selection.select import apply_rule, resolve_rule
 
 __all__ = ["NotFittedError", "OnlineFeatureSelector", "n_configurations"]
 
@@ -84,7 +84,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
     Parameters
     ----------
     rule : {"mean", "evidence", "bayes"} or float, default "mean"
-        Selection rule of :func:`~bayes_featsel.selection.select_features` (Algorithm 2,
+        Selection rule of :func:`~bayes_featsel.select_features` (Algorithm 2,
         line 7): ``"mean"`` keeps Δ_f ≥ ω with the paper's ω = mean of the Δ_f; a float is
         ω itself; ``"evidence"`` keeps log BF_f > 0; ``"bayes"`` (threshold-free) is a
         backward subset search on ``task_counts_``: by the task-level predictive (leave one
@@ -102,7 +102,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         Posterior draws of Δ_f per task (``method="posterior"``): they give ``delta_sd``
         for the joint model; the selection itself never depends on them.
     hdi_prob : float, default 0.94
-        Passed to :func:`~bayes_featsel.selection.feature_importance`.
+        Passed to :func:`~bayes_featsel.feature_importance`.
     base : float, default 2
         Logarithm base of Δ_f (bits by default).
     table_prior : float, array_like or "pooled", default 0.0
@@ -234,8 +234,8 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         r"""Add one task's policy to θ_full and re-select the features (Algorithm 3, 6–8).
 
         Line 6: every action of the optimal set of every state adds +1 to
-        :math:`\alpha_{\phi(s)}(a)` (Eq. 1, by :func:`~bayes_featsel.counts.count_actions`);
-        line 7: φ^t by :func:`~bayes_featsel.selection.select_features` on θ_full^t (for
+        :math:`\alpha_{\phi(s)}(a)` (Eq. 1, by :func:`~bayes_featsel.count_actions`);
+        line 7: φ^t by :func:`~bayes_featsel.select_features` on θ_full^t (for
         ``rule="bayes"``, on the per-task counts ``task_counts_``, this task's added as task
         t); line 8 (the marginalised θ^t) is :meth:`prior_table`.  The first call creates
         the state.  Nothing changes when the call fails.
@@ -298,10 +298,10 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
     def _check_params(self) -> str:
         """Check the parameters that need no counts; return the importance method.
 
-        The rule and method (:func:`~bayes_featsel.selection.resolve_rule`), the model, the
+        The rule and method (:func:`~bayes_featsel.selection.select.resolve_rule`), the model, the
         kind of ``table_prior`` (:func:`_check_table_prior`) and of ``prior``, and that the
         method uses a prior when one is given (the plug-in does not:
-        :func:`~bayes_featsel._shared.check_prior_use`).
+        :func:`~bayes_featsel.counts._table.check_prior_use`).
         """
         method = resolve_rule(self.rule, self.method)[1]
         check_choice(self.model, "model", MODELS)
@@ -503,7 +503,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         ``xr.open_dataset(path, group="selector/counts", engine="h5netcdf")``).  It is a
         checked file of format ``bayes_featsel.OnlineFeatureSelector``, version 3: a
         512-byte header with the SHA-256 of the rest comes first (:mod:`bayes_featsel.io`);
-        ``selector/task_counts`` holds ``task_counts_`` (:mod:`bayes_featsel.online_io`).
+        ``selector/task_counts`` holds ``task_counts_`` (:mod:`bayes_featsel.online.checkpoint`).
 
         Parameters
         ----------

@@ -1,13 +1,13 @@
 r"""The online loop of Algorithm 3 on factory tasks, checkpointed after every task.
 
 :func:`run_online` is where the RL layer (through :mod:`bayes_featsel.multitask`) meets the
-:class:`~bayes_featsel.online.OnlineFeatureSelector`, which itself knows nothing of RL.  It
+:class:`~bayes_featsel.OnlineFeatureSelector`, which itself knows nothing of RL.  It
 lives in its own module so that importing the selector does not import the RL layer.
 
 For task t = 1, 2, … (Algorithm 3, line 4) with one generator from the top:
 
-1. draw the task (a new layout and components, :func:`~bayes_featsel.domains.sample_task`,
-   or any :class:`~bayes_featsel.domains.Domain` from ``run_online(task_sampler=...)``);
+1. draw the task (a new layout and components, :func:`~bayes_featsel.sample_task`,
+   or any :class:`~bayes_featsel.Domain` from ``run_online(task_sampler=...)``);
 2. learn it by ε-QPAP (Algorithm 1, line 5) with the prior θ^{t-1} of each learner asked
    for — ``"adaptive"``: θ_full marginalised onto the features selected after task t−1
    (Algorithm 3); ``"full"``: θ_full over every feature; ``"uniform"``: plain ε-greedy.
@@ -46,11 +46,17 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_int, check_seed
+from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.domains import DEFAULT_PRESET, Domain, TaskSampler, sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
-from bayes_featsel.online import GROUP, OnlineFeatureSelector, warn_legacy
-from bayes_featsel.online_io import HEADER_VERSIONS, no_task_counts_message, warn_no_task_counts
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.online.checkpoint import (
+    GROUP,
+    HEADER_VERSIONS,
+    no_task_counts_message,
+    warn_legacy,
+    warn_no_task_counts,
+)
+from bayes_featsel.online.selector import OnlineFeatureSelector
 
 __all__ = ["LEARNERS", "CheckpointError", "OnlineRun", "run_online"]
 
@@ -276,7 +282,7 @@ def _save_checkpoint(path: Path, run: OnlineRun, params: Mapping[str, Any]) -> N
             "run_params": json.dumps(params),
             "rng_state": io.generator_state(run.rng),
             "n_tasks_done": np.int64(run.n_tasks),
-            "description": "checkpoint of bayes_featsel.online_loop.run_online (Algorithm 3)",
+            "description": "checkpoint of bayes_featsel.online.loop.run_online (Algorithm 3)",
         }
     )
     groups = {"/": root, **run.selector.to_groups(), "results": run.results}
@@ -529,11 +535,11 @@ def run_online(
     atol : float, default 1e-6
         Tie tolerance of the counted arg-max sets (Eq. 1).
     task_options : Mapping, optional
-        Options of :func:`~bayes_featsel.domains.sample_task` (``shape``, ``wall_density``,
+        Options of :func:`~bayes_featsel.sample_task` (``shape``, ``wall_density``,
         ``n_types``, ``n_components``, ``items``, ...), the default sampler; an error
         together with ``task_sampler``.
     learning_options : Mapping, optional
-        Options of :func:`~bayes_featsel.rl.q_learning` (``epsilon``, ``learning_rate``,
+        Options of :func:`~bayes_featsel.q_learning` (``epsilon``, ``learning_rate``,
         ``max_steps``, ...).
     checkpoint : str or os.PathLike, optional
         netCDF file of the run's whole state (format_version 3: a checksum header, then
@@ -561,7 +567,7 @@ def run_online(
     task_sampler : callable, optional
         ``task_sampler(rng) -> Domain`` (a :data:`~bayes_featsel.domains.TaskSampler`):
         draws each new task from the run's generator, which must be its only source of
-        randomness.  It may return any :class:`~bayes_featsel.domains.Domain` (checked by
+        randomness.  It may return any :class:`~bayes_featsel.Domain` (checked by
         its attributes); the features (``features``) must be features of its observations,
         and a str or None ``features`` names factory features (``FEATURE_SETS``,
         ``FEATURES``): name them for another domain.  Default:

@@ -43,14 +43,14 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_alpha0_kind, check_choice
-from bayes_featsel._shared import DEFAULT_PRIOR, prior_attr
 from bayes_featsel._validate import (
     check_labels,
     check_observations,
     check_prior,
     feature_names,
 )
-from bayes_featsel.sparse import SparseCounts, as_sparse, pack_codes
+from bayes_featsel.counts._sparse import SparseCounts, as_sparse, pack_codes
+from bayes_featsel.counts._table import DEFAULT_PRIOR, prior_attr
 
 __all__ = ["SCHEMES", "TaskStates", "task_predictive"]
 

@@ -26,8 +26,8 @@ from bayes_featsel._kernels.mutual import (
     new_cache,
     pattern_keys,
 )
-from bayes_featsel._shared import PerFeature
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.counts._table import PerFeature
 
 __all__ = ["Partition", "Partitions", "delta_draws", "delta_moments", "partitions"]
 
@@ -64,7 +64,7 @@ class Partition:
 class Partitions(PerFeature):
     """One :class:`Partition` per feature, built on access (one at a time in memory).
 
-    The grouping is :func:`bayes_featsel._shared.leave_out_groups`: coarse contexts in
+    The grouping is :func:`bayes_featsel.counts._table.leave_out_groups`: coarse contexts in
     row-major order, each group's rows in their own order.
     """
 
@@ -78,7 +78,7 @@ def partitions(
 ) -> Partitions:
     """One :class:`Partition` per feature: the table's rows grouped by their Φ−f context.
 
-    ``counts`` and ``table`` are what :func:`bayes_featsel._shared.prepare` returns (``task``
+    ``counts`` and ``table`` are what :func:`bayes_featsel.counts._table.prepare` returns (``task``
     summed out, ``action`` last); the rows keep their order within a group.
     """
     return Partitions(counts, table, features)

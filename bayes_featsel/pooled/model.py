@@ -43,20 +43,20 @@ many children); what is uncertain, and what the fits differ in, is κ.
 
 - ``"empirical_bayes"``: the maxima above (scipy: L-BFGS-B in log β = log κ_1 m with the
   exact gradient, then a grid and Brent's method in log κ_ℓ, each β_a and κ_ℓ in
-  :data:`~bayes_featsel._pooled_fit.KAPPA_BOUNDS`).  Observed contexts only, one pass each:
+  :data:`~bayes_featsel.pooled.fits.KAPPA_BOUNDS`).  Observed contexts only, one pass each:
   seconds on 10⁵ contexts.  The default without a ``task`` dim of ≥ 2 tasks.
 - ``"predictive"``: κ maximises the leave-one-task-out predictive score (counts with a
   ``task`` dim, ≥ 2 tasks): for each task, θ from the other tasks' counts with these κ, and
   the mean over the task's counted (state, action) pairs of ln θ(a), as
   :func:`bayes_featsel.task_predictive` scores from counts (L-BFGS-B in log κ with the exact
-  gradient, each κ_ℓ in :data:`~bayes_featsel._pooled_fit.PREDICTIVE_BOUNDS`).  States of one
+  gradient, each κ_ℓ in :data:`~bayes_featsel.pooled.fits.PREDICTIVE_BOUNDS`).  States of one
   task share a layout and tied actions each add +1, so the state-level marginal likelihood
   is overconfident about κ in the way it keeps every feature; a new task is what the prior is
   for.  m is the root's posterior mean under Dir(1, …, 1).  The default with such a dim.
 - ``"nuts"`` and ``"advi"``: pymc, with the Dirichlet–multinomial likelihood of each level
   (θ integrated out, parents as in 2.), priors m ~ Dir(1, …, 1) and ln κ_ℓ ~ Logistic(0, 1)
   (κ_ℓ/(1 + κ_ℓ) uniform: the prior weight a context of one count gives its parent).  θ̄ is
-  averaged over the draws of κ.  At most :data:`~bayes_featsel._pooled_pymc.MAX_CONTEXTS`
+  averaged over the draws of κ.  At most :data:`~bayes_featsel.pooled.pymc_fits.MAX_CONTEXTS`
   observed contexts; the result carries ``.idata``.
 
 **κ at an edge.**  A κ_ℓ within a factor 10 of an end of the range its scipy fit searches
@@ -81,8 +81,10 @@ import xarray as xr
 from scipy.optimize import minimize
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
-from bayes_featsel._hierarchy import Hierarchy, check_chain, group_rows
-from bayes_featsel._pooled_fit import (
+from bayes_featsel._validate import check_observations, feature_names
+from bayes_featsel.counts._count import _codes_to_positions, _declared_labels
+from bayes_featsel.counts._sparse import SparseCounts, as_sparse
+from bayes_featsel.pooled.fits import (
     KAPPA_BOUNDS,
     PREDICTIVE_BOUNDS,
     edges,
@@ -92,11 +94,9 @@ from bayes_featsel._pooled_fit import (
     level_means,
     predictive_objective,
 )
-from bayes_featsel._rules import bayes_criterion
-from bayes_featsel._validate import check_observations, feature_names
-from bayes_featsel.counts import _codes_to_positions, _declared_labels
-from bayes_featsel.search import search_features
-from bayes_featsel.sparse import SparseCounts, as_sparse
+from bayes_featsel.selection._hierarchy import Hierarchy, check_chain, group_rows
+from bayes_featsel.selection.rules import bayes_criterion
+from bayes_featsel.selection.search import search_features
 
 __all__ = ["FITS", "KappaEdgeWarning", "PooledPrior", "pooled_prior"]
 
@@ -118,7 +118,7 @@ FORMAT, FORMAT_VERSION = "bayes_featsel.PooledPrior", 1
 class PooledPrior:
     r"""A fitted pooled action prior θ̄ over a chain of nested feature sets.
 
-    Built by :func:`pooled_prior` (or :meth:`load`); see :mod:`bayes_featsel.pooled` for the
+    Built by :func:`pooled_prior` (or :meth:`load`); see :mod:`bayes_featsel.pooled.model` for the
     model.  Anything with a ``table(observations)`` method is accepted as a prior by
     :func:`bayes_featsel.prior_table` and :func:`bayes_featsel.task_predictive`.
 
@@ -376,7 +376,7 @@ def pooled_prior(
 ) -> PooledPrior:
     r"""Fit a pooled (hierarchical) action prior over a chain of nested feature sets.
 
-    See :mod:`bayes_featsel.pooled` for the model, the level-by-level fit and the equations.
+    See :mod:`bayes_featsel.pooled.model` for the model, the level-by-level fit and the equations.
 
     Parameters
     ----------
@@ -485,7 +485,7 @@ def pooled_prior(
     attrs: dict[str, Any] = {**result.attrs, **chain_attrs}
     idata = None
     if fit in ("nuts", "advi"):
-        from bayes_featsel._pooled_pymc import MAX_CONTEXTS, fit_pymc
+        from bayes_featsel.pooled.pymc_fits import MAX_CONTEXTS, fit_pymc
 
         ns = [lv.n for lv in h.levels]
         n_ctx = sum(n.shape[0] for n in ns)
@@ -589,7 +589,7 @@ def _data_chain(sp: SparseCounts, fit: str) -> tuple[list[list[Hashable]], _Fit,
 def _warn_edges(
     chain: list[list[Hashable]], kappa: np.ndarray, fit: str, n_actions: int
 ) -> list[str | None]:
-    """Each κ_ℓ's edge (:func:`~bayes_featsel._pooled_fit.edges`), warning where it matters.
+    """Each κ_ℓ's edge (:func:`~bayes_featsel.pooled.fits.edges`), warning where it matters.
 
     The upper edge always warns.  The lower edge warns for empirical Bayes only: there the
     state-level likelihood made each observed context keep its own counts, so an action a

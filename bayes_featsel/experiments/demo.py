@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from bayes_featsel._checks import check_int, check_seed
-from bayes_featsel._shared import check_draws
+from bayes_featsel.counts._table import check_draws
 from bayes_featsel.datasets import synthetic_counts
-from bayes_featsel.selection import feature_importance, select_features
+from bayes_featsel.selection.importance import feature_importance
+from bayes_featsel.selection.select import select_features
 
 #: Features of the demo: two decide the action; "noise" has many values and decides nothing.
 DEMO_FEATURES = {"north": 4, "east": 4, "here": 4, "items": 3, "noise": 12}

@@ -25,7 +25,7 @@ from bayes_featsel._validate import (
     check_total,
     feature_dims,
 )
-from bayes_featsel.sparse import SparseCounts
+from bayes_featsel.counts._sparse import SparseCounts
 
 #: Posterior models of the entropies (DESIGN §3).
 MODELS = ("context", "joint")
@@ -140,7 +140,7 @@ def prepare(
 ) -> tuple[xr.DataArray | SparseCounts, list[Hashable], tables.Table]:
     """Validate counts, sum out ``task``, put ``action`` last and extract observed contexts.
 
-    Sparse counts (:class:`~bayes_featsel.sparse.SparseCounts`) already hold only their
+    Sparse counts (:class:`~bayes_featsel.SparseCounts`) already hold only their
     observed contexts; their table's keys are positions (the kernels use only the rows and
     the context count), and :func:`coarse_tables` sums features out by their packed keys.
     """

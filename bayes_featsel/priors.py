@@ -1,0 +1,175 @@
+"""Action priors θ (paper Section III-A): per context, and per state for the RL kernels."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel._checks import refuse_unused
+from bayes_featsel._validate import (
+    action_last,
+    check_counts,
+    check_observations,
+    check_prior,
+    check_total,
+    feature_dims,
+    feature_names,
+)
+from bayes_featsel.counts._count import _codes_to_positions, _declared_labels, _dim_labels
+from bayes_featsel.counts._sparse import SparseCounts
+
+
+def action_prior(
+    counts: xr.DataArray | SparseCounts, *, prior: Any = 0.0
+) -> xr.DataArray | SparseCounts:
+    r"""Action priors θ_φ(A): the posterior mean of Dir(α_φ + α⁰) per context.
+
+    :math:`\theta_\phi(a) = (\alpha_\phi(a) + \alpha^0(a)) / \sum_{a'} (\alpha_\phi(a') +
+    \alpha^0(a'))`.  Sampling θ ~ Dir then a ~ θ (paper Section III-A) has the same law as
+    one draw from this mean (Dirichlet–categorical).
+
+    Parameters
+    ----------
+    counts : xr.DataArray or SparseCounts
+        Count tensor α (a ``task`` dim is summed out).
+    prior : float or array_like, default 0.0
+        Hyperprior α⁰: a scalar per cell or pseudo-counts over ``action``.  A context with no
+        mass gets the normalised prior (uniform for a scalar).  Anything else (a θ table, a
+        count tensor, a fitted prior) is a ``TypeError``.
+
+    Returns
+    -------
+    xr.DataArray or SparseCounts
+        θ, same dims as ``counts`` without ``task``; each context sums to 1 over ``action``.
+        For sparse counts, θ of the observed contexts as a :class:`SparseCounts` whose rows
+        are θ (``attrs["unobserved"]`` holds the θ of every other context, the normalised
+        prior); :func:`prior_table` gives θ of any states from the counts directly.
+    """
+    if isinstance(counts, SparseCounts):
+        sparse = counts.sum("task") if "task" in counts.dims else counts
+        check_total(sparse.rows)
+        a0 = check_prior(prior, sparse)
+        theta = _theta(sparse.rows, a0)
+        fallback = _theta(np.zeros((1, len(a0))), a0)[0]
+        attrs = {
+            "prior": a0.tolist(),
+            "unobserved": fallback.tolist(),
+            "description": "action prior theta (posterior mean) of the observed contexts",
+        }
+        return sparse.with_rows(theta, attrs)
+    counts = action_last(check_counts(counts))
+    a0 = check_prior(prior, counts)
+    theta = _theta(counts.values, a0)
+    out = counts.copy(data=theta)
+    out.attrs = {"prior": a0.tolist(), "description": "action prior theta (posterior mean)"}
+    return out
+
+
+def _theta(alpha: np.ndarray, a0: np.ndarray) -> np.ndarray:
+    post = alpha + a0
+    mass = post.sum(-1, keepdims=True)
+    fallback = a0 / a0.sum() if a0.sum() > 0 else np.full_like(a0, 1.0 / a0.size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        theta = np.where(mass > 0, post / np.where(mass > 0, mass, 1.0), fallback)
+    return theta
+
+
+def prior_table(
+    counts: xr.DataArray | SparseCounts, observations: xr.DataArray, *, prior: Any = 0.0
+) -> np.ndarray:
+    """Look up the action prior θ_φ(s) of every state, for the RL kernels (Algorithm 1).
+
+    Parameters
+    ----------
+    counts : xr.DataArray, SparseCounts or prior object
+        Count tensor α over some features (a marginalised prior works as it is); sparse
+        counts look the states' contexts up among their observed ones.  Any other object
+        with a ``table(observations)`` method (e.g. :class:`~bayes_featsel.PooledPrior`) is
+        a fitted prior: its table is returned as it is (checked: one row per state, rows
+        summing to 1), and ``prior`` must stay 0 (or None): any other α⁰ would have no
+        effect and is a ``ValueError``.
+    observations : xr.DataArray
+        Dims (``state``, ``feature``) of integer codes; features that ``counts`` lacks are
+        ignored.  Codes go through ``observations.attrs["values"]`` labels when present.
+    prior : float or array_like, default 0.0
+        Hyperprior α⁰, as in :func:`action_prior`.
+
+    Returns
+    -------
+    np.ndarray
+        Shape ``(n_states, n_actions)``, float64, rows summing to 1, actions in the order of
+        ``counts.action``.
+
+    Raises
+    ------
+    TypeError
+        When ``prior`` is not α⁰: a θ table or a count tensor (two dims or more), a fitted
+        prior.
+    ValueError
+        When ``prior`` is out of range, or not 0 with a fitted prior.
+    """
+    if not isinstance(counts, xr.DataArray | SparseCounts) and callable(
+        getattr(counts, "table", None)
+    ):
+        return _object_table(counts, observations, prior)
+    sparse = isinstance(counts, SparseCounts)
+    if sparse:
+        counts = counts.sum("task") if "task" in counts.dims else counts
+    else:
+        counts = action_last(check_counts(counts))
+    a0 = check_prior(prior, counts)
+    obs = check_observations(observations)
+    names = feature_names(obs)
+    fdims = feature_dims(counts)
+    missing = [f for f in fdims if f not in names]
+    if missing:
+        raise ValueError(
+            f"observations lack feature(s) {missing} of counts; observations has {names}"
+        )
+    attrs_values = obs.attrs.get("values") or {}
+    codes = obs.values.astype(np.int64, copy=False)  # range-checked by check_observations
+    positions = tuple(
+        _codes_to_positions(
+            f,
+            codes[:, names.index(f)],
+            _declared_labels(f, None, attrs_values),
+            _dim_labels(counts, f),
+        )
+        for f in fdims
+    )
+    if sparse:  # the states' contexts looked up among the observed ones
+        codes = np.column_stack(positions) if fdims else np.zeros((obs.sizes["state"], 0), int)
+        return np.ascontiguousarray(_theta(counts.lookup(codes), a0))
+    if not fdims:  # a prior over no features: the same row everywhere
+        return np.tile(_theta(counts.values, a0), (obs.sizes["state"], 1))
+    # θ of the states' contexts only: (n_states, |A|), never the whole dense table
+    return np.ascontiguousarray(_theta(counts.values[positions], a0))
+
+
+def _object_table(prior_object: Any, observations: xr.DataArray, prior: Any) -> np.ndarray:
+    """The table of a fitted prior object (duck-typed on ``table``), checked."""
+    refuse_unused(
+        prior,
+        "prior",
+        f"a fitted prior ({type(prior_object).__name__}) carries its own pseudo-counts",
+        "leave prior at 0",
+        zero_ok=True,
+    )
+    obs = check_observations(observations)
+    table = np.ascontiguousarray(prior_object.table(obs), dtype=np.float64)
+    n_states = obs.sizes["state"]
+    if table.ndim != 2 or table.shape[0] != n_states:
+        raise ValueError(
+            f"{type(prior_object).__name__}.table returned shape {table.shape}, not "
+            f"({n_states}, n_actions)"
+        )
+    if not (np.isfinite(table).all() and (table >= 0).all()) or not np.allclose(
+        table.sum(axis=1), 1.0, rtol=0, atol=1e-9
+    ):
+        raise ValueError(
+            f"{type(prior_object).__name__}.table returned rows that are not probability "
+            "distributions (negative, NaN or not summing to 1)"
+        )
+    return table
