@@ -14,8 +14,8 @@ Two posterior models:
 
 from __future__ import annotations
 
-from collections.abc import Hashable
-from typing import Any
+from collections.abc import Callable, Hashable
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -38,9 +38,72 @@ from bayes_featsel.counts._table import (
     units,
 )
 
-__all__ = ["conditional_entropy", "entropy_moments", "posterior_entropy"]
+__all__ = [
+    "METHODS",
+    "EntropyMethod",
+    "conditional_entropy",
+    "entropy_moments",
+    "posterior_entropy",
+]
 
-METHODS = ("plugin", "posterior")
+
+def _plugin(table: tables.Table, a0: None, variance: bool) -> tuple[float, float]:
+    require_mass(table, "the plug-in H(A|Φ)")
+    return tables.plugin_conditional_entropy(table.rows), 0.0
+
+
+def _context(table: tables.Table, a0: np.ndarray, variance: bool) -> tuple[float, float]:
+    require_mass(table, "the per-context weights n_i/N")
+    return tables.context_posterior(table.rows, a0)
+
+
+def _joint(table: tables.Table, a0: np.ndarray, variance: bool) -> tuple[float, float]:
+    require_joint_mass(table, a0)
+    return tables.joint_posterior(table, a0, variance=variance)
+
+
+def _context_draws(counts, table, a0, n_draws, seed) -> np.ndarray:
+    _, seeds = make_seeds(seed, n_draws)
+    return sampling.table_draws([table.rows], a0, seeds)[:, 0]
+
+
+def _joint_draws(counts, table, a0, n_draws, seed) -> np.ndarray:
+    rng, _ = make_seeds(seed, n_draws)
+    check_joint_draws(counts.shape)
+    return sampling.joint_draws(counts.values + a0, n_draws, rng)[:, 0]
+
+
+class EntropyMethod(NamedTuple):
+    """A registered estimate of H(A|Φ): its moments and, for a posterior, its draws (nats)."""
+
+    #: ``(table, a0, variance) -> (value or posterior mean, posterior variance or 0)``.
+    moments: Callable[[tables.Table, Any, bool], tuple[float, float]]
+    #: ``(counts, table, a0, n_draws, seed) -> (n_draws,)`` draws; None for the plug-in.
+    draws: Callable[..., np.ndarray] | None = None
+
+
+#: ``(method, model)`` → its estimate.  The plug-in has no posterior model: it is
+#: registered under ``"context"``.  ``method=`` offers the methods in the order of their
+#: first line here, and ``model=`` the models registered for the method.
+METHODS: dict[tuple[str, str], EntropyMethod] = {
+    ("plugin", "context"): EntropyMethod(_plugin),
+    ("posterior", "context"): EntropyMethod(_context, _context_draws),
+    ("posterior", "joint"): EntropyMethod(_joint, _joint_draws),
+}
+
+
+def _method(method: Any, model: Any) -> EntropyMethod:
+    """The registry's entry of ``(method, model)``, or a ``ValueError`` naming the choices."""
+    check_choice(method, "method", tuple(dict.fromkeys(name for name, _ in METHODS)))
+    check_choice(model, "model", MODELS)
+    if (method, model) not in METHODS:
+        offered = [m for name, m in METHODS if name == method]
+        label = "plug-in" if method == "plugin" else method
+        raise ValueError(
+            f"model: the {label} entropy has no posterior model {model!r}; use model="
+            + " or ".join(repr(m) for m in offered)
+        )
+    return METHODS[method, model]
 
 
 def conditional_entropy(
@@ -74,23 +137,12 @@ def conditional_entropy(
     xr.DataArray
         A scalar; every feature dim and ``action`` disappear.
     """
-    check_choice(method, "method", METHODS)
-    check_choice(model, "model", MODELS)
-    if method == "plugin" and model != "context":
-        raise ValueError("model: the plug-in entropy has no posterior model; use model='context'")
+    entry = _method(method, model)
     ln_base = check_base(base)
     counts, _, table = prepare(counts)
     refuse_sparse_joint(counts, model)
     a0 = resolve_prior(prior, counts, method, table)
-    if method == "plugin":
-        require_mass(table, "the plug-in H(A|Φ)")
-        value = tables.plugin_conditional_entropy(table.rows)
-    elif model == "context":
-        require_mass(table, "the per-context weights n_i/N")
-        value, _ = tables.context_posterior(table.rows, a0)
-    else:
-        require_joint_mass(table, a0)
-        value, _ = tables.joint_posterior(table, a0, variance=False)
+    value, _ = entry.moments(table, a0, False)
     attrs = {"method": method, "model": model, "prior": prior_attr(a0), "units": units(base)}
     return xr.DataArray(value / ln_base, attrs=attrs, name="H")
 
@@ -178,26 +230,16 @@ def posterior_entropy(
         Scalars ``mean`` and ``var`` (closed form); ``draws`` with dims (``chain``, ``draw``)
         when ``draws > 0``.
     """
-    check_choice(model, "model", MODELS)
+    entry = _method("posterior", model)
     ln_base = check_base(base)
     n_draws = check_draws(draws)
     counts, _, table = prepare(counts)
     refuse_sparse_joint(counts, model)
     a0 = resolve_prior(prior, counts, "posterior", table)
-    if model == "context":
-        require_mass(table, "the per-context weights n_i/N")
-        mean, var = tables.context_posterior(table.rows, a0)
-    else:
-        require_joint_mass(table, a0)
-        mean, var = tables.joint_posterior(table, a0)
+    mean, var = entry.moments(table, a0, True)
     data: dict[str, Any] = {"mean": mean / ln_base, "var": var / ln_base**2}
     if n_draws:
-        rng, seeds = make_seeds(seed, n_draws)
-        if model == "context":
-            h = sampling.table_draws([table.rows], a0, seeds)[:, 0]
-        else:
-            check_joint_draws(counts.shape)
-            h = sampling.joint_draws(counts.values + a0, n_draws, rng)[:, 0]
+        h = entry.draws(counts, table, a0, n_draws, seed)
         data["draws"] = (("chain", "draw"), (h / ln_base)[None, :])
     out = xr.Dataset(data)
     if n_draws:

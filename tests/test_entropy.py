@@ -301,3 +301,25 @@ def test_entropy_bad_input():
         bfs.posterior_entropy(counts * 0, model="joint", prior=0.0)
     # the joint model is defined by its prior alone
     assert np.isfinite(float(bfs.posterior_entropy(counts * 0, model="joint")["mean"]))
+
+
+def test_a_new_entropy_method_is_one_registered_function(monkeypatch):
+    from bayes_featsel import entropy
+
+    counts = synthetic_counts(400, {"x": 3, "y": 2}, ["x"], seed=3)
+    plain = float(bfs.conditional_entropy(counts, base=np.e))
+
+    def miller_madow(table, a0, variance):  # the plug-in plus (nonzero cells − contexts)/2N
+        rows = table.rows
+        return plain + ((rows > 0).sum() - len(rows)) / (2 * rows.sum()), 0.0
+
+    entry = entropy.EntropyMethod(miller_madow)
+    monkeypatch.setitem(entropy.METHODS, ("miller", "context"), entry)
+    got = float(bfs.conditional_entropy(counts, method="miller", base=np.e))
+    nz = counts.values.reshape(-1, counts.sizes["action"])
+    nz = nz[nz.sum(1) > 0]
+    assert got == pytest.approx(plain + ((nz > 0).sum() - len(nz)) / (2 * nz.sum()), rel=1e-12)
+    with pytest.raises(ValueError, match="method must be one of"):
+        bfs.conditional_entropy(counts, method="grassberger")
+    with pytest.raises(ValueError, match=r"no posterior model 'joint'; use model='context'"):
+        bfs.conditional_entropy(counts, method="miller", model="joint")

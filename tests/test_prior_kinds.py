@@ -214,6 +214,13 @@ CASES = [
          lambda d: bfs.select_features(d.synthetic, rule=0.1, prior=0.5)),
     Case(("search_features", "prior"), "theta-for-alpha0",
          lambda d: bfs.search_features(d.synthetic, score="evidence", prior=d.syn_theta)),
+    Case(("select_from_importance", "prior"), "theta-for-alpha0",
+         lambda d: bfs.select_from_importance(
+             bfs.feature_importance(d.synthetic, method="evidence"), "bayes",
+             counts=d.synthetic, prior=d.syn_theta)),
+    Case(("select_from_importance", "prior"), "ignored",
+         lambda d: bfs.select_from_importance(bfs.feature_importance(d.synthetic), "mean",
+                                              prior=0.5)),
     Case(("search_features", "prior"), "theta-for-alpha0",
          lambda d: bfs.search_features(d.synthetic, score="posterior", prior=d.syn_theta)),
     Case(("search_features", "prior"), "theta-for-alpha0",

@@ -306,3 +306,51 @@ def test_rule_bayes_is_the_backward_search_and_task_level_with_tasks():
     ]
     with pytest.raises(ValueError, match="works on the counts"):
         bfs.select_from_importance(bfs.feature_importance(counts, method="evidence"), "bayes")
+
+
+def test_every_rule_selects_from_an_importance_as_from_the_counts(card):
+    tasks = [synthetic_counts(300, card, ["x", "z"], seed=s) for s in range(3)]
+    per_task = xr.concat(tasks, dim="task")
+    for rule in (*rules.RULES, 0.05):
+        _, method = select.resolve_rule(rule)
+        imp = bfs.feature_importance(per_task, method=method)
+        from_counts = bfs.select_features(per_task, rule=rule)
+        needs = rules.RULES[rule].needs_counts if isinstance(rule, str) else False
+        extra = {"counts": per_task} if needs else {}
+        assert bfs.select_features(imp, rule=rule, **extra) == from_counts, rule
+        assert bfs.select_from_importance(imp, rule, **extra) == from_counts, rule
+    imp = bfs.feature_importance(per_task, method="evidence")
+    with pytest.raises(ValueError, match="works on the counts"):
+        bfs.select_features(imp, rule="bayes")
+    with pytest.raises(ValueError, match=r"prior: rule='evidence' works on Δ_f alone"):
+        bfs.select_features(imp, rule="evidence", prior=0.5)
+    with pytest.raises(ValueError, match=r"counts: rule='evidence' works on Δ_f alone"):
+        bfs.select_features(imp, rule="evidence", counts=per_task)
+    with pytest.raises(TypeError, match=r"\['model'\] would have no effect"):
+        bfs.select_features(imp, rule="evidence", model="joint")
+    with pytest.raises(ValueError, match="computed with method='evidence'"):
+        bfs.select_features(imp, rule="mean", method="plugin")
+
+
+def test_the_bayes_rule_returns_the_score_it_selected_by(card):
+    tasks = [synthetic_counts(300, card, ["x", "z"], seed=s) for s in range(3)]
+    per_task = xr.concat(tasks, dim="task")
+    imp = bfs.feature_importance(per_task, method="evidence")
+    out = select.apply_rule(imp, "bayes", counts=per_task)
+    assert out.criterion == "predictive"
+    direct = bfs.task_predictive(per_task, out.features)  # the kept set's own score
+    assert out.score == pytest.approx(float(direct["mean"]), rel=1e-12)
+    assert out.score_se == pytest.approx(float(direct["se"]), rel=1e-12)
+    one = per_task.sum("task")  # one task: the state-level evidence, relative to all features
+    out = select.apply_rule(bfs.feature_importance(one, method="evidence"), "bayes", counts=one)
+    assert out.criterion == "evidence" and np.isnan(out.score_se)
+    path = bfs.search_features(one, direction="backward", score="evidence")
+    assert out.features == path.attrs["selected"]
+    # the search's score at its stop: the log evidence relative to the full set, the sum of
+    # the removed features' gains (≥ 0: the search removes a feature only when it gains)
+    stop = path.attrs["stop"]
+    gains = np.diff(path["score"].values[: stop + 1])
+    assert out.score == pytest.approx(float(gains.sum()), abs=1e-9) and out.score >= 0.0
+    for rule in ("mean", 0.1):
+        plain = select.apply_rule(bfs.feature_importance(one), rule)
+        assert plain.criterion == "none" and np.isnan(plain.score)

@@ -2,15 +2,15 @@ r"""The selection rules of :func:`~bayes_featsel.select_features`, one function 
 
 A rule takes a :class:`RuleInput` (the importance Dataset of
 :func:`~bayes_featsel.feature_importance`, the rule as given, and the counts and
-importance options when the caller has them) and returns the bool mask of the kept
-features over ``importance.feature`` and the threshold ω it used (Algorithm 2, line 7).  A
-:class:`Rule` record says which importance method the rule needs; :data:`RULES` names them,
-and a float rule is :data:`THRESHOLD` with that ω.
+importance options when the caller has them) and returns a :class:`Verdict`: the bool mask
+of the kept features over ``importance.feature``, the threshold ω it used (Algorithm 2,
+line 7) and, for a rule that selects by a score, that score.  A :class:`Rule` record says
+which importance method the rule needs; :data:`RULES` names them, and a float rule is
+:data:`THRESHOLD` with that ω.
 
 Adding a rule is one function here and one line in :data:`RULES`: the name then becomes a
-choice of ``rule=`` in ``select_features``, ``select_from_importance``,
-:func:`~bayes_featsel.selection.select.apply_rule` and ``OnlineFeatureSelector``, and the
-selector's history records the ω it returns.
+choice of ``rule=`` in ``select_features`` (from counts or from an importance) and
+``OnlineFeatureSelector``, and the selector's history records the ω and score it returns.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import xarray as xr
 
 from bayes_featsel.selection.search import search_features
 
-__all__ = ["RULES", "THRESHOLD", "Rule", "RuleInput"]
+__all__ = ["RULES", "THRESHOLD", "Rule", "RuleInput", "Verdict"]
 
 
 class RuleInput(NamedTuple):
@@ -46,10 +46,24 @@ class RuleInput(NamedTuple):
         return self.importance["delta"].values
 
 
-#: A rule: ``RuleInput -> (keep, omega)``, ``keep`` a bool mask over ``importance.feature``
-#: and ``omega`` the threshold ω used, a finite float the selector's history records (a
-#: threshold-free rule returns the boundary its criterion has, as the evidence's 0).
-RuleFn = Callable[[RuleInput], tuple[np.ndarray, float]]
+class Verdict(NamedTuple):
+    """What a rule returns: the kept features' mask, its threshold and its score."""
+
+    #: bool mask of the kept features over ``importance.feature``.
+    keep: np.ndarray
+    #: The threshold ω used, a finite float the selector's history records (a
+    #: threshold-free rule returns the boundary its criterion has, as the evidence's 0).
+    omega: float
+    #: The score the rule selected by (``"predictive"``, ``"evidence"``), or ``"none"``.
+    criterion: str = "none"
+    #: That score of the kept set, and its standard error (NaN where there is none).
+    score: float = math.nan
+    score_se: float = math.nan
+
+
+#: A rule: ``RuleInput -> Verdict`` (or the pair ``(keep, omega)``, a verdict without a
+#: score).
+RuleFn = Callable[[RuleInput], "Verdict | tuple[np.ndarray, float]"]
 
 
 class Rule(NamedTuple):
@@ -62,27 +76,27 @@ class Rule(NamedTuple):
     reason: str = ""
     #: The method used when the caller names none (and ``method`` is None).
     default_method: str = "plugin"
-    #: Whether the rule works on the counts (e.g. a subset search), not only on Δ_f:
-    #: ``select_from_importance`` / ``apply_rule`` then need ``counts=``.
+    #: Whether the rule works on the counts (e.g. a subset search), not only on Δ_f: given
+    #: an importance, ``select_features`` / ``apply_rule`` then need ``counts=``.
     needs_counts: bool = False
 
 
-def mean(given: RuleInput) -> tuple[np.ndarray, float]:
+def mean(given: RuleInput) -> Verdict:
     """Algorithm 2, line 7: the paper's automatic ω = mean Δ_f, keep Δ_f ≥ ω."""
     delta = given.delta
     omega = float(delta.mean()) if delta.size else math.nan  # no feature: nothing to keep
-    return delta >= omega, omega
+    return Verdict(delta >= omega, omega)
 
 
-def threshold(given: RuleInput) -> tuple[np.ndarray, float]:
+def threshold(given: RuleInput) -> Verdict:
     """A given ω (the float rule): keep Δ_f ≥ ω."""
     omega = float(given.rule)
-    return given.delta >= omega, omega
+    return Verdict(given.delta >= omega, omega)
 
 
-def evidence(given: RuleInput) -> tuple[np.ndarray, float]:
+def evidence(given: RuleInput) -> Verdict:
     """Keep log BF_f > 0: the evidence favours keeping f (its boundary ω = 0)."""
-    return given.delta > 0, 0.0
+    return Verdict(given.delta > 0, 0.0)
 
 
 def bayes_criterion(counts: Any) -> str:
@@ -91,7 +105,7 @@ def bayes_criterion(counts: Any) -> str:
     return "predictive" if sizes.get("task", 0) >= 2 else "evidence"
 
 
-def bayes(given: RuleInput) -> tuple[np.ndarray, float]:
+def bayes(given: RuleInput) -> Verdict:
     r"""Threshold-free: a backward subset search that stops where no removal improves.
 
     With a ``task`` dim of at least two tasks, the score of a feature set is the task-level
@@ -106,17 +120,19 @@ def bayes(given: RuleInput) -> tuple[np.ndarray, float]:
     jointly (XOR-like) stay together, which a forward search from nothing cannot see.  Its
     path is :func:`~bayes_featsel.search_features` with the same score.  Defaults:
     α⁰ = 0.5 per cell (``prior=``).  ω is 0, the boundary of a log Bayes factor or of a
-    score gain.
+    score gain.  The verdict's score is the search's score at its stop (the mean predictive
+    of the kept set and its standard error; or the log evidence relative to the full set).
     """
+    criterion = bayes_criterion(given.counts)
     path = search_features(
-        given.counts,
-        direction="backward",
-        score=bayes_criterion(given.counts),
-        prior=given.options.get("prior"),
+        given.counts, direction="backward", score=criterion, prior=given.options.get("prior")
     )
     kept = set(path.attrs["selected"])
     features = given.importance["feature"].values.tolist()
-    return np.array([f in kept for f in features], dtype=bool), 0.0
+    at_stop = path.isel(step=path.attrs["stop"])
+    se = float(at_stop["score_se"]) if "score_se" in at_stop else math.nan
+    keep = np.array([f in kept for f in features], dtype=bool)
+    return Verdict(keep, 0.0, criterion, float(at_stop["score"]), se)
 
 
 #: Rule name → its record; ``rule=`` offers them in this order, and a float besides.

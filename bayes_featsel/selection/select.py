@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Hashable, Mapping
 from numbers import Real
 from typing import Any, NamedTuple
@@ -9,9 +10,10 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_choice
+from bayes_featsel._checks import check_choice, refuse_unused
+from bayes_featsel.counts import SparseCounts
 from bayes_featsel.selection.importance import _method_names, feature_importance
-from bayes_featsel.selection.rules import RULES, THRESHOLD, Rule, RuleInput
+from bayes_featsel.selection.rules import RULES, THRESHOLD, Rule, RuleInput, Verdict
 
 
 class Selection(NamedTuple):
@@ -24,10 +26,17 @@ class Selection(NamedTuple):
     #: The threshold ω the rule used: mean Δ_f for ``"mean"``, the float itself, 0 for
     #: ``"evidence"`` (the boundary log BF_f = 0); NaN for ``"mean"`` without features.
     omega: float
+    #: The score the rule selected by (``"predictive"`` or ``"evidence"`` for ``"bayes"``),
+    #: or ``"none"`` for a rule on Δ_f alone.
+    criterion: str = "none"
+    #: That score of the kept set and its standard error (NaN where there is none).
+    score: float = math.nan
+    score_se: float = math.nan
 
 
 def select_features(
-    counts: xr.DataArray,
+    counts: xr.DataArray | SparseCounts | xr.Dataset,
+    /,
     *,
     rule: str | float = "mean",
     method: str | None = None,
@@ -35,10 +44,16 @@ def select_features(
 ) -> list[Hashable]:
     r"""Select features by their importance Δ_f (Algorithm 2, line 7).
 
+    Every rule works from the counts or from an importance already computed: pass the
+    Dataset of :func:`feature_importance` as ``counts`` and the rule is applied to it (a
+    rule that works on the counts, ``"bayes"``, then needs them as ``counts=``).
+
     Parameters
     ----------
-    counts : xr.DataArray or SparseCounts
-        Count tensor α (``rule="bayes"`` uses a ``task`` dim when it has one).
+    counts : xr.DataArray, SparseCounts or xr.Dataset
+        Count tensor α (``rule="bayes"`` uses a ``task`` dim when it has one), or the result
+        of :func:`feature_importance` (positional: ``counts=`` then names the counts the
+        importance came from).
     rule : {"mean", "evidence", "bayes"} or float
         ``"mean"``: the paper's automatic threshold ω = mean Δ_f, keep Δ_f ≥ ω;
         a float: that ω; ``"evidence"``: keep log BF_f > 0 (forces ``method="evidence"``),
@@ -50,20 +65,48 @@ def select_features(
         :func:`bayes_featsel.selection.rules.bayes`).
     method : str, optional
         Importance method (default ``"plugin"``, or ``"evidence"`` for the evidence and
-        bayes rules).
+        bayes rules).  Given an importance, it must be the importance's method or None.
     **kwargs
         Passed to :func:`feature_importance` (``prior``, ``model``, ...); ``prior`` also to
         the search of ``rule="bayes"``.  A prior with the plug-in method (the default of
-        ``"mean"`` and a float rule) is a ``ValueError``, a θ table a ``TypeError``.
+        ``"mean"`` and a float rule) is a ``ValueError``, a θ table a ``TypeError``.  Given
+        an importance: ``counts=`` (the counts it came from) and ``prior`` (for the search
+        of ``"bayes"``) only.
 
     Returns
     -------
     list
         The kept features φ̃*, in the order of the counts' dims.
     """
+    if isinstance(counts, xr.Dataset):
+        return _from_importance(counts, rule, method, kwargs).features
     rule, method = resolve_rule(rule, method)
     importance = feature_importance(counts, method=method, **kwargs)
     return apply_rule(importance, rule, counts=counts, options=kwargs).features
+
+
+def _from_importance(
+    importance: xr.Dataset, rule: Any, method: Any, options: dict[str, Any]
+) -> Selection:
+    """``select_features`` given an importance: check the options, apply the rule."""
+    unknown = sorted(set(options) - {"counts", "prior"})
+    if unknown:
+        raise TypeError(
+            f"select_features got an importance, which is computed already: {unknown} would "
+            "have no effect (only counts= and prior= go to a rule that works on the counts)"
+        )
+    given = importance.attrs.get("method")
+    if method is not None and method != given:
+        raise ValueError(
+            f"method={method!r}, but the importance was computed with method={given!r}"
+        )
+    counts = options.pop("counts", None)
+    resolved, _ = resolve_rule(rule, given)
+    if not _rule_entry(resolved).needs_counts:
+        why = f"rule={resolved!r} works on Δ_f alone"
+        refuse_unused(counts, "counts", why, "pass the importance only")
+        refuse_unused(options.get("prior"), "prior", why, "its prior is in the importance")
+    return apply_rule(importance, rule, counts=counts, options=options)
 
 
 def _rule_entry(rule: str | float) -> Rule:
@@ -149,26 +192,38 @@ def apply_rule(
             f"rule={rule!r} works on the counts, not only on Δ_f: pass counts= (the counts "
             "the importance came from)"
         )
-    keep, omega = entry.select(RuleInput(importance, rule, counts, dict(options or {})))
-    keep = np.asarray(keep, dtype=bool)
+    verdict = Verdict(*entry.select(RuleInput(importance, rule, counts, dict(options or {}))))
+    keep = np.asarray(verdict.keep, dtype=bool)
     features = importance["feature"].values.tolist()
     kept = [f for f, k in zip(features, keep, strict=True) if k]
-    return Selection(kept, keep, float(omega))
+    return Selection(
+        kept,
+        keep,
+        float(verdict.omega),
+        verdict.criterion,
+        float(verdict.score),
+        float(verdict.score_se),
+    )
 
 
-def select_from_importance(importance: xr.Dataset, rule: str | float = "mean") -> list[Hashable]:
-    """Apply a selection rule to Δ_f already computed by :func:`feature_importance`.
+def select_from_importance(
+    importance: xr.Dataset, rule: str | float = "mean", **kwargs: Any
+) -> list[Hashable]:
+    """Apply a selection rule to Δ_f already computed: ``select_features(importance, ...)``.
 
     Parameters
     ----------
     importance : xr.Dataset
         A result of :func:`feature_importance`.
     rule : {"mean", "evidence", "bayes"} or float
-        As in :func:`select_features`; ``"evidence"`` needs an evidence result.
+        As in :func:`select_features`; ``"evidence"`` needs an evidence result, ``"bayes"``
+        the counts (``counts=``).
+    **kwargs
+        ``counts=`` and ``prior=``, as in :func:`select_features`.
 
     Returns
     -------
     list
         The kept features, in the order of ``importance.feature``.
     """
-    return apply_rule(importance, rule).features
+    return _from_importance(importance, rule, None, dict(kwargs)).features
