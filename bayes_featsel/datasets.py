@@ -5,7 +5,7 @@ method should recover is known by construction (as ``xarray_einstats.tutorial`` 
 that docs and tests share).
 
 Besides the general :func:`synthetic_policy`, structural cases in which selection rules are
-known to differ (issue 9), each with its relevant set in ``observations.attrs["relevant"]``:
+known to differ, each with its relevant set in ``observations.attrs["relevant"]``:
 
 - :func:`many_valued_distractors` — irrelevant features with many values (the plug-in bias);
 - :func:`fresh_noise_distractors` — states visited many times, an irrelevant feature drawn
@@ -570,7 +570,7 @@ def plugin_bias(
     ties: float = 0.1,
     seed: SeedLike = 0,
 ) -> tuple[xr.DataArray, xr.DataArray]:
-    """The pinned case where the plug-in bias decides (issue 9's goal).
+    """The pinned case where the plug-in bias decides the paper's rule.
 
     :data:`PLUGIN_BIAS` features: relevant ``r0`` (2 values), ``r1``, ``r2`` (3 each);
     distractors ``d0``–``d6`` (4 or 5 values), 5 actions.  The preferred action is
@@ -581,10 +581,10 @@ def plugin_bias(
     almost every observed one holds one state, and the plug-in Δ_f of a 4–5-valued
     distractor (whose removal merges more contexts) exceeds that of a relevant feature.
 
-    Measured over :data:`PLUGIN_BIAS_SEEDS` at 16 000 states (``python
-    benchmarks/bench_selection.py``): the paper's ``select_features(rule="mean")`` recovers
-    the relevant set exactly in 0 of 20 seeds; a backward evidence search
-    (``search_features(score="evidence")``, α⁰ = 0.5) in 20 of 20.
+    Over :data:`PLUGIN_BIAS_SEEDS` at 16 000 states (``python
+    benchmarks/bench_selection.py`` prints it): the paper's
+    ``select_features(rule="mean")`` recovers the relevant set exactly in 0 of 20 seeds; a
+    backward evidence search (``search_features(score="evidence")``, α⁰ = 0.5) in 20 of 20.
 
     Parameters
     ----------

@@ -45,12 +45,11 @@ __all__ = [
 MAX_COUNT = 2**31 - 1
 #: Largest step cap (``max_steps``): step counters are C int64, and 2⁶² leaves them room.
 MAX_STEPS = 2**62
-#: Steps per call of a compiled Q-learning or rollout loop: 2²⁰, about 20 ms on the 15×15
-#: task, so Ctrl-C is seen within a fraction of a second and the calls cost nothing
-#: measurable.
+#: Steps per call of a compiled Q-learning or rollout loop: 2²⁰, so Ctrl-C is seen between
+#: calls within a fraction of a second and the calls themselves cost next to nothing.
 CHUNK_STEPS = 2**20
-#: Backups Q(s, a) per call of the value-iteration loop: 2²³, about 10 ms on the 15×15 task
-#: (a backup costs about a nanosecond).
+#: Backups Q(s, a) per call of the value-iteration loop: 2²³ (a backup costs about a
+#: nanosecond, so a call is short).
 CHUNK_BACKUPS = 2**23
 
 

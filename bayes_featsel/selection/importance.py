@@ -24,9 +24,9 @@ marginalised out.  Three methods:
 
     A posterior of Δ_f ≥ 0 is an uncertainty band, not a test: where data are thin its mean
     is mostly the prior's (it grows with K_f), so select with the evidence, the task-level
-    predictive or a search on them.  (An earlier version drew the coarse table independently
-    of the fine one; that difference is not a posterior of Δ_f, its sd was ≈ 4.8× too wide
-    for irrelevant features and its sign came from the prior, and it is gone.)
+    predictive or a search on them.  (Drawing the coarse table independently of the fine
+    one would not give a posterior of Δ_f: its sd would be too wide for irrelevant features
+    and its sign would come from the prior.)
 ``"evidence"``
     the natural-log Bayes factor of the fine contexts Dir(α⁰·1) against the coarse contexts
     Dir(K_f·α⁰·1) (BDeu-consistent); log BF_f > 0 favours keeping f.
@@ -178,9 +178,8 @@ def feature_importance(
 def _hdi(draws: xr.DataArray, hdi_prob: float) -> xr.DataArray:
     """``arviz.hdi`` over (chain, draw): dims (feature, hdi), ``hdi_prob`` in attrs.
 
-    arviz is imported here, on the first call with draws (a few seconds once); its
-    computation is as fast as a copy of its algorithm (measured: 1000 draws × 26 features,
-    about 1 ms either way; 10⁵ × 10, 12 ms against 24 ms for the copy).
+    arviz is imported here, on the first call with draws (its import takes a few seconds,
+    once).
     """
     import warnings
 

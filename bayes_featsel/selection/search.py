@@ -30,7 +30,7 @@ The score of moving f, ``delta``, is always the importance of f in the larger of
       pseudo-counts for 10 features of 2–5 values and 5 actions), so with less data than that
       the prior dominates the small sets: their contexts are smoothed towards uniform, and
       splitting them by a distractor relieves the smoothing, so the search keeps distractors
-      (measured in ``benchmarks/bench_selection.py``).
+      (``benchmarks/bench_selection.py`` shows it).
 ``"predictive"``
     the change in the mean task-level log predictive (:func:`~bayes_featsel.task_predictive`,
     counts with a ``task`` dim): what a new task's agent gains from f.
