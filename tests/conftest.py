@@ -79,28 +79,3 @@ def pytest_unconfigure(config: pytest.Config) -> None:
     if storage is not None:
         hypothesis_configuration.set_hypothesis_home_dir(None)
         shutil.rmtree(storage, ignore_errors=True)
-
-
-def to_format_version_1(f) -> None:
-    """Make an opened checkpoint payload (h5py.File) what format_version 1 wrote: version 1
-    in the root and selector groups, xarray's NaN ``_FillValue`` on float variables, and
-    none of what version 3 added (per-task counts, the history's criterion)."""
-    import h5py
-    import numpy as np
-
-    for group in (f, f["selector"]):
-        if "format_version" in group.attrs:
-            group.attrs["format_version"] = np.int64(1)
-    if "task_counts" in f["selector"]:
-        del f["selector/task_counts"]
-    history = f["selector"].get("history")
-    for name in ("criterion", "criterion_se", "criterion_name"):
-        if history is not None and name in history:
-            history[name].dims[0].detach_scale(history["task"])
-            del history[name]
-
-    def fill(name, obj):
-        if isinstance(obj, h5py.Dataset) and obj.dtype.kind == "f":
-            obj.attrs["_FillValue"] = np.float64("nan")
-
-    f.visititems(fill)

@@ -21,9 +21,7 @@ import h5py
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import to_format_version_1
 
-import bayes_featsel as bfs
 from bayes_featsel import io
 from bayes_featsel.datasets import synthetic_policy
 from bayes_featsel.online import loop as online_loop
@@ -36,8 +34,6 @@ SMALL = {
     "task_options": {"shape": (7, 7), "n_types": 3, "n_components": 2},
 }
 SEED = 13
-#: Files written by earlier versions of the package.
-DATA = Path(__file__).parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -279,26 +275,37 @@ def test_byte_flips_fail_at_load(checkpoint, tasks_computed):
 
 
 # ------------------------------------------------------------------ edited files
-def rewrite(path, edit, variant):
+def rewrite(path, edit, variant, version=None):
     """Edit the HDF5 payload of ``path`` with h5py; then keep the old header ("raw"),
-    write a header for the edited payload ("signed", a forged edit), or none ("v1")."""
+    write a header for the edited payload ("signed", a forged edit; of ``version`` when
+    given), or none ("bare": a plain HDF5 file)."""
     data = path.read_bytes()
     header, _ = io.split_header(data, path)
     tmp = path.with_name("payload.h5")
     tmp.write_bytes(data[io.HEADER_SIZE :])
     with h5py.File(tmp, "r+") as f:
-        if variant == "v1":
-            to_format_version_1(f)
         edit(f)
     payload = tmp.read_bytes()
     tmp.unlink()
     if variant == "raw":
         path.write_bytes(header.to_bytes() + payload)
     elif variant == "signed":
-        signed = io.Header.for_payload(header.format, header.format_version, payload)
+        version = header.format_version if version is None else version
+        signed = io.Header.for_payload(header.format, version, payload)
         path.write_bytes(signed.to_bytes() + payload)
     else:
         path.write_bytes(payload)
+
+
+def set_versions(version):
+    """The format_version attribute of the root and the selector's group set to ``version``."""
+
+    def edit(f):
+        for group in (f, f["selector"]):
+            if "format_version" in group.attrs:
+                group.attrs["format_version"] = np.int64(version)
+
+    return edit
 
 
 def set_attr(where, name, value):
@@ -406,10 +413,9 @@ MISMATCH = {
 }
 
 
-@pytest.mark.parametrize("variant", ["signed", "v1"])
 @pytest.mark.parametrize("name", list(EDITS))
-def test_edited_checkpoint_fails_at_load(checkpoint, tasks_computed, name, variant):
-    rewrite(checkpoint, EDITS[name], variant)
+def test_edited_checkpoint_fails_at_load(checkpoint, tasks_computed, name):
+    rewrite(checkpoint, EDITS[name], "signed")
     assert_refused(checkpoint, tasks_computed)
 
 
@@ -433,21 +439,32 @@ def test_rule_edit_message_names_the_parameter(checkpoint, tasks_computed):
 
 def test_header_and_attributes_must_agree(checkpoint, tasks_computed, base):
     rewrite(checkpoint, set_attr("/", "format_version", np.int64(1)), "signed")
-    assert_refused(checkpoint, tasks_computed, match="header says 3")
-    checkpoint.write_bytes(base["bytes"][io.HEADER_SIZE :])  # version 2 without its header
-    assert_refused(checkpoint, tasks_computed, match="has no header")
+    assert_refused(
+        checkpoint, tasks_computed, match="format_version 1; this version of bayes_featsel "
+        "reads format_version 3 only"
+    )  # fmt: skip
+    checkpoint.write_bytes(base["bytes"][io.HEADER_SIZE :])  # the payload without its header
+    assert_refused(checkpoint, tasks_computed, match="has no bayes_featsel header")
 
 
-def test_version_1_file_still_resumes_with_a_warning(checkpoint, base):
-    rewrite(checkpoint, lambda f: None, "v1")
+@pytest.mark.parametrize("version", [1, 2, 4])
+def test_other_format_versions_are_refused_naming_both(checkpoint, tasks_computed, version):
+    """Only the current format version is read: a checkpoint of another version, header and
+    attributes agreeing, is refused before any task, naming its version and the one read."""
+    rewrite(checkpoint, set_versions(version), "signed", version=version)
+    match = f"format_version {version}; this version of bayes_featsel reads format_version 3"
+    assert_refused(checkpoint, tasks_computed, match=match)
+    with pytest.raises(io.InvalidFileError, match=match):
+        OnlineFeatureSelector.load(checkpoint)
+
+
+def test_a_file_without_the_header_is_refused_naming_the_version_read(checkpoint, tasks_computed):
+    rewrite(checkpoint, set_versions(1), "bare")
     assert checkpoint.read_bytes()[:8] == io.HDF5_SIGNATURE
-    with pytest.warns(io.FormatWarning, match="format_version 1"):
-        selector = OnlineFeatureSelector.load(checkpoint)
-    assert selector.n_tasks_ == 2
-    with pytest.warns(io.FormatWarning, match="format_version 1"):
-        resumed = run_online(3, seed=SEED, checkpoint=checkpoint, **SMALL)
-    assert_same_run(resumed, base["straight"])
-    assert io.split_header(checkpoint.read_bytes(), checkpoint)[0].format_version == 3
+    match = "no bayes_featsel header.*reads format_version 3 only"
+    assert_refused(checkpoint, tasks_computed, match=match)
+    with pytest.raises(io.InvalidFileError, match=match):
+        OnlineFeatureSelector.load(checkpoint)
 
 
 # ------------------------------------------------------------------ selector files
@@ -462,7 +479,7 @@ def selector_file(tmp_path, card):
 def test_selector_file_edits_and_corruption_fail_naming_it(selector_file):
     sel, path = selector_file
     data = path.read_bytes()
-    for variant in ("raw", "signed", "v1"):
+    for variant in ("raw", "signed", "bare"):
         path.write_bytes(data)
         rewrite(path, set_values("selector/counts/counts", (0, 0, 0, 0, 0), np.nan), variant)
         with pytest.raises(io.InvalidFileError, match="cannot load") as err:
@@ -512,36 +529,20 @@ def test_selector_keeps_valid_per_task_counts(selector_file, tmp_path):
         "extra variable": (
             lambda f: f[group].create_dataset("extra", data=np.zeros(2)), "not allowed"
         ),
-        "group removed": (lambda f: f.__delitem__(group), None),
+        "group removed": (lambda f: f.__delitem__(group), "missing"),
     }
     data = path.read_bytes()
     for name, (edit, match) in edits.items():
         path.write_bytes(data)
         rewrite(path, edit, "signed")
-        if match is None:  # a version 3 file without per-task counts loads: none kept
-            assert OnlineFeatureSelector.load(path).task_counts_ is None
-            continue
         with pytest.raises(io.InvalidFileError, match="task_counts") as err:
             OnlineFeatureSelector.load(path)
         assert str(path) in str(err.value)
         assert any(m in str(err.value) for m in match.split("|")), (name, str(err.value))
     path.write_bytes(data)
-    rewrite(path, lambda f: f.create_group(group), "v1")  # version 1 has no optional groups
+    rewrite(path, lambda f: f.create_group("selector/extra"), "signed")  # no other group
     with pytest.raises(io.InvalidFileError, match="not allowed"):
         OnlineFeatureSelector.load(path)
-
-
-def test_version_2_per_task_counts_are_read_dense():
-    """A format_version 2 selector file with the dense per-task counts that version allowed
-    (written by the version 2 code: ``task_counts_`` set by hand, as no release kept them);
-    they are kept over their observed contexts."""
-    path = DATA / "selector_v2_task_counts.nc"
-    sel = OnlineFeatureSelector.load(path)
-    assert isinstance(sel.task_counts_, bfs.SparseCounts)
-    assert sel.task_counts_.coords["task"] == [1, 2]
-    dense = sel.task_counts_.to_dataarray()
-    np.testing.assert_array_equal(dense.sum("task").values, sel.counts_.values)
-    assert (sel.history_["criterion_name"] == "none").all()
 
 
 # ------------------------------------------------------------------ the reading layer
@@ -609,7 +610,7 @@ def test_header_is_checked_byte_for_byte(tmp_path):
     assert len(block) == io.HEADER_SIZE and block.startswith(io.MAGIC)
     path = tmp_path / "h.nc"
     assert io.split_header(block + payload, path) == (header, payload)
-    formats = {"bayes_featsel.test": (2,)}
+    formats = {"bayes_featsel.test": 2}
     for offset in range(io.HEADER_SIZE):  # the magic, every field and the padding
         bad = bytearray(block)
         bad[offset] ^= 1 << (offset % 8)
@@ -621,6 +622,9 @@ def test_header_is_checked_byte_for_byte(tmp_path):
     path.write_bytes(block + payload)
     assert io.load_groups(path)["/"]["v"].values.tolist() == [1.0, 2.0]
     with pytest.raises(io.InvalidFileError, match="not one of"):
-        io.load_checked(path, {"bayes_featsel.other": (2,)})
-    with pytest.raises(io.InvalidFileError, match="format_version 2 is not one"):
-        io.load_checked(path, {"bayes_featsel.test": (3,)})
+        io.load_checked(path, {"bayes_featsel.other": 2})
+    with pytest.raises(
+        io.InvalidFileError, match="format_version 2; this version of bayes_featsel reads "
+        "format_version 3 only"
+    ):  # fmt: skip
+        io.load_checked(path, {"bayes_featsel.test": 3})

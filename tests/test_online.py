@@ -6,19 +6,15 @@ from __future__ import annotations
 import errno
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import to_format_version_1
 
 import bayes_featsel as bfs
 from bayes_featsel import io
@@ -662,39 +658,11 @@ def test_run_online_task_sampler_bad_input():
         )
 
 
-def as_version_1(path, edit=None):
-    """Rewrite a checkpoint as format_version 1 files are: no header, xarray's NaN fills."""
-    tmp = path.with_name(path.name + ".h5")
-    tmp.write_bytes(path.read_bytes()[io.HEADER_SIZE :])
-    with h5py.File(tmp, "r+") as f:
-        to_format_version_1(f)
-        if edit is not None:
-            edit(f)
-    tmp.replace(path)
-
-
-def test_checkpoint_records_ties_and_reads_older_files(tmp_path):
+def test_checkpoint_records_ties(tmp_path):
     path = tmp_path / "ties.nc"
     run_online(1, seed=8, ties="first", checkpoint=path, **SMALL)
     with pytest.raises(ValueError, match="other settings.*ties"):
         run_online(2, seed=8, checkpoint=path, **SMALL)
-    # a format_version 1 checkpoint from before the option (no "ties" in its settings)
-    # counted every tie; it resumes, validated, with a warning
-    old = tmp_path / "old.nc"
-    run_online(1, seed=8, checkpoint=old, **SMALL)
-
-    def drop_ties(f):
-        params = json.loads(f.attrs["run_params"])
-        assert params.pop("ties") == "all"
-        f.attrs["run_params"] = json.dumps(params)
-
-    as_version_1(old, drop_ties)
-    assert old.read_bytes()[:8] == io.HDF5_SIGNATURE
-    with pytest.warns(io.FormatWarning, match="format_version 1"):
-        resumed = run_online(2, seed=8, checkpoint=old, **SMALL)
-    straight = run_online(2, seed=8, **SMALL)
-    xr.testing.assert_identical(resumed.results, straight.results)
-    assert io.split_header(old.read_bytes(), old)[0].format_version == 3  # rewritten as v3
     with pytest.raises(ValueError, match="directory"):
         run_online(1, seed=8, checkpoint=tmp_path, **SMALL)
 
@@ -764,32 +732,17 @@ def test_loading_refuses_other_formats_and_versions():
     from bayes_featsel import io as bio
 
     bio.check_format({"format": "x", "format_version": 1}, "x", 1, "file")  # accepted
-    assert bio.check_format({"format": "x", "format_version": np.int64(2)}, "x", (1, 2), "f") == 2
+    assert bio.check_format({"format": "x", "format_version": np.int64(2)}, "x", 2, "f") == 2
     with pytest.raises(ValueError, match="file is not a x file"):
         bio.check_format({"format": "y", "format_version": 1}, "x", 1, "file")
-    with pytest.raises(ValueError, match="has format_version 2, this version reads 1"):
+    with pytest.raises(
+        ValueError, match="has format_version 2; this version of bayes_featsel reads "
+        "format_version 1 only"
+    ):  # fmt: skip
         bio.check_format({"format": "x", "format_version": 2}, "x", 1, "file")
     for bad in (1.9, 1.0, "1", True, None):  # integers only: 1.9 is not version 1
         with pytest.raises(TypeError, match="format_version must be an integer"):
             bio.check_format({"format": "x", "format_version": bad}, "x", 1, "file")
-
-
-def test_checkpoint_from_before_the_learner_rename_resumes_exactly(tmp_path):
-    """tests/data/checkpoint_v1_methods.nc was written by commit 6c23a83 (format 1, the
-    'method' dim and run_online(methods=...)): run_online(2, seed=4, features="phi2",
-    methods=["uniform", "adaptive"], episodes=3, task_options=<7x7, 3 types, 2 components>)."""
-    # the file names no wall form: its tasks were drawn with the segments of its day
-    options = {"episodes": 3, "task_options": {"shape": (7, 7), "n_types": 3, "n_components": 2,
-                                               "preset": "segments"}}  # fmt: skip
-    path = tmp_path / "old.nc"
-    shutil.copy(Path(__file__).parent / "data" / "checkpoint_v1_methods.nc", path)
-    kwargs = {"seed": 4, "features": "phi2", "learners": ["uniform", "adaptive"], **options}
-    with pytest.warns(io.FormatWarning, match="format_version 1"):
-        resumed = run_online(4, checkpoint=path, **kwargs)
-    straight = run_online(4, **kwargs)
-    assert resumed.results["returns"].dims == ("task", "learner", "phase")
-    xr.testing.assert_identical(resumed.results, straight.results)
-    xr.testing.assert_identical(resumed.selector.history_, straight.selector.history_)
 
 
 # ------------------------------------------------------------------ rule="bayes"
@@ -825,7 +778,7 @@ def test_bayes_rule_evidence_after_task_1_then_the_task_level_predictive(tasks, 
 
 
 def test_bayes_rule_uses_the_tasks_where_the_summed_evidence_keeps_everything():
-    """The factory's point (issue 9): with tasks, the per-task criterion is not the summed
+    """The factory's point: with tasks, the per-task criterion is not the summed
     counts' state-level evidence."""
     sel = OnlineFeatureSelector(rule="bayes")
     for t in range(3):
@@ -889,65 +842,6 @@ def test_bayes_with_task_counts_fails_cleanly(tasks):
     with pytest.raises(ValueError):
         sel.partial_fit(obs.isel(feature=[0, 1]), opt)  # other features: refused
     assert sel.task_counts_ is before and sel.n_tasks_ == 1
-
-
-# ------------------------------------------------------------------ files of format 2
-DATA = Path(__file__).parent / "data"
-
-
-def test_version_2_bayes_selector_loads_with_a_warning_and_refuses_to_go_on(tmp_path, card):
-    """tests/data/selector_v2_bayes.nc, written by commit f65892d (format_version 2: no
-    per-task counts, no criterion): OnlineFeatureSelector(rule="bayes", seed=3) after
-    synthetic_policy(300, CARD, ["x", "z"], ties=0.2, seed=t) for t = 0, 1."""
-    with pytest.warns(io.FormatWarning, match="no per-task counts"):
-        sel = OnlineFeatureSelector.load(DATA / "selector_v2_bayes.nc")
-    assert sel.task_counts_ is None and sel.n_tasks_ == 2 and sel.selected_ == ["x", "z"]
-    assert list(sel.history_["criterion_name"].values) == ["none", "none"]
-    assert np.isnan(sel.history_["criterion"].values).all()
-    before = sel.history_.copy()
-    nxt = synthetic_policy(300, card, ["x", "z"], ties=0.2, seed=2)
-    with pytest.raises(ValueError, match="task-level predictive, which needs each task's"):
-        sel.partial_fit(*nxt)
-    xr.testing.assert_identical(sel.history_, before)
-    sel.set_params(rule="evidence").partial_fit(*nxt)  # another rule goes on, none kept
-    assert sel.n_tasks_ == 3 and sel.task_counts_ is None
-    assert list(sel.history_["criterion_name"].values) == ["none"] * 3
-    again = OnlineFeatureSelector.load(sel.save(tmp_path / "v3.nc"))  # version 3, none kept
-    assert again.task_counts_ is None
-    xr.testing.assert_identical(again.history_, sel.history_)
-
-
-def test_version_2_checkpoints_resume(tmp_path):
-    """tests/data/checkpoint_v2.nc and checkpoint_v2_bayes.nc, written by commit f65892d
-    (format_version 2): run_online(2, seed=13, **SMALL), the second with
-    selector=OnlineFeatureSelector(rule="bayes")."""
-    path = tmp_path / "v2.nc"
-    shutil.copy(DATA / "checkpoint_v2.nc", path)
-    # the file names no wall form: its tasks were drawn with the segments of its day
-    segments = {**SMALL, "task_options": {**SMALL["task_options"], "preset": "segments"}}
-    before = path.read_bytes()
-    with pytest.raises(ValueError, match=r"\['task_options'\] differ.*'preset': 'segments'"):
-        run_online(3, seed=13, checkpoint=path, **SMALL)  # today's default wall form: cells
-    assert path.read_bytes() == before
-    resumed = run_online(3, seed=13, checkpoint=path, **segments)
-    straight = run_online(3, seed=13, **segments)
-    xr.testing.assert_identical(resumed.results, straight.results)
-    xr.testing.assert_identical(resumed.selector.history_, straight.selector.history_)
-    xr.testing.assert_identical(resumed.selector.counts_, straight.selector.counts_)
-    assert resumed.selector.task_counts_ is None  # not kept: tasks 1-2 have none
-    assert io.split_header(path.read_bytes(), path)[0].format_version == 3
-    again = OnlineFeatureSelector.load(path)  # a version 3 file without per-task counts
-    assert again.task_counts_ is None and again.n_tasks_ == 3
-    bayes = tmp_path / "v2_bayes.nc"
-    shutil.copy(DATA / "checkpoint_v2_bayes.nc", bayes)
-    options = {"seed": 13, "selector": OnlineFeatureSelector(rule="bayes"), **segments}
-    before = bayes.read_bytes()
-    with pytest.raises(ValueError, match="needs each task's counts"):
-        run_online(3, checkpoint=bayes, **options)
-    assert bayes.read_bytes() == before
-    with pytest.warns(io.FormatWarning, match="no per-task counts"):
-        done = run_online(2, checkpoint=bayes, **options)  # finished: it only loads
-    assert done.n_tasks == 2
 
 
 def test_a_run_records_the_wall_form_it_draws_its_tasks_with(tmp_path):

@@ -1,42 +1,29 @@
 r"""Saving and loading the online selector: its netCDF groups, written and validated.
 
-The selector's whole state (counts, history, parameters and random state) saves to one
-netCDF file, encoded in memory and written atomically through :mod:`bayes_featsel.io`,
-behind a header with its SHA-256; loading it verifies the checksum first and validates
-every group, variable and attribute as user input.  ``OnlineFeatureSelector.to_groups``,
-``from_groups``, ``save`` and ``load`` are these functions; a run checkpoint
-(:mod:`bayes_featsel.online.loop`) holds the same groups below its root.
+The selector's whole state (counts, per-task counts, history, parameters and random state)
+saves to one netCDF file, encoded in memory and written atomically through
+:mod:`bayes_featsel.io`, behind a header with its SHA-256; loading it verifies the checksum
+first and validates every group, variable and attribute as user input.
+``OnlineFeatureSelector.to_groups``, ``from_groups``, ``save`` and ``load`` are these
+functions; a run checkpoint (:mod:`bayes_featsel.online.run_file`) holds the same groups
+below its root.
 
-Layout: group :data:`GROUP` (attributes ``format``, ``format_version``, ``params`` (JSON),
-``n_tasks``, ``rng_state`` (JSON) once fitted), ``GROUP/counts``, ``GROUP/history`` once
-fitted (:func:`bayes_featsel.online.history.read_history` validates it), and the optional
-groups of :data:`OPTIONAL_GROUPS` (format_version 2 and later).
-
-Versions:
-
-- 1: no checksum header (read with a :class:`~bayes_featsel.io.FormatWarning`), no optional
-  group;
-- 2: the header; an optional ``GROUP/task_counts`` of dense per-task counts (no release wrote
-  one: the selector did not keep them yet);
-- 3 (written): the history holds the criterion of ``rule="bayes"`` (``criterion``,
-  ``criterion_se``, ``criterion_name``), and ``GROUP/task_counts`` holds the per-task counts
-  over observed contexts (:meth:`~bayes_featsel.SparseCounts.to_dataset`: ``codes``
-  (entry, feature), ``rows`` (entry, action), ``task_index`` (entry), the labels, attributes
-  ``sparse_counts``, ``n_features``, ``n_policies``), one task per ``partial_fit`` (1…t),
-  summing to the counts.
-
-A selector read from a version 1 or 2 file has no per-task counts (``task_counts_`` is None)
-and its history no criterion (NaN, ``"none"``).  It loads, and goes on with every rule but
-``rule="bayes"``, whose task-level criterion needs each task's counts: with that rule,
-loading warns (:class:`~bayes_featsel.io.FormatWarning`) and ``partial_fit`` refuses to go
-on (refit it from the tasks' policies).
+Layout (format ``bayes_featsel.OnlineFeatureSelector``, :data:`FORMAT_VERSION`; the whole
+specification is ``docs/file_format.md``): group :data:`GROUP` (attributes ``format``,
+``format_version``, ``params`` (JSON), ``n_tasks``, ``rng_state`` (JSON) once fitted), and
+once fitted ``GROUP/counts``, ``GROUP/history``
+(:func:`bayes_featsel.online.history.read_history` validates it; it holds the criterion of
+``rule="bayes"``) and ``GROUP/task_counts``: the per-task counts over observed contexts
+(:meth:`~bayes_featsel.SparseCounts.to_dataset`: ``codes`` (entry, feature), ``rows``
+(entry, action), ``task_index`` (entry), the labels, attributes ``sparse_counts``,
+``n_features``, ``n_policies``), one task per ``partial_fit`` (1…t), summing to the
+counts.  Only this version is read: a file of another version is refused, naming both.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -53,28 +40,20 @@ __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "GROUP",
-    "OPTIONAL_GROUPS",
     "PARAM_TYPES",
-    "READ_VERSIONS",
+    "STATE_GROUPS",
     "load",
-    "no_task_counts_message",
     "read_selector",
     "save",
     "to_groups",
-    "warn_legacy",
 ]
 
 #: ``format`` attribute of a saved selector's group (and the format of a selector file).
 FORMAT = "bayes_featsel.OnlineFeatureSelector"
-#: Version written: 3, a checked file (the 512-byte header with the payload's SHA-256,
-#: :mod:`bayes_featsel.io`) whose history holds the criterion and which holds the per-task
-#: counts over observed contexts (module docstring).
+#: The version written and read: a checked file (the 512-byte header with the payload's
+#: SHA-256, :mod:`bayes_featsel.io`) whose history holds the criterion and which holds the
+#: per-task counts over observed contexts (module docstring).
 FORMAT_VERSION = 3
-#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`), 2
-#: (no criterion, no sparse per-task counts) and 3.
-READ_VERSIONS = (1, 2, 3)
-#: Versions that carry the checksum header.
-HEADER_VERSIONS = (2, 3)
 #: Formats of the files that hold a selector group: a selector file and a run checkpoint.
 CONTAINERS = (FORMAT, "bayes_featsel.run_online")
 #: Group of a netCDF file that holds a selector (its counts and history below it).
@@ -115,73 +94,14 @@ def save(selector: Any, path: io.PathLike) -> Any:
 
 
 # --------------------------------------------------------------------------- reading files
-def warn_legacy(path: Any, stacklevel: int = 2) -> None:
-    """Warn that ``path`` is a format_version 1 file (no checksum header)."""
-    warnings.warn(
-        f"{str(path)!r} is a format_version 1 file: it was validated, but it has no checksum, "
-        "so a corrupted byte in it may go unnoticed; save it again to write format_version 2",
-        io.FormatWarning,
-        stacklevel=stacklevel + 1,
-    )
-
-
 def load(cls: type, path: io.PathLike) -> Any:
     """Load a selector file or a run checkpoint's selector (``OnlineFeatureSelector.load``)."""
     path = io.check_path(path)
-    checked = io.load_checked(path, {fmt: HEADER_VERSIONS for fmt in CONTAINERS})
+    checked = io.load_checked(path, dict.fromkeys(CONTAINERS, FORMAT_VERSION))
     with io.invalid_file(path):
-        if _container(checked) == FORMAT:
+        if checked.header.format == FORMAT:
             _check_selector_file(checked.groups)
-        selector = cls.from_groups(checked.groups, version=_version(checked))
-    if checked.header is None:
-        warn_legacy(path, stacklevel=3)  # the caller of OnlineFeatureSelector.load
-    warn_no_task_counts(selector, path, _version(checked), stacklevel=3)
-    return selector
-
-
-def no_task_counts_message(version: int | None = None) -> str:
-    """Why a ``rule="bayes"`` selector without per-task counts cannot go on, and what to do."""
-    origin = (
-        "it was read from a format_version {version} file, which holds no per-task counts"
-        if version is not None
-        else "it holds no per-task counts (task_counts_ is None: it was read from a "
-        "format_version 1 or 2 file)"
-    ).format(version=version)
-    return (
-        f"rule='bayes' selects by the task-level predictive, which needs each task's counts, "
-        f"but {origin}; it can be inspected (counts_, history_, prior_table), and it goes "
-        "on with another rule (set_params(rule='evidence') for the state-level criterion), "
-        "or refit a new selector from the tasks' policies"
-    )
-
-
-def warn_no_task_counts(
-    selector: Any, path: Any, version: int | None, stacklevel: int = 2
-) -> None:
-    """Warn when a ``rule="bayes"`` selector was loaded without per-task counts."""
-    if (
-        selector.is_fitted
-        and selector.rule == "bayes"
-        and getattr(selector, "task_counts_", None) is None
-    ):
-        warnings.warn(
-            f"{str(path)!r}: " + no_task_counts_message(version),
-            io.FormatWarning,
-            stacklevel=stacklevel + 1,
-        )
-
-
-def _container(checked: io.CheckedFile) -> str:
-    """The format of the file that holds the selector (from its header, else its root)."""
-    if checked.header is not None:
-        return checked.header.format
-    root = checked.groups.get("/")
-    fmt = None if root is None else root.attrs.get("format")
-    return fmt if fmt in CONTAINERS else FORMAT
-
-
-def _version(checked: io.CheckedFile) -> int:
-    return 1 if checked.header is None else checked.header.format_version
+        return cls.from_groups(checked.groups)
 
 
 def _check_selector_file(groups: Mapping[str, xr.Dataset]) -> None:
@@ -266,24 +186,17 @@ def _label_kinds(var: xr.Variable, where: str) -> list:
     return labels
 
 
-def _read_counts(ds: xr.Dataset, where: str, *, lead: tuple[str, ...] = ()) -> xr.DataArray:
+def _read_counts(ds: xr.Dataset, where: str) -> xr.DataArray:
     """A count tensor group (variable ``counts`` and its coords), validated as user input."""
     if "counts" not in ds.variables:
         raise ValueError(f"{where}: no variable 'counts'")
     dims = tuple(str(d) for d in ds.variables["counts"].dims)
-    features = dims[len(lead) : -1]
-    if dims[: len(lead)] != lead or not dims or dims[-1] != "action" or "action" in features:
-        raise ValueError(
-            f"{where}: counts must have dims ({', '.join(lead + ('*features',))}, 'action'), "
-            f"got {dims}"
-        )
+    if not dims or dims[-1] != "action" or "action" in dims[:-1]:
+        raise ValueError(f"{where}: counts must have dims (*features, 'action'), got {dims}")
     spec: dict[str, io.Var] = {
         "counts": io.Var(dims, "f", {"n_policies": io.attr_int(0)}),
         **{d: io.Var((d,), "Uiufb", itemsize=None) for d in dims},
     }
-    if lead == ("task",):
-        spec["task"] = io.Var(("task",), "i")
-        spec["counts"] = io.Var(dims, "f", {"description": io.attr_str()})
     if ds.attrs:
         raise ValueError(f"{where}: attribute(s) {sorted(ds.attrs)} are not allowed")
     variables = io.check_variables(ds, spec, where)
@@ -292,26 +205,6 @@ def _read_counts(ds: xr.Dataset, where: str, *, lead: tuple[str, ...] = ()) -> x
     out = xr.DataArray(counts.values, dims=dims, coords=coords, attrs=dict(counts.attrs))
     out.coords["action"].attrs = dict(variables["action"].attrs)
     return check_counts(out, f"{where}, variable 'counts'")
-
-
-def _read_task_counts_dense(ds: xr.Dataset, selector: Any, where: str) -> SparseCounts:
-    """Version 2: dense per-task counts (dims ``("task", *features, "action")``).
-
-    Their feature and action labels are the counts' own, their tasks 1..n_tasks_, every value
-    finite and >= 0, summing to the counts; they are kept over their observed contexts.
-    """
-    per_task = _read_counts(ds, where, lead=("task",))
-    counts = selector.counts_
-    if per_task.dims[1:] != counts.dims or any(
-        per_task[d].values.tolist() != counts[d].values.tolist() for d in counts.dims
-    ):
-        raise ValueError(f"{where}: its features and labels are not those of the counts")
-    _check_tasks(per_task["task"].values, selector.n_tasks_, where)
-    if not np.allclose(per_task.values.sum(axis=0), counts.values, rtol=1e-12, atol=0):
-        raise ValueError(f"{where}: the per-task counts do not sum to the counts")
-    out = SparseCounts.from_dataarray(per_task)
-    out.attrs = {"n_policies": int(selector.n_tasks_)}
-    return out
 
 
 def _check_tasks(tasks: np.ndarray, n: int, where: str) -> None:
@@ -395,7 +288,7 @@ def _read_sparse_counts(ds: xr.Dataset, n_tasks: int, where: str) -> SparseCount
 
 
 def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> SparseCounts:
-    """Version 3: per-task counts over observed contexts, as ``task_counts_``.
+    """The per-task counts over observed contexts, as ``task_counts_``.
 
     The layout of :meth:`~bayes_featsel.SparseCounts.to_dataset` (see :func:`_read_sparse`)
     with a ``task`` dim.  The features, their labels and the actions are the counts' own, in
@@ -434,15 +327,11 @@ def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> SparseCounts
     return per_task
 
 
-#: Optional groups below the selector's group (format_version 2 and later), each read by
-#: its validator into an attribute of the selector: a new kind of state is one function
-#: and one line here, never free-form content.
-OPTIONAL_GROUPS: dict[str, tuple[str, Any]] = {
+#: The groups below the selector's group that a fitted selector holds besides ``counts``
+#: and ``history``, each read by its validator into an attribute of the selector: a new
+#: kind of state is one function and one line here, never free-form content.
+STATE_GROUPS: dict[str, tuple[str, Any]] = {
     "task_counts": ("task_counts_", _read_task_counts),
-}
-#: The readers of the optional groups of format_version 2 files.
-_OPTIONAL_GROUPS_2: dict[str, tuple[str, Any]] = {
-    "task_counts": ("task_counts_", _read_task_counts_dense),
 }
 
 
@@ -455,11 +344,12 @@ def read_selector(
         raise TypeError(f"groups must map group paths to Datasets, got {type(groups).__name__}")
     if not isinstance(group, str):
         raise TypeError(f"group must be a str, got {type(group).__name__}")
+    if version is not None:
+        io.check_version(version, FORMAT_VERSION, "version")
     key = "/" + group.strip("/")
     groups = {("/" + str(k).strip("/")): v for k, v in groups.items()}
     if key not in groups:
         raise ValueError(f"no selector group {key!r} in the file; groups: {sorted(groups)}")
-    known = READ_VERSIONS if version is None else (version,)
     where = f"group {key!r}"
     ds = groups[key]
     if ds.variables:
@@ -468,19 +358,18 @@ def read_selector(
         ds.attrs,
         {
             "format": io.attr_str(choices=(FORMAT,)),
-            "format_version": lambda value, at: io.check_version(value, known, at),
+            "format_version": lambda value, at: io.check_version(value, FORMAT_VERSION, at),
             "params": io.attr_json(_params_record(cls._get_param_names())),
             "n_tasks": io.attr_int(0),
-            "rng_state": lambda value, at: io.generator_from_state(io._scalar(value)),
+            "rng_state": lambda value, at: io.generator_from_state(io.scalar(value)),
         },
         where,
         optional=("rng_state",),
     )
     n_tasks = int(attrs["n_tasks"])
     below = {k[len(key) + 1 :] for k in groups if k.startswith(key + "/")}
-    optional = set(OPTIONAL_GROUPS) if attrs["format_version"] >= 2 else set()
-    required = {"counts", "history"} if n_tasks else set()
-    unknown = sorted(below - required - (optional if n_tasks else set()))
+    required = {"counts", "history", *STATE_GROUPS} if n_tasks else set()
+    unknown = sorted(below - required)
     if unknown:
         raise ValueError(f"{where}: group(s) {unknown} are not allowed below it")
     missing = sorted(required - below)
@@ -503,15 +392,12 @@ def read_selector(
             f"group {key + '/counts'!r}: n_policies {counts.attrs.get('n_policies')} is not "
             f"n_tasks {n_tasks}"
         )
-    version = attrs["format_version"]
     history = read_history(
-        groups[f"{key}/history"], counts, n_tasks, f"group {key + '/history'!r}",
-        version=version,
-    )  # fmt: skip
+        groups[f"{key}/history"], counts, n_tasks, f"group {key + '/history'!r}"
+    )
     selector._set_state(counts, history, attrs["rng_state"], None)
-    readers = OPTIONAL_GROUPS if version >= 3 else _OPTIONAL_GROUPS_2
-    for name in sorted(below & optional):
-        attribute, read = readers[name]
+    for name in sorted(STATE_GROUPS):
+        attribute, read = STATE_GROUPS[name]
         value = read(groups[f"{key}/{name}"], selector, f"group {key + '/' + name!r}")
         setattr(selector, attribute, value)
     return selector

@@ -7,8 +7,7 @@ the paper) over ``feature``, with ``selected``, ``delta``, optional ``delta_sd``
 task ``omega`` (the threshold ω the rule returned), ``H_full``, ``n_configurations``,
 ``storage_fraction`` and the criterion of ``rule="bayes"`` (:class:`Criterion`:
 ``criterion``, ``criterion_se``, ``criterion_name``; NaN, NaN, ``"none"`` for the other
-rules).  Histories of format_version ≤ 2 files have no criterion: they are read with NaN and
-``"none"`` in its place (:func:`read_history`), so that every history in memory has it.
+rules).
 """
 
 from __future__ import annotations
@@ -35,8 +34,7 @@ __all__ = [
     "read_history",
 ]
 
-#: ``criterion_name`` values: the two scores of ``rule="bayes"``, and ``"none"`` (other rules,
-#: or a task of a format_version ≤ 2 file, which did not record it).
+#: ``criterion_name`` values: the two scores of ``rule="bayes"``, and ``"none"`` (other rules).
 CRITERIA: tuple[str, ...] = ("predictive", "evidence", "none")
 
 
@@ -222,25 +220,21 @@ def _history_prior(value: Any, where: str) -> Any:
 
 
 def _history_rule(value: Any, where: str) -> Any:
-    value = io._scalar(value)
+    value = io.scalar(value)
     if isinstance(value, str) or (is_real(value) or isinstance(value, np.floating)):
         return value if isinstance(value, str) else float(value)
     raise TypeError(f"{where} must be a rule name or a number, got {value!r}")
 
 
-def read_history(
-    ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str, *, version: int = 3
-) -> xr.Dataset:
+def read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str) -> xr.Dataset:
     """The history group, its values consistent with the counts and with ``n_tasks``.
 
-    From format_version 3 the criterion (``criterion``, ``criterion_se``,
-    ``criterion_name``) is required and checked: ``"none"`` exactly where ``criterion`` is
-    NaN, ``"predictive"`` only from task 2 on and with a standard error.  Older histories
-    have none: it is filled in as NaN and ``"none"``.
+    The criterion (``criterion``, ``criterion_se``, ``criterion_name``) is required and
+    checked: ``"none"`` exactly where ``criterion`` is NaN, ``"predictive"`` only from task 2
+    on and with a standard error.
     """
     desc = {"description": io.attr_str()}
     nats = {**desc, "units": io.attr_str(choices=("nats",))}
-    legacy = version < 3
     full = n_configurations(counts)
     spec = {
         "task": io.Var(("task",), "i", desc),
@@ -252,13 +246,10 @@ def read_history(
         "H_full": io.Var(("task",), "f", desc),
         "n_configurations": io.Var(("task",), "i", {**desc, "full": io.attr_int(full, full)}),
         "storage_fraction": io.Var(("task",), "f", desc),
+        "criterion": io.Var(("task",), "f", nats),
+        "criterion_se": io.Var(("task",), "f", nats),
+        "criterion_name": io.Var(("task",), "U", desc, itemsize=None),
     }
-    if not legacy:
-        spec |= {
-            "criterion": io.Var(("task",), "f", nats),
-            "criterion_se": io.Var(("task",), "f", nats),
-            "criterion_name": io.Var(("task",), "U", desc, itemsize=None),
-        }
     attrs = io.check_attrs(
         ds.attrs,
         {
@@ -295,8 +286,6 @@ def read_history(
         raise ValueError(f"{where}: n_configurations disagrees with the features selected")
     if not np.allclose(v["storage_fraction"].values, np.array(expect) / full, rtol=1e-12, atol=0):
         raise ValueError(f"{where}: storage_fraction disagrees with n_configurations")
-    if legacy:
-        return _with_no_criterion(v, attrs)
     _check_criterion(v, where)
     coords = {"task": v.pop("task"), "feature": v.pop("feature")}
     return xr.Dataset(v, coords=coords, attrs=attrs)
@@ -322,16 +311,3 @@ def _check_criterion(v: dict[str, xr.Variable], where: str) -> None:
             f"{where}, variable 'criterion_se': finite and >= 0 for the predictive, NaN or "
             ">= 0 elsewhere"
         )
-
-
-def _with_no_criterion(v: dict[str, xr.Variable], attrs: dict[str, Any]) -> xr.Dataset:
-    """A format_version ≤ 2 history with the criterion it did not record: NaN, ``"none"``."""
-    coords = {"task": v.pop("task"), "feature": v.pop("feature")}
-    out = xr.Dataset(v, coords=coords, attrs=attrs)
-    n = out.sizes["task"]
-    out["criterion"] = ("task", np.full(n, np.nan))
-    out["criterion_se"] = ("task", np.full(n, np.nan))
-    out["criterion_name"] = ("task", np.full(n, "none"))
-    for name in ("criterion", "criterion_se", "criterion_name"):
-        out[name].attrs = dict(_VAR_ATTRS[name])
-    return out

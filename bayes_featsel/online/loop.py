@@ -27,7 +27,7 @@ results of an uninterrupted run with the same seed.  The run holds the checkpoin
 (:func:`bayes_featsel.io.lock`) from start to end, so a second run on the same file fails
 at once; a write that fails (a full disk) raises :class:`CheckpointError`, which carries
 the run's state.  A checkpoint is verified (checksum) and validated as user input before
-the first task is computed.
+the first task is computed (:mod:`bayes_featsel.online.run_file`).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ import json
 import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -46,15 +46,13 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_int, check_seed
-from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.domains import DEFAULT_PRESET, Domain, TaskSampler, sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
-from bayes_featsel.online.checkpoint import (
-    GROUP,
-    HEADER_VERSIONS,
-    no_task_counts_message,
-    warn_legacy,
-    warn_no_task_counts,
+from bayes_featsel.online.run_file import (
+    RunSettings,
+    empty_results,
+    load_checkpoint,
+    save_checkpoint,
 )
 from bayes_featsel.online.selector import OnlineFeatureSelector
 
@@ -62,16 +60,6 @@ __all__ = ["LEARNERS", "CheckpointError", "OnlineRun", "run_online"]
 
 #: The learners of a task, by their exploration prior (the curves of the paper's Figure 4).
 LEARNERS: tuple[str, ...] = ("uniform", "full", "adaptive")
-#: ``format`` attribute of a run checkpoint's root group (and the format of its header).
-FORMAT = "bayes_featsel.run_online"
-#: Version written: 3, a checked file (header with the SHA-256, :mod:`bayes_featsel.io`)
-#: holding a format_version 3 selector (per-task counts, the history's criterion); a
-#: checkpoint and the selector in it always have the same version.
-FORMAT_VERSION = 3
-#: Versions read: 1 (no header; read with a :class:`~bayes_featsel.io.FormatWarning`), 2 and
-#: 3.  A version 1 or 2 checkpoint resumes, but its selector has no per-task counts: with
-#: ``rule="bayes"`` it is refused before any task is computed (that rule needs them).
-READ_VERSIONS = (1, 2, 3)
 #: q_learning options that run_online sets itself.
 _RESERVED_LEARNING = ("prior", "seed", "episodes", "gamma", "domain")
 
@@ -151,7 +139,7 @@ class OnlineRun:
             )
         path = io.check_path(path, "path")
         with io.lock(path):
-            _save_checkpoint(path, self, self.settings)
+            save_checkpoint(path, self, self.settings)
         return path
 
 
@@ -200,8 +188,6 @@ def _options(options: Any, name: str, reserved: Sequence[str] = ()) -> dict[str,
 
 #: The options of ``sample_task`` that fix the wall form of the factory's random layouts.
 _WALL_OPTIONS = ("preset", "segment_length", "layout")
-#: The wall form of runs whose checkpoints name none: the default before presets had names.
-_UNNAMED_WALLS = "segments"
 
 
 def _named_walls(task_options: dict[str, Any], default: str) -> dict[str, Any]:
@@ -213,16 +199,6 @@ def _named_walls(task_options: dict[str, Any], default: str) -> dict[str, Any]:
     if any(key in task_options for key in _WALL_OPTIONS):
         return task_options
     return {**task_options, "preset": default}
-
-
-def _run_params(**params: Any) -> dict[str, Any]:
-    """The settings that define a run, as plain JSON (compared when resuming)."""
-    try:
-        return io.params_to_json(params, generators="name")
-    except TypeError as err:
-        raise TypeError(
-            f"checkpoint: the run's settings must be JSON-serialisable to be checkpointed ({err})"
-        ) from err
 
 
 # --------------------------------------------------------------------------- results
@@ -266,208 +242,6 @@ def _append(results: xr.Dataset | None, row: xr.Dataset) -> xr.Dataset:
         [results, row], dim="task", data_vars="all", coords="minimal", compat="equals",
         join="exact", combine_attrs="override",
     )  # fmt: skip
-
-
-def _empty_results(learners: list[str]) -> xr.Dataset:
-    return xr.Dataset(coords={"learner": learners})
-
-
-# --------------------------------------------------------------------------- checkpoints
-def _save_checkpoint(path: Path, run: OnlineRun, params: Mapping[str, Any]) -> None:
-    """Write the run's whole state as a checked file (format_version 3), atomically."""
-    root = xr.Dataset(
-        attrs={
-            "format": FORMAT,
-            "format_version": FORMAT_VERSION,
-            "run_params": json.dumps(params),
-            "rng_state": io.generator_state(run.rng),
-            "n_tasks_done": np.int64(run.n_tasks),
-            "description": "checkpoint of bayes_featsel.online.loop.run_online (Algorithm 3)",
-        }
-    )
-    groups = {"/": root, **run.selector.to_groups(), "results": run.results}
-    io.save_groups(path, groups, format_name=FORMAT, format_version=FORMAT_VERSION)
-
-
-def _settings_record(value: Any, where: str) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise TypeError(f"{where} must be a JSON object, got {type(value).__name__}")
-    return value
-
-
-def _check_settings(path: Path, saved: Mapping[str, Any], params: Mapping[str, Any]) -> None:
-    if "task_sampler" not in saved and isinstance(saved.get("task_options"), dict):
-        # a checkpoint that names no wall form was drawn with the segments of its day
-        saved = {**saved, "task_options": _named_walls(saved["task_options"], _UNNAMED_WALLS)}
-    if saved != params:
-        keys = sorted(k for k in set(saved) | set(params) if saved.get(k) != params.get(k))
-        raise ValueError(
-            f"checkpoint {str(path)!r} was made with other settings ({keys} differ: "
-            f"{ {k: saved.get(k) for k in keys} } there, { {k: params.get(k) for k in keys} } "
-            "now); use another checkpoint path or the same settings"
-        )
-
-
-def _check_selector_params(selector: OnlineFeatureSelector, template: Mapping[str, Any]) -> None:
-    """The selector's stored parameters are the run's template, its ``seed`` excepted.
-
-    The run fills in the selector's seed itself: the template's when it is an int, else
-    an int drawn from the run's generator (Algorithm 3, line 2).
-    """
-    stored = io.params_to_json(selector.get_params(), generators="name")
-    expected = dict(template)
-    seed, wanted = stored.pop("seed"), expected.pop("seed", None)
-    if stored != expected:
-        keys = sorted(k for k in set(stored) | set(expected) if stored.get(k) != expected.get(k))
-        raise ValueError(
-            f"the selector's stored parameters differ from the run's settings ({keys}: "
-            f"{ {k: stored.get(k) for k in keys} } in the selector group, "
-            f"{ {k: expected.get(k) for k in keys} } in run_params)"
-        )
-    if isinstance(wanted, int) and seed != wanted:
-        raise ValueError(f"the selector's seed {seed!r} is not the run's {wanted!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-        raise ValueError(f"the selector's seed must be an int drawn by the run, got {seed!r}")
-
-
-def _labels(var: xr.Variable, expect: Sequence, where: str) -> None:
-    got = var.values.tolist()
-    if got != list(expect):
-        raise ValueError(f"{where}: expected {list(expect)}, got {got}")
-
-
-def _read_results(
-    ds: xr.Dataset | None, params: Mapping[str, Any], n: int, legacy: bool
-) -> xr.Dataset:
-    """The results group, validated against the run's settings and its task count."""
-    where = "group '/results'"
-    learners = list(params["learners"])
-    episodes, later = int(params["episodes"]), int(params["later_episode"])
-    if ds is None:
-        if n:
-            raise ValueError(f"{where} is missing ({n} tasks done)")
-        return _empty_results(learners)
-    if legacy and "method" in ds.dims:  # checkpoints from before the learner dim was renamed
-        ds = ds.rename(method="learner")
-    attrs = io.check_attrs(
-        ds.attrs,
-        {
-            "episodes": io.attr_int(episodes, episodes),
-            "later_episode": io.attr_int(later, later),
-            "counted_policy": io.attr_str(),
-            "counted_states": io.attr_str(choices=(params["states"],)),
-            "counted_ties": io.attr_str(choices=(params["ties"],)),
-            "features": io.attr_json(_features_attr(params["features"])),
-        },
-        where,
-        optional=(
-            "episodes", "later_episode", "counted_policy", "counted_states", "counted_ties",
-            "features",
-        ),
-    )  # fmt: skip
-    if not n:
-        v = io.check_variables(ds, {"learner": io.Var(("learner",), "U", itemsize=None)}, where)
-        _labels(v["learner"], learners, f"{where}, coord 'learner'")
-        return _empty_results(learners)
-    text = {"long_name": io.attr_str(), "description": io.attr_str()}
-    spec = {
-        "task": io.Var(("task",), "i"),
-        "learner": io.Var(("learner",), "U", itemsize=None),
-        "phase": io.Var(("phase",), "U", itemsize=None),
-        "episode_number": io.Var(("phase",), "i"),
-        "episode": io.Var(("episode",), "i"),
-        "returns": io.Var(("task", "learner", "phase"), "f", text),
-        "episode_returns": io.Var(("task", "learner", "episode"), "f", text),
-        "episode_steps": io.Var(("task", "learner", "episode"), "i", text),
-        "n_states": io.Var(("task",), "i"),
-    }
-    v = io.check_variables(ds, spec, where)
-    _labels(v["task"], range(1, n + 1), f"{where}, coord 'task' (n_tasks_done={n})")
-    _labels(v["learner"], learners, f"{where}, coord 'learner'")
-    _labels(v["phase"], ["start", "end"], f"{where}, coord 'phase'")
-    _labels(v["episode_number"], [1, later], f"{where}, coord 'episode_number'")
-    _labels(v["episode"], range(1, episodes + 1), f"{where}, coord 'episode'")
-    for name in ("returns", "episode_returns"):
-        if not np.isfinite(v[name].values).all():
-            raise ValueError(f"{where}, variable {name!r}: values must be finite")
-    if not np.array_equal(v["returns"].values, v["episode_returns"].values[:, :, [0, later - 1]]):
-        raise ValueError(f"{where}: returns are not the episode_returns of episodes 1 and {later}")
-    if (v["episode_steps"].values < 0).any() or (v["n_states"].values < 1).any():
-        raise ValueError(f"{where}: episode_steps must be >= 0 and n_states >= 1")
-    coords = {k: v.pop(k) for k in ("task", "learner", "phase", "episode_number", "episode")}
-    return xr.Dataset(v, coords=coords, attrs=attrs)
-
-
-def _features_attr(features: Sequence[str]) -> Callable[[Any, str], Any]:
-    def check(value: Any, where: str) -> str:
-        if value != list(features):
-            raise ValueError(f"{where}: features {value!r} are not the run's {list(features)}")
-        return json.dumps(value)
-
-    return check
-
-
-def _load_checkpoint(path: Path, params: Mapping[str, Any]) -> OnlineRun:
-    """Read a checkpoint: verified, then validated whole, before any task is computed.
-
-    Checked, besides what :func:`bayes_featsel.io.load_checked` and
-    :meth:`OnlineFeatureSelector.from_groups` check: only the groups ``/``, ``/results``
-    and the selector's; the root's attributes (an allow-list; ``format_version`` an
-    integer, 1 without a header, else the header's); the settings equal the run's
-    (``run_params``), and so do the selector's stored parameters (its drawn ``seed``
-    excepted); the results' dims, dtypes and coords (tasks 1..n, the run's learners and
-    episodes), finite returns; and the same number of tasks everywhere.
-    """
-    checked = io.load_checked(path, {FORMAT: HEADER_VERSIONS})
-    legacy = checked.header is None
-    groups = checked.groups
-    selector_key = "/" + GROUP
-    with io.invalid_file(path):
-        other = sorted(
-            k for k in groups
-            if k not in ("/", "/results", selector_key) and not k.startswith(selector_key + "/")
-        )  # fmt: skip
-        if other:
-            raise ValueError(f"group(s) {other} are not allowed in a run checkpoint")
-        root = groups["/"]
-        if root.variables:
-            raise ValueError(f"the root group holds variables {sorted(map(str, root.variables))}")
-        attrs = io.check_attrs(
-            root.attrs,
-            {
-                "format": io.attr_str(choices=(FORMAT,)),
-                "format_version": lambda value, at: io.check_version(value, READ_VERSIONS, at),
-                "run_params": io.attr_json(_settings_record),
-                "rng_state": lambda value, at: io.generator_from_state(io._scalar(value)),
-                "n_tasks_done": io.attr_int(0),
-                "description": io.attr_str(),
-            },
-            "the root group",
-        )
-        version = attrs["format_version"]
-        expected = 1 if legacy else checked.header.format_version
-        if version != expected:
-            raise ValueError(
-                f"the root group has format_version {version}, but the file "
-                + ("has no header (a version 1 file)" if legacy else f"header says {expected}")
-            )
-        saved = dict(attrs["run_params"])
-        if legacy:
-            saved.setdefault("ties", "all")  # checkpoints from before the option: every tie
-            if "methods" in saved:  # checkpoints from before the learner dim was renamed
-                saved["learners"] = saved.pop("methods")
-    _check_settings(path, saved, params)
-    with io.invalid_file(path):
-        selector = OnlineFeatureSelector.from_groups(groups, version=version)
-        _check_selector_params(selector, params["selector"])
-        n = int(attrs["n_tasks_done"])
-        seen = selector.n_tasks_ if selector.is_fitted else 0
-        if seen != n:
-            raise ValueError(f"the selector has seen {seen} tasks, n_tasks_done is {n}")
-        results = _read_results(groups.get("/results"), params, n, legacy)
-    if legacy:
-        warn_legacy(path, stacklevel=4)
-    return OnlineRun(selector, results, attrs["rng_state"], settings=dict(params))
 
 
 # --------------------------------------------------------------------------- the loop
@@ -542,18 +316,15 @@ def run_online(
         Options of :func:`~bayes_featsel.q_learning` (``epsilon``, ``learning_rate``,
         ``max_steps``, ...).
     checkpoint : str or os.PathLike, optional
-        netCDF file of the run's whole state (format_version 3: a checksum header, then
-        HDF5), rewritten atomically.  When it exists, the run resumes from its last
-        checkpointed task.  The settings must be the same, ``n_tasks`` and
+        netCDF file of the run's whole state (a checksum header, then HDF5:
+        ``docs/file_format.md``), rewritten atomically.  When it exists, the run resumes
+        from its last checkpointed task.  The settings must be the same, ``n_tasks`` and
         ``checkpoint_every`` excepted (a finished run can be extended); so must the
         selector's stored parameters, except its ``seed``, which the run fills in itself
         (the template's when it is an int, else an int drawn from the run's generator).
         The file is verified (checksum) and validated whole before any task is computed;
-        a format_version 1 file still resumes, with a
-        :class:`~bayes_featsel.io.FormatWarning`, and so does a version 2 file, except for a
-        ``rule="bayes"`` selector: those files hold no per-task counts, which that rule
-        needs, so resuming one with tasks left to do is a ``ValueError`` before any task
-        is computed (a finished one loads with a warning).  The run holds the advisory lock
+        only the current format version is read (another version is an
+        :class:`~bayes_featsel.io.InvalidFileError` naming it).  The run holds the advisory lock
         ``<checkpoint>.lock`` from start to end (a second run on the file fails at once,
         naming the holder's pid), and removes the temporary files that killed writes of
         this checkpoint left beside it.
@@ -575,9 +346,8 @@ def run_online(
         sampler by its qualified name (``"module:qualname"``) and a resumed run must pass a
         sampler of the same name; the name cannot tell two lambdas (``"<lambda>"``) or two
         ``functools.partial`` objects apart, so keeping the same sampler for one checkpoint
-        is up to the caller.  A run without a custom sampler records none (its checkpoint
-        is as before), so a checkpoint made with one does not resume without it, nor the
-        other way round.
+        is up to the caller.  A run without a custom sampler records none, so a
+        checkpoint made with one does not resume without it, nor the other way round.
 
     Returns
     -------
@@ -632,125 +402,98 @@ def run_online(
     every = check_int(checkpoint_every, "checkpoint_every", 1)
     if callback is not None and not callable(callback):
         raise TypeError(f"callback must be callable, got {type(callback).__name__}")
-    template = selector.get_params()
-    if isinstance(seed, np.random.Generator):
-        seed_param: Any = "generator"
-    else:
+    if not isinstance(seed, np.random.Generator):
         check_seed(seed, "seed")  # validate
-        seed_param = None if seed is None else int(seed)
     path = None if checkpoint is None else io.check_path(checkpoint, "checkpoint")
+    settings = RunSettings(
+        n_tasks=n_tasks, seed=seed, selector=selector.get_params(), features=feats,
+        learners=learners, policy=policy, states=states, ties=ties, episodes=episodes,
+        later_episode=later, gamma=gamma, atol=atol, task_options=task_options,
+        learning_options=learning_options, task_sampler=task_sampler, checkpoint=path,
+        checkpoint_every=every, callback=callback,
+    )  # fmt: skip
     try:
-        params = _run_params(
-            seed=seed_param, features=feats, learners=learners, policy=policy, states=states,
-            ties=ties, episodes=episodes, later_episode=later, gamma=gamma, atol=atol,
-            task_options=task_options, learning_options=learning_options,
-            selector=io.params_to_json(template, generators="name"),
-            **({} if task_sampler is None else {"task_sampler": _sampler_name(task_sampler)}),
-        )  # fmt: skip
+        settings = replace(settings, record=settings.to_record())
     except TypeError:
         if path is not None:
             raise
-        params = None  # no checkpoint: settings that JSON cannot hold are fine
-    options = {
-        "n_tasks": n_tasks, "seed": seed, "template": template, "feats": feats,
-        "learners": learners, "policy": policy, "states": states, "ties": ties,
-        "episodes": episodes, "later": later, "gamma": gamma, "atol": atol,
-        "task_options": task_options, "learning_options": learning_options,
-        "task_sampler": task_sampler,
-    }  # fmt: skip
+        # no checkpoint: settings that JSON cannot hold are fine
     with contextlib.ExitStack() as stack:
         if path is not None:
             stack.enter_context(io.lock(path))  # for the whole run: one writer at a time
             io.remove_orphans(path)
-        return _run(path, params, every, callback, **options)
+        return _run(settings)
 
 
-def _run(
-    path: Path | None,
-    params: dict[str, Any] | None,
-    every: int,
-    callback: Callable[[OnlineRun], Any] | None,
-    *,
-    n_tasks: int,
-    seed: Any,
-    template: dict[str, Any],
-    feats: list,
-    learners: list[str],
-    policy: str,
-    states: str,
-    ties: str,
-    episodes: int,
-    later: int,
-    gamma: float,
-    atol: float,
-    task_options: dict[str, Any],
-    learning_options: dict[str, Any],
-    task_sampler: TaskSampler | None,
-) -> OnlineRun:
-    """The loop of :func:`run_online`, its arguments checked (and the lock held)."""
-    counted = "adaptive" if "adaptive" in learners else learners[0]
+def _start(settings: RunSettings) -> OnlineRun:
+    """The run before its first task (Algorithm 3, line 2), or resumed from its checkpoint."""
+    path, n_tasks = settings.checkpoint, settings.n_tasks
     if path is not None and path.exists():
-        run = _load_checkpoint(path, params)
+        selector, results, rng = load_checkpoint(path, settings)
+        run = OnlineRun(selector, results, rng, settings=settings.record)
         if run.n_tasks > n_tasks:
             raise ValueError(
                 f"n_tasks={n_tasks} but checkpoint {str(path)!r} already holds "
                 f"{run.n_tasks} finished tasks"
             )
-        sel = run.selector
-        if sel.rule == "bayes" and sel.is_fitted and sel.task_counts_ is None:
-            if run.n_tasks < n_tasks:
-                raise ValueError(f"checkpoint {str(path)!r}: " + no_task_counts_message())
-            warn_no_task_counts(sel, path, None, stacklevel=4)
-    else:
-        rng = check_seed(seed, "seed")
-        # Line 2: θ_full^0 holds no counts; the selector's own draws get a seed from the top.
-        selector_seed = int(rng.integers(2**63))
-        if isinstance(template["seed"], numbers.Integral) and not isinstance(
-            template["seed"], bool
-        ):
-            selector_seed = int(template["seed"])
-        sel = OnlineFeatureSelector(**{**template, "seed": selector_seed})
-        run = OnlineRun(sel, _empty_results(learners), rng, settings=params)
+        return run
+    rng = check_seed(settings.seed, "seed")
+    # Line 2: θ_full^0 holds no counts; the selector's own draws get a seed from the top.
+    selector_seed = int(rng.integers(2**63))
+    template = settings.selector
+    if isinstance(template["seed"], numbers.Integral) and not isinstance(template["seed"], bool):
+        selector_seed = int(template["seed"])
+    sel = OnlineFeatureSelector(**{**template, "seed": selector_seed})
+    return OnlineRun(sel, empty_results(settings.learners), rng, settings=settings.record)
 
+
+def _run(settings: RunSettings) -> OnlineRun:
+    """The loop of :func:`run_online`, its settings checked (and the lock held)."""
+    s = settings
+    path, params, learners = s.checkpoint, s.record, s.learners
+    counted = "adaptive" if "adaptive" in learners else learners[0]
+    run = _start(settings)
     rng, sel = run.rng, run.selector
     results = run.results
     attrs = {
-        "episodes": np.int64(episodes),
-        "later_episode": np.int64(later),
+        "episodes": np.int64(s.episodes),
+        "later_episode": np.int64(s.later_episode),
         "counted_policy": "optimal (value iteration)"
-        if policy == "optimal"
+        if s.policy == "optimal"
         else f"Q-learned greedy policy of the {counted!r} learner at updated states "
         "(arg-max over the actions tried)",
-        "counted_states": states,
-        "counted_ties": ties,
-        "features": json.dumps(feats),
+        "counted_states": s.states,
+        "counted_ties": s.ties,
+        "features": json.dumps(s.features),
     }  # fmt: skip
     results.attrs = dict(attrs)
-    while run.n_tasks < n_tasks:
+    while run.n_tasks < s.n_tasks:
         t = run.n_tasks + 1
-        domain = _draw_task(rng, task_sampler, task_options, feats)  # line 4: a new task
-        obs = domain.observations.sel(feature=feats)
+        domain = _draw_task(rng, s.task_sampler, s.task_options, s.features)  # line 4: a task
+        obs = domain.observations.sel(feature=s.features)
         q_seed = int(rng.integers(2**63))  # one seed: the learners differ only by their prior
         learned = {}
         for m in learners:  # line 5: learn π^t with θ^{t-1} by ε-QPAP (Algorithm 1)
-            theta = _exploration_prior(sel, m, obs, feats, domain.actions)
+            theta = _exploration_prior(sel, m, obs, s.features, domain.actions)
             learned[m] = solve_task(
-                domain, policy="qlearning", gamma=gamma, episodes=episodes, prior=theta,
-                seed=q_seed, **learning_options,
+                domain, policy="qlearning", gamma=s.gamma, episodes=s.episodes, prior=theta,
+                seed=q_seed, **s.learning_options,
             )  # fmt: skip
-        if policy == "optimal":
-            solved = solve_task(domain, gamma=gamma)
+        if s.policy == "optimal":
+            solved = solve_task(domain, gamma=s.gamma)
         else:
             solved = learned[counted]
         # lines 6–7: θ_full^t and φ^t (line 8, θ^t, is taken by the next task's prior)
-        sel.partial_fit(obs, solved.optimal(states=states, ties=ties, atol=atol))
-        row = _result_row(t, learners, learned, episodes, later, len(domain.terminal))
+        sel.partial_fit(obs, solved.optimal(states=s.states, ties=s.ties, atol=s.atol))
+        row = _result_row(
+            t, learners, learned, s.episodes, s.later_episode, len(domain.terminal)
+        )
         results = _append(results, row)
         results.attrs = dict(attrs)
         run = OnlineRun(sel, results, rng, settings=params)
-        if path is not None and (t % every == 0 or t == n_tasks):
+        if path is not None and (t % s.checkpoint_every == 0 or t == s.n_tasks):
             try:
-                _save_checkpoint(path, run, params)
+                save_checkpoint(path, run, params)
             except OSError as err:
                 raise CheckpointError(
                     err.errno,
@@ -759,8 +502,8 @@ def _run(
                     str(path),
                     run=run,
                 ) from err
-        if callback is not None:
-            callback(run)
+        if s.callback is not None:
+            s.callback(run)
     return OnlineRun(sel, results, rng, settings=params)
 
 
@@ -778,13 +521,6 @@ def _sampler_features(features: Any) -> list:
     if not names or len(set(names)) != len(names):
         raise ValueError(f"features must list distinct features, got {names}")
     return names
-
-
-def _sampler_name(sampler: Any) -> str:
-    """How a checkpoint records a custom task sampler: ``"module:qualname"``."""
-    target = sampler if hasattr(sampler, "__qualname__") else type(sampler)
-    module = getattr(target, "__module__", None) or "?"
-    return f"{module}:{getattr(target, '__qualname__', type(sampler).__name__)}"
 
 
 def _draw_task(
@@ -823,8 +559,7 @@ def _exploration_prior(
             return None  # uniform θ^0: plain ε-greedy, the same run as "uniform"
         return sel.prior_table(obs, actions=list(actions))  # the normalised α⁰
     counts = sel.counts_
-    labels = (counts.coords["action"] if isinstance(counts, SparseCounts)
-              else counts["action"].values.tolist())  # fmt: skip
+    labels = np.asarray(counts.coords["action"]).tolist()  # dense or sparse alike
     if labels != list(actions):
         raise ValueError(f"the selector's actions {labels} differ from the task's {actions}")
     if learner == "full":

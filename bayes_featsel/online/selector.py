@@ -48,10 +48,7 @@ from bayes_featsel.online._estimator import (
     SelectorMixin,
     check_is_fitted,
 )
-from bayes_featsel.online.checkpoint import (
-    GROUP,
-    no_task_counts_message,
-)
+from bayes_featsel.online.checkpoint import GROUP
 from bayes_featsel.online.history import (
     NO_CRITERION,
     Criterion,
@@ -135,9 +132,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         The counts of each task over its observed contexts, dims ``("task", *features,
         "action")`` with tasks 1…t; they sum to ``counts_``.  Kept for every rule (a few
         rows per observed context and task, far below the dense ``counts_``), so that the
-        task-level criterion can be asked of any run; None for a selector read from a
-        format_version 1 or 2 file, which did not keep them (``rule="bayes"`` then refuses to
-        go on: it needs every task's counts).
+        task-level criterion can be asked of any run; None before the first task.
     n_tasks_ : int
         Tasks seen (t).
     history_ : xr.Dataset
@@ -267,8 +262,6 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 "to θ_full (are all rows all False?)"
             )
         bayes = self.rule == "bayes"
-        if bayes and fitted and self.task_counts_ is None:
-            raise ValueError(no_task_counts_message())
         t = self.n_tasks_ + 1 if fitted else 1
         if fitted:
             counts = count_actions(observations, optimal, values=values, counts=self.counts_)
@@ -311,13 +304,11 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
 
     def _task_counts(
         self, observations: xr.DataArray, optimal: Any, counts: xr.DataArray, t: int
-    ) -> SparseCounts | None:
-        """``task_counts_`` with this task's counts added as task ``t`` (None: not kept)."""
+    ) -> SparseCounts:
+        """``task_counts_`` with this task's counts added as task ``t``."""
         if not self.is_fitted:  # the labels the counts resolved, so none is guessed twice
             labels = {f: _labels(counts, f) for f in feature_dims(counts)}
             return count_actions(observations, optimal, values=labels, sparse=True, task=t)
-        if self.task_counts_ is None:  # read from a file that did not keep them
-            return None
         return count_actions(observations, optimal, counts=self.task_counts_, task=t)
 
     # ----------------------------------------------------------------- using
@@ -458,14 +449,14 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
     ) -> OnlineFeatureSelector:
         """Rebuild a selector from :meth:`to_groups`, validating everything as user input.
 
-        Checked: the group's attributes (an allow-list: ``format``, ``format_version`` an
-        integer of ``READ_VERSIONS`` or equal to ``version``, ``params`` every constructor
-        parameter and of its type, ``n_tasks``, ``rng_state`` exactly the state numpy
-        expects); the groups below it (``counts`` and ``history`` once fitted, none before;
-        from version 2 the optional groups of ``OPTIONAL_GROUPS``, such as per-task counts;
-        nothing else); the counts (dims ``(*features, "action")``, float64, finite, >= 0,
-        unique value labels, ``n_policies`` = ``n_tasks``); the history (its variables,
-        dims, dtypes and attributes; tasks 1..n_tasks; the counts' features; finite values;
+        Checked: the group's attributes (an allow-list: ``format``, ``format_version`` the
+        integer ``FORMAT_VERSION`` of :mod:`bayes_featsel.online.checkpoint`, ``params``
+        every constructor parameter and of its type, ``n_tasks``, ``rng_state`` exactly the
+        state numpy expects); the groups below it (``counts``, ``history`` and the per-task
+        counts ``task_counts`` once fitted, none before; nothing else); the counts (dims
+        ``(*features, "action")``, float64, finite, >= 0, unique value labels,
+        ``n_policies`` = ``n_tasks``); the history (its variables, dims, dtypes and
+        attributes; tasks 1..n_tasks; the counts' features; finite values;
         ``n_configurations`` and ``storage_fraction`` consistent with the features
         selected).  The parameters are checked for their types only: as for any selector,
         their values are validated when they are used (:meth:`partial_fit`).
@@ -478,8 +469,8 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         group : str, default "selector"
             Group path of the selector.
         version : int, optional
-            The file's format version, which the group's ``format_version`` must equal
-            (default: any of ``READ_VERSIONS``).
+            The file's format version, which must be ``FORMAT_VERSION`` (default: the
+            group's own, checked against ``FORMAT_VERSION``).
 
         Returns
         -------
@@ -526,8 +517,9 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         """Load a selector saved by :meth:`save` (or the one in a run checkpoint).
 
         The header's checksum is verified before the file is parsed, and every group,
-        variable and attribute is validated (:meth:`from_groups`).  A format_version 1 file
-        (no header) loads, validated, with a :class:`~bayes_featsel.io.FormatWarning`.
+        variable and attribute is validated (:meth:`from_groups`).  Only the current
+        format version is read (``docs/file_format.md``); a file of another version is an
+        :class:`~bayes_featsel.io.InvalidFileError` naming the version found and the one read.
 
         Parameters
         ----------
