@@ -1,4 +1,4 @@
-"""Fault probe of run_online checkpoints (issue 10): the goal's table, one row per kind.
+"""Fault probe of run_online checkpoints: a table of outcomes, one row per kind of fault.
 
 :func:`probe` makes a checkpoint of 2 tasks and the uninterrupted run of 3, then, in a worker
 subprocess (restarted after a crash), damages a fresh copy of the checkpoint per trial and
@@ -12,7 +12,7 @@ resumes ``run_online`` to 3 tasks from it:
   datasets, filters, extra or missing groups, NaN / negative / infinite values, task
   numbers, labels, counts that disagree), made with h5py on the HDF5 payload and written
   with the old header (the checksum fails), with a new header (a forged edit: the
-  validation must refuse it), or as a format_version 1 file (no header);
+  validation must refuse it), or without a header (a plain HDF5 file: refused);
 - ``write_failure``: the resume under ``RLIMIT_FSIZE`` at spread sizes (SIGXFSZ ignored);
 - ``concurrent``: a second run while another holds the checkpoint.
 
@@ -106,7 +106,7 @@ def probe(
                 {
                     "kind": "edit",
                     "edit": names[int(rng.integers(len(names)))],
-                    "variant": ("signed", "v1", "raw")[i % 3],
+                    "variant": ("signed", "bare", "raw")[i % 3],
                     "seed": int(rng.integers(2**32)),
                 }
             )
@@ -337,27 +337,6 @@ EDITS = {
 
 
 # --------------------------------------------------------------------------- the worker
-def _as_version_1(f) -> None:
-    import h5py
-
-    for group in (f, f["selector"]):
-        if "format_version" in group.attrs:
-            group.attrs["format_version"] = np.int64(1)
-    if "task_counts" in f["selector"]:  # what format_version 3 added: version 1 had none
-        del f["selector/task_counts"]
-    history = f["selector"].get("history")
-    for name in ("criterion", "criterion_se", "criterion_name"):
-        if history is not None and name in history:
-            history[name].dims[0].detach_scale(history["task"])
-            del history[name]
-
-    def fill(name, obj):
-        if isinstance(obj, h5py.Dataset) and obj.dtype.kind == "f":
-            obj.attrs["_FillValue"] = np.float64("nan")
-
-    f.visititems(fill)
-
-
 def _edited(data: bytes, spec: dict, folder: Path) -> bytes:
     import h5py
 
@@ -368,8 +347,6 @@ def _edited(data: bytes, spec: dict, folder: Path) -> bytes:
     tmp.write_bytes(data[io.HEADER_SIZE :])
     rng = np.random.default_rng(spec["seed"])
     with h5py.File(tmp, "r+") as f:
-        if spec["variant"] == "v1":
-            _as_version_1(f)
         EDITS[spec["edit"]](f, rng)
     payload = tmp.read_bytes()
     tmp.unlink()
@@ -408,7 +385,6 @@ run_online(3, seed={seed}, checkpoint=sys.argv[1], callback=hold, **{small!r})
 
 def _trial(spec: dict, folder: Path, base: bytes, reference: dict) -> dict:
     import resource
-    import warnings
 
     from bayes_featsel.online import loop as online_loop
     from bayes_featsel.online.loop import CheckpointError, run_online
@@ -482,9 +458,7 @@ def _trial(spec: dict, folder: Path, base: bytes, reference: dict) -> dict:
     real = online_loop.sample_task
     online_loop.sample_task = lambda *a, **k: computed.append(1) or real(*a, **k)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # a version 1 file warns
-            run = run_online(3, seed=RUN_SEED, checkpoint=path, **SMALL)
+        run = run_online(3, seed=RUN_SEED, checkpoint=path, **SMALL)
     except (ValueError, TypeError, OSError) as err:
         out["names_file"] = int(str(path) in str(err))
         out["lost_progress"] = int(path.read_bytes() != data or bool(computed))

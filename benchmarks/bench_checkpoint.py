@@ -5,25 +5,18 @@ over the ten features (φ4: 4⁹·3 contexts × 6 actions, a dense 4.7 M-cell co
 the run checkpoint is that of ``run_online(--run-tasks, features="phi4")``.  Each time is
 the best of ``--repeat`` (this machine is shared and noisy).
 
-The script uses only what both the old (format 1) and the new (format 2) code have, so the
-same command measures both: for the old code, from a worktree of the previous commit,
-
-    git worktree add /tmp/base_ckpt HEAD
-    PYTHONPATH=/tmp/base_ckpt python benchmarks/bench_checkpoint.py
-    git worktree remove /tmp/base_ckpt
-    python benchmarks/bench_checkpoint.py
+The script uses the public API only (``save``, ``load``, ``OnlineRun.save`` and a
+``run_online`` that resumes a finished checkpoint, which only loads it), so the same command
+measures another tree of the package: ``PYTHONPATH=<that tree> python
+benchmarks/bench_checkpoint.py``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
-import warnings
 from pathlib import Path
-
-import h5py
 
 import bayes_featsel as bfs
 from bayes_featsel.online import loop as online_loop
@@ -46,12 +39,6 @@ def fitted_selector(n_tasks: int, seed: int) -> OnlineFeatureSelector:
     return sel
 
 
-def run_params(path: Path) -> dict:
-    """The settings a checkpoint was written with (read with h5py: any format version)."""
-    with h5py.File(path, "r") as fh:
-        return json.loads(fh.attrs["run_params"])
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--tasks", type=int, default=30)
@@ -65,10 +52,8 @@ def main():
         sel = fitted_selector(args.tasks, args.seed)
         path = tmp / "selector.nc"
         save = best_of(lambda: sel.save(path), args.repeat)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            load = best_of(lambda: OnlineFeatureSelector.load(path), args.repeat)
-            back = OnlineFeatureSelector.load(path)
+        load = best_of(lambda: OnlineFeatureSelector.load(path), args.repeat)
+        back = OnlineFeatureSelector.load(path)
         assert back.counts_.equals(sel.counts_) and back.history_.equals(sel.history_)  # same
         cells = sel.counts_.size
         print(
@@ -77,14 +62,11 @@ def main():
         )
 
         ckpt = tmp / "run.nc"
-        run = online_loop.run_online(
-            args.run_tasks, seed=args.seed, features="phi4", episodes=10, checkpoint=ckpt
-        )
-        params = run_params(ckpt)
-        save = best_of(lambda: online_loop._save_checkpoint(ckpt, run, params), args.repeat)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            load = best_of(lambda: online_loop._load_checkpoint(ckpt, params), args.repeat)
+        options = {"seed": args.seed, "features": "phi4", "episodes": 10, "checkpoint": ckpt}
+        run = online_loop.run_online(args.run_tasks, **options)
+        save = best_of(lambda: run.save(ckpt), args.repeat)
+        # the run is finished: run_online only loads (verifies and validates) its checkpoint
+        load = best_of(lambda: online_loop.run_online(args.run_tasks, **options), args.repeat)
         print(
             f"run_online checkpoint, {args.run_tasks} tasks: save {save:.3f} s  "
             f"load {load:.3f} s  ({ckpt.stat().st_size / 1e6:.2f} MB)"
