@@ -342,9 +342,9 @@ def _edited(data: bytes, spec: dict, folder: Path) -> bytes:
 
     from bayes_featsel import io
 
-    header, _ = io.split_header(data, folder / "base.nc")
+    header, _ = io.header.split_header(data, folder / "base.nc")
     tmp = folder / "payload.h5"
-    tmp.write_bytes(data[io.HEADER_SIZE :])
+    tmp.write_bytes(data[io.header.HEADER_SIZE :])
     rng = np.random.default_rng(spec["seed"])
     with h5py.File(tmp, "r+") as f:
         EDITS[spec["edit"]](f, rng)
@@ -353,9 +353,8 @@ def _edited(data: bytes, spec: dict, folder: Path) -> bytes:
     if spec["variant"] == "raw":
         return header.to_bytes() + payload
     if spec["variant"] == "signed":
-        return io.Header.for_payload(header.format, header.format_version, payload).to_bytes() + (
-            payload
-        )
+        signed = io.header.Header.for_payload(header.format, header.format_version, payload)
+        return signed.to_bytes() + payload
     return payload
 
 

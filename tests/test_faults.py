@@ -186,7 +186,7 @@ def test_second_run_on_a_checkpoint_fails_at_once_naming_the_holder(
     )
     try:
         assert proc.stdout.readline().strip() == b"holding", proc.stderr.read().decode()
-        assert io.lock_path(path).read_text().strip() == str(proc.pid)
+        assert io.locking.lock_path(path).read_text().strip() == str(proc.pid)
         start = time.monotonic()
         with pytest.raises(io.LockedError) as err:
             run_online(3, seed=SEED, checkpoint=path, **SMALL)
@@ -206,7 +206,7 @@ def test_second_run_on_a_checkpoint_fails_at_once_naming_the_holder(
     resumed = run_online(3, seed=SEED, checkpoint=path, **SMALL)
     assert len(tasks_computed) == 1
     assert_same_run(resumed, base["straight"])
-    assert io.lock_path(path).read_text() == ""  # released, no stale pid
+    assert io.locking.lock_path(path).read_text() == ""  # released, no stale pid
 
 
 def test_saving_a_run_while_its_checkpoint_is_locked_fails(tmp_path):
@@ -253,7 +253,7 @@ def test_checkpoint_every(tmp_path, base):
 @pytest.mark.parametrize("fraction", [0.0, 0.001, 0.0055, 0.5, 0.999])
 def test_truncated_checkpoint_fails_at_load(checkpoint, tasks_computed, fraction):
     data = checkpoint.read_bytes()
-    cut = {0.001: 7, 0.0055: io.HEADER_SIZE}.get(fraction, int(fraction * len(data)))
+    cut = {0.001: 7, 0.0055: io.header.HEADER_SIZE}.get(fraction, int(fraction * len(data)))
     checkpoint.write_bytes(data[:cut])
     err = assert_refused(checkpoint, tasks_computed)
     assert "truncated" in str(err) or "header" in str(err)
@@ -280,9 +280,9 @@ def rewrite(path, edit, variant, version=None):
     write a header for the edited payload ("signed", a forged edit; of ``version`` when
     given), or none ("bare": a plain HDF5 file)."""
     data = path.read_bytes()
-    header, _ = io.split_header(data, path)
+    header, _ = io.header.split_header(data, path)
     tmp = path.with_name("payload.h5")
-    tmp.write_bytes(data[io.HEADER_SIZE :])
+    tmp.write_bytes(data[io.header.HEADER_SIZE :])
     with h5py.File(tmp, "r+") as f:
         edit(f)
     payload = tmp.read_bytes()
@@ -291,7 +291,7 @@ def rewrite(path, edit, variant, version=None):
         path.write_bytes(header.to_bytes() + payload)
     elif variant == "signed":
         version = header.format_version if version is None else version
-        signed = io.Header.for_payload(header.format, version, payload)
+        signed = io.header.Header.for_payload(header.format, version, payload)
         path.write_bytes(signed.to_bytes() + payload)
     else:
         path.write_bytes(payload)
@@ -443,7 +443,7 @@ def test_header_and_attributes_must_agree(checkpoint, tasks_computed, base):
         checkpoint, tasks_computed, match="format_version 1; this version of bayes_featsel "
         "reads format_version 3 only"
     )  # fmt: skip
-    checkpoint.write_bytes(base["bytes"][io.HEADER_SIZE :])  # the payload without its header
+    checkpoint.write_bytes(base["bytes"][io.header.HEADER_SIZE :])  # the payload, no header
     assert_refused(checkpoint, tasks_computed, match="has no bayes_featsel header")
 
 
@@ -460,7 +460,7 @@ def test_other_format_versions_are_refused_naming_both(checkpoint, tasks_compute
 
 def test_a_file_without_the_header_is_refused_naming_the_version_read(checkpoint, tasks_computed):
     rewrite(checkpoint, set_versions(1), "bare")
-    assert checkpoint.read_bytes()[:8] == io.HDF5_SIGNATURE
+    assert checkpoint.read_bytes()[:8] == io.header.HDF5_SIGNATURE
     match = "no bayes_featsel header.*reads format_version 3 only"
     assert_refused(checkpoint, tasks_computed, match=match)
     with pytest.raises(io.InvalidFileError, match=match):
@@ -551,7 +551,8 @@ def test_load_errors_name_the_file(tmp_path):
     with pytest.raises(FileNotFoundError) as err:
         OnlineFeatureSelector.load(missing)
     assert err.value.filename == str(missing)
-    for name, data in {"empty": b"", "text": b"hello world\n" * 50, "magic": io.MAGIC[:9]}.items():
+    bad = {"empty": b"", "text": b"hello world\n" * 50, "magic": io.header.MAGIC[:9]}
+    for name, data in bad.items():
         path = tmp_path / f"{name}.nc"
         path.write_bytes(data)
         with pytest.raises(io.InvalidFileError) as err:
@@ -566,19 +567,19 @@ def test_load_errors_name_the_file(tmp_path):
 
 
 def test_json_is_parsed_with_bounds():
-    assert io.parse_json('{"a": [1, 2.5, "x"]}', "attr") == {"a": [1, 2.5, "x"]}
-    assert io.parse_json('"[[[[" ', "attr") == "[[[["  # brackets inside strings do not nest
+    assert io.json.parse_json('{"a": [1, 2.5, "x"]}', "attr") == {"a": [1, 2.5, "x"]}
+    assert io.json.parse_json('"[[[[" ', "attr") == "[[[["  # brackets inside strings do not nest
     for text, match in [
         ("[" * 40 + "]" * 40, "nests 40 levels"),
-        ("x" * (io.MAX_JSON_CHARS + 1), "characters long"),
+        ("x" * (io.json.MAX_JSON_CHARS + 1), "characters long"),
         ('{"a": NaN}', "not valid JSON"),
         ('{"a": 1, "a": 2}', "appears twice"),
         ("{", "not valid JSON"),
     ]:
         with pytest.raises(ValueError, match=match):
-            io.parse_json(text, "attr")
+            io.json.parse_json(text, "attr")
     with pytest.raises(TypeError, match="JSON string"):
-        io.parse_json(b"{}", "attr")
+        io.json.parse_json(b"{}", "attr")
 
 
 @pytest.mark.parametrize(
@@ -604,21 +605,21 @@ def test_generator_state_is_parsed_exactly(bit_generator):
 
 
 def test_header_is_checked_byte_for_byte(tmp_path):
-    payload = io.encode_groups({"/": xr.Dataset({"v": ("x", [1.0, 2.0])})})
-    header = io.Header.for_payload("bayes_featsel.test", 2, payload)
+    payload = io.netcdf.encode_groups({"/": xr.Dataset({"v": ("x", [1.0, 2.0])})})
+    header = io.header.Header.for_payload("bayes_featsel.test", 2, payload)
     block = header.to_bytes()
-    assert len(block) == io.HEADER_SIZE and block.startswith(io.MAGIC)
+    assert len(block) == io.header.HEADER_SIZE and block.startswith(io.header.MAGIC)
     path = tmp_path / "h.nc"
-    assert io.split_header(block + payload, path) == (header, payload)
+    assert io.header.split_header(block + payload, path) == (header, payload)
     formats = {"bayes_featsel.test": 2}
-    for offset in range(io.HEADER_SIZE):  # the magic, every field and the padding
+    for offset in range(io.header.HEADER_SIZE):  # the magic, every field and the padding
         bad = bytearray(block)
         bad[offset] ^= 1 << (offset % 8)
         path.write_bytes(bytes(bad) + payload)
         with pytest.raises(io.InvalidFileError, match="cannot load"):
             io.load_checked(path, formats)
     with pytest.raises(io.InvalidFileError, match="extended"):
-        io.split_header(block + payload + b"\0", path)
+        io.header.split_header(block + payload + b"\0", path)
     path.write_bytes(block + payload)
     assert io.load_groups(path)["/"]["v"].values.tolist() == [1.0, 2.0]
     with pytest.raises(io.InvalidFileError, match="not one of"):

@@ -379,10 +379,10 @@ def test_failing_write_leaves_previous_file_intact(tmp_path, monkeypatch, tasks)
 def test_saved_file_is_checked_and_readable_by_xarray(tmp_path, tasks):
     path = OnlineFeatureSelector().partial_fit(*tasks(1)[0]).save(tmp_path / "sel.nc")
     data = path.read_bytes()
-    header, payload = io.split_header(data, path)
+    header, payload = io.header.split_header(data, path)
     assert header.format == "bayes_featsel.OnlineFeatureSelector"
     assert header.format_version == 3 and header.payload_bytes == len(data) - 512
-    assert data[512:520] == io.HDF5_SIGNATURE  # an HDF5 userblock: plain readers skip it
+    assert data[512:520] == io.header.HDF5_SIGNATURE  # an HDF5 userblock: plain readers skip it
     counts = xr.open_dataset(path, group="selector/counts", engine="h5netcdf")["counts"]
     assert counts.sum() == OnlineFeatureSelector.load(path).counts_.sum()
     counts.close()
@@ -729,7 +729,7 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
 
 
 def test_loading_refuses_other_formats_and_versions():
-    from bayes_featsel import io as bio
+    from bayes_featsel.io import schema as bio
 
     bio.check_format({"format": "x", "format_version": 1}, "x", 1, "file")  # accepted
     assert bio.check_format({"format": "x", "format_version": np.int64(2)}, "x", 2, "f") == 2

@@ -14,96 +14,58 @@ One module per job:
 - :mod:`~bayes_featsel.io.schema`: the allow-lists a reader checks groups, variables and
   attributes against.
 
-The layout of a checked file (selector files and run checkpoints) and what reading one
-checks are specified in ``docs/file_format.md``.
+``__all__`` is the public API; the building blocks of the file readers of
+:mod:`bayes_featsel.online` (the header, allow-lists, bounded JSON) are used through their
+modules (``io.schema.Var``, ``io.header.split_header``, ...).  The layout of a checked file
+(selector files and run checkpoints) and what reading one checks are specified in
+``docs/file_format.md``.
 """
 
-from bayes_featsel.io.atomic import remove_orphans, write_atomic, write_bytes
-from bayes_featsel.io.errors import InvalidFileError, LockedError, PathLike, check_path
-from bayes_featsel.io.header import HDF5_SIGNATURE, HEADER_SIZE, MAGIC, Header, split_header
+from bayes_featsel.io import atomic as atomic
+from bayes_featsel.io import errors as errors
+from bayes_featsel.io import header as header
+from bayes_featsel.io import json as json
+from bayes_featsel.io import locking as locking
+from bayes_featsel.io import netcdf as netcdf
+from bayes_featsel.io import schema as schema
+from bayes_featsel.io.atomic import write_atomic, write_bytes
+from bayes_featsel.io.errors import InvalidFileError, LockedError, check_path
+from bayes_featsel.io.errors import PathLike as PathLike
 from bayes_featsel.io.json import (
-    BIT_GENERATORS,
-    JSON_ATTRS,
-    MAX_JSON_CHARS,
-    MAX_JSON_DEPTH,
     decode_attrs,
     encode_attrs,
     generator_from_state,
     generator_state,
     params_from_json,
     params_to_json,
-    parse_json,
-    to_json,
 )
-from bayes_featsel.io.locking import lock, lock_path
+from bayes_featsel.io.locking import lock
 from bayes_featsel.io.netcdf import (
     ENGINE,
-    CheckedFile,
-    encode_groups,
-    invalid_file,
     load_checked,
     load_dataset,
     load_groups,
-    read_bytes,
     save_dataset,
     save_groups,
 )
-from bayes_featsel.io.schema import (
-    Var,
-    attr_int,
-    attr_json,
-    attr_str,
-    check_attrs,
-    check_format,
-    check_variables,
-    check_version,
-    scalar,
-)
 
 __all__ = [
-    "BIT_GENERATORS",
     "ENGINE",
-    "HDF5_SIGNATURE",
-    "HEADER_SIZE",
-    "JSON_ATTRS",
-    "MAGIC",
-    "MAX_JSON_CHARS",
-    "MAX_JSON_DEPTH",
-    "CheckedFile",
-    "Header",
     "InvalidFileError",
     "LockedError",
-    "PathLike",
-    "Var",
-    "attr_int",
-    "attr_json",
-    "attr_str",
-    "check_attrs",
-    "check_format",
     "check_path",
-    "check_variables",
-    "check_version",
     "decode_attrs",
     "encode_attrs",
-    "encode_groups",
     "generator_from_state",
     "generator_state",
-    "invalid_file",
     "load_checked",
     "load_dataset",
     "load_groups",
     "lock",
-    "lock_path",
     "params_from_json",
     "params_to_json",
-    "parse_json",
-    "read_bytes",
-    "remove_orphans",
     "save_dataset",
     "save_groups",
-    "scalar",
-    "split_header",
-    "to_json",
     "write_atomic",
     "write_bytes",
 ]

@@ -33,6 +33,16 @@ import xarray as xr
 from bayes_featsel import io
 from bayes_featsel._validate import check_counts
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.io.schema import (
+    Var,
+    attr_int,
+    attr_json,
+    attr_str,
+    check_attrs,
+    check_variables,
+    check_version,
+    scalar,
+)
 from bayes_featsel.online.history import is_real, read_history, real_or_list
 
 __all__ = [
@@ -98,7 +108,7 @@ def load(cls: type, path: io.PathLike) -> Any:
     """Load a selector file or a run checkpoint's selector (``OnlineFeatureSelector.load``)."""
     path = io.check_path(path)
     checked = io.load_checked(path, dict.fromkeys(CONTAINERS, FORMAT_VERSION))
-    with io.invalid_file(path):
+    with io.netcdf.invalid_file(path):
         if checked.header.format == FORMAT:
             _check_selector_file(checked.groups)
         return cls.from_groups(checked.groups)
@@ -193,13 +203,13 @@ def _read_counts(ds: xr.Dataset, where: str) -> xr.DataArray:
     dims = tuple(str(d) for d in ds.variables["counts"].dims)
     if not dims or dims[-1] != "action" or "action" in dims[:-1]:
         raise ValueError(f"{where}: counts must have dims (*features, 'action'), got {dims}")
-    spec: dict[str, io.Var] = {
-        "counts": io.Var(dims, "f", {"n_policies": io.attr_int(0)}),
-        **{d: io.Var((d,), "Uiufb", itemsize=None) for d in dims},
+    spec: dict[str, Var] = {
+        "counts": Var(dims, "f", {"n_policies": attr_int(0)}),
+        **{d: Var((d,), "Uiufb", itemsize=None) for d in dims},
     }
     if ds.attrs:
         raise ValueError(f"{where}: attribute(s) {sorted(ds.attrs)} are not allowed")
-    variables = io.check_variables(ds, spec, where)
+    variables = check_variables(ds, spec, where)
     coords = {d: (d, _label_kinds(variables[d], f"{where}, coord {d!r}")) for d in dims}
     counts = variables["counts"]
     out = xr.DataArray(counts.values, dims=dims, coords=coords, attrs=dict(counts.attrs))
@@ -230,28 +240,28 @@ def _read_sparse(
     n_features = ds.attrs.get("n_features")
     if names is not None:
         n_features = len(names)
-    io.check_attrs(
+    check_attrs(
         ds.attrs,
         {
-            "sparse_counts": io.attr_int(1, 1),
-            "n_features": io.attr_int(0 if names is None else n_features, n_features),
-            "n_policies": io.attr_int(n_policies, n_policies),
+            "sparse_counts": attr_int(1, 1),
+            "n_features": attr_int(0 if names is None else n_features, n_features),
+            "n_policies": attr_int(n_policies, n_policies),
         },
         where,
     )
     n_features = int(ds.attrs["n_features"])
-    spec: dict[str, io.Var] = {
-        "codes": io.Var(("entry", "feature"), "i"),
-        "rows": io.Var(("entry", "action"), "f"),
-        "feature": io.Var(("feature",), "U", itemsize=None),
-        "action": io.Var(("action",), labels, itemsize=None),
+    spec: dict[str, Var] = {
+        "codes": Var(("entry", "feature"), "i"),
+        "rows": Var(("entry", "action"), "f"),
+        "feature": Var(("feature",), "U", itemsize=None),
+        "action": Var(("action",), labels, itemsize=None),
     }
     if tasks is not None:
-        spec["task_index"] = io.Var(("entry",), "i")
-        spec["task"] = io.Var(("task",), "i")
+        spec["task_index"] = Var(("entry",), "i")
+        spec["task"] = Var(("task",), "i")
     for j in range(n_features):
-        spec[f"values_{j}"] = io.Var((f"values_{j}",), labels, itemsize=None)
-    v = io.check_variables(ds, spec, where)
+        spec[f"values_{j}"] = Var((f"values_{j}",), labels, itemsize=None)
+    v = check_variables(ds, spec, where)
     features = v["feature"].values.tolist()
     if names is not None and features != names:
         raise ValueError(f"{where}: the features {features} are not the counts' {names}")
@@ -345,7 +355,7 @@ def read_selector(
     if not isinstance(group, str):
         raise TypeError(f"group must be a str, got {type(group).__name__}")
     if version is not None:
-        io.check_version(version, FORMAT_VERSION, "version")
+        check_version(version, FORMAT_VERSION, "version")
     key = "/" + group.strip("/")
     groups = {("/" + str(k).strip("/")): v for k, v in groups.items()}
     if key not in groups:
@@ -354,14 +364,14 @@ def read_selector(
     ds = groups[key]
     if ds.variables:
         raise ValueError(f"{where} holds no variables, got {sorted(map(str, ds.variables))}")
-    attrs = io.check_attrs(
+    attrs = check_attrs(
         ds.attrs,
         {
-            "format": io.attr_str(choices=(FORMAT,)),
-            "format_version": lambda value, at: io.check_version(value, FORMAT_VERSION, at),
-            "params": io.attr_json(_params_record(cls._get_param_names())),
-            "n_tasks": io.attr_int(0),
-            "rng_state": lambda value, at: io.generator_from_state(io.scalar(value)),
+            "format": attr_str(choices=(FORMAT,)),
+            "format_version": lambda value, at: check_version(value, FORMAT_VERSION, at),
+            "params": attr_json(_params_record(cls._get_param_names())),
+            "n_tasks": attr_int(0),
+            "rng_state": lambda value, at: io.generator_from_state(scalar(value)),
         },
         where,
         optional=("rng_state",),

@@ -19,9 +19,9 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
-from bayes_featsel import io
 from bayes_featsel._validate import feature_dims
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.io.schema import Var, attr_int, attr_str, check_attrs, check_variables, scalar
 from bayes_featsel.selection.select import Selection
 
 __all__ = [
@@ -220,7 +220,7 @@ def _history_prior(value: Any, where: str) -> Any:
 
 
 def _history_rule(value: Any, where: str) -> Any:
-    value = io.scalar(value)
+    value = scalar(value)
     if isinstance(value, str) or (is_real(value) or isinstance(value, np.floating)):
         return value if isinstance(value, str) else float(value)
     raise TypeError(f"{where} must be a rule name or a number, got {value!r}")
@@ -233,36 +233,36 @@ def read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str)
     checked: ``"none"`` exactly where ``criterion`` is NaN, ``"predictive"`` only from task 2
     on and with a standard error.
     """
-    desc = {"description": io.attr_str()}
-    nats = {**desc, "units": io.attr_str(choices=("nats",))}
+    desc = {"description": attr_str()}
+    nats = {**desc, "units": attr_str(choices=("nats",))}
     full = n_configurations(counts)
     spec = {
-        "task": io.Var(("task",), "i", desc),
-        "feature": io.Var(("feature",), "U", itemsize=None),
-        "selected": io.Var(("task", "feature"), "b", desc, itemsize=None),
-        "delta": io.Var(("task", "feature"), "f", {**desc, "units": io.attr_str(max_len=100)}),
-        "delta_sd": io.Var(("task", "feature"), "f", desc, optional=True),
-        "omega": io.Var(("task",), "f", desc),
-        "H_full": io.Var(("task",), "f", desc),
-        "n_configurations": io.Var(("task",), "i", {**desc, "full": io.attr_int(full, full)}),
-        "storage_fraction": io.Var(("task",), "f", desc),
-        "criterion": io.Var(("task",), "f", nats),
-        "criterion_se": io.Var(("task",), "f", nats),
-        "criterion_name": io.Var(("task",), "U", desc, itemsize=None),
+        "task": Var(("task",), "i", desc),
+        "feature": Var(("feature",), "U", itemsize=None),
+        "selected": Var(("task", "feature"), "b", desc, itemsize=None),
+        "delta": Var(("task", "feature"), "f", {**desc, "units": attr_str(max_len=100)}),
+        "delta_sd": Var(("task", "feature"), "f", desc, optional=True),
+        "omega": Var(("task",), "f", desc),
+        "H_full": Var(("task",), "f", desc),
+        "n_configurations": Var(("task",), "i", {**desc, "full": attr_int(full, full)}),
+        "storage_fraction": Var(("task",), "f", desc),
+        "criterion": Var(("task",), "f", nats),
+        "criterion_se": Var(("task",), "f", nats),
+        "criterion_name": Var(("task",), "U", desc, itemsize=None),
     }
-    attrs = io.check_attrs(
+    attrs = check_attrs(
         ds.attrs,
         {
             "rule": _history_rule,
-            "method": io.attr_str(max_len=100),
-            "model": io.attr_str(max_len=100),
+            "method": attr_str(max_len=100),
+            "model": attr_str(max_len=100),
             "prior": _history_prior,
-            "units": io.attr_str(max_len=100),
-            "n_configurations_full": io.attr_int(full, full),
+            "units": attr_str(max_len=100),
+            "n_configurations_full": attr_int(full, full),
         },
         where,
     )
-    v = io.check_variables(ds, spec, where)
+    v = check_variables(ds, spec, where)
     tasks = v["task"].values
     if not np.array_equal(tasks, np.arange(1, n_tasks + 1)):
         raise ValueError(f"{where}: the tasks must be 1..{n_tasks}, got {tasks.tolist()}")

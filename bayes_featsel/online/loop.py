@@ -421,7 +421,7 @@ def run_online(
     with contextlib.ExitStack() as stack:
         if path is not None:
             stack.enter_context(io.lock(path))  # for the whole run: one writer at a time
-            io.remove_orphans(path)
+            io.atomic.remove_orphans(path)
         return _run(settings)
 
 

@@ -27,6 +27,16 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel.domains import TaskSampler
+from bayes_featsel.io.schema import (
+    Var,
+    attr_int,
+    attr_json,
+    attr_str,
+    check_attrs,
+    check_variables,
+    check_version,
+    scalar,
+)
 from bayes_featsel.online.checkpoint import GROUP
 from bayes_featsel.online.selector import OnlineFeatureSelector
 
@@ -149,7 +159,6 @@ def sampler_name(sampler: Any) -> str:
     return f"{module}:{getattr(target, '__qualname__', type(sampler).__name__)}"
 
 
-
 def empty_results(learners: list[str]) -> xr.Dataset:
     """The results table of a run that has finished no task."""
     return xr.Dataset(coords={"learner": learners})
@@ -179,12 +188,6 @@ def save_checkpoint(path: Path, run: Any, record: Mapping[str, Any]) -> None:
     )
     groups = {"/": root, **run.selector.to_groups(), "results": run.results}
     io.save_groups(path, groups, format_name=FORMAT, format_version=FORMAT_VERSION)
-
-
-def _settings_record(value: Any, where: str) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise TypeError(f"{where} must be a JSON object, got {type(value).__name__}")
-    return value
 
 
 def _settings_record(value: Any, where: str) -> dict[str, Any]:
@@ -240,15 +243,15 @@ def _read_results(ds: xr.Dataset | None, params: Mapping[str, Any], n: int) -> x
         if n:
             raise ValueError(f"{where} is missing ({n} tasks done)")
         return empty_results(learners)
-    attrs = io.check_attrs(
+    attrs = check_attrs(
         ds.attrs,
         {
-            "episodes": io.attr_int(episodes, episodes),
-            "later_episode": io.attr_int(later, later),
-            "counted_policy": io.attr_str(),
-            "counted_states": io.attr_str(choices=(params["states"],)),
-            "counted_ties": io.attr_str(choices=(params["ties"],)),
-            "features": io.attr_json(_features_attr(params["features"])),
+            "episodes": attr_int(episodes, episodes),
+            "later_episode": attr_int(later, later),
+            "counted_policy": attr_str(),
+            "counted_states": attr_str(choices=(params["states"],)),
+            "counted_ties": attr_str(choices=(params["ties"],)),
+            "features": attr_json(_features_attr(params["features"])),
         },
         where,
         optional=(
@@ -257,22 +260,22 @@ def _read_results(ds: xr.Dataset | None, params: Mapping[str, Any], n: int) -> x
         ),
     )  # fmt: skip
     if not n:
-        v = io.check_variables(ds, {"learner": io.Var(("learner",), "U", itemsize=None)}, where)
+        v = check_variables(ds, {"learner": Var(("learner",), "U", itemsize=None)}, where)
         _labels(v["learner"], learners, f"{where}, coord 'learner'")
         return empty_results(learners)
-    text = {"long_name": io.attr_str(), "description": io.attr_str()}
+    text = {"long_name": attr_str(), "description": attr_str()}
     spec = {
-        "task": io.Var(("task",), "i"),
-        "learner": io.Var(("learner",), "U", itemsize=None),
-        "phase": io.Var(("phase",), "U", itemsize=None),
-        "episode_number": io.Var(("phase",), "i"),
-        "episode": io.Var(("episode",), "i"),
-        "returns": io.Var(("task", "learner", "phase"), "f", text),
-        "episode_returns": io.Var(("task", "learner", "episode"), "f", text),
-        "episode_steps": io.Var(("task", "learner", "episode"), "i", text),
-        "n_states": io.Var(("task",), "i"),
+        "task": Var(("task",), "i"),
+        "learner": Var(("learner",), "U", itemsize=None),
+        "phase": Var(("phase",), "U", itemsize=None),
+        "episode_number": Var(("phase",), "i"),
+        "episode": Var(("episode",), "i"),
+        "returns": Var(("task", "learner", "phase"), "f", text),
+        "episode_returns": Var(("task", "learner", "episode"), "f", text),
+        "episode_steps": Var(("task", "learner", "episode"), "i", text),
+        "n_states": Var(("task",), "i"),
     }
-    v = io.check_variables(ds, spec, where)
+    v = check_variables(ds, spec, where)
     _labels(v["task"], range(1, n + 1), f"{where}, coord 'task' (n_tasks_done={n})")
     _labels(v["learner"], learners, f"{where}, coord 'learner'")
     _labels(v["phase"], ["start", "end"], f"{where}, coord 'phase'")
@@ -322,7 +325,7 @@ def load_checkpoint(
     checked = io.load_checked(path, {FORMAT: FORMAT_VERSION})
     groups = checked.groups
     selector_key = "/" + GROUP
-    with io.invalid_file(path):
+    with io.netcdf.invalid_file(path):
         other = sorted(
             k for k in groups
             if k not in ("/", "/results", selector_key) and not k.startswith(selector_key + "/")
@@ -332,20 +335,20 @@ def load_checkpoint(
         root = groups["/"]
         if root.variables:
             raise ValueError(f"the root group holds variables {sorted(map(str, root.variables))}")
-        attrs = io.check_attrs(
+        attrs = check_attrs(
             root.attrs,
             {
-                "format": io.attr_str(choices=(FORMAT,)),
-                "format_version": lambda value, at: io.check_version(value, FORMAT_VERSION, at),
-                "run_params": io.attr_json(_settings_record),
-                "rng_state": lambda value, at: io.generator_from_state(io.scalar(value)),
-                "n_tasks_done": io.attr_int(0),
-                "description": io.attr_str(),
+                "format": attr_str(choices=(FORMAT,)),
+                "format_version": lambda value, at: check_version(value, FORMAT_VERSION, at),
+                "run_params": attr_json(_settings_record),
+                "rng_state": lambda value, at: io.generator_from_state(scalar(value)),
+                "n_tasks_done": attr_int(0),
+                "description": attr_str(),
             },
             "the root group",
         )
     _check_settings(path, attrs["run_params"], params)
-    with io.invalid_file(path):
+    with io.netcdf.invalid_file(path):
         selector = OnlineFeatureSelector.from_groups(groups, version=FORMAT_VERSION)
         _check_selector_params(selector, params["selector"])
         n = int(attrs["n_tasks_done"])
