@@ -254,11 +254,7 @@ def _read_results(ds: xr.Dataset | None, params: Mapping[str, Any], n: int) -> x
             "features": attr_json(_features_attr(params["features"])),
         },
         where,
-        optional=(
-            "episodes", "later_episode", "counted_policy", "counted_states", "counted_ties",
-            "features",
-        ),
-    )  # fmt: skip
+    )
     if not n:
         v = check_variables(ds, {"learner": Var(("learner",), "U", itemsize=None)}, where)
         _labels(v["learner"], learners, f"{where}, coord 'learner'")
