@@ -7,8 +7,7 @@ the paper) over ``feature``, with ``selected``, ``delta``, optional ``delta_sd``
 task ``omega`` (the threshold ω the rule returned), ``H_full``, ``n_configurations``,
 ``storage_fraction`` and the criterion of ``rule="bayes"`` (:class:`Criterion`:
 ``criterion``, ``criterion_se``, ``criterion_name``; NaN, NaN, ``"none"`` for the other
-rules).  Histories of format_version ≤ 2 files have no criterion: they are read with NaN and
-``"none"`` in its place (:func:`read_history`), so that every history in memory has it.
+rules).
 """
 
 from __future__ import annotations
@@ -20,9 +19,9 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
-from bayes_featsel import io
 from bayes_featsel._validate import feature_dims
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.io.schema import Var, attr_int, attr_str, check_attrs, check_variables, scalar
 from bayes_featsel.selection.select import Selection
 
 __all__ = [
@@ -35,8 +34,7 @@ __all__ = [
     "read_history",
 ]
 
-#: ``criterion_name`` values: the two scores of ``rule="bayes"``, and ``"none"`` (other rules,
-#: or a task of a format_version ≤ 2 file, which did not record it).
+#: ``criterion_name`` values: the two scores of ``rule="bayes"``, and ``"none"`` (other rules).
 CRITERIA: tuple[str, ...] = ("predictive", "evidence", "none")
 
 
@@ -222,56 +220,49 @@ def _history_prior(value: Any, where: str) -> Any:
 
 
 def _history_rule(value: Any, where: str) -> Any:
-    value = io._scalar(value)
+    value = scalar(value)
     if isinstance(value, str) or (is_real(value) or isinstance(value, np.floating)):
         return value if isinstance(value, str) else float(value)
     raise TypeError(f"{where} must be a rule name or a number, got {value!r}")
 
 
-def read_history(
-    ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str, *, version: int = 3
-) -> xr.Dataset:
+def read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str) -> xr.Dataset:
     """The history group, its values consistent with the counts and with ``n_tasks``.
 
-    From format_version 3 the criterion (``criterion``, ``criterion_se``,
-    ``criterion_name``) is required and checked: ``"none"`` exactly where ``criterion`` is
-    NaN, ``"predictive"`` only from task 2 on and with a standard error.  Older histories
-    have none: it is filled in as NaN and ``"none"``.
+    The criterion (``criterion``, ``criterion_se``, ``criterion_name``) is required and
+    checked: ``"none"`` exactly where ``criterion`` is NaN, ``"predictive"`` only from task 2
+    on and with a standard error.
     """
-    desc = {"description": io.attr_str()}
-    nats = {**desc, "units": io.attr_str(choices=("nats",))}
-    legacy = version < 3
+    desc = {"description": attr_str()}
+    nats = {**desc, "units": attr_str(choices=("nats",))}
     full = n_configurations(counts)
     spec = {
-        "task": io.Var(("task",), "i", desc),
-        "feature": io.Var(("feature",), "U", itemsize=None),
-        "selected": io.Var(("task", "feature"), "b", desc, itemsize=None),
-        "delta": io.Var(("task", "feature"), "f", {**desc, "units": io.attr_str(max_len=100)}),
-        "delta_sd": io.Var(("task", "feature"), "f", desc, optional=True),
-        "omega": io.Var(("task",), "f", desc),
-        "H_full": io.Var(("task",), "f", desc),
-        "n_configurations": io.Var(("task",), "i", {**desc, "full": io.attr_int(full, full)}),
-        "storage_fraction": io.Var(("task",), "f", desc),
+        "task": Var(("task",), "i", desc),
+        "feature": Var(("feature",), "U", itemsize=None),
+        "selected": Var(("task", "feature"), "b", desc, itemsize=None),
+        "delta": Var(("task", "feature"), "f", {**desc, "units": attr_str(max_len=100)}),
+        "delta_sd": Var(("task", "feature"), "f", desc, optional=True),
+        "omega": Var(("task",), "f", desc),
+        "H_full": Var(("task",), "f", desc),
+        "n_configurations": Var(("task",), "i", {**desc, "full": attr_int(full, full)}),
+        "storage_fraction": Var(("task",), "f", desc),
+        "criterion": Var(("task",), "f", nats),
+        "criterion_se": Var(("task",), "f", nats),
+        "criterion_name": Var(("task",), "U", desc, itemsize=None),
     }
-    if not legacy:
-        spec |= {
-            "criterion": io.Var(("task",), "f", nats),
-            "criterion_se": io.Var(("task",), "f", nats),
-            "criterion_name": io.Var(("task",), "U", desc, itemsize=None),
-        }
-    attrs = io.check_attrs(
+    attrs = check_attrs(
         ds.attrs,
         {
             "rule": _history_rule,
-            "method": io.attr_str(max_len=100),
-            "model": io.attr_str(max_len=100),
+            "method": attr_str(max_len=100),
+            "model": attr_str(max_len=100),
             "prior": _history_prior,
-            "units": io.attr_str(max_len=100),
-            "n_configurations_full": io.attr_int(full, full),
+            "units": attr_str(max_len=100),
+            "n_configurations_full": attr_int(full, full),
         },
         where,
     )
-    v = io.check_variables(ds, spec, where)
+    v = check_variables(ds, spec, where)
     tasks = v["task"].values
     if not np.array_equal(tasks, np.arange(1, n_tasks + 1)):
         raise ValueError(f"{where}: the tasks must be 1..{n_tasks}, got {tasks.tolist()}")
@@ -295,8 +286,6 @@ def read_history(
         raise ValueError(f"{where}: n_configurations disagrees with the features selected")
     if not np.allclose(v["storage_fraction"].values, np.array(expect) / full, rtol=1e-12, atol=0):
         raise ValueError(f"{where}: storage_fraction disagrees with n_configurations")
-    if legacy:
-        return _with_no_criterion(v, attrs)
     _check_criterion(v, where)
     coords = {"task": v.pop("task"), "feature": v.pop("feature")}
     return xr.Dataset(v, coords=coords, attrs=attrs)
@@ -322,16 +311,3 @@ def _check_criterion(v: dict[str, xr.Variable], where: str) -> None:
             f"{where}, variable 'criterion_se': finite and >= 0 for the predictive, NaN or "
             ">= 0 elsewhere"
         )
-
-
-def _with_no_criterion(v: dict[str, xr.Variable], attrs: dict[str, Any]) -> xr.Dataset:
-    """A format_version ≤ 2 history with the criterion it did not record: NaN, ``"none"``."""
-    coords = {"task": v.pop("task"), "feature": v.pop("feature")}
-    out = xr.Dataset(v, coords=coords, attrs=attrs)
-    n = out.sizes["task"]
-    out["criterion"] = ("task", np.full(n, np.nan))
-    out["criterion_se"] = ("task", np.full(n, np.nan))
-    out["criterion_name"] = ("task", np.full(n, "none"))
-    for name in ("criterion", "criterion_se", "criterion_name"):
-        out[name].attrs = dict(_VAR_ATTRS[name])
-    return out
