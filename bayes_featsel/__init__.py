@@ -4,8 +4,9 @@ Feature selection for action priors learned from the optimal policies of many ta
 (Rosman, "Feature Selection for Domain Knowledge Representation through Multitask
 Learning"), with Bayesian uncertainty.  ``import bayes_featsel as bfs``.
 
-Importing the package registers its domains' gymnasium envs (``bayes_featsel/Factory-v0``,
-``bayes_featsel/KeyDoor-v0``), as importing minigrid registers its ids.
+The top level holds the generic library; each domain's constants, samplers and envs are in
+its own folder (``bayes_featsel.domains.factory``, the paper's factory; ...).  Importing the
+package registers its domains' gymnasium envs, as importing minigrid registers its ids.
 """
 
 from __future__ import annotations
@@ -13,25 +14,7 @@ from __future__ import annotations
 from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.collect import collect_counts
 from bayes_featsel.counts import SparseCounts, count_actions, empty_counts, keep, marginalise
-from bayes_featsel.domains import (
-    ACTIONS,
-    ENV_ID,
-    FEATURE_SETS,
-    FEATURES,
-    ITEMS,
-    TERRAIN,
-    Domain,
-    FactoryDomain,
-    FactoryEnv,
-    Layout,
-    LayoutError,
-    list_layouts,
-    load_layout,
-    parse_layout,
-    random_layout,
-    sample_task,
-    sample_tasks,
-)
+from bayes_featsel.domains import Domain
 from bayes_featsel.entropy import conditional_entropy, entropy_moments, posterior_entropy
 from bayes_featsel.multitask import SolvedTask, learn_task, policy_counts, solve_task, task_prior
 from bayes_featsel.online import (
@@ -64,19 +47,9 @@ from bayes_featsel.selection import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "ACTIONS",
     "CheckpointError",
-    "ENV_ID",
-    "FEATURES",
-    "FEATURE_SETS",
-    "ITEMS",
-    "TERRAIN",
     "Domain",
-    "FactoryDomain",
-    "FactoryEnv",
     "KappaEdgeWarning",
-    "Layout",
-    "LayoutError",
     "MemoryBudgetError",
     "NotFittedError",
     "OnlineFeatureSelector",
@@ -96,22 +69,16 @@ __all__ = [
     "greedy_rollout",
     "keep",
     "learn_task",
-    "list_layouts",
-    "load_layout",
     "marginalise",
     "memory_budget",
     "n_configurations",
     "optimal_actions",
-    "parse_layout",
     "policy_counts",
     "pooled_prior",
     "posterior_entropy",
     "prior_table",
     "q_learning",
-    "random_layout",
     "run_online",
-    "sample_task",
-    "sample_tasks",
     "search_features",
     "select_features",
     "select_from_importance",

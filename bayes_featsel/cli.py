@@ -60,7 +60,7 @@ def _draws(text: str) -> int:
 
 def _tasks(text: str) -> int:
     """Successive tasks of Figs. 4-5: at least ``MIN_TASKS`` (Fig. 4 starts at the second)."""
-    from bayes_featsel.experiments.paper import MIN_TASKS
+    from bayes_featsel.experiments.common import MIN_TASKS
 
     value = _number(POSITIVE)(text)
     if value < MIN_TASKS:
@@ -74,10 +74,9 @@ def _tasks(text: str) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``bayes-featsel``."""
     from bayes_featsel import __version__
-    from bayes_featsel.experiments.paper import MIN_TASKS, SCALES
-    from bayes_featsel.experiments.presets import DEFAULT_PRESET, PRESETS
-    from bayes_featsel.experiments.registry import DOMAINS
-    from bayes_featsel.experiments.reproduce import TARGETS
+    from bayes_featsel.domains.registry import specs
+    from bayes_featsel.experiments.common import MIN_TASKS, SCALES
+    from bayes_featsel.experiments.reproduce import FIGURES, STUDIES, TARGETS
     from bayes_featsel.plots import BANDS
 
     parser = _Parser(
@@ -106,9 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument(
         "what", choices=TARGETS, metavar="what",
-        help=f"one of {', '.join(TARGETS)}: one figure, all four (fig4 and fig5 share one "
-        "online run), the sensitivity study (sensitivity.md) or the calibration study "
-        "(calibration.md)",
+        help=f"one of {', '.join(TARGETS)}: one figure ({', '.join(FIGURES)}), all of them "
+        f"(figures that share a run compute it once), or a study ({', '.join(STUDIES)}: "
+        "sensitivity.md, calibration.md)",
     )  # fmt: skip
     rep.add_argument(
         "--scale",
@@ -116,22 +115,30 @@ def build_parser() -> argparse.ArgumentParser:
         default="quick",
         help="default sizes: quick (about a minute) or the paper's (default quick)",
     )
+    domains = specs()
+    judged = " and ".join(name for name, spec in domains.items() if spec.claims is not None)
     rep.add_argument(
-        "--domain", choices=list(DOMAINS), default="factory",
-        help="the domain: factory (the paper's, default) or keydoor (a two-room key-and-door "
-        "gridworld; the paper's claims are judged on the factory only)",
+        "--domain", choices=list(domains), default="factory",
+        help="the domain: " + " or ".join(
+            f"{name} ({spec.help}" + (", default)" if spec.default else ")")
+            for name, spec in domains.items()
+        ) + f"; the paper's claims are judged on {judged or 'none'} only",
     )  # fmt: skip
-    feature_sets = sorted({s for sets, _ in DOMAINS.values() for s in sets})
+    feature_sets = sorted({s for spec in domains.values() for s in spec.full_sets})
     rep.add_argument(
         "--feature-set", choices=feature_sets, metavar="NAME",
-        help="the domain's full feature set: for the factory phi4 (the paper's ten, default) "
-        "or phi5x5 (the 5x5 cells around the robot and Items); for keydoor all",
+        help="the domain's full feature set (default its first): " + "; ".join(
+            f"for {name} {' or '.join(spec.full_sets)}" for name, spec in domains.items()
+        ),
     )  # fmt: skip
+    presets = {name: spec for name, spec in domains.items() if spec.presets}
     rep.add_argument(
-        "--preset", choices=sorted(PRESETS), metavar="NAME",
-        help=f"the factory's configuration: {', '.join(sorted(PRESETS))} (default "
-        f"{DEFAULT_PRESET}, picked by the calibration study; data/layouts/README.md describes "
-        "each)",
+        "--preset", choices=sorted({p for spec in presets.values() for p in spec.presets}),
+        metavar="NAME",
+        help="the domain's configuration: " + "; ".join(
+            f"for {name} {', '.join(sorted(spec.presets))} (default {spec.default_preset})"
+            for name, spec in presets.items()
+        ) + " (data/layouts/README.md describes each)",
     )  # fmt: skip
     rep.add_argument(
         "--quick", action="store_true",
@@ -213,13 +220,6 @@ def _connect(address: str, timeout: float) -> tuple[Any, str | None]:
         return None, f"{address!r} is not a scheduler address ({err})"
 
 
-def _feature_sets() -> dict[str, tuple[str, ...]]:
-    """Each domain's full feature sets (``--feature-set``), from the experiments' registry."""
-    from bayes_featsel.experiments.registry import DOMAINS
-
-    return {name: sets for name, (sets, _) in DOMAINS.items()}
-
-
 def _emit(text: str) -> int:
     """Print ``text``; the exit status (1 when the reader closed the pipe, as ``| head`` does).
 
@@ -246,21 +246,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _emit(run_demo(n_states=args.states, draws=args.draws, seed=args.seed))
 
     rep = args.subparser
-    offered = _feature_sets().get(args.domain, ())
+    from bayes_featsel.domains import get_spec
+    from bayes_featsel.experiments.presets import configured
+    from bayes_featsel.experiments.reproduce import STUDIES, studied
+
+    spec = get_spec(args.domain)
+    offered = spec.full_sets
     if args.feature_set is not None and args.feature_set not in offered:
         rep.error(
             f"argument --feature-set: {args.feature_set!r} is not a feature set of domain "
             f"{args.domain!r} (choose from {', '.join(offered)})"
         )
-    if args.what == "sensitivity" and (args.domain != "factory" or args.feature_set
-                                       not in (None, "phi4")):  # fmt: skip
-        rep.error("argument --domain: the sensitivity study is the factory's (phi4) only")
-    if args.preset is not None and args.domain != "factory":
-        rep.error(f"argument --preset: the presets configure the factory, not {args.domain!r}")
-    if args.what in ("sensitivity", "calibrate") and args.preset is not None:
-        rep.error(f"argument --preset: {args.what} varies the factory's configuration itself")
-    if args.what == "calibrate" and args.domain != "factory":
-        rep.error("argument --domain: the calibration study is the factory's only")
+    if args.what in STUDIES:
+        on = studied(args.what)
+        if (spec.name, args.feature_set or offered[0]) not in on:
+            where = " or ".join(f"{name}'s ({fs})" for name, fs in on) or "no domain's"
+            study = {"calibrate": "calibration"}.get(args.what, args.what)
+            rep.error(f"argument --domain: the {study} study is the {where} only")
+        if args.preset is not None:
+            rep.error(f"argument --preset: {args.what} varies the {spec.name}'s configuration "
+                      "itself")  # fmt: skip
+    if args.preset is not None and args.preset not in spec.presets:
+        if not spec.presets:
+            rep.error(f"argument --preset: the presets configure the {configured()}, not "
+                      f"{args.domain!r}")  # fmt: skip
+        rep.error(f"argument --preset: {args.preset!r} is not a preset of domain "
+                  f"{args.domain!r} (choose from {', '.join(sorted(spec.presets))})")  # fmt: skip
     if args.quick and args.what != "calibrate":
         rep.error("argument --quick: only for 'calibrate'")
     if Path(args.out).exists() and not Path(args.out).is_dir():

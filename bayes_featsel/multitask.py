@@ -38,7 +38,8 @@ from bayes_featsel._checks import (
 from bayes_featsel._validate import check_counts
 from bayes_featsel.counts._count import count_actions
 from bayes_featsel.counts._sparse import SparseCounts
-from bayes_featsel.domains import FEATURE_SETS, FEATURES, Domain
+from bayes_featsel.domains import Domain
+from bayes_featsel.domains.factory import FEATURE_SETS, FEATURES
 from bayes_featsel.priors import prior_table
 from bayes_featsel.rl import (
     QLearningResult,

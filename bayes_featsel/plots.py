@@ -12,7 +12,7 @@ Their return axis is chosen from the values drawn (linear when they all lie with
 symmetric-logarithmic), and its label names the scale as drawn.  Priors, feature sets and
 learners are coloured by :data:`PRIOR_COLORS` (:func:`prior_palette`), one fixed
 colour-blind-safe colour each in every figure; features by :func:`feature_palette`, one fixed
-colour per factory feature.
+colour per feature of the default domain.
 """
 
 from __future__ import annotations
@@ -27,20 +27,10 @@ import xarray as xr
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
 
 __all__ = [
-    "BANDS",
-    "OKABE_ITO",
-    "PRIOR_COLORS",
-    "band_description",
-    "band_interval",
-    "feature_palette",
-    "plot_fig2",
-    "plot_fig3",
-    "plot_fig4",
-    "plot_fig5",
-    "plot_history",
-    "plot_importance",
+    "BANDS", "OKABE_ITO", "PRIOR_COLORS", "band_description", "band_interval", "feature_palette",
+    "plot_fig2", "plot_fig3", "plot_fig4", "plot_fig5", "plot_history", "plot_importance",
     "prior_palette",
-]
+]  # fmt: skip
 
 LABELS = {
     "uniform": "uniform", "phi1": "φ1", "phi2": "φ2", "phi3": "φ3", "phi4": "φ4",
@@ -90,17 +80,12 @@ OKABE_ITO: dict[str, str] = {
 #: priors of φ4 and of phi5x5 share one colour: each is the pooled prior of its φ_full, and a
 #: figure holds only one of them.  Other names get :func:`prior_palette`'s free colours.
 PRIOR_COLORS: dict[str, str] = {
-    "uniform": OKABE_ITO["black"],
-    "phi1": OKABE_ITO["sky blue"],
-    "phi2": OKABE_ITO["blue"],
-    "phi3": OKABE_ITO["bluish green"],
-    "phi4": OKABE_ITO["reddish purple"],
-    "phi4_pooled": OKABE_ITO["vermillion"],
-    "phi5x5_pooled": OKABE_ITO["vermillion"],
-    "phi5x5": OKABE_ITO["yellow"],
-    "full": OKABE_ITO["reddish purple"],
+    "uniform": OKABE_ITO["black"], "phi1": OKABE_ITO["sky blue"], "phi2": OKABE_ITO["blue"],
+    "phi3": OKABE_ITO["bluish green"], "phi4": OKABE_ITO["reddish purple"],
+    "phi4_pooled": OKABE_ITO["vermillion"], "phi5x5_pooled": OKABE_ITO["vermillion"],
+    "phi5x5": OKABE_ITO["yellow"], "full": OKABE_ITO["reddish purple"],
     "adaptive": OKABE_ITO["orange"],
-}
+}  # fmt: skip
 
 #: The order in which names outside :data:`PRIOR_COLORS` take the colours no name holds
 #: (black stays the uniform prior's).
@@ -524,28 +509,29 @@ def _fig5_rule(ds: xr.Dataset) -> str | None:
 def feature_palette(features: Iterable[str] | None = None) -> dict[str, tuple]:
     """One fixed colour per feature, the same in every figure.
 
-    The ten factory features (:data:`bayes_featsel.FEATURES`, PosUL … Items) always
-    get the ten colours of seaborn's ``"colorblind"`` palette, in that order.  Other features
-    get, in the order given, the colorblind colours that no factory feature in ``features``
-    holds, then further colours from a fixed sequence of hues; so a set of features that
-    contains no factory feature is coloured like the plain colorblind palette.
+    The default domain's features (the factory's ten, PosUL … Items) always get the first
+    colours of seaborn's ``"colorblind"`` palette, in that order.  Other features get, in
+    the order given, the colorblind colours that no such feature in ``features`` holds, then
+    further colours from a fixed sequence of hues; so a set of features that contains none
+    of the default domain's is coloured like the plain colorblind palette.
 
     Parameters
     ----------
     features : iterable of str, optional
-        The features to colour (default: the ten factory features).  Give the same features
-        to every panel that shows other than factory features.
+        The features to colour (default: the default domain's features).  Give the same features
+        to every panel that shows other features.
 
     Returns
     -------
     dict
         Feature name → RGB tuple, in the order of ``features`` (duplicates dropped).
     """
-    from bayes_featsel.domains.factory import FEATURES
+    from bayes_featsel.domains import get_domain
 
-    names = list(dict.fromkeys(str(f) for f in (FEATURES if features is None else features)))
-    base = _palette(len(FEATURES))
-    fixed = dict(zip(FEATURES, base, strict=True))
+    known = get_domain().features
+    names = list(dict.fromkeys(str(f) for f in (known if features is None else features)))
+    base = _palette(len(known))
+    fixed = dict(zip(known, base, strict=True))
     free = [c for f, c in fixed.items() if f not in names]
     palette: dict[str, tuple] = {}
     extra = 0

@@ -1,18 +1,19 @@
-"""The paper's experiments (Figures 2–5), their executor and the sensitivity study (floor 4)."""
+"""The figures (one module each, registered), their executor and the studies (floor 4).
+
+Each figure module (``fig2`` … ``fig5``) defines its experiment and registers ``FIGURE``
+(:mod:`bayes_featsel.experiments.figures`); Figs. 4 and 5 share one online run
+(:mod:`bayes_featsel.experiments.online`).
+"""
 
 from __future__ import annotations
 
-from bayes_featsel.experiments.paper import (
-    LEARNERS,
-    PRIORS,
-    SCALES,
-    fig2,
-    fig3,
-    fig4,
-    fig5,
-    online,
-    training_counts,
-)
+from bayes_featsel.experiments.common import MIN_TASKS, SCALES, training_counts
+from bayes_featsel.experiments.fig2 import fig2
+from bayes_featsel.experiments.fig3 import fig3
+from bayes_featsel.experiments.fig4 import fig4, fig4_dataset
+from bayes_featsel.experiments.fig5 import fig5, fig5_dataset
+from bayes_featsel.experiments.figures import Figure, figures
+from bayes_featsel.experiments.online import LEARNERS, online
 from bayes_featsel.experiments.reproduce import reproduce
 from bayes_featsel.experiments.runner import Executor, make_executor, spawn_seeds
 from bayes_featsel.experiments.sensitivity import CONFIGS, render_sensitivity, sensitivity
@@ -21,14 +22,18 @@ from bayes_featsel.experiments.summary import claims, render_summary
 __all__ = [
     "CONFIGS",
     "LEARNERS",
-    "PRIORS",
+    "MIN_TASKS",
     "SCALES",
     "Executor",
+    "Figure",
     "claims",
     "fig2",
     "fig3",
     "fig4",
+    "fig4_dataset",
     "fig5",
+    "fig5_dataset",
+    "figures",
     "make_executor",
     "online",
     "render_sensitivity",

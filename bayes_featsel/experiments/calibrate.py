@@ -37,8 +37,13 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_int
-from bayes_featsel.experiments import paper
-from bayes_featsel.experiments.presets import PRESETS
+from bayes_featsel.domains import get_spec
+from bayes_featsel.experiments.common import SCALES
+from bayes_featsel.experiments.fig2 import fig2 as run_fig2
+from bayes_featsel.experiments.fig3 import fig3 as run_fig3
+from bayes_featsel.experiments.fig4 import fig4_dataset
+from bayes_featsel.experiments.fig5 import fig5_dataset
+from bayes_featsel.experiments.online import online
 from bayes_featsel.experiments.runner import Executor
 from bayes_featsel.experiments.summary import claims, format_margin
 
@@ -68,7 +73,7 @@ CHOICES: dict[str, tuple[str, str, tuple]] = {
 SIZES: dict[str, dict[str, Any]] = {
     "default": {
         "search": {"runs": 3, "training_policies": 40, "tasks": 20, "episodes": 60},
-        "confirm": dict(paper.SCALES["paper"]),
+        "confirm": dict(SCALES["paper"]),
         "seeds": 3,
         "factorial": 3,
     },
@@ -110,8 +115,8 @@ def _digest(text: str) -> str:
 
 def options(config: Config) -> tuple[dict[str, Any], dict[str, Any]]:
     """The ``task_options`` and ``q_options`` of a configuration."""
-    task: dict[str, Any] = dict(PRESETS["segments"].task_options)
-    q: dict[str, Any] = dict(PRESETS["segments"].q_options)
+    task: dict[str, Any] = dict(get_spec().presets["segments"].task_options)
+    q: dict[str, Any] = dict(get_spec().presets["segments"].q_options)
     for name, i in config:
         where, key, levels = CHOICES[name]
         (task if where == "task" else q)[key] = levels[i]
@@ -135,14 +140,14 @@ def evaluate(
         :func:`~bayes_featsel.experiments.summary.claims` judges them.
     """
     runs, policies = sizes["runs"], sizes["training_policies"]
-    fig2 = paper.fig2(runs=runs, training_policies=policies, episodes=sizes["episodes"],
+    fig2 = run_fig2(runs=runs, training_policies=policies, episodes=sizes["episodes"],
                       seed=seed, task_options=task_options, q_options=q_options,
                       executor=executor)  # fmt: skip
-    fig3 = paper.fig3(training_policies=policies, seed=seed, task_options=task_options)
-    both = paper.online(runs=runs, tasks=sizes["tasks"], seed=seed, task_options=task_options,
+    fig3 = run_fig3(training_policies=policies, seed=seed, task_options=task_options)
+    both = online(runs=runs, tasks=sizes["tasks"], seed=seed, task_options=task_options,
                         q_options=q_options, executor=executor)  # fmt: skip
-    results = {"fig2": fig2, "fig3": fig3, "fig4": paper.fig4_dataset(both),
-               "fig5": paper.fig5_dataset(both)}  # fmt: skip
+    results = {"fig2": fig2, "fig3": fig3, "fig4": fig4_dataset(both),
+               "fig5": fig5_dataset(both)}  # fmt: skip
     rows = claims(results)
     return xr.Dataset(
         {

@@ -1,42 +1,44 @@
-"""``bayes-featsel reproduce``: run the paper's experiments, save figN.nc/png and summary.md.
+"""``bayes-featsel reproduce``: run the figures, save figN.nc/png and summary.md.
 
-``domain=`` (``--domain``) picks a domain of :data:`~bayes_featsel.experiments.registry.DOMAINS`
-(default the factory) and ``feature_set=`` (``--feature-set``) its φ_full (the factory's
-``phi4``, or ``phi5x5``); the figures run on its registry entry, and the summary names the
-domain and judges the paper's claims only on the factory.  The factory's φ4 writes the same
-``figN.nc`` bytes as before domains were registered.
+The figures are those of the figure registry (:func:`~bayes_featsel.experiments.figures.figures`)
+and the domains those of the domain registry (:func:`~bayes_featsel.domains.get_spec`):
+``domain=`` (``--domain``) picks a domain (default: the registry's default domain) and
+``feature_set=`` (``--feature-set``) its φ_full (default: the domain's first).  Each figure
+runs on the domain's :class:`~bayes_featsel.domains.FigureSettings`; the summary names the
+domain and judges the claims of the domains that have them.  The studies beyond the figures
+(``sensitivity``, ``calibrate``) run on the domains whose spec lists them.
 """
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
 import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_int
-from bayes_featsel.experiments import paper
-from bayes_featsel.experiments.presets import get_preset
-from bayes_featsel.experiments.registry import DOMAINS, get_domain
+from bayes_featsel.domains import DomainSpec, default_name, domain_names, get_domain, get_spec
+from bayes_featsel.domains.registry import specs
+from bayes_featsel.experiments.common import SCALES
+from bayes_featsel.experiments.figures import Figure, RunContext, figures
+from bayes_featsel.experiments.presets import configured, get_preset
 from bayes_featsel.experiments.runner import make_executor
-from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
 from bayes_featsel.experiments.summary import render_summary
 
-__all__ = ["FIGURES", "TARGETS", "reproduce", "resolve_settings"]
+__all__ = ["FIGURES", "STUDIES", "TARGETS", "reproduce", "resolve_settings"]
 
-#: The paper's figures, each saved as ``figN.nc`` / ``figN.png``.
-FIGURES = ("fig2", "fig3", "fig4", "fig5")
-#: What ``reproduce`` runs: one figure, all four, the sensitivity study or the calibration.
-TARGETS = (*FIGURES, "all", "sensitivity", "calibrate")
-#: Figures drawn with a band over runs (``band=``).
-BANDED = ("fig2", "fig4")
+#: The registered figures, each saved as ``figN.nc`` / ``figN.png``.
+FIGURES = tuple(figures())
+#: The studies beyond the figures (each domain's spec lists those it runs).
+STUDIES = ("sensitivity", "calibrate")
+#: What ``reproduce`` runs: one figure, all of them, or a study.
+TARGETS = (*FIGURES, "all", *STUDIES)
 
 
 def resolve_settings(scale: str = "quick", **overrides: Any) -> dict[str, int]:
     """The sizes of a scale, with explicit (non-None) overrides on top."""
-    check_choice(scale, "scale", tuple(paper.SCALES))
-    settings = dict(paper.SCALES[scale])
+    check_choice(scale, "scale", tuple(SCALES))
+    settings = dict(SCALES[scale])
     for key, value in overrides.items():
         if value is None:
             continue
@@ -74,31 +76,38 @@ def _save_figure(draw: Any, path: Path, size: tuple[float, float]) -> None:
         plt.close(fig)
 
 
-def _save_png(key: str, ds: xr.Dataset, path: Path, band: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
+def _save_png(figure: Figure, ds: xr.Dataset, path: Path, band: str) -> None:
+    """Draw a registered figure and write it as PNG atomically."""
     import matplotlib.pyplot as plt
 
-    from bayes_featsel import plots
     from bayes_featsel.io import write_atomic
 
-    if key == "fig3":
-        fig, axes = plt.subplots(1, 2, figsize=(15, 4.5), layout="constrained")
-        plots.plot_fig3(ds, axes[0])
-        plots.plot_fig3(ds, axes[1], variable="posterior")
-    elif key == "fig5" and "selected_bayes" in ds:  # the paper's rule and "bayes"
-        fig, axes = plt.subplots(1, 2, figsize=(15, 4.5), layout="constrained")
-        plots.plot_fig5(ds, axes[0])
-        plots.plot_fig5(ds, axes[1], rule="bayes")
-    else:
-        fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
-        options = {"band": band} if key in BANDED else {}
-        getattr(plots, f"plot_{key}")(ds, ax, **options)
+    fig = figure.draw(ds, band)
     try:
         write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:
         plt.close(fig)
+
+
+def studied(what: str) -> list[tuple[str, str]]:
+    """The (domain, φ_full) pairs a study runs on: its domains' default φ_full."""
+    return [(name, spec.full_sets[0]) for name, spec in specs().items() if what in spec.studies]
+
+
+def _check_study(what: str, spec: DomainSpec, feature_set: str | None, domain: Any) -> None:
+    """Refuse a study on a domain (or φ_full) whose spec does not list it."""
+    on = studied(what)
+    if (spec.name, get_domain(spec.name, feature_set).full_set) in on:
+        return
+    owners = " or ".join(f"{name}'s" for name, _ in on) or "no domain's"
+    if what == "calibrate":
+        sets = " or ".join(f"{name}'s ({fs})" for name, fs in on) or "no domain's"
+        raise ValueError(f"the calibration study varies the {sets} configuration only")
+    allowed = " or ".join(f"domain={name!r} and feature_set={fs!r}" for name, fs in on)
+    raise ValueError(
+        f"the {what} study varies the {owners} options: {allowed} only, got "
+        f"domain={domain!r}, feature_set={feature_set!r}"
+    )
 
 
 def reproduce(
@@ -115,7 +124,7 @@ def reproduce(
     scheduler: Any = None,
     progress: bool = True,
     band: str = "ci",
-    domain: str = "factory",
+    domain: str | None = None,
     feature_set: str | None = None,
     preset: str | None = None,
     quick: bool = False,
@@ -131,8 +140,9 @@ def reproduce(
 
     Parameters
     ----------
-    what : {"fig2", "fig3", "fig4", "fig5", "all", "sensitivity"}
-        What to run.
+    what : str
+        What to run: a key of the figure registry (``"fig2"`` … ``"fig5"``), ``"all"``, or
+        a study of :data:`STUDIES`.
     scale : {"quick", "paper"}
         Default sizes (paper: 10 runs, 80 training policies, 30 tasks); explicit sizes
         override them.
@@ -153,16 +163,14 @@ def reproduce(
         The band over runs of Figs 2 and 4 (:data:`bayes_featsel.plots.BANDS`): the 95 %
         bootstrap interval of the mean (default), the 10–90 % quantiles of the runs, or the
         paper's ±1 sd.
-    domain : str, default "factory"
-        A key of :data:`~bayes_featsel.experiments.registry.DOMAINS`: ``"factory"`` (the
-        paper's) or ``"keydoor"``.  The sensitivity study is the factory's only.
+    domain : str, optional
+        A registered domain (:func:`~bayes_featsel.domains.domain_names`; default the
+        registry's default domain).  A study runs on the domains whose spec lists it.
     feature_set : str, optional
-        φ_full of the domain (default its first: the factory's ``"phi4"``); the factory's
-        ``"phi5x5"`` runs Figs. 2–5 over the 5×5 cells around the robot and Items.
+        φ_full of the domain (default its first).
     preset : str, optional
-        The factory's configuration (:data:`~bayes_featsel.experiments.presets.PRESETS`;
-        default :data:`~bayes_featsel.experiments.presets.DEFAULT_PRESET`, the one the
-        calibration study picked).  Factory only.
+        One of the domain's presets (:attr:`~bayes_featsel.domains.DomainSpec.presets`;
+        default its ``default_preset``, for the domains that have presets).
     quick : bool
         ``what="calibrate"``: the study's quick form (a minute or two) instead of its
         default size.
@@ -182,20 +190,19 @@ def reproduce(
 
     check_choice(what, "what", TARGETS)
     check_choice(band, "band", BANDS)
-    check_choice(domain, "domain", tuple(DOMAINS))
-    spec = get_domain(domain, feature_set)
-    if what == "calibrate" and (spec.name, spec.full_set) != ("factory", "phi4"):
-        raise ValueError("the calibration study varies the factory's (phi4) configuration only")
-    if what == "sensitivity" and (spec.name, spec.full_set) != ("factory", "phi4"):
+    if domain is not None:
+        check_choice(domain, "domain", domain_names())
+    owner = get_spec(domain)
+    spec = get_domain(owner.name, feature_set)
+    if what in STUDIES:
+        _check_study(what, owner, feature_set, domain)
+    if preset is not None and not owner.presets:
         raise ValueError(
-            f"the sensitivity study varies the factory's options: domain='factory' and "
-            f"feature_set='phi4' only, got domain={domain!r}, feature_set={feature_set!r}"
+            f"preset: the presets configure the {configured()} domain, not {domain!r}"
         )
-    if preset is not None and spec.name != "factory":
-        raise ValueError(f"preset: the presets configure the factory domain, not {domain!r}")
-    chosen = get_preset(preset)
+    chosen = get_preset(preset, owner.name)
     on: dict[str, Any] = {"domain": spec.name, "feature_set": spec.full_set}
-    if spec.name == "factory" and chosen.task_options:
+    if chosen is not None and chosen.task_options:
         on["task_options"] = dict(chosen.task_options)
     settings = resolve_settings(
         scale, runs=runs, training_policies=training_policies, tasks=tasks, episodes=episodes
@@ -203,85 +210,73 @@ def reproduce(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     executor = make_executor(workers, scheduler, progress=progress)
-    results: dict[str, xr.Dataset] = {}
-    timings: dict[str, float] = {}
+    if what in STUDIES:
+        return _STUDIES[what](out=out, executor=executor, seed=seed, runs=runs, tasks=tasks,
+                              quick=quick, progress=progress)  # fmt: skip
 
-    def timed(name: str, fn, **kw):
-        t0 = time.perf_counter()
-        ds = fn(**kw)
-        timings[name] = time.perf_counter() - t0
-        return ds
-
-    if what == "calibrate":
-        from bayes_featsel.experiments.calibrate import (
-            calibrate,
-            plot_calibration,
-            render_calibration,
-        )
-
-        ds = timed("calibrate", calibrate, size="quick" if quick else "default", out=out,
-                   executor=executor, progress=print if progress else None)  # fmt: skip
-        _save_nc(ds, out / "calibration.nc")
-        _write_text(out / "calibration.md", render_calibration(ds))
-        _save_figure(lambda ax: plot_calibration(ds, ax), out / "calibration.png",
-                     size=(1.1 * ds.sizes["config"] + 6, 0.45 * ds.sizes["claim"] + 3))
-        return {"calibration": ds}
-
-    if what == "sensitivity":
-        ds = timed(
-            "sensitivity", sensitivity, seeds=runs or 5, tasks=tasks or 30, seed=seed,
-            executor=executor,
-        )  # fmt: skip
-        _save_nc(ds, out / "sensitivity.nc")
-        _write_text(out / "sensitivity.md", render_sensitivity(ds))
-        return {"sensitivity": ds}
-
-    q_on = ({"q_options": dict(chosen.q_options)}
-            if spec.name == "factory" and chosen.q_options else {})  # fmt: skip
     check_choice(training_policy, "training_policy", ("optimal", "qlearning"))
     learned = ({} if training_policy == "optimal" else
                {"policy": "qlearning", "policy_episodes": check_int(
                    policy_episodes, "policy_episodes", 1)})  # fmt: skip
-    if what in ("fig2", "all"):
-        results["fig2"] = timed(
-            "fig2", paper.fig2, runs=settings["runs"],
-            training_policies=settings["training_policies"], episodes=settings["episodes"],
-            seed=seed, executor=executor, **on, **q_on, **learned,
-        )  # fmt: skip
-    if what in ("fig3", "all"):
-        results["fig3"] = timed(
-            "fig3", paper.fig3, training_policies=settings["training_policies"], seed=seed,
-            **on, **learned,
-        )  # fmt: skip
-    if what in ("fig4", "fig5", "all"):
-        both = timed(
-            "fig4+fig5", paper.online, runs=settings["runs"], tasks=settings["tasks"],
-            seed=seed, executor=executor, **on, **q_on,
-            **({"policy": "qlearning"} if learned else {}),
-        )  # fmt: skip
-        if what in ("fig4", "all"):
-            results["fig4"] = paper.fig4_dataset(both)
-        if what in ("fig5", "all"):
-            results["fig5"] = paper.fig5_dataset(both)
+    ctx = RunContext(
+        settings=settings, seed=seed, executor=executor, on=on, learned=learned,
+        q_on={"q_options": dict(chosen.q_options)} if chosen and chosen.q_options else {},
+    )  # fmt: skip
+    registry = figures()
+    results = {key: figure.run(ctx) for key, figure in registry.items()
+               if what in (key, "all")}  # fmt: skip
     for key, ds in results.items():
+        figure = registry[key]
         origin = {"command": _command(what, spec, preset), "scale": scale, "seed": seed}
-        if spec.name == "factory":
+        if chosen is not None:
             origin["preset"] = chosen.name
         if learned:
             origin["training_policy"] = f"qlearning, {policy_episodes} episodes"
-        origin |= {k: v for k, v in settings.items() if _used(k, key)}
-        if key in BANDED:
+        origin |= {k: v for k, v in settings.items() if k in figure.uses}
+        if figure.banded:
             origin["band"] = band
         ds.attrs["reproduce"] = origin
         _save_nc(ds, out / f"{key}.nc")
-        _save_png(key, ds, out / f"{key}.png", band)
+        _save_png(figure, ds, out / f"{key}.png", band)
     merged, unreadable = _figures_in(out, results)
     sens = (out / "sensitivity.md").exists()
     text = render_summary(
-        merged, timings=timings, sensitivity=sens, fresh=set(results), unreadable=unreadable
-    )
+        merged, timings=ctx.timings, sensitivity=sens, fresh=set(results),
+        unreadable=unreadable,
+    )  # fmt: skip
     _write_text(out / "summary.md", text)
     return results
+
+
+def _calibrate(*, out: Path, executor: Any, quick: bool, progress: bool, **_: Any) -> dict:
+    """The calibration study: calibration.nc, calibration.md and calibration.png."""
+    from bayes_featsel.experiments.calibrate import (
+        calibrate,
+        plot_calibration,
+        render_calibration,
+    )
+
+    ds = calibrate(size="quick" if quick else "default", out=out, executor=executor,
+                   progress=print if progress else None)  # fmt: skip
+    _save_nc(ds, out / "calibration.nc")
+    _write_text(out / "calibration.md", render_calibration(ds))
+    _save_figure(lambda ax: plot_calibration(ds, ax), out / "calibration.png",
+                 size=(1.1 * ds.sizes["config"] + 6, 0.45 * ds.sizes["claim"] + 3))
+    return {"calibration": ds}
+
+
+def _sensitivity(*, out: Path, executor: Any, seed: int, runs: int | None, tasks: int | None,
+                 **_: Any) -> dict:  # fmt: skip
+    """The sensitivity study: sensitivity.nc and sensitivity.md."""
+    from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
+
+    ds = sensitivity(seeds=runs or 5, tasks=tasks or 30, seed=seed, executor=executor)
+    _save_nc(ds, out / "sensitivity.nc")
+    _write_text(out / "sensitivity.md", render_sensitivity(ds))
+    return {"sensitivity": ds}
+
+
+_STUDIES = {"calibrate": _calibrate, "sensitivity": _sensitivity}
 
 
 def _figures_in(
@@ -311,20 +306,10 @@ def _figures_in(
 
 
 def _command(what: str, spec: Any, preset: str | None = None) -> str:
-    """The command line that made a figure (the factory's φ4 needs no flag)."""
-    flags = "" if spec.name == "factory" else f" --domain {spec.name}"
+    """The command line that made a figure (the default domain's first φ_full needs no flag)."""
+    flags = "" if spec.name == default_name() else f" --domain {spec.name}"
     if spec.full_set != get_domain(spec.name).full_set:
         flags += f" --feature-set {spec.full_set}"
     if preset is not None:
         flags += f" --preset {preset}"
     return f"reproduce {what}{flags}"
-
-
-def _used(setting: str, what: str) -> bool:
-    uses = {
-        "fig2": {"runs", "training_policies", "episodes"},
-        "fig3": {"training_policies"},
-        "fig4": {"runs", "tasks"},
-        "fig5": {"runs", "tasks"},
-    }
-    return setting in uses.get(what, set())

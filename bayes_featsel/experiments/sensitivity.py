@@ -1,4 +1,4 @@
-"""How much the paper's selection results depend on choices it leaves open.
+"""How much the factory's selection results (the paper's) depend on choices it leaves open.
 
 Online selection (Algorithm 3, counting each task's optimal policy) is rerun under each
 configuration of :data:`CONFIGS` — wall form and density, grid size, number of component
@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_int
-from bayes_featsel.domains import DIAGONALS, FEATURE_SETS, FEATURES
+from bayes_featsel.domains.factory import DIAGONALS, FEATURE_SETS, FEATURES
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.selection.select import select_features
 

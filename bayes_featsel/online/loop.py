@@ -47,7 +47,8 @@ import xarray as xr
 from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_int, check_seed
 from bayes_featsel.counts._sparse import SparseCounts
-from bayes_featsel.domains import DEFAULT_PRESET, Domain, TaskSampler, sample_task
+from bayes_featsel.domains import Domain, TaskSampler
+from bayes_featsel.domains.factory import DEFAULT_PRESET, sample_task
 from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
 from bayes_featsel.online.checkpoint import (
     GROUP,

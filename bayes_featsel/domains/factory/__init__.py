@@ -12,8 +12,11 @@ One folder, one domain:
   registered as :data:`ENV_ID` (``"bayes_featsel/Factory-v0"``) when this package is imported
   (so ``import bayes_featsel`` registers it, as importing minigrid registers its ids).
 
-Every public name is also a name of :mod:`bayes_featsel.domains` (and most of the top level
-``bayes_featsel``).  Nothing here knows of counts, entropies or selection (DESIGN.md §1).
+- :mod:`bayes_featsel.domains.factory.spec`: :data:`SPEC`, the factory's entry in the domain
+  registry (its figure settings, presets and the paper's claims,
+  :mod:`bayes_featsel.domains.factory.claims`).
+
+Nothing here knows of counts, entropies or selection (DESIGN.md §1).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from bayes_featsel.domains.factory.layout import (
     parse_layout,
     random_layout,
 )
+from bayes_featsel.domains.factory.spec import SPEC
 from bayes_featsel.domains.factory.tasks import (
     ACTIONS,
     DIAGONALS,
@@ -48,10 +52,6 @@ from bayes_featsel.domains.factory.tasks import (
     sample_task,
     sample_tasks,
 )
-
-# importable here as from the module this package replaces, not public API (``x as x``)
-from bayes_featsel.domains.factory.tasks import TABLE_BYTES_PER_STATE as TABLE_BYTES_PER_STATE
-from bayes_featsel.domains.factory.tasks import check_tables_fit as check_tables_fit
 from bayes_featsel.domains.factory.tasks import table_nbytes as table_nbytes
 
 __all__ = [
@@ -69,6 +69,7 @@ __all__ = [
     "OUTER_RING",
     "PRESETS",
     "REWARDS",
+    "SPEC",
     "STATUS",
     "TERRAIN",
     "FactoryDomain",

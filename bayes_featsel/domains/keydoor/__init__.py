@@ -18,6 +18,7 @@ The gymnasium env :class:`~bayes_featsel.domains.keydoor.env.KeyDoorEnv` is in
 from __future__ import annotations
 
 from bayes_featsel.domains.keydoor.env import KEYDOOR_ENV_ID, KeyDoorEnv
+from bayes_featsel.domains.keydoor.spec import SPEC
 from bayes_featsel.domains.keydoor.tasks import (
     ACTIONS,
     DIAGONALS,
@@ -49,6 +50,7 @@ __all__ = [
     "OFFSETS",
     "RELEVANT",
     "REWARDS",
+    "SPEC",
     "STAGES",
     "TERRAIN",
     "KeyDoorDomain",

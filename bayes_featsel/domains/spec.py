@@ -1,0 +1,209 @@
+"""What a domain registers: one :class:`DomainSpec`, read by the experiments, CLI and summary.
+
+A domain folder ``domains/<name>/`` defines a module-level ``SPEC`` (a :class:`DomainSpec`) in
+its ``__init__``; :mod:`bayes_featsel.domains.registry` collects them.  The spec holds:
+
+- the figure settings of each φ_full the domain offers (:class:`FigureSettings`: the task
+  sampler, the features, the feature sets, which sets each figure uses);
+- its presets (:class:`Preset`: named task and learner options, ``--preset``);
+- the claims judged on its figures (functions returning :class:`Claim` records) and the
+  extra lines it adds to ``summary.md``;
+- what the CLI offers for it (a help line, the studies it runs).
+
+Nothing here knows of counts, entropies or selection (DESIGN.md §1): the claims are
+functions of the figures' Datasets.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+__all__ = ["Claim", "DomainSpec", "FigureSettings", "Preset"]
+
+
+class Claim(NamedTuple):
+    """One claim judged on a run.
+
+    ``margin`` is signed and scaled per claim (0 at the boundary; the claim holds when it is
+    ≥ 0, > 0 for strict comparisons).
+    """
+
+    claim: str
+    measured: str
+    margin: float
+    holds: bool
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named configuration of a domain and its learner (``reproduce --preset``).
+
+    Attributes
+    ----------
+    name : str
+        The key in :attr:`DomainSpec.presets`.
+    description : str
+        One line for ``summary.md``.
+    task_options : Mapping
+        Options of the domain's ``sample_task``.
+    q_options : Mapping
+        Options of :func:`~bayes_featsel.q_learning` (ε and α^Q annealing, step cap).
+    """
+
+    name: str
+    description: str
+    task_options: Mapping[str, Any] = field(default_factory=dict)
+    q_options: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class FigureSettings:
+    """What the figures need of a domain with one φ_full.
+
+    Attributes
+    ----------
+    name : str
+        The domain's registry key (``--domain``).
+    description : str
+        One line for the summary.
+    sample_task : callable
+        ``sample_task(rng, **task_options) -> Domain``.
+    sample_tasks : callable
+        ``sample_tasks(n, rng, **task_options) -> list[Domain]``, the same stream as ``n``
+        calls of ``sample_task``.
+    features : tuple of str
+        φ_full: the features counted, in the order of the figures' ``feature`` dim.
+    feature_sets : Mapping[str, list of str]
+        Named subsets of ``features``.
+    priors : tuple of str
+        Fig. 2's priors: ``"uniform"`` (plain ε-greedy) and keys of ``feature_sets``.
+    importance_sets : tuple of str
+        Fig. 3's feature sets (keys of ``feature_sets``).
+    reference_sets : tuple of str
+        The fixed sets whose held-out predictive Fig. 5 reports.
+    counted : str or tuple of str
+        What :func:`~bayes_featsel.policy_counts` is given for φ_full.
+    full_set : str
+        The name of φ_full (``--feature-set``).
+    relevant : tuple of str
+        The features the domain documents as relevant (a fact of its dynamics), reported
+        beside the selections; empty where the domain states none.
+    paper_claims : bool
+        Whether the domain's claims are judged on the results.
+    task_options : Mapping
+        Options given to ``sample_task`` by default (under the caller's own).
+    default_sampler : bool
+        The online runs use :func:`~bayes_featsel.run_online`'s own sampler (with
+        ``task_options``), rather than ``task_sampler=``.
+    sparse : bool
+        Count φ_full into :class:`~bayes_featsel.SparseCounts` (its dense tensor is too large).
+    pooled : Mapping[str, tuple of str]
+        Fig. 2's pooled priors (:func:`~bayes_featsel.pooled_prior`): prior name → the chain
+        of feature-set names, coarse to fine, whose finest is pooled under the others (each
+        name must also be in ``priors``).
+    """
+
+    name: str
+    description: str
+    sample_task: Callable[..., Any]
+    sample_tasks: Callable[..., list]
+    features: tuple[str, ...]
+    feature_sets: Mapping[str, Sequence[str]]
+    priors: tuple[str, ...]
+    importance_sets: tuple[str, ...]
+    reference_sets: tuple[str, ...]
+    counted: str | tuple[str, ...]
+    full_set: str
+    relevant: tuple[str, ...] = ()
+    paper_claims: bool = False
+    task_options: Mapping[str, Any] = field(default_factory=dict)
+    default_sampler: bool = False
+    sparse: bool = False
+    pooled: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def options(self, task_options: Mapping[str, Any] | None) -> dict[str, Any]:
+        """The domain's default ``task_options`` under the caller's."""
+        return {**self.task_options, **dict(task_options or {})}
+
+    def sampler(self, task_options: Mapping[str, Any]) -> Callable[..., Any]:
+        """The :data:`~bayes_featsel.domains.TaskSampler` of the online runs."""
+        if not task_options:
+            return self.sample_task
+        return functools.partial(self.sample_task, **task_options)
+
+    @property
+    def counted_features(self) -> str | list[str]:
+        """``counted`` as :func:`~bayes_featsel.policy_counts` takes it."""
+        return self.counted if isinstance(self.counted, str) else list(self.counted)
+
+
+#: ``claims(figure_key, ds) -> list[Claim]``: the claims judged on one figure of the domain.
+ClaimsFn = Callable[[str, Any], list]
+#: ``lines(results) -> list[str]``: lines a domain adds to ``summary.md`` after the claims.
+LinesFn = Callable[[Mapping[str, Any]], list]
+
+
+@dataclass(frozen=True)
+class DomainSpec:
+    """Everything the experiments, the CLI and the summary read of one domain.
+
+    Attributes
+    ----------
+    name : str
+        The registry key (``--domain``).
+    help : str
+        The CLI's line for the domain.
+    settings : Mapping[str, callable]
+        φ_full name → a builder of its :class:`FigureSettings` (the default first):
+        ``--feature-set``.  Built on first use, so importing the registry stays cheap.
+    default : bool
+        The library's default domain (``reproduce`` without ``--domain``, the figures' files
+        without a ``domain`` attr); exactly one registered domain is.
+    presets : Mapping[str, Preset]
+        Named configurations (``--preset``); empty where the domain has none.
+    default_preset : str, optional
+        The preset used without ``--preset`` (a key of ``presets``).
+    studies : tuple of str
+        The studies beyond the figures that run on the domain's default φ_full
+        (``"sensitivity"``, ``"calibrate"``).
+    claims : callable, optional
+        ``claims(figure_key, ds)``: the claims judged on a figure (:class:`Claim` records);
+        None where no claims are judged on the domain.
+    claims_note : str
+        How the claims' margins are scaled (the paragraph above the claims' table).
+    summary_lines : callable, optional
+        ``summary_lines(results)``: the domain's own sections of ``summary.md`` after the
+        claims (measurements beyond its claims).
+    counted_note : str
+        A sentence under "What was counted" for the domain's figures.
+    """
+
+    name: str
+    help: str
+    settings: Mapping[str, Callable[[], FigureSettings]]
+    default: bool = False
+    presets: Mapping[str, Preset] = field(default_factory=dict)
+    default_preset: str | None = None
+    studies: tuple[str, ...] = ()
+    claims: ClaimsFn | None = None
+    claims_note: str = ""
+    summary_lines: LinesFn | None = None
+    counted_note: str = ""
+
+    @property
+    def full_sets(self) -> tuple[str, ...]:
+        """The φ_full names the domain offers, the default first."""
+        return tuple(self.settings)
+
+    def preset(self, name: str | None) -> Preset | None:
+        """The preset ``name`` (None: the default; None where the domain has no presets)."""
+        if name is None:
+            name = self.default_preset
+            if name is None:
+                return None
+        if name not in self.presets:
+            raise ValueError(f"preset must be one of {sorted(self.presets)}, got {name!r}")
+        return self.presets[name]

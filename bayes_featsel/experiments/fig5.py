@@ -1,0 +1,109 @@
+"""Figure 5: the features online selection keeps after each task, by each rule."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_featsel.domains import FigureSettings
+from bayes_featsel.experiments.figures import Figure, RunContext, new_figure
+from bayes_featsel.experiments.online import online, shared_run
+
+__all__ = ["FIG5_VARIABLES", "FIGURE", "fig5", "fig5_dataset", "mean_se"]
+
+
+#: The variables of Figure 5's Dataset (those that :func:`online` computed).
+FIG5_VARIABLES: tuple[str, ...] = (
+    "selected", "n_configurations", "selected_bayes", "n_configurations_bayes",
+    "heldout_predictive", "heldout_se",
+    "reference_predictive", "reference_se", "reference_configurations",
+)  # fmt: skip
+
+
+def fig5_dataset(ds: xr.Dataset) -> xr.Dataset:
+    """Figure 5's part of :func:`online`'s result: selections, configurations, held-out scores."""
+    out = ds[[v for v in FIG5_VARIABLES if v in ds]]
+    out.attrs = dict(ds.attrs, figure="fig5")
+    return out
+
+
+def fig5(**kwargs: Any) -> xr.Dataset:
+    """Figure 5: features selected after each task, by the paper's rule and by ``"bayes"``.
+
+    See :func:`online`: ``selected`` and ``n_configurations`` over (``run``, ``task``),
+    ``selected_bayes`` and ``n_configurations_bayes`` beside them, and the held-out-task
+    predictive of each final selection.
+    """
+    return fig5_dataset(online(**kwargs))
+
+
+def _run(ctx: RunContext) -> xr.Dataset:
+    return fig5_dataset(shared_run(ctx))
+
+
+def _draw(ds: xr.Dataset, band: str) -> Any:
+    from bayes_featsel.plots import plot_fig5
+
+    if "selected_bayes" not in ds:
+        fig, (ax,) = new_figure()
+        plot_fig5(ds, ax)
+        return fig
+    fig, axes = new_figure(2)  # the paper's rule and "bayes"
+    plot_fig5(ds, axes[0])
+    plot_fig5(ds, axes[1], rule="bayes")
+    return fig
+
+
+def _panels(ds: xr.Dataset) -> str:
+    """The rules of fig5.png's panels, in words."""
+    rule = str(ds.attrs.get("rule", "mean"))
+    own = f"rule={rule!r}" + (", the paper's ω = mean Δ_f" if rule == "mean" else "")
+    if "selected_bayes" in ds:
+        return f"the selector's own rule ({own}) on the left and rule='bayes' on the right"
+    return f"the selector's own rule ({own})"
+
+
+def _describe(ds: xr.Dataset) -> str:
+    return ("the share of runs selecting each feature (rows) after each task "
+            f"(columns), from black (no run) to white (every run), under "
+            f"{_panels(ds)}: a row that turns white is a feature every run "
+            "keeps, one that turns black a feature every run drops")  # fmt: skip
+
+
+def mean_se(values: np.ndarray) -> str:
+    """``mean ± se`` of ``values`` over runs, three decimals (the mean alone for one run)."""
+    values = np.asarray(values, dtype=np.float64)
+    se = values.std(ddof=1) / np.sqrt(values.size) if values.size > 1 else np.nan
+    return f"{values.mean():.3f} ± {se:.3f}" if np.isfinite(se) else f"{values.mean():.3f}"
+
+
+def _measure(ds: xr.Dataset, settings: FigureSettings) -> list[str]:
+    """Each rule's final selections and held-out predictive, and the fixed sets'."""
+    relevant = list(settings.relevant)
+    features = ds["feature"].values.tolist()
+    runs = ds.sizes["run"]
+    rows = [(str(ds.attrs.get("rule", "mean")), ds["selected"])]
+    if "selected_bayes" in ds:
+        rows.append(("bayes", ds["selected_bayes"]))
+    lines = ["", f"Fig. 5, after task {int(ds['task'][-1])}, over {runs} runs:", "",
+             "| selection | exactly the relevant features | share of runs keeping each "
+             "feature | held-out predictive |", "|---|---|---|---|"]  # fmt: skip
+    for rule, selected in rows:
+        final = selected.isel(task=-1).sel(feature=features)
+        exact = int((final.values == np.isin(features, relevant)).all(axis=-1).sum())
+        share = final.astype(float).mean("run").to_series()
+        score = (mean_se(ds["heldout_predictive"].sel(rule=rule).values)
+                 if "heldout_predictive" in ds else "not computed")  # fmt: skip
+        lines.append(f"| rule={rule} | {exact}/{runs} | "
+                     + ", ".join(f"{f} {v:.0%}" for f, v in share.items()) + f" | {score} |")
+    if "reference_predictive" in ds:
+        for name in ds["feature_set"].values.tolist():
+            sub = ds.sel(feature_set=name)
+            score = mean_se(sub["reference_predictive"].values)
+            lines.append(f"| {name} (fixed) | — | — | {score} |")
+    return lines
+
+
+FIGURE = Figure("fig5", _run, _draw, _describe, _measure, uses=("runs", "tasks"))
