@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from bayes_featsel import experiments as paper
 from bayes_featsel.cli import main
+from bayes_featsel.domains import factory, get_spec
 from bayes_featsel.experiments import calibrate as cal
-from bayes_featsel.experiments import paper, presets
+from bayes_featsel.experiments import presets
 from bayes_featsel.experiments.reproduce import reproduce
 
 
@@ -117,10 +119,10 @@ def test_calibration_report_gives_every_claim_in_full(quick):
 
 
 def test_presets(tmp_path):
-    assert presets.get_preset(None).name == presets.DEFAULT_PRESET
+    assert presets.get_preset(None).name == get_spec().default_preset
     with pytest.raises(ValueError, match="preset must be one of"):
         presets.get_preset("walls")
-    cells = presets.PRESETS["cells"]
+    cells = get_spec().presets["cells"]
     out = reproduce("fig3", training_policies=3, out=tmp_path, preset="cells", progress=False)
     direct = paper.fig3(training_policies=3, seed=0, task_options=dict(cells.task_options))
     np.testing.assert_array_equal(out["fig3"]["plugin"].values, direct["plugin"].values)
@@ -157,13 +159,13 @@ def test_q_learned_training_policies(tmp_path):
     # by hand: the same tasks, each Q-learned with a seed drawn from a spawned child stream
     import bayes_featsel as bfs
 
-    tasks = bfs.sample_tasks(3, 2, **small)
+    tasks = factory.sample_tasks(3, 2, **small)
     rng = np.random.default_rng(np.random.SeedSequence(2).spawn(1)[0])
     counts = bfs.policy_counts(tasks, "phi4", policy="qlearning", episodes=40,
                                seed=int(rng.integers(2**63)))  # fmt: skip
     by_hand = bfs.feature_importance(counts)["delta"]
     np.testing.assert_array_equal(learned["plugin"].sel(feature_set="phi4").values,
-                                  by_hand.sel(feature=list(bfs.FEATURES)).values)  # fmt: skip
+                                  by_hand.sel(feature=list(factory.FEATURES)).values)  # fmt: skip
     with pytest.raises(ValueError, match="policy"):
         paper.fig3(training_policies=3, seed=2, task_options=small, policy="greedy")
     out = reproduce("fig3", training_policies=3, out=tmp_path, progress=False,
@@ -184,7 +186,7 @@ def test_summary_names_the_preset_and_the_other_presets_claims(tmp_path, monkeyp
     monkeypatch.setattr(presets, "RECORD", path)
     ds = xr.Dataset(attrs={"reproduce": {"preset": "cells", "scale": "paper"}})
     head = "\n".join(summary.preset_lines({"fig2": ds, "fig3": ds}))
-    assert "Preset: `cells`" in head and f"`{presets.DEFAULT_PRESET}`" in head
+    assert "Preset: `cells`" in head and f"`{get_spec().default_preset}`" in head
     assert "segments" not in head  # the other preset's claims come later
     text = "\n".join(summary.other_preset_lines({"fig2": ds, "fig3": ds}))
     assert "Under the other preset, `segments`" in text and "found 1 of these 2 claims" in text

@@ -172,7 +172,7 @@ def test_reproduce_on_another_domain_names_it_and_judges_no_paper_claim(tmp_path
 
 
 def test_reproduce_phi5x5_runs_figs_2_and_3_over_the_26_features(tmp_path, capsys):
-    from bayes_featsel.domains import FEATURES_5X5, OUTER_RING
+    from bayes_featsel.domains.factory import FEATURES_5X5, OUTER_RING
     from bayes_featsel.io import load_dataset
 
     args = ["--training-policies", "10", "--runs", "1", "--episodes", "5", "--workers", "1",

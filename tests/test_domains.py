@@ -11,18 +11,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bayes_featsel.domains import (
+from bayes_featsel.domains import Domain, TaskSampler, factory
+from bayes_featsel.domains.factory import (
     ACTIONS,
     FEATURE_SETS,
     FEATURES,
     ITEMS,
     LAYOUT_DIR,
     TERRAIN,
-    Domain,
     FactoryDomain,
     Layout,
     LayoutError,
-    TaskSampler,
     layout_dirs,
     list_layouts,
     load_layout,
@@ -485,7 +484,7 @@ def test_factory_domain_satisfies_the_domain_protocol(small_layout):
 def test_a_factory_task_pickles_to_an_equal_task():
     import pickle
 
-    import bayes_featsel.domains as dom
+    import bayes_featsel.domains.factory as dom
 
     task = dom.sample_task(0, shape=(7, 7), n_types=3, n_components=2)
     assert type(task).__module__ == "bayes_featsel.domains.factory.tasks"
@@ -495,7 +494,7 @@ def test_a_factory_task_pickles_to_an_equal_task():
 
 
 def test_phi5x5_codes_match_a_plain_loop_over_states_and_phi4_is_inside_it():
-    from bayes_featsel.domains import FEATURES_5X5, OUTER_RING
+    from bayes_featsel.domains.factory import FEATURES_5X5, OUTER_RING
 
     rows = {-2: "UU", -1: "U", 0: "M", 1: "D", 2: "DD"}
     cols = {-2: "LL", -1: "L", 0: "M", 1: "R", 2: "RR"}
@@ -542,33 +541,31 @@ def _same_task(a, b) -> bool:
 
 @pytest.mark.parametrize("seed", [0, 7, 123])
 def test_presets_are_the_wall_forms_they_name(seed):
-    import bayes_featsel as bfs
-    from bayes_featsel.domains import DEFAULT_PRESET, PRESETS
+    from bayes_featsel.domains.factory import DEFAULT_PRESET, PRESETS
 
     assert DEFAULT_PRESET == "cells" and set(PRESETS) == {"cells", "segments"}
-    default = bfs.sample_task(seed)
-    assert _same_task(default, bfs.sample_task(seed, preset="cells"))
-    assert _same_task(default, bfs.sample_task(seed, segment_length=(1, 1)))
-    segments = bfs.sample_task(seed, preset="segments")
-    assert _same_task(segments, bfs.sample_task(seed, segment_length=(2, 6)))
+    default = factory.sample_task(seed)
+    assert _same_task(default, factory.sample_task(seed, preset="cells"))
+    assert _same_task(default, factory.sample_task(seed, segment_length=(1, 1)))
+    segments = factory.sample_task(seed, preset="segments")
+    assert _same_task(segments, factory.sample_task(seed, segment_length=(2, 6)))
     assert not np.array_equal(default.layout.grid, segments.layout.grid)
     lay = random_layout(seed, preset="segments")
     assert np.array_equal(lay.grid, random_layout(seed, segment_length=(2, 6)).grid)
     assert np.array_equal(random_layout(seed).grid, random_layout(seed, preset="cells").grid)
-    many = bfs.sample_tasks(3, seed, preset="segments")
-    again = bfs.sample_tasks(3, seed, segment_length=(2, 6))
+    many = factory.sample_tasks(3, seed, preset="segments")
+    again = factory.sample_tasks(3, seed, segment_length=(2, 6))
     assert all(_same_task(a, b) for a, b in zip(many, again, strict=True))
 
 
 def test_the_env_and_the_experiments_share_the_library_default():
-    import bayes_featsel as bfs
-    from bayes_featsel.domains import DEFAULT_PRESET, PRESETS, FactoryEnv
-    from bayes_featsel.experiments import presets as experiment_presets
+    from bayes_featsel.domains import get_spec
+    from bayes_featsel.domains.factory import DEFAULT_PRESET, PRESETS, FactoryEnv
 
-    assert experiment_presets.DEFAULT_PRESET == DEFAULT_PRESET
-    for name, preset in experiment_presets.PRESETS.items():
-        assert _same_task(bfs.sample_task(5, **preset.task_options),
-                          bfs.sample_task(5, preset=name))  # fmt: skip
+    assert get_spec("factory").default_preset == DEFAULT_PRESET
+    for name, preset in get_spec("factory").presets.items():
+        assert _same_task(factory.sample_task(5, **preset.task_options),
+                          factory.sample_task(5, preset=name))  # fmt: skip
         assert dict(preset.task_options) == PRESETS[name]
     env = FactoryEnv(seed=4)
     for name in PRESETS:

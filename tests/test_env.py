@@ -12,7 +12,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import bayes_featsel as bfs
-from bayes_featsel.domains import ENV_ID, FEATURES, FactoryEnv, load_layout
+from bayes_featsel.domains import factory
+from bayes_featsel.domains.factory import ENV_ID, FEATURES, FactoryEnv, load_layout
 
 
 @pytest.mark.parametrize("observation", ["state", "features"])
@@ -169,7 +170,9 @@ def test_observations_and_info_are_as_documented():
         assert info == {}
         if observation == "features":
             np.testing.assert_array_equal(obs, domain.observations.values[env.unwrapped.state])
-    assert bfs.FactoryEnv is FactoryEnv and bfs.ENV_ID == ENV_ID
+    assert factory.FactoryEnv is FactoryEnv and factory.ENV_ID == ENV_ID
+    # the factory's names are the factory folder's, not the top level's
+    assert not hasattr(bfs, "FactoryEnv") and not hasattr(bfs, "ENV_ID")
 
 
 def test_gym_make_with_the_module_in_the_id_or_after_importing_the_env_module():

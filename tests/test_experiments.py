@@ -13,10 +13,13 @@ import pytest
 import xarray as xr
 
 import bayes_featsel as bfs
+from bayes_featsel import experiments as paper
 from bayes_featsel import plots
 from bayes_featsel.cli import main
-from bayes_featsel.experiments import paper, summary
-from bayes_featsel.experiments.presets import DEFAULT_PRESET
+from bayes_featsel.domains import factory, get_domain
+from bayes_featsel.domains.factory import DEFAULT_PRESET
+from bayes_featsel.domains.factory import claims as factory_claims
+from bayes_featsel.experiments import summary
 from bayes_featsel.experiments.reproduce import resolve_settings
 from bayes_featsel.experiments.runner import Executor, make_executor, spawn_seeds
 from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
@@ -56,8 +59,8 @@ def test_fig2_layout(fig2_serial):
 def test_fig2_collisions_are_q_learnings(fig2_serial):
     # run 0's uniform learner, derived again in plain steps from the run's seed
     rng = np.random.default_rng(spawn_seeds(FIG2["seed"], 2)[0])
-    bfs.sample_tasks(FIG2["training_policies"], rng, **SMALL)  # the training tasks
-    test = bfs.sample_task(rng, **SMALL)
+    factory.sample_tasks(FIG2["training_policies"], rng, **SMALL)  # the training tasks
+    test = factory.sample_task(rng, **SMALL)
     learned = bfs.q_learning(test, FIG2["episodes"], seed=int(rng.integers(2**63)))
     np.testing.assert_array_equal(fig2_serial["collisions"].sel(prior="uniform", run=0),
                                   learned.collisions)  # fmt: skip
@@ -73,11 +76,11 @@ def test_fig2_pooled_curve_is_the_pooled_prior():
     # the phi4_pooled curve, derived again in plain steps from the run's seed
     ds = paper.fig2(**{**FIG2, "runs": 1})
     rng = np.random.default_rng(spawn_seeds(FIG2["seed"], 1)[0])
-    tasks = bfs.sample_tasks(FIG2["training_policies"], rng, **SMALL)
+    tasks = factory.sample_tasks(FIG2["training_policies"], rng, **SMALL)
     per_task = bfs.policy_counts(tasks, "phi4", sparse=True, task=[0, 1, 2])
-    test = bfs.sample_task(rng, **SMALL)
+    test = factory.sample_task(rng, **SMALL)
     q_seed = int(rng.integers(2**63))
-    sets = bfs.FEATURE_SETS
+    sets = factory.FEATURE_SETS
     with warnings.catch_warnings():  # the figure's fixed chain keeps a level at κ's edge
         warnings.simplefilter("ignore", bfs.KappaEdgeWarning)
         pooled = bfs.pooled_prior(per_task, chain=[[], sets["phi2"], sets["phi3"],
@@ -109,10 +112,10 @@ def _returns(values: dict[str, list[float]]) -> xr.Dataset:
 def test_pooled_lines_verdict(pooled, verdict):
     ds = _returns({"phi2": [-120.0, -121.0, -119.0], "phi3": [-100.0, -100.0, -100.0],
                    "phi4": [-200.0, -200.0, -200.0], "phi4_pooled": pooled})  # fmt: skip
-    row = summary.pooled_lines(ds)[-1]
+    row = factory_claims.pooled_lines(ds)[-1]
     assert row.endswith(f"| {verdict} |")
     assert "pooled − phi3" in row
-    assert summary.pooled_lines(ds.sel(prior=["phi2", "phi3", "phi4"])) == []
+    assert factory_claims.pooled_lines(ds.sel(prior=["phi2", "phi3", "phi4"])) == []
 
 
 def test_executors_agree(fig2_serial, tmp_path):
@@ -164,10 +167,10 @@ def test_fig3_layout_and_values():
     ds = paper.fig3(training_policies=3, seed=2, task_options=SMALL)
     assert ds["plugin"].dims == ("feature_set", "feature")
     assert ds["feature_set"].values.tolist() == ["phi1", "phi2", "phi3", "phi4"]
-    assert ds["feature"].values.tolist() == list(bfs.FEATURES)
+    assert ds["feature"].values.tolist() == list(factory.FEATURES)
     for fs in ds["feature_set"].values:
         member = ds["member"].sel(feature_set=fs)
-        assert set(ds["feature"].values[member.values]) == set(bfs.FEATURE_SETS[fs])
+        assert set(ds["feature"].values[member.values]) == set(factory.FEATURE_SETS[fs])
         for var in ("plugin", "posterior", "posterior_sd"):
             vals = ds[var].sel(feature_set=fs).values
             assert np.isnan(vals[~member.values]).all()
@@ -176,7 +179,7 @@ def test_fig3_layout_and_values():
     counts = paper.training_counts(3, 2, task_options=SMALL)
     direct = bfs.feature_importance(counts)
     np.testing.assert_allclose(
-        ds["plugin"].sel(feature_set="phi4"), direct["delta"].sel(feature=list(bfs.FEATURES))
+        ds["plugin"].sel(feature_set="phi4"), direct["delta"].sel(feature=list(factory.FEATURES))
     )
     assert (ds["plugin"].fillna(0) >= 0).all()
 
@@ -233,25 +236,26 @@ def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
             ONLINE["tasks"], seed=run_seed, learners=paper.LEARNERS,
             episodes=ONLINE["episodes"], task_options=SMALL,
         )  # fmt: skip
-    order = [list(bfs.FEATURES).index(f) for f in run.selector.history_["feature"].values]
+    order = [list(factory.FEATURES).index(f) for f in run.selector.history_["feature"].values]
     got = ds["selected_bayes"].isel(run=0).values[:, order]
     np.testing.assert_array_equal(got, np.array(seen))
     paper_rule = ds["selected"].isel(run=0).values[:, order]
     np.testing.assert_array_equal(paper_rule, run.selector.history_["selected"].values)
     # the held-out predictive of the final selections, on fresh tasks of a spawned stream
     rng = np.random.default_rng(np.random.SeedSequence(run_seed).spawn(1)[0])
-    fresh = bfs.sample_tasks(10, rng, **SMALL)
-    _, held = counts_and_states(fresh, list(bfs.FEATURES), task=list(range(10)))
+    fresh = factory.sample_tasks(10, rng, **SMALL)
+    _, held = counts_and_states(fresh, list(factory.FEATURES), task=list(range(10)))
     for rule, name in (("mean", "selected"), ("bayes", "selected_bayes")):
         final = ds[name].isel(run=0, task=-1).values
-        kept = [f for f, k in zip(bfs.FEATURES, final, strict=True) if k]
+        kept = [f for f, k in zip(factory.FEATURES, final, strict=True) if k]
         expect = bfs.task_predictive(run.selector.task_counts_, kept, scheme="heldout",
                                      states=held)  # fmt: skip
         assert float(ds["heldout_predictive"].sel(rule=rule, run=0)) == float(expect["mean"])
         assert float(ds["heldout_se"].sel(rule=rule, run=0)) == float(expect["se"])
     assert set(ds["reference_predictive"].dims) == {"run", "feature_set"}
-    k = dict(zip(bfs.FEATURES, [4] * 9 + [3], strict=True))
-    expect = [int(np.prod([k[f] for f in bfs.FEATURE_SETS[s]])) for s in paper.REFERENCE_SETS]
+    k = dict(zip(factory.FEATURES, [4] * 9 + [3], strict=True))
+    sets = get_domain().reference_sets
+    expect = [int(np.prod([k[f] for f in factory.FEATURE_SETS[s]])) for s in sets]
     assert ds["reference_configurations"].sel(run=0).values.tolist() == expect
     assert np.isfinite(ds["heldout_predictive"]).all() and (ds["heldout_predictive"] < 0).all()
 
@@ -352,18 +356,18 @@ def _fig5(selected: np.ndarray) -> xr.Dataset:
             "n_configurations": (("run", "task"), np.where(selected, k, 1).prod(axis=-1)),
         },
         coords={"run": np.arange(selected.shape[0]), "task": np.arange(1, selected.shape[1] + 1),
-                "feature": list(bfs.FEATURES)},
+                "feature": list(factory.FEATURES)},
     )  # fmt: skip
 
 
 def test_summary_judges_claims():
-    nsew = np.isin(bfs.FEATURES, bfs.FEATURE_SETS["phi2"])
+    nsew = np.isin(factory.FEATURES, factory.FEATURE_SETS["phi2"])
     exact = _fig5(np.broadcast_to(nsew, (3, 4, 10)).copy())
     rows = summary.claims({"fig5": exact})
     assert [holds for *_, holds in rows] == [True, True]
     assert "256 (0.033%)" in rows[1][1]
     extra = exact["selected"].values.copy()
-    extra[1, -1, bfs.FEATURES.index("PosMM")] = True
+    extra[1, -1, factory.FEATURES.index("PosMM")] = True
     rows = summary.claims({"fig5": _fig5(extra)})
     assert [holds for *_, holds in rows] == [False, False]
     assert "in 2 of 3 runs" in rows[0][1]
@@ -374,14 +378,14 @@ def test_summary_judges_claims():
 
 def test_claims_about_every_run_hold_at_the_share():
     # 8 of 10 runs exactly N/S/E/W: the claim holds at CLAIM_SHARE = 80 %, margin 0
-    nsew = np.isin(bfs.FEATURES, bfs.FEATURE_SETS["phi2"])
+    nsew = np.isin(factory.FEATURES, factory.FEATURE_SETS["phi2"])
     sel = np.broadcast_to(nsew, (10, 3, 10)).copy()
-    sel[:2, -1, bfs.FEATURES.index("Items")] = True
+    sel[:2, -1, factory.FEATURES.index("Items")] = True
     rows = summary.claims({"fig5": _fig5(sel)})
-    assert summary.CLAIM_SHARE == 0.8
+    assert factory_claims.CLAIM_SHARE == 0.8
     assert [r.holds for r in rows] == [True, True]
     assert [r.margin for r in rows] == pytest.approx([0.0, 0.0])
-    sel[2, -1, bfs.FEATURES.index("Items")] = True  # 7 of 10
+    sel[2, -1, factory.FEATURES.index("Items")] = True  # 7 of 10
     rows = summary.claims({"fig5": _fig5(sel)})
     assert [r.holds for r in rows] == [False, False]
     assert [r.margin for r in rows] == pytest.approx([-0.1, -0.1])
@@ -389,7 +393,8 @@ def test_claims_about_every_run_hold_at_the_share():
 
 
 def test_claim_margins_are_the_stated_differences():
-    paper_like = {f: 0.01 for f in bfs.FEATURES} | {f: 0.1 for f in bfs.FEATURE_SETS["phi2"]}
+    paper_like = {f: 0.01 for f in factory.FEATURES}
+    paper_like |= {f: 0.1 for f in factory.FEATURE_SETS["phi2"]}
     paper_like |= {"PosMM": 0.02, "Items": 0.005}
     rows = summary.claims({"fig3": _fig3(paper_like)})
     omega = np.mean(list(paper_like.values()))
@@ -480,7 +485,7 @@ def test_sensitivity_table():
                      task_options=SMALL)  # fmt: skip
     kept = bfs.select_features(run.selector.task_counts_, rule="bayes")
     np.testing.assert_array_equal(
-        ds["selected_bayes"].sel(config="small", seed=1).values, np.isin(bfs.FEATURES, kept)
+        ds["selected_bayes"].sel(config="small", seed=1).values, np.isin(factory.FEATURES, kept)
     )
 
 
@@ -489,20 +494,21 @@ def _fig3(delta: dict[str, float]) -> xr.Dataset:
     plug = np.full((4, 10), np.nan)
     member = np.zeros((4, 10), dtype=bool)
     for i, fs in enumerate(sets):
-        for f in bfs.FEATURE_SETS[fs]:
-            j = bfs.FEATURES.index(f)
+        for f in factory.FEATURE_SETS[fs]:
+            j = factory.FEATURES.index(f)
             plug[i, j], member[i, j] = delta[f], True
     omega = np.nanmean(plug, axis=1, keepdims=True)
     return xr.Dataset(
         {"plugin": (("feature_set", "feature"), plug),
          "member": (("feature_set", "feature"), member),
          "selected": (("feature_set", "feature"), member & (plug >= omega))},
-        coords={"feature_set": sets, "feature": list(bfs.FEATURES)},
+        coords={"feature_set": sets, "feature": list(factory.FEATURES)},
     )  # fmt: skip
 
 
 def test_fig3_claims():
-    paper_like = {f: 0.01 for f in bfs.FEATURES} | {f: 0.1 for f in bfs.FEATURE_SETS["phi2"]}
+    paper_like = {f: 0.01 for f in factory.FEATURES}
+    paper_like |= {f: 0.1 for f in factory.FEATURE_SETS["phi2"]}
     paper_like |= {"PosMM": 0.02, "Items": 0.005}
     assert [h for *_, h in summary.claims({"fig3": _fig3(paper_like)})] == [True] * 4
     own_cell = paper_like | {"PosMM": 0.2}
@@ -536,7 +542,8 @@ def test_fig4_claims_margins_and_the_reason_they_fail():
 
 
 def test_consistency_margin_is_signed_by_the_closest_pair():
-    paper_like = {f: 0.01 for f in bfs.FEATURES} | {f: 0.1 for f in bfs.FEATURE_SETS["phi2"]}
+    paper_like = {f: 0.01 for f in factory.FEATURES}
+    paper_like |= {f: 0.1 for f in factory.FEATURE_SETS["phi2"]}
     paper_like |= {"PosMM": 0.02, "Items": 0.005}
     ds = _fig3(paper_like)
     omega = float(ds["plugin"].sel(feature_set="phi4").mean())
@@ -560,7 +567,8 @@ def _margin_cell(text: str, claim: str) -> str:
 
 
 def test_margins_print_with_meaningful_digits():
-    paper_like = {f: 0.01 for f in bfs.FEATURES} | {f: 0.1 for f in bfs.FEATURE_SETS["phi2"]}
+    paper_like = {f: 0.01 for f in factory.FEATURES}
+    paper_like |= {f: 0.1 for f in factory.FEATURE_SETS["phi2"]}
     paper_like |= {"PosMM": 0.02, "Items": 0.005}
     text = summary.render_summary({"fig3": _fig3(paper_like)})
     claim = "Fig. 3: relative importance is consistent across φ2, φ3, φ4"

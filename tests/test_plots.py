@@ -12,7 +12,7 @@ from matplotlib.colors import to_rgb
 from matplotlib.lines import Line2D
 
 from bayes_featsel import plots
-from bayes_featsel.domains import FEATURES
+from bayes_featsel.domains.factory import FEATURES
 
 PRIORS = ["uniform", "phi1", "phi2", "phi3", "phi4"]
 LEARNERS = ["uniform", "full", "adaptive"]
