@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import itertools
+import os
 import shutil
+import subprocess
 import sys
 from collections import deque
 from pathlib import Path
@@ -597,3 +599,125 @@ def test_run_online_takes_a_preset_by_name():
 
     with pytest.raises(ValueError, match="preset must be one of"):
         bfs.run_online(1, seed=0, task_options={"preset": "maze"}, episodes=1)
+
+
+# ----------------------------------------------------------------------------- the registry
+PACKAGE = Path(__file__).resolve().parents[1] / "bayes_featsel"
+
+#: Modules outside a domain's folder that name a domain, each with its reason.  The CLI's one
+#: default is the issue's own exception; the rest are listed so that a new one fails the test.
+NAMED_OUTSIDE = {
+    ("cli.py", "factory"): "the CLI's one default (--domain factory)",
+    ("experiments/minigrid.py", "minigrid"): "the MiniGrid study, floor 4: above its folder",
+    ("experiments/sensitivity.py", "factory"): "the factory's sensitivity study, floor 4",
+    ("multitask.py", "factory"): "policy_counts' default feature names (the factory's)",
+    ("online/loop.py", "factory"): "run_online's default sampler (the factory's)",
+}
+
+
+def _domain_folders() -> list[str]:
+    return sorted(p.name for p in (PACKAGE / "domains").iterdir() if (p / "__init__.py").exists())
+
+
+def _names_of_domains(path: Path, names: list[str]) -> set[str]:
+    """The domains a module names in code: string literals (not docstrings) and imports."""
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    docs = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Module | ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            first = node.body[0] if node.body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                docs.add(id(first.value))
+    found = set()
+    for node in ast.walk(tree):
+        for name in names:
+            dotted, slashed = f"domains.{name}", f"domains/{name}"
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                if id(node) not in docs and (node.value == name or dotted in node.value
+                                             or slashed in node.value):  # fmt: skip
+                    found.add(name)
+            elif isinstance(node, ast.ImportFrom):
+                module = node.module or ""
+                if dotted in module or (module.endswith("domains")
+                                        and any(a.name == name for a in node.names)):  # fmt: skip
+                    found.add(name)
+            elif isinstance(node, ast.Import):
+                if any(dotted in a.name for a in node.names):
+                    found.add(name)
+            elif isinstance(node, ast.Attribute) and node.attr == name:
+                if isinstance(node.value, ast.Attribute) and node.value.attr == "domains":
+                    found.add(name)
+    return found
+
+
+def test_no_module_outside_a_domain_folder_names_a_domain():
+    names = _domain_folders()
+    assert {"factory", "keydoor", "minigrid"} <= set(names)
+    named = set()
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        if any(rel.startswith(f"domains/{name}/") for name in names):
+            continue
+        named |= {(rel, name) for name in _names_of_domains(path, names)}
+    assert named == set(NAMED_OUTSIDE)
+
+
+def test_the_scan_sees_a_named_domain(tmp_path):
+    module = tmp_path / "m.py"
+    module.write_text('"""keydoor in a docstring is prose."""\nx = "keydoor"\n', encoding="utf-8")
+    assert _names_of_domains(module, ["keydoor", "factory"]) == {"keydoor"}
+    module.write_text("from bayes_featsel.domains import factory\n", encoding="utf-8")
+    assert _names_of_domains(module, ["keydoor", "factory"]) == {"factory"}
+
+
+def test_the_registry_lists_each_domain_folder_with_a_spec():
+    from bayes_featsel.domains import default_name, domain_names, get_domain, get_spec
+
+    assert domain_names() == ("factory", "keydoor")  # minigrid registers no figures
+    assert default_name() == "factory" and get_spec().name == "factory"
+    assert get_spec("keydoor").full_sets == ("all",) and not get_spec("keydoor").presets
+    assert get_domain().full_set == "phi4" and get_domain("factory", "phi5x5").sparse
+    with pytest.raises(ValueError, match="domain must be one of"):
+        get_spec("maze")
+    with pytest.raises(ValueError, match="feature_set must be one of"):
+        get_domain("keydoor", "phi4")
+
+
+#: Runs in a copy of the package without domains/keydoor/.
+WITHOUT_KEYDOOR = """
+import contextlib, io, sys, tempfile
+import gymnasium as gym
+import bayes_featsel
+from bayes_featsel.cli import main
+from bayes_featsel.domains import domain_names
+from bayes_featsel.experiments import fig3, reproduce
+assert bayes_featsel.__file__.startswith(sys.argv[1]), bayes_featsel.__file__
+print("domains", *domain_names())
+print("envs", *sorted(k for k in gym.registry if k.startswith("bayes_featsel/")))
+with contextlib.redirect_stdout(io.StringIO()) as help_text, contextlib.suppress(SystemExit):
+    main(["reproduce", "--help"])
+print("help lists keydoor:", "keydoor" in help_text.getvalue())
+small = {"shape": (7, 7), "n_types": 3, "n_components": 2}
+ds = fig3(training_policies=2, seed=0, task_options=small)
+print("fig3", ds.sizes["feature_set"], ds.sizes["feature"])
+with tempfile.TemporaryDirectory() as out:
+    reproduce("fig3", training_policies=2, out=out, workers=1, progress=False)
+    print("summary", "Domain: factory." in open(out + "/summary.md", encoding="utf-8").read())
+"""
+
+
+def test_the_package_runs_without_the_keydoor_folder(tmp_path):
+    copy = tmp_path / "bayes_featsel"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.rmtree(copy / "domains" / "keydoor")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", WITHOUT_KEYDOOR, str(copy)], env=env,
+                          capture_output=True, text=True, timeout=600, cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert "domains factory" in lines
+    assert "envs bayes_featsel/Factory-v0" in lines
+    assert "help lists keydoor: False" in lines
+    assert "fig3 4 10" in lines and "summary True" in lines
