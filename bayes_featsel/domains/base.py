@@ -6,7 +6,7 @@ the action labels, and the observations φ(s) as integer feature codes.  Nothing
 inherit from it: :class:`Domain` is a :func:`typing.runtime_checkable` protocol, so
 ``isinstance(task, Domain)`` checks that the six attributes are present (not their shapes;
 :func:`bayes_featsel.rl.planning.tables` checks those where the tables are used).
-:class:`~bayes_featsel.FactoryDomain` is one.
+:class:`~bayes_featsel.domains.factory.FactoryDomain` is one.
 
 Who reads what:
 

@@ -70,7 +70,7 @@ def training_counts(
 
     Every smaller feature set's counts are a named sum of these (``keep``), which equals
     counting that set directly.  ``domain`` and ``feature_set`` pick the domain and its
-    φ_full (:func:`~bayes_featsel.experiments.registry.get_domain`); a φ_full whose dense
+    φ_full (:func:`~bayes_featsel.domains.get_domain`); a φ_full whose dense
     tensor is too large (the factory's ``phi5x5``) is counted sparse.  ``policy`` and
     ``policy_episodes`` as in :func:`_training_options`.
     """

@@ -130,7 +130,8 @@ def fig2(
     seed : int, optional
         Root seed.
     task_options : Mapping, optional
-        Options of :func:`~bayes_featsel.sample_task` (``shape``, ``wall_density``,
+        Options of the domain's ``sample_task`` (the factory's
+        :func:`~bayes_featsel.domains.factory.sample_task`: ``shape``, ``wall_density``,
         ``n_types``, ``items``, ...).
     q_options : Mapping, optional
         Options of :func:`~bayes_featsel.q_learning` (paper: ε = 0.9, α^Q = 0.5, γ = 0.99).

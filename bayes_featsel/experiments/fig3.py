@@ -39,7 +39,7 @@ def fig3(
     seed : int, optional
         Seed of the tasks.
     task_options : Mapping, optional
-        Options of :func:`~bayes_featsel.sample_task`.
+        Options of :func:`~bayes_featsel.domains.factory.sample_task`.
     states : {"all", "visited"}
         Which states are counted.
     prior : float

@@ -193,7 +193,7 @@ def online(
         Where the runs go (default: serially here).
     domain, feature_set : str, optional
         The domain and its φ_full (see the module notes): the selector runs over φ_full
-        and the fixed sets are the registry entry's reference sets.
+        and the fixed sets are the domain settings' reference sets.
 
     Returns
     -------

@@ -167,7 +167,7 @@ def _fig3_claims(ds: xr.Dataset) -> list[Claim]:
 def _outer_ring_fig3(ds: xr.Dataset) -> list[Claim]:
     """Under phi5x5: whether the outer ring comes out below the 3×3 N/S/E/W cells.
 
-    Not a claim of the paper (its features are the 3×3 cells): the expectation of issue 8
+    Not a claim of the paper (its features are the 3×3 cells): what is expected
     for the larger neighbourhood, measured on the ``phi5x5`` row of Fig. 3.
     """
     if "phi5x5" not in ds["feature_set"].values.tolist():

@@ -18,7 +18,7 @@ The whole MDP is built once, with numpy and no Python loop over states, as the a
 reward 0.  Observations φ(s) are the terrain of the 3×3 cells around the robot and the
 ternary ``Items`` flag (see :data:`ITEMS`): the ten :data:`FEATURES` of φ4.
 
-Larger neighbourhoods (issue 8): ``FactoryDomain(..., neighbourhood=5)`` (and
+Larger neighbourhoods: ``FactoryDomain(..., neighbourhood=5)`` (and
 ``sample_task(..., neighbourhood=5)``) observes the 5×5 cells around the robot plus Items,
 the 26 :data:`FEATURES_5X5` (the feature set ``phi5x5``).  The PosYX names extend to the
 outer ring by doubling the letter of an offset of ±2: row offsets −2, −1, 0, 1, 2 are
