@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bayes_featsel.domains import FactoryDomain, LayoutError, load_layout, parse_layout
+from bayes_featsel.domains.factory import FactoryDomain, LayoutError, load_layout, parse_layout
 from bayes_featsel.rl import evaluate_greedy, value_iteration
 
 #: Characters that are no symbol of the legend, separators ``str.splitlines`` splits at first.

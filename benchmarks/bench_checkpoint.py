@@ -26,6 +26,7 @@ from pathlib import Path
 import h5py
 
 import bayes_featsel as bfs
+from bayes_featsel.domains import factory
 from bayes_featsel.online import loop as online_loop
 from bayes_featsel.online.selector import OnlineFeatureSelector
 
@@ -41,7 +42,7 @@ def best_of(fn, repeat):
 
 def fitted_selector(n_tasks: int, seed: int) -> OnlineFeatureSelector:
     sel = OnlineFeatureSelector()
-    for task in bfs.sample_tasks(n_tasks, seed):
+    for task in factory.sample_tasks(n_tasks, seed):
         sel.partial_fit(task.observations, bfs.solve_task(task).optimal())
     return sel
 

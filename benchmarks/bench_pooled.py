@@ -32,7 +32,7 @@ import xarray as xr
 
 import bayes_featsel as bfs
 from bayes_featsel.datasets import layered_tasks
-from bayes_featsel.domains import FEATURE_SETS, sample_tasks
+from bayes_featsel.domains.factory import FEATURE_SETS, sample_tasks
 from bayes_featsel.multitask import counts_and_states
 
 PHI2, PHI3, PHI4 = FEATURE_SETS["phi2"], FEATURE_SETS["phi3"], FEATURE_SETS["phi4"]

@@ -23,6 +23,7 @@ from scipy.special import xlogy
 import bayes_featsel as bfs
 from bayes_featsel.counts._table import prepare
 from bayes_featsel.datasets import synthetic_counts
+from bayes_featsel.domains import factory
 from bayes_featsel.selection._delta import partitions
 
 PHI4 = {f"Pos{y}{x}": 4 for y in "UMD" for x in "LMR"} | {"Items": 3}
@@ -90,7 +91,7 @@ def main() -> None:
     bench = synthetic_counts(20_000, PHI4, ["PosUM", "PosML", "PosMR", "PosDM"], n_actions=6,
                              seed=0)  # fmt: skip
     results.append(check("φ4 benchmark (20 000 states)", bench, 0.5, args.draws, 1))
-    tasks = bfs.sample_tasks(args.tasks, 0)
+    tasks = factory.sample_tasks(args.tasks, 0)
     for fs in ("phi2", "phi3", "phi4"):
         counts = bfs.policy_counts(tasks, fs)
         results.append(check(f"factory {fs}, {args.tasks} tasks", counts, 0.5, args.draws, 2))

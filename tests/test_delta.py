@@ -24,6 +24,7 @@ from bayes_featsel._kernels.mutual import (
 )
 from bayes_featsel.counts._table import prepare
 from bayes_featsel.datasets import synthetic_counts
+from bayes_featsel.domains import factory
 from bayes_featsel.selection._delta import delta_draws, delta_moments, partitions
 
 N_MC = 60_000
@@ -111,7 +112,7 @@ def test_factory_table():
     # φ2 of one factory task: 39 observed contexts holding 17 064 counts (the exact form
     # at B of a few thousand, where the cancellation in E[I²] − E[I]² is strongest below
     # EXACT_BELOW)
-    counts = bfs.policy_counts(bfs.sample_task(0), "phi2")
+    counts = bfs.policy_counts(factory.sample_task(0), "phi2")
     check_against_mc(counts, 0.5, seed=2)
 
 

@@ -32,7 +32,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bayes_featsel._memory import MemoryBudgetError, temporary_memory_budget
-from bayes_featsel.domains import (
+from bayes_featsel.domains.factory import (
     ENV_ID,
     FactoryDomain,
     FactoryEnv,

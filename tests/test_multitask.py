@@ -7,7 +7,7 @@ import pytest
 import xarray as xr
 
 from bayes_featsel.counts._count import count_actions
-from bayes_featsel.domains import (
+from bayes_featsel.domains.factory import (
     ACTIONS,
     FEATURE_SETS,
     FEATURES,

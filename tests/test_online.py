@@ -23,7 +23,8 @@ from conftest import to_format_version_1
 import bayes_featsel as bfs
 from bayes_featsel import io
 from bayes_featsel.datasets import synthetic_policy
-from bayes_featsel.domains import FEATURE_SETS, FEATURES, TERRAIN, sample_task
+from bayes_featsel.domains import factory
+from bayes_featsel.domains.factory import FEATURE_SETS, FEATURES, TERRAIN, sample_task
 from bayes_featsel.multitask import SolvedTask, solve_task
 from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
 from bayes_featsel.online.loop import run_online
@@ -610,7 +611,7 @@ def _same_run(a, b):
 
 
 def test_run_online_with_a_task_sampler_is_the_default_path(small_layout):
-    layout = bfs.parse_layout(small_layout)
+    layout = factory.parse_layout(small_layout)
     options = {"layout": layout, "n_components": 2}
     common = {"seed": 4, "features": "phi3", "episodes": 4, "learners": ["uniform", "adaptive"]}
     default = run_online(3, task_options=options, **common)
@@ -953,7 +954,7 @@ def test_version_2_checkpoints_resume(tmp_path):
 def test_a_run_records_the_wall_form_it_draws_its_tasks_with(tmp_path):
     # task_options that name no wall form get the default preset's name in the settings,
     # so the checkpoint keeps meaning the same tasks whatever the default later becomes
-    from bayes_featsel.domains import DEFAULT_PRESET
+    from bayes_featsel.domains.factory import DEFAULT_PRESET
 
     run = run_online(1, seed=2, **SMALL)
     assert run.settings["task_options"]["preset"] == DEFAULT_PRESET

@@ -15,7 +15,8 @@ from scipy.optimize import minimize
 import bayes_featsel as bfs
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.datasets import layered_tasks, synthetic_policy
-from bayes_featsel.domains import FEATURE_SETS
+from bayes_featsel.domains import factory
+from bayes_featsel.domains.factory import FEATURE_SETS
 from bayes_featsel.multitask import counts_and_states
 from bayes_featsel.pooled.fits import PREDICTIVE_BOUNDS, dm_loglik, edges, fit_first_level
 
@@ -292,8 +293,8 @@ def test_the_default_chain_is_the_backward_path_less_its_edge_levels(layered):
 
 
 def test_factory_default_is_the_backward_path_and_beats_the_per_context_sets():
-    counts, _ = counts_and_states(bfs.sample_tasks(15, 0), "phi4", task=list(range(15)))
-    _, held = counts_and_states(bfs.sample_tasks(5, 1), "phi4", task=list(range(5)))
+    counts, _ = counts_and_states(factory.sample_tasks(15, 0), "phi4", task=list(range(15)))
+    _, held = counts_and_states(factory.sample_tasks(5, 1), "phi4", task=list(range(5)))
     pooled = bfs.pooled_prior(counts)
     levels = path_levels(counts, "predictive")
     assert pooled.fit == "predictive"

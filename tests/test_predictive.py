@@ -10,6 +10,7 @@ import xarray as xr
 
 import bayes_featsel as bfs
 from bayes_featsel.datasets import synthetic_policy
+from bayes_featsel.domains import factory
 from bayes_featsel.multitask import counts_and_states
 from bayes_featsel.selection.predictive import task_predictive
 
@@ -220,15 +221,15 @@ def test_a_theta_table_or_count_tensor_is_refused_as_prior(tasks):
 
 
 def test_factory_states_make_ties_exact(small_task):
-    domains = bfs.sample_tasks(3, 0, **small_task)
+    domains = factory.sample_tasks(3, 0, **small_task)
     counts, states = counts_and_states(domains, "phi2", task=["a", "b", "c"])
     assert isinstance(counts, bfs.SparseCounts)
     dense = bfs.policy_counts(domains, "phi2", task=["a", "b", "c"])
     assert counts == bfs.SparseCounts.from_dataarray(dense)
     sparse = bfs.policy_counts(domains, "phi2", task=["a", "b", "c"], sparse=True)
     assert sparse == counts
-    exact = task_predictive(counts, bfs.FEATURE_SETS["phi2"], states=states)
-    exact_dense = task_predictive(dense, bfs.FEATURE_SETS["phi2"], states=states)
+    exact = task_predictive(counts, factory.FEATURE_SETS["phi2"], states=states)
+    exact_dense = task_predictive(dense, factory.FEATURE_SETS["phi2"], states=states)
     np.testing.assert_allclose(exact["score"], exact_dense["score"], atol=1e-12)
     want = plain_scores(states, ["PosUM", "PosMR"], "loo")
     got = task_predictive(counts, ["PosUM", "PosMR"], states=states)["score"].values

@@ -22,6 +22,7 @@ import pytest
 
 import bayes_featsel as bfs
 from bayes_featsel.datasets import synthetic_counts, synthetic_policy
+from bayes_featsel.domains import factory
 
 #: Callables of ``bfs.__all__`` the walk leaves out (none: every prior argument has rows).
 EXCLUDED: set[str] = set()
@@ -76,7 +77,7 @@ def discovered() -> set[tuple[str, str]]:
 @pytest.fixture(scope="module")
 def data(small_task) -> SimpleNamespace:
     """Small counts, a task, a θ table of it, a fitted prior and a synthetic policy."""
-    tasks = bfs.sample_tasks(3, 0, **small_task)
+    tasks = factory.sample_tasks(3, 0, **small_task)
     solved = [bfs.solve_task(d) for d in tasks[:2]]
     counts = bfs.policy_counts(solved, "phi2")
     task = tasks[2]
@@ -87,7 +88,7 @@ def data(small_task) -> SimpleNamespace:
         by_task=bfs.policy_counts(solved, "phi2", task=["a", "b"]),
         task=task,
         theta=theta,
-        pseudo=np.ones(len(bfs.ACTIONS)),
+        pseudo=np.ones(len(factory.ACTIONS)),
         pooled=bfs.pooled_prior(counts),
         synthetic=synthetic_counts(2000, {"x": 3, "y": 2}, ["x"], n_actions=4, seed=0),
         syn_theta=np.full((7, 4), 0.25),

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from bayes_featsel.domains import ACTIONS, FactoryDomain, parse_layout, sample_task
+from bayes_featsel.domains.factory import ACTIONS, FactoryDomain, parse_layout, sample_task
 from bayes_featsel.rl import (
     QLearningResult,
     evaluate_greedy,
