@@ -29,7 +29,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import bayes_featsel.domains as dom
+import bayes_featsel.domains.factory as dom
 from bayes_featsel.multitask import policy_counts, task_prior
 from bayes_featsel.rl import q_learning, value_iteration
 
@@ -79,7 +79,7 @@ def fresh_process_first_call(cache_dir: str) -> float:
     """Seconds for the first q_learning + value_iteration call in a new interpreter."""
     code = (
         "import time; t0 = time.perf_counter();"
-        "import bayes_featsel.domains as d; from bayes_featsel.rl import q_learning,"
+        "import bayes_featsel.domains.factory as d; from bayes_featsel.rl import q_learning,"
         " value_iteration; task = d.sample_task(0, shape=(7, 7), n_types=2, n_components=1);"
         "t1 = time.perf_counter(); q_learning(task, 2, seed=0); value_iteration(task);"
         "print(time.perf_counter() - t1)"
