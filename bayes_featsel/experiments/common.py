@@ -46,7 +46,6 @@ def _serial() -> Executor:
     return Executor("serial")
 
 
-
 def _domain_attrs(spec: FigureSettings) -> dict[str, str]:
     """``domain`` and ``feature_set`` attrs: none for the default domain's first φ_full."""
     default = get_spec()

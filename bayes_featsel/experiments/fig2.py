@@ -140,8 +140,9 @@ def fig2(
     executor : Executor, optional
         Where the runs go (default: serially here).
     domain, feature_set : str, optional
-        The domain and its φ_full (see the module notes); the priors are the registry
-        entry's (the factory's ``phi5x5`` adds a ``phi5x5`` curve).
+        A registered domain and its φ_full (None: the defaults,
+        :mod:`~bayes_featsel.experiments.common`); the priors are its settings' (the
+        factory's ``phi5x5`` adds a ``phi5x5`` curve).
     policy : {"optimal", "qlearning"}, default "optimal"
         How the training tasks are solved: exactly (value iteration), or by the paper's
         learner, ε-greedy Q-learning for ``policy_episodes`` episodes, its greedy policy
@@ -187,8 +188,6 @@ def fig2(
         **_domain_attrs(spec),
     }
     return ds
-
-
 
 
 def _run(ctx: RunContext) -> xr.Dataset:

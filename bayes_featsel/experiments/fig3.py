@@ -45,9 +45,9 @@ def fig3(
     prior : float
         α⁰ of the posterior of Δ_f (model (b), on every cell).
     domain, feature_set : str, optional
-        The domain and its φ_full (see the module notes): the sets are the registry
-        entry's importance sets (the factory's ``phi5x5`` adds a ``phi5x5`` row over all
-        26 features).
+        A registered domain and its φ_full (None: the defaults,
+        :mod:`~bayes_featsel.experiments.common`): the sets are its settings' importance
+        sets (the factory's ``phi5x5`` adds a ``phi5x5`` row over all 26 features).
     policy, policy_episodes
         How the training tasks are solved, as in :func:`fig2`.
 
@@ -113,8 +113,6 @@ def _observed_contexts(counts: Any) -> int:
     if isinstance(counts, xr.DataArray):
         return int((counts.sum("action") > 0).sum())
     return int((counts.rows.sum(1) > 0).sum())
-
-
 
 
 def _run(ctx: RunContext) -> xr.Dataset:

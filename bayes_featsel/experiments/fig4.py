@@ -25,8 +25,6 @@ def fig4(**kwargs: Any) -> xr.Dataset:
     return fig4_dataset(online(**kwargs))
 
 
-
-
 def _run(ctx: RunContext) -> xr.Dataset:
     return fig4_dataset(shared_run(ctx))
 

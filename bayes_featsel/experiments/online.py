@@ -192,8 +192,9 @@ def online(
     executor : Executor, optional
         Where the runs go (default: serially here).
     domain, feature_set : str, optional
-        The domain and its φ_full (see the module notes): the selector runs over φ_full
-        and the fixed sets are the domain settings' reference sets.
+        A registered domain and its φ_full (None: the defaults,
+        :mod:`~bayes_featsel.experiments.common`): the selector runs over φ_full and the
+        fixed sets are its settings' reference sets.
 
     Returns
     -------
@@ -265,8 +266,6 @@ def online(
         **_domain_attrs(spec),
     }  # fmt: skip
     return ds
-
-
 
 
 def shared_run(ctx: Any) -> xr.Dataset:

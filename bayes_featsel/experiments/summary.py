@@ -38,7 +38,6 @@ def format_margin(margin: float) -> str:
     return f"{margin:+.3f}" if abs(margin) >= 0.001 else f"{margin:+.1e}"
 
 
-
 def domain_of(ds: xr.Dataset) -> tuple[str, str]:
     """(domain, φ_full) a figure ran on: its attrs, else the default domain's first φ_full."""
     default = get_spec()
@@ -115,7 +114,6 @@ def _origin(ds: xr.Dataset, settings: Mapping[str, object] | None) -> dict:
     if isinstance(origin, Mapping):
         return dict(origin)
     return dict(settings or {})
-
 
 
 def _ran_presets(
