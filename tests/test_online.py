@@ -19,7 +19,8 @@ import xarray as xr
 import bayes_featsel as bfs
 from bayes_featsel import io
 from bayes_featsel.datasets import synthetic_policy
-from bayes_featsel.domains import FEATURE_SETS, FEATURES, TERRAIN, sample_task
+from bayes_featsel.domains import factory
+from bayes_featsel.domains.factory import FEATURE_SETS, FEATURES, TERRAIN, sample_task
 from bayes_featsel.multitask import SolvedTask, solve_task
 from bayes_featsel.online import NotFittedError, OnlineFeatureSelector, n_configurations
 from bayes_featsel.online.loop import run_online
@@ -606,7 +607,7 @@ def _same_run(a, b):
 
 
 def test_run_online_with_a_task_sampler_is_the_default_path(small_layout):
-    layout = bfs.parse_layout(small_layout)
+    layout = factory.parse_layout(small_layout)
     options = {"layout": layout, "n_components": 2}
     common = {"seed": 4, "features": "phi3", "episodes": 4, "learners": ["uniform", "adaptive"]}
     default = run_online(3, task_options=options, **common)
@@ -847,7 +848,7 @@ def test_bayes_with_task_counts_fails_cleanly(tasks):
 def test_a_run_records_the_wall_form_it_draws_its_tasks_with(tmp_path):
     # task_options that name no wall form get the default preset's name in the settings,
     # so the checkpoint keeps meaning the same tasks whatever the default later becomes
-    from bayes_featsel.domains import DEFAULT_PRESET
+    from bayes_featsel.domains.factory import DEFAULT_PRESET
 
     run = run_online(1, seed=2, **SMALL)
     assert run.settings["task_options"]["preset"] == DEFAULT_PRESET
