@@ -14,11 +14,10 @@ from bayes_featsel._validate import (
     check_observations,
     check_prior,
     check_total,
-    feature_dims,
-    feature_names,
 )
-from bayes_featsel.counts._count import _codes_to_positions, _declared_labels, _dim_labels
+from bayes_featsel.counts._encode import observation_positions
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.counts._table import ContextTable, as_table
 
 
 def action_prior(
@@ -114,38 +113,24 @@ def prior_table(
         getattr(counts, "table", None)
     ):
         return _object_table(counts, observations, prior)
-    sparse = isinstance(counts, SparseCounts)
-    if sparse:
-        counts = counts.sum("task") if "task" in counts.dims else counts
-    else:
-        counts = action_last(check_counts(counts))
-    a0 = check_prior(prior, counts)
+    return state_theta(as_table(counts), observations, prior)
+
+
+def state_theta(table: ContextTable, observations: xr.DataArray, prior: Any) -> np.ndarray:
+    """θ of every state's context from a context table (:func:`prior_table` after its checks).
+
+    The states' contexts are looked up among the observed ones: ``(n_states, |A|)``, never
+    the whole dense table.
+    """
+    a0 = check_prior(prior, _action_axis(table.actions) if table.dense is None else table.dense)
     obs = check_observations(observations)
-    names = feature_names(obs)
-    fdims = feature_dims(counts)
-    missing = [f for f in fdims if f not in names]
-    if missing:
-        raise ValueError(
-            f"observations lack feature(s) {missing} of counts; observations has {names}"
-        )
-    attrs_values = obs.attrs.get("values") or {}
-    codes = obs.values.astype(np.int64, copy=False)  # range-checked by check_observations
-    positions = tuple(
-        _codes_to_positions(
-            f,
-            codes[:, names.index(f)],
-            _declared_labels(f, None, attrs_values),
-            _dim_labels(counts, f),
-        )
-        for f in fdims
-    )
-    if sparse:  # the states' contexts looked up among the observed ones
-        codes = np.column_stack(positions) if fdims else np.zeros((obs.sizes["state"], 0), int)
-        return np.ascontiguousarray(_theta(counts.lookup(codes), a0))
-    if not fdims:  # a prior over no features: the same row everywhere
-        return np.tile(_theta(counts.values, a0), (obs.sizes["state"], 1))
-    # θ of the states' contexts only: (n_states, |A|), never the whole dense table
-    return np.ascontiguousarray(_theta(counts.values[positions], a0))
+    positions = observation_positions(obs, table.labels)
+    return np.ascontiguousarray(_theta(table.lookup(positions), a0))
+
+
+def _action_axis(actions: list) -> xr.DataArray:
+    """A zero vector over ``actions``: what :func:`check_prior` reads the actions from."""
+    return xr.DataArray(np.zeros(len(actions)), dims=["action"], coords={"action": actions})
 
 
 def _object_table(prior_object: Any, observations: xr.DataArray, prior: Any) -> np.ndarray:

@@ -75,7 +75,7 @@ def model_b_monte_carlo(counts: xr.DataArray, a0: float, n: int, seed: int):
 
 def closed_form(counts, a0):
     c, f, t = prepare(counts)
-    return delta_moments(partitions(c, t, f), np.full(c.sizes["action"], a0))
+    return delta_moments(partitions(t, f), np.full(c.sizes["action"], a0))
 
 
 def check_against_mc(counts, a0, seed=1):
@@ -121,7 +121,7 @@ def test_large_contexts_both_variance_paths():
     for n in (30_000, 200_000):
         counts = synthetic_counts(n, {"a": 2, "b": 3}, ["a"], n_actions=3, noise=0.3, seed=5)
         c, f, t = prepare(counts)
-        parts = partitions(c, t, f)
+        parts = partitions(t, f)
         big = max(p.rows.sum() for p in parts) + 3 * 3 * 0.5
         assert (big > EXACT_BELOW) == (n > EXACT_BELOW)
         check_against_mc(counts, 0.5)
@@ -130,7 +130,7 @@ def test_large_contexts_both_variance_paths():
 def test_draws_are_the_same_model_and_never_negative():
     counts = synthetic_counts(300, {"x": 3, "y": 2, "z": 5}, ["x"], n_actions=4, seed=4)
     c, f, t = prepare(counts)
-    parts = partitions(c, t, f)
+    parts = partitions(t, f)
     a0 = np.full(4, 0.5)
     mean, var = delta_moments(parts, a0)
     seeds = np.random.default_rng(0).integers(0, 2**63, N_MC, dtype=np.uint64)
@@ -145,7 +145,7 @@ def test_draws_are_the_same_model_and_never_negative():
 def test_draws_do_not_depend_on_threads():
     counts = synthetic_counts(200, {"x": 3, "y": 4}, ["x"], n_actions=3, seed=6)
     c, f, t = prepare(counts)
-    parts = partitions(c, t, f)
+    parts = partitions(t, f)
     seeds = np.arange(64, dtype=np.uint64)
     before = numba.get_num_threads()
     try:
@@ -162,7 +162,7 @@ def test_pattern_cache_equals_direct_computation():
     counts = synthetic_counts(500, {"x": 3, "y": 4, "z": 3}, ["x", "y"], n_actions=4, seed=8)
     c, f, t = prepare(counts)
     for a0 in (np.full(4, 0.5), np.array([0.5, 1.0, 0.5, 2.0])):
-        parts = partitions(c, t, f)
+        parts = partitions(t, f)
         mean, var = delta_moments(parts, a0)
         cls = np.unique(a0, return_inverse=True)[1].astype(np.int64)
         for j, p in enumerate(parts):
@@ -191,7 +191,7 @@ def test_kept_caches_do_not_leak_between_tables():
     for n_actions in (4, 3, 4, 6):
         counts = synthetic_counts(120, {"a": 4, "b": 4}, ["a"], n_actions=n_actions, seed=11)
         c, f, t = prepare(counts)
-        parts = partitions(c, t, f)
+        parts = partitions(t, f)
         a0 = np.full(n_actions, 0.5)
         _, var = delta_moments(parts, a0)
         fresh = [

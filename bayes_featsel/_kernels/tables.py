@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import gammaln, xlogy
 
+from bayes_featsel._kernels.keys import pack_codes, plan_words
 from bayes_featsel._kernels.special import dirichlet_entropy_moments
 
 #: The plug-in entropy rescales counts whose largest is below this (√ of the smallest normal
@@ -22,54 +23,111 @@ RESCALE_BELOW = float(np.sqrt(np.finfo(np.float64).tiny))
 
 @dataclass(frozen=True)
 class Table:
-    """Observed contexts of a count tensor.
+    """Observed contexts of a count tensor, dense or sparse alike.
 
     Attributes
     ----------
     keys : np.ndarray
-        int64 ``(m,)``: an identifier per observed context (its flat index in ``shape``, or a
-        coarse key after :func:`leave_out`), sorted ascending.
+        uint64 ``(m, n_words)``: each observed context's feature codes packed by
+        :func:`~bayes_featsel._kernels.keys.pack_codes` over ``cardinalities``, ascending
+        (lexicographic, word 0 first: the dense tensor's row-major order).  After
+        :func:`leave_out` a key is the coarse context's, with the left-out feature's code 0.
     rows : np.ndarray
         float64 ``(m, n_actions)``: the counts n_i· of each observed context.
     n_contexts : int
         Number of contexts K_Φ = ∏ K_f, observed or not.
+    cardinalities : tuple of int
+        K_f of each feature the keys pack, in dim order.
     """
 
     keys: np.ndarray
     rows: np.ndarray
     n_contexts: int
+    cardinalities: tuple[int, ...] = ()
 
 
 def observed(dense: np.ndarray) -> Table:
     """Reduce a dense ``(K_1, …, K_F, |A|)`` array to its observed contexts."""
     n_actions = dense.shape[-1]
+    shape = dense.shape[:-1]
     flat = dense.reshape(-1, n_actions)
     # a matrix-vector product finds the rows with mass ~10x faster than a short-axis sum;
     # entries are >= 0, so a row's product is > 0 exactly when one of its entries is
     mass = flat @ np.ones(n_actions)
-    keys = np.flatnonzero(mass)
-    return Table(keys=keys, rows=flat[keys], n_contexts=flat.shape[0])
+    index = np.flatnonzero(mass)
+    codes = np.column_stack(np.unravel_index(index, shape)) if shape else np.zeros((len(index), 0))
+    keys = pack_codes(codes.astype(np.int64, copy=False), shape)
+    return Table(keys=keys, rows=flat[index], n_contexts=flat.shape[0], cardinalities=shape)
 
 
-def leave_out(table: Table, shape: tuple[int, ...], axis: int) -> Table:
-    """Sum out feature ``axis`` of a table whose keys are flat indices into ``shape``.
+def leave_out_groups(table: Table, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Group the observed contexts by their context without feature ``axis`` (Φ−f).
 
-    The coarse key of a context is its flat index with the digit of ``axis`` set to 0, so
-    contexts that differ only in that feature share a key.
+    The feature's bits are cleared in the packed keys, which are then sorted: no unpacking
+    and repacking of the other features' codes.  The groups come in the row-major order of
+    the coarse contexts, each group's rows in their own order (a stable sort by coarse key).
+
+    Returns
+    -------
+    (order, starts)
+        ``table.rows[order]`` holds the groups one after another; group g is
+        ``order[starts[g]:starts[g + 1]]`` (``starts`` has G + 1 entries).
     """
-    stride = int(np.prod(shape[axis + 1 :], dtype=np.int64))
-    digit = (table.keys // stride) % shape[axis]
-    coarse = table.keys - digit * stride
-    order = np.argsort(coarse, kind="stable")
-    sorted_keys = coarse[order]
-    if sorted_keys.size:
-        starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
-        rows = np.add.reduceat(table.rows[order], starts, axis=0)
-        keys = sorted_keys[starts]
+    keys = table.keys
+    if keys.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    word, shift, n_words = plan_words(table.cardinalities)
+    bits = max(1, int(table.cardinalities[axis] - 1).bit_length())
+    if n_words == 1:
+        # one word: move the feature's bits to the bottom.  The keys are distinct, so a
+        # plain (unstable, 3-4x faster) sort of the rotated keys orders them by coarse
+        # context, then by the feature's value, which is their order within a group
+        w = keys[:, 0]
+        low_bits = np.uint64(int(shift[axis]))
+        width = np.uint64(bits)
+        value = (w >> low_bits) & np.uint64((1 << bits) - 1)
+        high = (w >> (low_bits + width)) << (low_bits + width)
+        low = w & np.uint64((1 << int(shift[axis])) - 1)
+        rotated = high | (low << width) | value
+        order = np.argsort(rotated, kind="quicksort")
+        coarse = rotated[order] >> width
+        starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
+        return order, np.r_[starts, len(order)].astype(np.int64)
+    cleared = _cleared(keys, word, shift, bits, axis)
+    order = np.lexsort(cleared.T[::-1])
+    sorted_keys = cleared[order]
+    change = np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)
+    starts = np.flatnonzero(np.r_[True, change])
+    return order, np.r_[starts, len(order)].astype(np.int64)
+
+
+def _cleared(keys: np.ndarray, word: np.ndarray, shift: np.ndarray, bits: int, axis: int):
+    """The keys with feature ``axis``'s code set to 0."""
+    out = keys.copy()
+    out[:, word[axis]] &= ~np.uint64(((1 << bits) - 1) << int(shift[axis]))
+    return out
+
+
+def leave_out(table: Table, axis: int) -> Table:
+    """Sum out feature ``axis``: the observed contexts of Φ−f, grouped by :func:`leave_out_groups`.
+
+    A coarse context's key is its fine contexts' key with the feature's code 0, and its row
+    the sum of theirs, added in their order.
+    """
+    order, starts = leave_out_groups(table, axis)
+    if len(order):
+        rows = np.add.reduceat(table.rows[order], starts[:-1], axis=0)
+        word, shift, _ = plan_words(table.cardinalities)
+        bits = max(1, int(table.cardinalities[axis] - 1).bit_length())
+        keys = _cleared(table.keys[order[starts[:-1]]], word, shift, bits, axis)
     else:
-        rows = table.rows[:0]
-        keys = sorted_keys
-    return Table(keys=keys, rows=rows, n_contexts=table.n_contexts // shape[axis])
+        rows, keys = table.rows[:0], table.keys[:0]
+    return Table(
+        keys=keys,
+        rows=rows,
+        n_contexts=table.n_contexts // table.cardinalities[axis],
+        cardinalities=table.cardinalities,
+    )
 
 
 def plugin_conditional_entropy(rows: np.ndarray) -> float:

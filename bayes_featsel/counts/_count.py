@@ -28,6 +28,7 @@ from bayes_featsel._validate import (
     feature_names,
     labelled,
 )
+from bayes_featsel.counts._encode import declared_labels, to_positions, value_labels
 from bayes_featsel.counts._sparse import SparseCounts
 
 __all__ = ["count_actions", "empty_counts", "keep", "marginalise"]
@@ -71,7 +72,7 @@ def empty_counts(values: Mapping[Hashable, Sequence], actions: Sequence) -> xr.D
         raise TypeError(f"values must map feature -> labels, got {type(values).__name__}")
     check_labels(list(values), "values: feature names")
     coords: dict[Hashable, list] = {
-        f: _value_labels(labels, f"values[{f!r}]") for f, labels in values.items()
+        f: value_labels(labels, f"values[{f!r}]") for f, labels in values.items()
     }
     coords["action"] = _action_labels(actions, "actions")
     shape = tuple(len(v) for v in coords.values())
@@ -92,14 +93,6 @@ def check_dense(shape: tuple[int, ...], n_tasks: int = 1) -> None:
     check_allocation(
         cells * 8, f"dense counts of shape {tasks}{shape} (float64, {cells:,} cells)", DENSE_REMEDY
     )
-
-
-def _value_labels(labels: Any, name: str) -> list:
-    """Check one feature's value labels: at least one, each a string or a number, none equal."""
-    labels = check_labels(labels, name)
-    if not labels:
-        raise ValueError(f"{name} is empty; a feature needs at least one value")
-    return labels
 
 
 def _action_labels(actions: Any, name: str) -> list:
@@ -145,47 +138,6 @@ def _optimal_array(optimal: Any, n_states: int, obs: xr.DataArray) -> tuple[np.n
             raise TypeError(f"optimal must be boolean (or 0/1), got dtype {arr.dtype}")
         arr = arr.astype(bool)
     return arr, labels
-
-
-def _declared_labels(
-    f: Hashable, values: Mapping | None, attrs_values: Mapping | None
-) -> list | None:
-    """The value labels of feature ``f`` from ``values=``, else the observations' attrs."""
-    if values is not None and f in values:
-        return _value_labels(values[f], f"values[{f!r}]")
-    if attrs_values is not None and f in attrs_values:
-        return _value_labels(attrs_values[f], f"observations.attrs['values'][{f!r}]")
-    return None
-
-
-def _codes_to_positions(
-    f: Hashable, codes: np.ndarray, obs_labels: list | None, target_labels: list
-) -> np.ndarray:
-    """Map observation codes of feature ``f`` to positions along the counts' dim ``f``.
-
-    When the observations carry labels, codes go through them, so a counts tensor whose
-    value labels are in another order (or a superset) still receives each count in its place.
-    """
-    labels = target_labels if obs_labels is None else obs_labels
-    n = len(labels)
-    if codes.size and (codes.max() >= n or codes.min() < 0):
-        bad = int(np.flatnonzero((codes >= n) | (codes < 0))[0])
-        raise ValueError(
-            f"observations: code {int(codes[bad])} of feature {f!r} at state index {bad} is "
-            f"out of range for its {n} labels {labels}"
-        )
-    if obs_labels is None:
-        return codes
-    index = {label: i for i, label in enumerate(target_labels)}
-    n_target = max(len(target_labels) - 1, 0)
-    missing = [lab for lab in obs_labels if lab not in index]
-    if missing:
-        raise ValueError(
-            f"feature {f!r}: labels {missing} of the observations are not values of the counts "
-            f"({target_labels})"
-        )
-    lookup = np.array([index[lab] for lab in obs_labels], dtype=np.min_scalar_type(n_target))
-    return lookup[codes]
 
 
 def count_actions(
@@ -265,7 +217,7 @@ def count_actions(
     attrs_values = obs.attrs.get("values")
     obs_label_map: dict = {}
     for f in names:
-        declared = _declared_labels(f, values, attrs_values)
+        declared = declared_labels(f, values, attrs_values)
         if declared is not None:
             obs_label_map[f] = declared
 
@@ -338,7 +290,7 @@ def count_actions(
     by_feature = np.ascontiguousarray(small.T)
     columns = {f: by_feature[j] for j, f in enumerate(names)}
     positions = [
-        _codes_to_positions(f, columns[f], obs_label_map.get(f), target[f]) for f in fdims
+        to_positions(f, columns[f], obs_label_map.get(f), target[f]) for f in fdims
     ]
     if n_states == 0:
         warnings.warn(
@@ -358,6 +310,8 @@ def count_actions(
     flat = np.ravel_multi_index(positions, shape) if fdims else np.zeros(n_states, np.int64)
     rows, acts = np.nonzero(opt)
     n_cells = math.prod(shape) * n_actions
+    if counts is not None and task is None and list(counts.dims) == [*fdims, "action"]:
+        return _add_dense(counts, flat[rows] * n_actions + acts)
     # weights make bincount return float64 at once: one dense array, not int64 then a copy
     new = np.bincount(
         flat[rows] * n_actions + acts, weights=np.ones(rows.size), minlength=n_cells
@@ -399,6 +353,26 @@ def count_actions(
             added = xr.DataArray(slab, dims=counts.dims, coords=template)
             out = xr.concat([counts, added.assign_coords(task=[task])], dim="task")
     out.attrs = attrs
+    return out
+
+
+def _add_dense(counts: xr.DataArray, cells: np.ndarray) -> xr.DataArray:
+    """``counts`` plus one count per entry of ``cells`` (flat indices), as a new tensor.
+
+    Only the counted cells change: each gets its number of entries added at once, so every
+    cell holds what the sum with a dense tensor of the new counts would (v + 0.0 elsewhere).
+    """
+    if math.fsum((float(counts.values.sum()), cells.size)) >= MAX_TOTAL_COUNT:
+        raise ValueError(
+            f"counts: adding {cells.size} counts would reach MAX_TOTAL_COUNT = 2**53, where "
+            "float64 stops counting exactly"
+        )
+    data = np.add(counts.values, 0.0, order="C")  # a fresh C-order array: flat indices hold
+    index, n = np.unique(cells, return_counts=True)
+    data.reshape(-1)[index] += n
+    out = counts.copy(data=data)
+    out.attrs = dict(counts.attrs)
+    out.attrs["n_policies"] = int(out.attrs.get("n_policies", 0)) + 1
     return out
 
 
@@ -447,22 +421,26 @@ def marginalise(counts: xr.DataArray, features: Hashable | Iterable[Hashable]) -
 
     Parameters
     ----------
-    counts : xr.DataArray
+    counts : xr.DataArray or SparseCounts
         Count tensor α.
     features : str or list of str
         Feature dims to remove.
 
     Returns
     -------
-    xr.DataArray
+    xr.DataArray or SparseCounts
         ``counts`` without the dims ``features``; other dims (``task`` included) stay.
     """
     if isinstance(counts, SparseCounts):
         drop = check_features(counts, features)
         return counts.sum(drop) if drop else counts
     counts = check_counts(counts)
-    features = check_features(counts, features)
-    out = counts.sum(features, skipna=False) if features else counts.copy()
+    return sum_out(counts, check_features(counts, features))
+
+
+def sum_out(counts: xr.DataArray, drop: list[Hashable]) -> xr.DataArray:
+    """Sum the feature dims ``drop`` out of validated dense counts (a copy when none)."""
+    out = counts.sum(drop, skipna=False) if drop else counts.copy()
     out.attrs = dict(counts.attrs)
     return out
 
@@ -472,18 +450,21 @@ def keep(counts: xr.DataArray, features: Hashable | Iterable[Hashable]) -> xr.Da
 
     Parameters
     ----------
-    counts : xr.DataArray
+    counts : xr.DataArray or SparseCounts
         Count tensor α.
     features : str or list of str
         Feature dims to keep; the order of the result's dims follows ``counts``.
 
     Returns
     -------
-    xr.DataArray
+    xr.DataArray or SparseCounts
         ``counts`` with every other feature dim summed out.
     """
-    if not isinstance(counts, SparseCounts):
+    sparse = isinstance(counts, SparseCounts)
+    if not sparse:
         counts = check_counts(counts)
     kept = check_features(counts, features)
     drop = [f for f in feature_dims(counts) if f not in kept]
-    return marginalise(counts, drop)
+    if sparse:
+        return counts.sum(drop) if drop else counts
+    return sum_out(counts, drop)

@@ -31,97 +31,11 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_featsel._kernels.keys import find, merge, pack_codes, plan_words
+from bayes_featsel._kernels.keys import unpack as _unpack
 from bayes_featsel._memory import check_allocation
 
 __all__ = ["SparseCounts", "pack_codes", "plan_words"]
-
-
-# ------------------------------------------------------------------------------ key packing
-def plan_words(cardinalities: Sequence[int]) -> tuple[np.ndarray, np.ndarray, int]:
-    """Where each feature's code goes in the packed key.
-
-    Features fill the words in dim order, and within a word an earlier feature takes higher
-    bits, so that the lexicographic order of keys (word 0 first) is the row-major order of the
-    dense tensor: sparse rows come in the order of the dense array's observed contexts.
-
-    Parameters
-    ----------
-    cardinalities : sequence of int
-        K_f of each feature, in dim order (each ≥ 1).
-
-    Returns
-    -------
-    (word, shift, n_words)
-        ``word[f]`` and ``shift[f]`` (int64 arrays): feature f occupies bits
-        ``shift .. shift + bits - 1`` of word ``word[f]``; ``n_words`` ≥ 1.
-    """
-    bits = []
-    for f, k in enumerate(cardinalities):
-        b = max(1, int(k - 1).bit_length())
-        if b > 64:
-            raise ValueError(f"feature {f} has {k} values: more than 2**64 cannot be packed")
-        bits.append(b)
-    word = np.zeros(len(bits), dtype=np.int64)
-    shift = np.zeros(len(bits), dtype=np.int64)
-    current, used, members = 0, 0, []
-    groups: list[list[int]] = []
-    for f, b in enumerate(bits):
-        if used + b > 64:
-            groups.append(members)
-            current, used, members = current + 1, 0, []
-        word[f] = current
-        members.append(f)
-        used += b
-    groups.append(members)
-    for members in groups:
-        low = 0
-        for f in reversed(members):  # the last feature of a word takes its lowest bits
-            shift[f] = low
-            low += bits[f]
-    return word, shift, len(groups)
-
-
-def pack_codes(codes: np.ndarray, cardinalities: Sequence[int]) -> np.ndarray:
-    """Pack an ``(n, F)`` code matrix into ``(n, n_words)`` uint64 context keys."""
-    codes = np.asarray(codes)
-    word, shift, n_words = plan_words(cardinalities)
-    keys = np.zeros((codes.shape[0], n_words), dtype=np.uint64)
-    for f in range(codes.shape[1]):
-        keys[:, word[f]] |= codes[:, f].astype(np.uint64) << np.uint64(shift[f])
-    return keys
-
-
-def _unpack(keys: np.ndarray, cardinalities: Sequence[int]) -> np.ndarray:
-    """Invert :func:`pack_codes`: ``(n, F)`` int64 codes."""
-    word, shift, _ = plan_words(cardinalities)
-    # one contiguous row per feature, then a transposed view: writing the columns of a
-    # C-order (n, F) array one by one is five times slower
-    out = np.empty((len(cardinalities), keys.shape[0]), dtype=np.int64)
-    for f, k in enumerate(cardinalities):
-        bits = max(1, int(k - 1).bit_length())
-        mask = np.uint64((1 << bits) - 1)
-        out[f] = (keys[:, word[f]] >> np.uint64(shift[f])) & mask
-    return out.T
-
-
-def _order(keys: np.ndarray) -> np.ndarray:
-    """Stable lexicographic order of key rows (word 0 most significant)."""
-    if keys.shape[1] == 1:
-        return np.argsort(keys[:, 0], kind="stable")
-    return np.lexsort(keys.T[::-1])
-
-
-def _merge(keys: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sort by key and add up the rows of equal keys."""
-    if keys.shape[0] == 0:
-        return keys, rows
-    order = _order(keys)
-    keys, rows = keys[order], rows[order]
-    change = np.any(keys[1:] != keys[:-1], axis=1)
-    if change.all():  # every key distinct (thin contexts): nothing to add up
-        return keys, rows
-    starts = np.flatnonzero(np.r_[True, change])
-    return keys[starts], np.add.reduceat(rows, starts, axis=0)
 
 
 # ------------------------------------------------------------------------------ the class
@@ -212,7 +126,7 @@ class SparseCounts:
             if tasks.size and (tasks.min() < 0 or tasks.max() >= len(self._task_labels)):
                 raise ValueError("tasks must index task_labels")
             keys = np.column_stack([keys, tasks.astype(np.uint64)])
-        self.keys, self.rows = _merge(keys, rows)
+        self.keys, self.rows = merge(keys, rows)
         self.attrs: dict[str, Any] = dict(attrs or {})
 
     # -------------------------------------------------------------- construction helpers
@@ -222,53 +136,9 @@ class SparseCounts:
         out._values = {f: list(v) for f, v in values.items()}
         out._actions = list(actions)
         out._task_labels = None if task_labels is None else list(task_labels)
-        out.keys, out.rows = _merge(keys, rows)
+        out.keys, out.rows = merge(keys, rows)
         out.attrs = dict(attrs)
         return out
-
-    def leave_out_groups(self, feature: Hashable) -> tuple[np.ndarray, np.ndarray]:
-        """Group the entries by their context without ``feature`` (Algorithm 2's Φ−f).
-
-        The feature's bits are cleared in the packed keys, which are then sorted (stable):
-        no unpacking and repacking of the other features' codes.  Entries of a group keep
-        their order, so the groups come in the row-major order of the coarse contexts.
-
-        Returns
-        -------
-        (order, starts)
-            ``rows[order]`` holds the groups one after another; group g is
-            ``order[starts[g]:starts[g + 1]]`` (``starts`` has G + 1 entries).
-        """
-        if "task" in self.dims:
-            raise ValueError("leave_out_groups needs counts without a 'task' dim")
-        j = self.features.index(feature)
-        word, shift, n_words = plan_words(self.cardinalities)
-        bits = max(1, int(self.cardinalities[j] - 1).bit_length())
-        if self.keys.shape[0] == 0:
-            return np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
-        if n_words == 1:
-            # one word: move the feature's bits to the bottom.  The keys are distinct, so a
-            # plain (unstable, 3-4x faster) sort of the rotated keys orders them by coarse
-            # context, then by the feature's value, which is their order within a group
-            w = self.keys[:, 0]
-            low_bits = np.uint64(int(shift[j]))
-            width = np.uint64(bits)
-            value = (w >> low_bits) & np.uint64((1 << bits) - 1)
-            high = (w >> (low_bits + width)) << (low_bits + width)
-            low = w & np.uint64((1 << int(shift[j])) - 1)
-            rotated = high | (low << width) | value
-            order = np.argsort(rotated, kind="quicksort")
-            coarse = rotated[order] >> width
-            starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
-            return order, np.r_[starts, len(order)].astype(np.int64)
-        keys = self.keys.copy()
-        mask = np.uint64(((1 << bits) - 1) << int(shift[j]))
-        keys[:, word[j]] &= ~mask
-        order = _order(keys)
-        sorted_keys = keys[order]
-        change = np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)
-        starts = np.flatnonzero(np.r_[True, change])
-        return order, np.r_[starts, len(order)].astype(np.int64)
 
     def with_rows(self, rows: np.ndarray, attrs: Mapping[str, Any] | None = None) -> SparseCounts:
         """The same contexts (and labels) holding other rows, e.g. θ of each context."""
@@ -393,13 +263,7 @@ class SparseCounts:
         out = np.zeros((codes.shape[0], len(self._actions)))
         if not self.n_observed or not codes.shape[0]:
             return out
-        # big-endian bytes compare as the words do, word 0 first: one searchsorted over rows
-        width = np.dtype((np.void, 8 * self.keys.shape[1]))
-        ours = np.ascontiguousarray(self.keys.astype(">u8")).view(width).ravel()
-        wanted = pack_codes(codes, self.cardinalities)
-        theirs = np.ascontiguousarray(wanted.astype(">u8")).view(width).ravel()
-        at = np.minimum(np.searchsorted(ours, theirs), self.n_observed - 1)
-        found = ours[at] == theirs
+        at, found = find(self.keys, pack_codes(codes, self.cardinalities))
         out[found] = self.rows[at[found]]
         return out
 

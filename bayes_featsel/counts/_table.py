@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,7 @@ import xarray as xr
 
 from bayes_featsel._checks import Interval, check_alpha0_kind, check_int, refuse_unused
 from bayes_featsel._kernels import tables
+from bayes_featsel._kernels.keys import find, merge, pack_codes, unpack
 from bayes_featsel._memory import check_allocation
 from bayes_featsel._validate import (
     MAX_TOTAL_COUNT,
@@ -23,8 +25,9 @@ from bayes_featsel._validate import (
     check_counts,
     check_prior,
     check_total,
-    feature_dims,
+    dim_labels,
 )
+from bayes_featsel.counts._count import sum_out
 from bayes_featsel.counts._sparse import SparseCounts
 
 #: Posterior models of the entropies (DESIGN §3).
@@ -135,25 +138,112 @@ def prior_attr(a0: np.ndarray | None) -> Any:
     return a0.tolist()
 
 
+@dataclass(frozen=True, eq=False)
+class ContextTable:
+    """The one context table that dense and sparse counts both reduce to.
+
+    Attributes
+    ----------
+    labels : dict
+        Feature → value labels, in dim order.
+    actions : list
+        Action labels.
+    table : tables.Table
+        The observed contexts: packed keys (ascending, the dense row-major order), rows of
+        action counts, K_Φ and the cardinalities.
+    dense : xr.DataArray or None
+        The validated dense counts (``task`` summed out, ``action`` last) the table was
+        reduced from; None for sparse counts.
+    """
+
+    labels: dict[Hashable, list]
+    actions: list
+    table: tables.Table
+    dense: xr.DataArray | None = None
+
+    @property
+    def features(self) -> list[Hashable]:
+        """The feature dims, in order."""
+        return list(self.labels)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """``(m, |A|)`` counts of the observed contexts."""
+        return self.table.rows
+
+    def lookup(self, positions: np.ndarray) -> np.ndarray:
+        """The count rows of contexts given as ``(n, F)`` positions (zeros where unobserved)."""
+        out = np.zeros((positions.shape[0], len(self.actions)))
+        wanted = pack_codes(positions, self.table.cardinalities)
+        at, found = find(self.table.keys, wanted)
+        out[found] = self.table.rows[at[found]]
+        return out
+
+    def keep(self, features: Sequence[Hashable]) -> ContextTable:
+        """The table of ``features`` only (others summed out), as :func:`keep` gives it.
+
+        Rows of equal coarse contexts are added in the table's (row-major) order, as sparse
+        counts sum; dense counts sum by numpy, which agrees bit for bit when every count is
+        a whole number (each partial sum is then exact below 2**53), and is used otherwise.
+        """
+        features = set(features)
+        drop = [f for f in self.labels if f not in features]
+        if not drop:
+            return self
+        rows = self.table.rows
+        if self.dense is not None and not np.array_equal(rows, np.trunc(rows)):
+            return as_table(sum_out(self.dense, drop), checked=True)
+        index = [j for j, f in enumerate(self.labels) if f not in drop]
+        cards = tuple(self.table.cardinalities[j] for j in index)
+        codes = unpack(self.table.keys, self.table.cardinalities)[:, index]
+        keys, rows = merge(pack_codes(codes, cards), rows)
+        sub = tables.Table(keys, rows, math.prod(cards), cards)
+        labels = {f: self.labels[f] for f in self.labels if f not in drop}
+        return ContextTable(labels, self.actions, sub)
+
+
+def as_table(counts: xr.DataArray | SparseCounts, *, checked: bool = False) -> ContextTable:
+    """Validate counts (unless ``checked``), sum out ``task`` and reduce to their contexts.
+
+    Parameters
+    ----------
+    counts : xr.DataArray or SparseCounts
+        Count tensor α, dense or sparse.
+    checked : bool
+        The counts were validated already (dense: by
+        :func:`~bayes_featsel._validate.check_counts`, ``task`` summed, ``action`` last).
+    """
+    if isinstance(counts, SparseCounts):
+        if "task" in counts.dims:
+            counts = counts.sum("task")
+        if not checked:
+            check_total(counts.rows)
+        coords = counts.coords
+        actions = coords.pop("action")
+        table = tables.Table(
+            counts.keys, counts.rows, counts.n_contexts, tuple(counts.cardinalities)
+        )
+        return ContextTable(coords, actions, table)
+    if not checked:
+        counts = action_last(check_counts(counts))
+    labels = {d: dim_labels(counts, d) for d in counts.dims}
+    actions = labels.pop("action")
+    return ContextTable(labels, actions, tables.observed(counts.values), counts)
+
+
 def prepare(
     counts: xr.DataArray | SparseCounts,
 ) -> tuple[xr.DataArray | SparseCounts, list[Hashable], tables.Table]:
     """Validate counts, sum out ``task``, put ``action`` last and extract observed contexts.
 
-    Sparse counts (:class:`~bayes_featsel.SparseCounts`) already hold only their
-    observed contexts; their table's keys are positions (the kernels use only the rows and
-    the context count), and :func:`coarse_tables` sums features out by their packed keys.
+    Dense and sparse counts give the same table (:func:`as_table`): packed context keys in
+    the dense tensor's row-major order, and their rows.
     """
-    if isinstance(counts, SparseCounts):
-        if "task" in counts.dims:
-            counts = counts.sum("task")
-        check_total(counts.rows)
-        table = tables.Table(
-            keys=np.arange(counts.n_observed), rows=counts.rows, n_contexts=counts.n_contexts
-        )
-        return counts, counts.features, table
-    counts = action_last(check_counts(counts))
-    return counts, feature_dims(counts), tables.observed(counts.values)
+    reduced = as_table(counts)
+    source = reduced.dense
+    if source is None:
+        source = counts.sum("task") if "task" in counts.dims else counts
+    return source, reduced.features, reduced.table
 
 
 class PerFeature(Sequence):
@@ -164,22 +254,19 @@ class PerFeature(Sequence):
     ``_build(j)``.
     """
 
-    def __init__(
-        self, counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
-    ) -> None:
-        self._counts, self._table, self._features = counts, table, list(features)
+    def __init__(self, table: tables.Table, features: list[Hashable]) -> None:
+        self._table, self._features = table, list(features)
 
     def __len__(self) -> int:
         return len(self._features)
 
     def groups(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         """(order, starts): the table's rows grouped by their Φ−f context."""
-        return leave_out_groups(self._counts, self._table, self._features, j)
+        return tables.leave_out_groups(self._table, j)
 
     def cardinality(self, j: int) -> int:
         """K_f of feature j."""
-        counts = self._counts
-        return counts.cardinalities[j] if isinstance(counts, SparseCounts) else counts.shape[j]
+        return self._table.cardinalities[j]
 
     def __getitem__(self, j: int):  # type: ignore[override]
         if not -len(self) <= j < len(self):
@@ -191,59 +278,15 @@ class PerFeature(Sequence):
 
 
 class CoarseTables(PerFeature):
-    """The observed contexts of Φ−f for each feature f, built one at a time on access.
-
-    Sparse counts group their entries by the packed keys with the feature's bits cleared
-    (:meth:`SparseCounts.leave_out_groups`); dense ones by the flat index with the feature's
-    digit set to 0 (:func:`tables.leave_out`).
-    """
+    """The observed contexts of Φ−f for each feature f (:func:`tables.leave_out`), on access."""
 
     def _build(self, j: int) -> tables.Table:
-        counts, table = self._counts, self._table
-        if isinstance(counts, SparseCounts):
-            order, starts = self.groups(j)
-            rows = (
-                np.add.reduceat(table.rows[order], starts[:-1], axis=0)
-                if len(order)
-                else table.rows[:0]
-            )
-            k = self.cardinality(j)
-            return tables.Table(
-                keys=np.arange(len(rows)), rows=rows, n_contexts=counts.n_contexts // k
-            )
-        return tables.leave_out(table, counts.shape[:-1], j)
+        return tables.leave_out(self._table, j)
 
 
-def leave_out_groups(
-    counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable], j: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Group the observed contexts by their context without feature j (Algorithm 2's Φ−f).
-
-    Returns ``(order, starts)``: ``table.rows[order]`` holds the groups one after another
-    (``starts`` has G + 1 entries), in the row-major order of the coarse contexts, each
-    group's rows in their own order.  Sparse counts use their packed keys
-    (:meth:`SparseCounts.leave_out_groups`); dense ones the flat context index with the
-    feature's digit set to 0.
-    """
-    if isinstance(counts, SparseCounts):
-        return counts.leave_out_groups(features[j])
-    shape = counts.shape[:-1]
-    stride = int(np.prod(shape[j + 1 :], dtype=np.int64))
-    coarse = table.keys - ((table.keys // stride) % shape[j]) * stride
-    order = np.argsort(coarse, kind="stable")
-    sorted_keys = coarse[order]
-    if len(order):
-        starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
-    else:
-        starts = np.zeros(0, dtype=np.int64)
-    return order, np.r_[starts, len(order)].astype(np.int64)
-
-
-def coarse_tables(
-    counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
-) -> CoarseTables:
+def coarse_tables(table: tables.Table, features: list[Hashable]) -> CoarseTables:
     """The observed contexts of Φ−f for each feature f (leave-one-out, Algorithm 2)."""
-    return CoarseTables(counts, table, features)
+    return CoarseTables(table, features)
 
 
 def refuse_sparse_joint(counts: xr.DataArray | SparseCounts, model: str) -> None:

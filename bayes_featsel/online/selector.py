@@ -37,10 +37,10 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._checks import check_alpha0_kind, check_choice, check_int, check_seed
-from bayes_featsel._validate import check_prior, dim_labels, feature_dims
+from bayes_featsel._validate import check_features, check_prior, dim_labels, feature_dims
 from bayes_featsel.counts._count import count_actions, empty_counts, keep
 from bayes_featsel.counts._sparse import SparseCounts
-from bayes_featsel.counts._table import MODELS, check_prior_use
+from bayes_featsel.counts._table import MODELS, ContextTable, as_table, check_prior_use
 from bayes_featsel.online import checkpoint as online_io
 from bayes_featsel.online._estimator import (
     NotFittedError,
@@ -61,7 +61,7 @@ from bayes_featsel.online.history import (
 )
 from bayes_featsel.pooled.model import PooledPrior
 from bayes_featsel.pooled.model import pooled_prior as fit_pooled
-from bayes_featsel.priors import prior_table
+from bayes_featsel.priors import prior_table, state_theta
 from bayes_featsel.selection.importance import feature_importance
 from bayes_featsel.selection.predictive import task_predictive
 from bayes_featsel.selection.rules import bayes_criterion
@@ -392,7 +392,24 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         if pooled:
             return self.pooled_prior(features).table(observations)
         check_prior(alpha0, self.counts_, "table_prior")
-        return prior_table(self.marginal_counts(features), observations, prior=alpha0)
+        kept = self.selected_ if features is None else check_features(self.counts_, features)
+        return state_theta(self._context_table().keep(kept), observations, alpha0)
+
+    def _context_table(self) -> ContextTable:
+        """The context table of ``counts_`` (:func:`~bayes_featsel.counts._table.as_table`).
+
+        Reduced once per state of the counts and kept with them; ``counts_`` was validated
+        when it was counted or loaded.
+        """
+        cached = getattr(self, "_table_of_counts", None)
+        if cached is None or cached[0] is not self.counts_:
+            counts = self.counts_
+            ready = not isinstance(counts, xr.DataArray) or (
+                counts.dims[-1] == "action" and "task" not in counts.dims
+            )
+            cached = (counts, as_table(counts, checked=ready))
+            self._table_of_counts = cached
+        return cached[1]
 
     def pooled_prior(self, features: Iterable[Hashable] | None = None) -> PooledPrior:
         r"""The pooled action prior of ``table_prior="pooled"``: all features under φ^t.

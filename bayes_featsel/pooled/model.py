@@ -81,8 +81,8 @@ import xarray as xr
 from scipy.optimize import minimize
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
-from bayes_featsel._validate import check_observations, feature_names
-from bayes_featsel.counts._count import _codes_to_positions, _declared_labels
+from bayes_featsel._validate import check_observations
+from bayes_featsel.counts._encode import observation_positions
 from bayes_featsel.counts._sparse import SparseCounts, as_sparse
 from bayes_featsel.pooled.fits import (
     KAPPA_BOUNDS,
@@ -224,25 +224,10 @@ class PooledPrior:
             float64 ``(n_states, |A|)``, rows summing to 1, actions in :attr:`actions` order.
         """
         obs = check_observations(observations)
-        names = feature_names(obs)
-        missing = [f for f in self.features if f not in names]
-        if missing:
-            raise ValueError(
-                f"observations lack feature(s) {missing} of the pooled prior; observations "
-                f"has {names}"
-            )
-        attrs_values = obs.attrs.get("values") or {}
-        codes = obs.values.astype(np.int64, copy=False)
         fine = self._counts[-1]
-        positions = {
-            f: _codes_to_positions(
-                f,
-                codes[:, names.index(f)],
-                _declared_labels(f, None, attrs_values),
-                fine.coords[f],
-            )
-            for f in self.features
-        }
+        labels = {f: fine.coords[f] for f in self.features}
+        at = observation_positions(obs, labels, what="the pooled prior")
+        positions = {f: at[:, j] for j, f in enumerate(self.features)}
         return np.ascontiguousarray(self._lookup(positions, obs.sizes["state"]))
 
     def theta(self, context: Mapping[Hashable, Any] | None = None, **values: Any) -> xr.DataArray:

@@ -17,7 +17,6 @@ from collections import OrderedDict
 from collections.abc import Hashable, Sequence
 
 import numpy as np
-import xarray as xr
 
 from bayes_featsel._kernels import tables
 from bayes_featsel._kernels.mutual import (
@@ -26,7 +25,6 @@ from bayes_featsel._kernels.mutual import (
     new_cache,
     pattern_keys,
 )
-from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import PerFeature
 
 __all__ = ["Partition", "Partitions", "delta_draws", "delta_moments", "partitions"]
@@ -64,8 +62,8 @@ class Partition:
 class Partitions(PerFeature):
     """One :class:`Partition` per feature, built on access (one at a time in memory).
 
-    The grouping is :func:`bayes_featsel.counts._table.leave_out_groups`: coarse contexts in
-    row-major order, each group's rows in their own order.
+    The grouping is :func:`bayes_featsel._kernels.tables.leave_out_groups`: coarse contexts
+    in row-major order, each group's rows in their own order.
     """
 
     def _build(self, j: int) -> Partition:
@@ -73,15 +71,13 @@ class Partitions(PerFeature):
         return Partition(self._table.rows[order], starts, self.cardinality(j))
 
 
-def partitions(
-    counts: xr.DataArray | SparseCounts, table: tables.Table, features: list[Hashable]
-) -> Partitions:
+def partitions(table: tables.Table, features: list[Hashable]) -> Partitions:
     """One :class:`Partition` per feature: the table's rows grouped by their Φ−f context.
 
-    ``counts`` and ``table`` are what :func:`bayes_featsel.counts._table.prepare` returns (``task``
-    summed out, ``action`` last); the rows keep their order within a group.
+    ``table`` is what :func:`bayes_featsel.counts._table.prepare` returns; the rows keep
+    their order within a group.
     """
-    return Partitions(counts, table, features)
+    return Partitions(table, features)
 
 
 #: Lattice caches of the crossed terms, by (K_f, α⁰ of every action): an entry's parameters

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bayes_featsel.counts._sparse import SparseCounts, _order, pack_codes
+from bayes_featsel._kernels.keys import key_order, pack_codes
+from bayes_featsel.counts._sparse import SparseCounts
 
 __all__ = ["Hierarchy", "Level", "check_chain", "group_rows"]
 
@@ -28,7 +29,7 @@ def group_rows(keys: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarr
     n = keys.shape[0]
     if n == 0:
         return keys, rows, np.zeros(0, np.int64)
-    order = _order(keys)
+    order = key_order(keys)
     sk = keys[order]
     change = np.r_[True, np.any(sk[1:] != sk[:-1], axis=1)]
     starts = np.flatnonzero(change)

@@ -27,7 +27,6 @@ from bayes_featsel._rng import make_seeds
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import (
     check_joint_draws,
-    leave_out_groups,
     require_joint_mass,
     require_mass,
 )
@@ -108,9 +107,7 @@ def plugin(t: Tables) -> Estimate:
         # with many features almost every coarse context holds one
         delta = np.array(
             [
-                tables.plugin_delta_grouped(t.table.rows, *leave_out_groups(
-                    t.counts, t.table, t.features, j
-                ))
+                tables.plugin_delta_grouped(t.table.rows, *tables.leave_out_groups(t.table, j))
                 for j in range(len(t.features))
             ]
         )  # fmt: skip
@@ -134,7 +131,7 @@ def evidence(t: Tables) -> Estimate:
 def _parts(t: Tables) -> list[Partition]:
     """The fine contexts grouped by coarse context, once per call (estimate and draws)."""
     if "parts" not in t.cache:
-        t.cache["parts"] = partitions(t.counts, t.table, t.features)
+        t.cache["parts"] = partitions(t.table, t.features)
     return t.cache["parts"]
 
 

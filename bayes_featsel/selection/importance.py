@@ -150,7 +150,7 @@ def feature_importance(
     refuse_sparse_joint(counts, model)
     a0 = resolve_prior(prior, counts, method, table)
     shape = counts.shape[:-1]
-    reduced = Tables(counts, fdims, table, coarse_tables(counts, table, fdims), a0, shape)
+    reduced = Tables(counts, fdims, table, coarse_tables(table, fdims), a0, shape)
     est = entry.estimate(reduced)
 
     data: dict[str, Any] = {"delta": ("feature", est.delta / ln_base)}

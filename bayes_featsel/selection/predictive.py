@@ -43,13 +43,14 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_alpha0_kind, check_choice
+from bayes_featsel._kernels.keys import comparable, merge, pack_codes
 from bayes_featsel._validate import (
     check_labels,
     check_observations,
     check_prior,
     feature_names,
 )
-from bayes_featsel.counts._sparse import SparseCounts, as_sparse, pack_codes
+from bayes_featsel.counts._sparse import SparseCounts, as_sparse
 from bayes_featsel.counts._table import DEFAULT_PRIOR, prior_attr
 
 __all__ = ["SCHEMES", "TaskStates", "task_predictive"]
@@ -381,6 +382,29 @@ class PredictiveProblem:
         return [j for j, f in enumerate(self.features) if f in features]
 
     # --------------------------------------------------------------------- scoring
+    def _merged(
+        self, index: list[int], cards: list[int]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The entries summed by (context over the subset, task), sorted by that key.
+
+        Returns each merged entry's context (one sortable scalar, :func:`comparable`), its
+        task index and its rows.  When the context and the task fit in one 64-bit word
+        together they are sorted as one key; otherwise as key rows (the same order).
+        """
+        context = pack_codes(self.codes[:, index], cards)
+        task_bits = max(1, (self.n_counted_tasks - 1).bit_length())
+        used = sum(max(1, int(k - 1).bit_length()) for k in cards)
+        if context.shape[1] == 1 and used + task_bits <= 64:
+            shift = np.uint64(task_bits)
+            key = (context[:, 0] << shift) | self.entry_task.astype(np.uint64)
+            merged, rows = merge(key[:, None], self.rows)
+            merged = merged[:, 0]
+            return merged >> shift, (merged & np.uint64((1 << task_bits) - 1)).astype(
+                np.int64
+            ), rows
+        keys, rows = merge(_with_task(context, self.entry_task), self.rows)
+        return comparable(keys[:, :-1]), keys[:, -1].astype(np.int64), rows
+
     def log_predictive(self, index: Sequence[int] | None) -> tuple[np.ndarray, np.ndarray]:
         """Per scored task: the sum of the log predictive over its states, and their number.
 
@@ -393,9 +417,8 @@ class PredictiveProblem:
         index = list(index)
         cards = [self.cardinalities[j] for j in index]
         # entries keyed by (context over the subset, task), sorted; equal keys merged
-        keys = _with_task(pack_codes(self.codes[:, index], cards), self.entry_task)
-        keys, rows = _merge(keys, self.rows)
-        context = _comparable(keys[:, :-1])
+        context, task, rows = self._merged(index, cards)
+        keys = context  # one entry per (context, task), in their order
         first = np.r_[True, context[1:] != context[:-1]] if len(keys) else np.zeros(0, bool)
         group = np.cumsum(first) - 1
         start = np.flatnonzero(first)
@@ -407,20 +430,19 @@ class PredictiveProblem:
             fold = running[last][group] - rows if self.scheme == "loo" else running - rows
             theta = _theta(np.maximum(fold, 0.0), self.a0)
             per_entry = (rows * np.log(theta)).sum(axis=1)
-            task = keys[:, -1].astype(np.int64)
             sums = np.bincount(task, weights=per_entry, minlength=n_out)
             n = np.bincount(task, weights=rows.sum(axis=1), minlength=n_out)
         else:
             owner = self.states["owner"]
             # each state's context among the observed ones (once), then (group, task) as one
             # int64 key: group·(T+1) + task, ascending in the entries' order
-            wanted = _comparable(pack_codes(self.states["positions"][:, index], cards))
+            wanted = comparable(pack_codes(self.states["positions"][:, index], cards))
             uniq = context[start]
             g = np.searchsorted(uniq, wanted) if len(uniq) else np.zeros(len(wanted), int)
             found = g < len(uniq)
             found[found] = uniq[g[found]] == wanted[found]
             width = self.n_counted_tasks + 1
-            code = group * width + keys[:, -1].astype(np.int64)
+            code = group * width + task
 
             def prefix(task: np.ndarray) -> np.ndarray:
                 """Rows of each state's context summed over the tasks before ``task``."""
@@ -515,27 +537,3 @@ def _theta(fold: np.ndarray, a0: np.ndarray) -> np.ndarray:
 
 def _with_task(context: np.ndarray, task: np.ndarray) -> np.ndarray:
     return np.column_stack([context, np.asarray(task, dtype=np.int64).astype(np.uint64)])
-
-
-def _comparable(keys: np.ndarray) -> np.ndarray:
-    """Key rows as one sortable scalar each, in the rows' lexicographic order.
-
-    One word is itself (uint64, fast to search); several are viewed as big-endian bytes,
-    which compare as the words do, word 0 first.
-    """
-    keys = np.asarray(keys, dtype=np.uint64)
-    if keys.shape[1] == 1:
-        return keys[:, 0].copy()
-    keys = np.ascontiguousarray(keys.astype(">u8"))
-    return keys.view(np.dtype((np.void, 8 * keys.shape[1]))).ravel()
-
-
-def _merge(keys: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sort key rows lexicographically (word 0 first) and add up the rows of equal keys."""
-    if not len(keys):
-        return keys, rows
-    order = np.lexsort(keys.T[::-1])
-    keys, rows = keys[order], rows[order]
-    change = np.any(keys[1:] != keys[:-1], axis=1)
-    starts = np.flatnonzero(np.r_[True, change])
-    return keys[starts], np.add.reduceat(rows, starts, axis=0)
