@@ -35,8 +35,7 @@ from bayes_featsel._checks import (
     describe,
     refuse_unused,
 )
-from bayes_featsel._validate import check_counts
-from bayes_featsel.counts._count import count_actions
+from bayes_featsel.counts._count import checked, count_actions, is_counts, labels_of
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.domains import FEATURE_SETS, FEATURES, Domain
 from bayes_featsel.priors import prior_table
@@ -526,11 +525,9 @@ def task_prior(
     if prior is None:
         prior = 0.0
     _check_domain(domain, "domain")
-    if isinstance(counts, SparseCounts):
-        labels = counts.coords["action"]
-    elif isinstance(counts, xr.DataArray):
-        counts = check_counts(counts, "counts")
-        labels = counts["action"].values.tolist()
+    if is_counts(counts):
+        counts = checked(counts)
+        labels = labels_of(counts, "action")
     elif callable(getattr(counts, "table", None)) and hasattr(counts, "actions"):
         labels = list(counts.actions)  # a fitted prior, e.g. a PooledPrior
     else:

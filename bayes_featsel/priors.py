@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import refuse_unused
+from bayes_featsel._checks import check_alpha0_kind, check_int, refuse_unused
 from bayes_featsel._validate import (
     action_last,
     check_counts,
@@ -15,6 +16,7 @@ from bayes_featsel._validate import (
     check_prior,
     check_total,
 )
+from bayes_featsel.counts._count import is_counts
 from bayes_featsel.counts._encode import observation_positions
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import ContextTable, as_table
@@ -109,7 +111,7 @@ def prior_table(
     ValueError
         When ``prior`` is out of range, or not 0 with a fitted prior.
     """
-    if not isinstance(counts, xr.DataArray | SparseCounts) and callable(
+    if not is_counts(counts) and callable(
         getattr(counts, "table", None)
     ):
         return _object_table(counts, observations, prior)
@@ -158,3 +160,33 @@ def _object_table(prior_object: Any, observations: xr.DataArray, prior: Any) -> 
             "distributions (negative, NaN or not summing to 1)"
         )
     return table
+
+
+def check_table_prior(table_prior: Any) -> bool:
+    """Whether ``table_prior`` asks for the pooled prior.
+
+    Any other string is a ``ValueError``; a θ table, a count tensor or a fitted prior a
+    ``TypeError`` (:func:`~bayes_featsel._checks.check_alpha0_kind`).  The values of an α⁰
+    are checked against the counts' actions where they are known
+    (:func:`~bayes_featsel._validate.check_prior`).
+    """
+    if isinstance(table_prior, str):
+        if table_prior != "pooled":
+            raise ValueError(
+                f"table_prior must be a number, pseudo-counts over the actions or 'pooled', "
+                f"got {table_prior!r}"
+            )
+        return True
+    check_alpha0_kind(table_prior, "table_prior")
+    return False
+
+
+def action_labels(actions: Any) -> list:
+    """Action labels from their number or the labels themselves."""
+    if isinstance(actions, bool):
+        raise TypeError(f"actions must be a number of actions or labels, got {actions!r}")
+    if isinstance(actions, int | np.integer):
+        return list(range(check_int(actions, "actions", 1)))
+    if isinstance(actions, str) or not isinstance(actions, Iterable):
+        raise TypeError(f"actions must be a number of actions or labels, got {actions!r}")
+    return list(actions)

@@ -236,7 +236,7 @@ def count_actions(
             raise ValueError("counts has a 'task' dim: pass task= to say which slice to add to")
         if "task" not in into.dims and task is not None:
             raise ValueError("task= was given but counts has no 'task' dim")
-        actions = _dim_labels(into, "action")
+        actions = labels_of(into, "action")
         if opt.shape[1] != len(actions):
             raise ValueError(
                 f"optimal has {opt.shape[1]} actions but counts has {len(actions)}: {actions}"
@@ -249,7 +249,7 @@ def count_actions(
                     "1 and '1' differ)"
                 )
             opt = opt[:, [opt_actions.index(a) for a in actions]]
-        target = {f: _dim_labels(into, f) for f in fdims}
+        target = {f: labels_of(into, f) for f in fdims}
         if base is not None:
             counts, sparse = None, True
     else:
@@ -376,8 +376,18 @@ def _add_dense(counts: xr.DataArray, cells: np.ndarray) -> xr.DataArray:
     return out
 
 
-def _dim_labels(counts: xr.DataArray | SparseCounts, dim: Hashable) -> list:
-    """The labels of one dim of dense or sparse counts."""
+def is_counts(counts: Any) -> bool:
+    """Whether ``counts`` is a count tensor of either form (dense DataArray or sparse)."""
+    return isinstance(counts, xr.DataArray | SparseCounts)
+
+
+def checked(counts: Any, name: str = "counts") -> xr.DataArray | SparseCounts:
+    """Validate counts of either form: dense by :func:`check_counts`, sparse as built."""
+    return counts if isinstance(counts, SparseCounts) else check_counts(counts, name)
+
+
+def labels_of(counts: xr.DataArray | SparseCounts, dim: Hashable) -> list:
+    """The labels of one dim of dense or sparse counts (positions where a dense dim has none)."""
     return counts.coords[dim] if isinstance(counts, SparseCounts) else dim_labels(counts, dim)
 
 

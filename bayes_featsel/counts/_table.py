@@ -210,8 +210,8 @@ def as_table(counts: xr.DataArray | SparseCounts, *, checked: bool = False) -> C
     counts : xr.DataArray or SparseCounts
         Count tensor α, dense or sparse.
     checked : bool
-        The counts were validated already (dense: by
-        :func:`~bayes_featsel._validate.check_counts`, ``task`` summed, ``action`` last).
+        The counts were validated already (by :func:`~bayes_featsel._validate.check_counts`
+        or as sparse counts), so they are only reduced.
     """
     if isinstance(counts, SparseCounts):
         if "task" in counts.dims:
@@ -224,8 +224,7 @@ def as_table(counts: xr.DataArray | SparseCounts, *, checked: bool = False) -> C
             counts.keys, counts.rows, counts.n_contexts, tuple(counts.cardinalities)
         )
         return ContextTable(coords, actions, table)
-    if not checked:
-        counts = action_last(check_counts(counts))
+    counts = action_last(counts if checked else check_counts(counts))
     labels = {d: dim_labels(counts, d) for d in counts.dims}
     actions = labels.pop("action")
     return ContextTable(labels, actions, tables.observed(counts.values), counts)

@@ -36,9 +36,9 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel import io
-from bayes_featsel._checks import check_alpha0_kind, check_choice, check_int, check_seed
-from bayes_featsel._validate import check_features, check_prior, dim_labels, feature_dims
-from bayes_featsel.counts._count import count_actions, empty_counts, keep
+from bayes_featsel._checks import check_choice, check_seed
+from bayes_featsel._validate import check_features, check_prior, feature_dims
+from bayes_featsel.counts._count import count_actions, empty_counts, keep, labels_of
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import MODELS, ContextTable, as_table, check_prior_use
 from bayes_featsel.online import checkpoint as online_io
@@ -61,7 +61,7 @@ from bayes_featsel.online.history import (
 )
 from bayes_featsel.pooled.model import PooledPrior
 from bayes_featsel.pooled.model import pooled_prior as fit_pooled
-from bayes_featsel.priors import prior_table, state_theta
+from bayes_featsel.priors import action_labels, check_table_prior, prior_table, state_theta
 from bayes_featsel.selection.importance import feature_importance
 from bayes_featsel.selection.predictive import task_predictive
 from bayes_featsel.selection.rules import bayes_criterion
@@ -305,7 +305,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         """
         method = resolve_rule(self.rule, self.method)[1]
         check_choice(self.model, "model", MODELS)
-        _check_table_prior(self.table_prior)
+        check_table_prior(self.table_prior)
         check_prior_use(self.prior, method)
         return method
 
@@ -314,7 +314,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
     ) -> SparseCounts | None:
         """``task_counts_`` with this task's counts added as task ``t`` (None: not kept)."""
         if not self.is_fitted:  # the labels the counts resolved, so none is guessed twice
-            labels = {f: _labels(counts, f) for f in feature_dims(counts)}
+            labels = {f: labels_of(counts, f) for f in feature_dims(counts)}
             return count_actions(observations, optimal, values=labels, sparse=True, task=t)
         if self.task_counts_ is None:  # read from a file that did not keep them
             return None
@@ -369,7 +369,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             float ``(n_states, n_actions)``, rows summing to 1, actions in the order of
             ``counts_.action``.
         """
-        pooled = _check_table_prior(self.table_prior)
+        pooled = check_table_prior(self.table_prior)
         alpha0 = 0.0 if pooled else self.table_prior
         if not self.is_fitted:
             if actions is None:
@@ -379,12 +379,12 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 )
             if features is not None and list(features):
                 raise NotFittedError("features: no counts yet to keep features of")
-            empty = empty_counts({}, _action_labels(actions))
+            empty = empty_counts({}, action_labels(actions))
             check_prior(alpha0, empty, "table_prior")
             return prior_table(empty, observations, prior=alpha0)
         if actions is not None:
-            labels = _labels(self.counts_, "action")
-            given = _action_labels(actions)
+            labels = labels_of(self.counts_, "action")
+            given = action_labels(actions)
             if len(given) != len(labels) or (
                 not isinstance(actions, int | np.integer) and given != labels
             ):
@@ -396,19 +396,10 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         return state_theta(self._context_table().keep(kept), observations, alpha0)
 
     def _context_table(self) -> ContextTable:
-        """The context table of ``counts_`` (:func:`~bayes_featsel.counts._table.as_table`).
-
-        Reduced once per state of the counts and kept with them; ``counts_`` was validated
-        when it was counted or loaded.
-        """
-        cached = getattr(self, "_table_of_counts", None)
-        if cached is None or cached[0] is not self.counts_:
-            counts = self.counts_
-            ready = not isinstance(counts, xr.DataArray) or (
-                counts.dims[-1] == "action" and "task" not in counts.dims
-            )
-            cached = (counts, as_table(counts, checked=ready))
-            self._table_of_counts = cached
+        """The table of ``counts_`` (validated when counted or loaded), once per state."""
+        cached = getattr(self, "_table_of_counts", (None, None))
+        if cached[0] is not self.counts_:
+            cached = self._table_of_counts = (self.counts_, as_table(self.counts_, checked=True))
         return cached[1]
 
     def pooled_prior(self, features: Iterable[Hashable] | None = None) -> PooledPrior:
@@ -597,36 +588,3 @@ def _first_counts(observations: xr.DataArray, optimal: Any, values: Any) -> Any:
     # the dense path as before (bit for bit), with the labels the sparse count resolved
     labels = {f: sparse.coords[f] for f in sparse.features}
     return count_actions(observations, optimal, values=labels)
-
-
-def _labels(counts: Any, dim: Hashable) -> list:
-    return counts.coords[dim] if isinstance(counts, SparseCounts) else dim_labels(counts, dim)
-
-
-def _check_table_prior(table_prior: Any) -> bool:
-    """Whether ``table_prior`` asks for the pooled prior.
-
-    Any other string is a ``ValueError``; a θ table, a count tensor or a fitted prior a
-    ``TypeError`` (:func:`~bayes_featsel._checks.check_alpha0_kind`).  The values of an α⁰
-    are checked against the counts' actions where they are known
-    (:func:`~bayes_featsel._validate.check_prior`).
-    """
-    if isinstance(table_prior, str):
-        if table_prior != "pooled":
-            raise ValueError(
-                f"table_prior must be a number, pseudo-counts over the actions or 'pooled', "
-                f"got {table_prior!r}"
-            )
-        return True
-    check_alpha0_kind(table_prior, "table_prior")
-    return False
-
-
-def _action_labels(actions: Any) -> list:
-    if isinstance(actions, bool):
-        raise TypeError(f"actions must be a number of actions or labels, got {actions!r}")
-    if isinstance(actions, int | np.integer):
-        return list(range(check_int(actions, "actions", 1)))
-    if isinstance(actions, str) or not isinstance(actions, Iterable):
-        raise TypeError(f"actions must be a number of actions or labels, got {actions!r}")
-    return list(actions)

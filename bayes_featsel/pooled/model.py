@@ -70,31 +70,26 @@ the chain it chooses itself, drops the levels at the upper edge.
 from __future__ import annotations
 
 import json
-import math
-import warnings
 from collections.abc import Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import xarray as xr
-from scipy.optimize import minimize
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
 from bayes_featsel._validate import check_observations
 from bayes_featsel.counts._encode import observation_positions
 from bayes_featsel.counts._sparse import SparseCounts, as_sparse
 from bayes_featsel.pooled.fits import (
-    KAPPA_BOUNDS,
-    PREDICTIVE_BOUNDS,
-    edges,
-    fit_first_level,
-    fit_kappa,
-    leave_out_parent,
-    level_means,
-    predictive_objective,
+    KappaEdgeWarning,
+    chain_means,
+    empirical_bayes,
+    kappa_edges,
+    predictive_fit,
+    warn_edges,
 )
-from bayes_featsel.selection._hierarchy import Hierarchy, check_chain, group_rows
+from bayes_featsel.selection._hierarchy import Hierarchy, check_chain
 from bayes_featsel.selection.rules import bayes_criterion
 from bayes_featsel.selection.search import search_features
 
@@ -102,14 +97,6 @@ __all__ = ["FITS", "KappaEdgeWarning", "PooledPrior", "pooled_prior"]
 
 #: The fits of :func:`pooled_prior`.
 FITS: tuple[str, ...] = ("empirical_bayes", "predictive", "nuts", "advi")
-
-class KappaEdgeWarning(RuntimeWarning):
-    """A fitted κ_ℓ lies at an edge of the range its fit searched (:func:`pooled_prior`).
-
-    A RuntimeWarning, so ``warnings.simplefilter("ignore", KappaEdgeWarning)`` silences it
-    alone, e.g. where a chain is fixed by design.
-    """
-
 
 #: ``format`` attribute of a file written by :meth:`PooledPrior.to_netcdf`, and its version.
 FORMAT, FORMAT_VERSION = "bayes_featsel.PooledPrior", 1
@@ -492,10 +479,10 @@ def pooled_prior(
         )  # fmt: skip
         m = m_draws.mean(axis=0)
         kappa = kappa_draws.mean(axis=0)
-        thetas = _means(ns, [lv.parent for lv in h.levels], m, list(kappa_draws.T))
+        thetas = chain_means(ns, [lv.parent for lv in h.levels], m, list(kappa_draws.T))
         attrs["draws"] = int(kappa_draws.shape[0])
     else:
-        attrs["edges"] = _warn_edges(h.chain, kappa, fit, h.n_actions)
+        attrs["edges"] = warn_edges(h.chain, kappa, fit, h.n_actions)
     return PooledPrior(
         h.chain, [lv.counts for lv in h.levels], thetas, kappa, m, fit, idata=idata, attrs=attrs
     )
@@ -517,25 +504,16 @@ def _fit_scipy(h: Hierarchy, fit: str) -> _Fit:
     """Empirical Bayes, then (``fit="predictive"``) the predictive κ from its start."""
     ns = [lv.n for lv in h.levels]
     parents = [lv.parent for lv in h.levels]
-    kappa, m, thetas, qs, loglik = _empirical_bayes(ns, parents)
+    kappa, m, thetas, qs, loglik = empirical_bayes(ns, parents)
     attrs: dict[str, Any] = {
         "n_contexts": [int(n.shape[0]) for n in ns],
         "loglik": float(loglik),
     }
     if fit == "predictive":
-        kappa, m, score, se = _predictive(h, kappa)
-        thetas = _means(ns, parents, m, [np.array([k]) for k in kappa])
+        kappa, m, score, se = predictive_fit(h, kappa)
+        thetas = chain_means(ns, parents, m, [np.array([k]) for k in kappa])
         attrs.update(predictive=score, predictive_se=se)
     return _Fit(h, kappa, m, thetas, qs, attrs)
-
-
-def _bounds(fit: str) -> tuple[float, float]:
-    return PREDICTIVE_BOUNDS if fit == "predictive" else KAPPA_BOUNDS
-
-
-def _edges(kappa: np.ndarray, fit: str, n_actions: int) -> list[str | None]:
-    """Each level's edge; empirical Bayes bounds each β_a of the first level, not κ_1."""
-    return edges(kappa, _bounds(fit), first_scale=1.0 if fit == "predictive" else n_actions)
 
 
 def _data_chain(sp: SparseCounts, fit: str) -> tuple[list[list[Hashable]], _Fit, dict[str, Any]]:
@@ -554,7 +532,7 @@ def _data_chain(sp: SparseCounts, fit: str) -> tuple[list[list[Hashable]], _Fit,
     dropped: list[list[Hashable]] = []
     while True:
         result = _fit_scipy(Hierarchy(sp, levels), fit)
-        flags = _edges(result.kappa, fit, result.h.n_actions)
+        flags = kappa_edges(result.kappa, fit, result.h.n_actions)
         upper = {ell for ell, flag in enumerate(flags, start=1) if flag == "upper"}
         if not upper or len(levels) == 2:
             break
@@ -569,125 +547,3 @@ def _data_chain(sp: SparseCounts, fit: str) -> tuple[list[list[Hashable]], _Fit,
         "selected": list(path.attrs["selected"]),
     }
     return result.h.chain, result, attrs
-
-
-def _warn_edges(
-    chain: list[list[Hashable]], kappa: np.ndarray, fit: str, n_actions: int
-) -> list[str | None]:
-    """Each κ_ℓ's edge (:func:`~bayes_featsel.pooled.fits.edges`), warning where it matters.
-
-    The upper edge always warns.  The lower edge warns for empirical Bayes only: there the
-    state-level likelihood made each observed context keep its own counts, so an action a
-    context never had gets about 0 in a new task; under the predictive fit the other tasks'
-    optimal actions chose that, so it is recorded (``attrs["edges"]``) but not warned about.
-    """
-    lo, hi = _bounds(fit)
-    flags = _edges(kappa, fit, n_actions)
-    for ell, flag in enumerate(flags, start=1):
-        if flag is None or (flag == "lower" and fit == "predictive"):
-            continue
-        names = ", ".join(map(str, chain[ell]))
-        new = ", ".join(str(f) for f in chain[ell] if f not in chain[ell - 1])
-        head = (
-            f"pooled_prior(fit={fit!r}): κ_{ell} = {kappa[ell - 1]:.3g} of level {ell} "
-            f"[{names}] is at the {flag} edge of its range [{lo:g}, {hi:g}]"
-        )
-        if flag == "upper":
-            message = (
-                f"{head}: this level's contexts are indistinguishable from their parent's "
-                f"(θ̄_c = θ̄_parent), so the level adds nothing; drop level {ell} (the "
-                f"feature(s) {new}) from the chain, or leave chain=None to let the data "
-                "choose the chain"
-            )
-        else:
-            message = (
-                f"{head}: the state-level likelihood makes this level's observed contexts "
-                "keep their own counts whatever their parent (θ̄_c = n_c/N_c), so an action "
-                "a context never had gets a prior of about 0 in a new task; fit by "
-                "fit='predictive' on counts with a 'task' dim, which chooses κ by how well "
-                "the other tasks predict each task's actions"
-            )
-        warnings.warn(message, KappaEdgeWarning, stacklevel=3)
-    return flags
-
-
-def _means(ns, parents, m, kappa_draws) -> list[np.ndarray]:
-    out, above = [], m[None, :]
-    for n, parent, k in zip(ns, parents, kappa_draws, strict=True):
-        above = level_means(n, parent, above, k)
-        out.append(above)
-    return out
-
-
-def _empirical_bayes(ns, parents):
-    """κ, m, θ̄ per level, the fixed parent means q per level and the summed log marginal."""
-    kappa1, m, loglik = fit_first_level(ns[0])
-    kappa, thetas, qs = [kappa1], [level_means(ns[0], parents[0], m[None, :], [kappa1])], [None]
-    for ell in range(1, len(ns)):
-        # θ̄ of the parent level's own parents: m under the first level
-        grand = np.tile(m, (ns[0].shape[0], 1)) if ell == 1 else thetas[ell - 2][parents[ell - 1]]
-        q = leave_out_parent(ns[ell], parents[ell], ns[ell - 1], grand, kappa[ell - 1])
-        k, ll = fit_kappa(ns[ell], q)
-        kappa.append(k)
-        qs.append(q)
-        loglik += ll
-        thetas.append(level_means(ns[ell], parents[ell], thetas[ell - 1], [k]))
-    return np.array(kappa), m, thetas, qs, loglik
-
-
-def _predictive(h: Hierarchy, kappa_eb: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """κ by the leave-one-task-out predictive; m, the score and its se over tasks."""
-    if h.task is None or len(np.unique(h.task)) < 2:
-        raise ValueError(
-            "fit='predictive' scores each task under the prior of the others, so it needs "
-            "counts with a 'task' dim of at least 2 tasks (e.g. counts_and_states(...) or "
-            "policy_counts(..., task=...)); use fit='empirical_bayes' otherwise"
-        )
-    finest = h.levels[-1]
-    keys = np.column_stack([finest.of_entry, h.task]).astype(np.uint64)
-    ukeys, rows, _ = group_rows(keys, h.rows)
-    ctx = ukeys[:, 0].astype(np.int64)
-    task = ukeys[:, 1].astype(np.int64)
-    n_tasks = int(task.max()) + 1
-    per_level_ctx = [ctx]
-    for level in reversed(h.levels[1:]):
-        per_level_ctx.insert(0, level.parent[per_level_ctx[0]])
-    # each level's units: its observed (context, task) pairs; the finest units are the entries
-    others, parents, previous = [], [], task
-    for ell, (level, c) in enumerate(zip(h.levels, per_level_ctx, strict=True)):
-        if ell == len(h.levels) - 1:
-            unit_ctx, sums, inverse = c, rows, np.arange(len(c))
-        else:
-            ukeys, sums, inverse = group_rows(np.column_stack([c, task]).astype(np.uint64), rows)
-            unit_ctx = ukeys[:, 0].astype(np.int64)
-        parent = np.empty(len(sums), np.int64)
-        parent[inverse] = previous  # every entry of a unit has the same parent unit
-        others.append(np.maximum(level.n[unit_ctx] - sums, 0.0))
-        parents.append(parent)
-        previous = inverse
-    task_totals = np.zeros((n_tasks, h.n_actions))
-    np.add.at(task_totals, task, rows)
-    root_other = np.maximum(h.total[None, :] - task_totals, 0.0)
-    score = predictive_objective(rows, task, others, parents, root_other)
-    lo, hi = np.log(PREDICTIVE_BOUNDS)
-    starts = [np.clip(np.log(kappa_eb), lo, hi)]
-    grid = np.linspace(lo, hi, 19)
-    common = grid[int(np.argmax([score(np.full(len(h.levels), g))[0] for g in grid]))]
-    starts.append(np.full(len(h.levels), common))
-
-    def negative(x: np.ndarray) -> tuple[float, np.ndarray]:
-        mean, _, grad = score(x, gradient=True)
-        return -mean, -grad
-
-    best = None
-    for x0 in starts:
-        res = minimize(negative, x0, jac=True, method="L-BFGS-B",
-                       bounds=[(lo, hi)] * len(h.levels),
-                       options={"ftol": 1e-12, "gtol": 1e-9})  # fmt: skip
-        if best is None or res.fun < best.fun:
-            best = res
-    mean, per_task = score(best.x)
-    per_task = per_task[np.bincount(task, weights=rows.sum(axis=1)) > 0]
-    se = float(np.std(per_task, ddof=1) / math.sqrt(len(per_task))) if len(per_task) > 1 else 0.0
-    m = (h.total + 1.0) / (h.total.sum() + h.n_actions)
-    return np.exp(best.x), m, mean, se

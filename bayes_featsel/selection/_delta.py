@@ -23,8 +23,8 @@ from bayes_featsel._kernels.mutual import (
     mutual_information_draws,
     mutual_information_moments,
     new_cache,
-    pattern_keys,
 )
+from bayes_featsel._kernels.patterns import pattern_keys
 from bayes_featsel.counts._table import PerFeature
 
 __all__ = ["Partition", "Partitions", "delta_draws", "delta_moments", "partitions"]

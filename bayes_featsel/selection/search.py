@@ -57,9 +57,9 @@ import xarray as xr
 
 from bayes_featsel._checks import check_alpha0_kind, check_choice
 from bayes_featsel._kernels import tables
-from bayes_featsel._validate import MAX_TOTAL_COUNT, check_counts, check_prior
-from bayes_featsel.counts._count import keep
-from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel._validate import MAX_TOTAL_COUNT, check_prior
+from bayes_featsel.counts._count import checked, keep
+from bayes_featsel.counts._sparse import SparseCounts, as_sparse
 from bayes_featsel.counts._table import DEFAULT_PRIOR, check_prior_use, prior_attr, units
 from bayes_featsel.entropy import conditional_entropy
 from bayes_featsel.selection.importance import feature_importance
@@ -298,11 +298,8 @@ class _Importance(_Scorer):
         super().__init__(
             counts, prior=prior, anchor=anchor, scheme=scheme, states=states, base=base
         )
-        if not isinstance(counts, SparseCounts):
-            counts = check_counts(counts)
-            if "task" in counts.dims:
-                counts = counts.sum("task")
-        elif "task" in counts.dims:
+        counts = checked(counts)
+        if "task" in counts.dims:
             counts = counts.sum("task")
         self.counts = counts
         self.features = [d for d in counts.dims if d not in ("task", "action")]
@@ -349,7 +346,7 @@ class _Evidence(_Scorer):
             counts, prior=prior, anchor=anchor, scheme=scheme, states=states, base=base
         )
         self.anchor = check_choice("move" if anchor is None else anchor, "anchor", ANCHORS)
-        sparse = counts if isinstance(counts, SparseCounts) else _to_sparse(counts)
+        sparse = as_sparse(counts)
         if "task" in sparse.dims:
             sparse = sparse.sum("task")
         self.counts = sparse
@@ -465,15 +462,6 @@ SCORERS: dict[str, type[_Scorer]] = {
 }
 #: Scores of :func:`search_features`.
 SCORES: tuple[str, ...] = tuple(SCORERS)
-
-
-def _to_sparse(counts: Any) -> SparseCounts:
-    if not isinstance(counts, xr.DataArray):
-        raise TypeError(
-            "counts must be an xarray.DataArray or a SparseCounts with an 'action' dim, got "
-            f"{type(counts).__name__}"
-        )
-    return SparseCounts.from_dataarray(check_counts(counts))
 
 
 def _prior_record(prior: Any) -> Any:
