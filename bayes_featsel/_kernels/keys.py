@@ -12,7 +12,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["comparable", "find", "key_order", "merge", "pack_codes", "plan_words", "unpack"]
+__all__ = [
+    "comparable",
+    "find",
+    "group_sums",
+    "key_order",
+    "merge",
+    "pack_codes",
+    "plan_words",
+    "unpack",
+]
 
 
 def plan_words(cardinalities: Sequence[int]) -> tuple[np.ndarray, np.ndarray, int]:
@@ -99,7 +108,28 @@ def merge(keys: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if change.all():  # every key distinct (thin contexts): nothing to add up
         return keys, rows
     starts = np.flatnonzero(np.r_[True, change])
-    return keys[starts], np.add.reduceat(rows, starts, axis=0)
+    return keys[starts], group_sums(rows, starts)
+
+
+def group_sums(rows: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Sums of consecutive groups of rows, bit for bit as ``np.add.reduceat`` on axis 0.
+
+    Group g starts at ``starts[g]``.  Whole numbers whose total stays below 2**53 add up
+    exactly in any order, so for them each group's k-th row is added for k = 1, 2, … at
+    once over the groups (reduceat along the first axis is slow, and most groups hold a few
+    rows); other rows, and groups of more than 16 rows, go to reduceat.
+    """
+    sizes = np.diff(np.r_[starts, rows.shape[0]])
+    top = int(sizes.max())
+    if top > 16 or not (
+        np.array_equal(rows, np.trunc(rows)) and float(np.abs(rows).sum()) < 2.0**53
+    ):
+        return np.add.reduceat(rows, starts, axis=0)
+    out = rows[starts]
+    for k in range(1, top):
+        at = np.flatnonzero(sizes > k)
+        out[at] += rows[starts[at] + k]
+    return out
 
 
 def comparable(keys: np.ndarray) -> np.ndarray:

@@ -207,6 +207,22 @@ def count_actions(
     do integer feature names: the result's dims are then those ints, and their value labels
     plain coords (``.sel`` does not work on them; positions do).
     """
+    if counts is not None:
+        counts = checked(counts)
+    return count_checked(observations, optimal, values=values, counts=counts, task=task,
+                         sparse=sparse)  # fmt: skip
+
+
+def count_checked(
+    observations: xr.DataArray,
+    optimal: xr.DataArray | np.ndarray,
+    *,
+    values: Mapping[Hashable, Sequence] | None = None,
+    counts: xr.DataArray | SparseCounts | None = None,
+    task: Hashable | None = None,
+    sparse: bool = False,
+) -> xr.DataArray | SparseCounts:
+    """:func:`count_actions` into ``counts`` validated already (e.g. a selector's own)."""
     obs = check_observations(observations)
     if values is not None and not isinstance(values, Mapping):
         raise TypeError(f"values must map feature -> labels, got {type(values).__name__}")
@@ -222,8 +238,6 @@ def count_actions(
             obs_label_map[f] = declared
 
     base = counts if isinstance(counts, SparseCounts) else None  # counting into sparse counts
-    if base is None and counts is not None:
-        counts = check_counts(counts)
     into = counts if base is None else base
     if into is not None:
         fdims = feature_dims(into)

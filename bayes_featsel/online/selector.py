@@ -38,7 +38,13 @@ import xarray as xr
 from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_seed
 from bayes_featsel._validate import check_features, check_prior, feature_dims
-from bayes_featsel.counts._count import count_actions, empty_counts, keep, labels_of
+from bayes_featsel.counts._count import (
+    count_actions,
+    count_checked,
+    empty_counts,
+    keep,
+    labels_of,
+)
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import MODELS, ContextTable, as_table, check_prior_use
 from bayes_featsel.online import checkpoint as online_io
@@ -271,7 +277,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             raise ValueError(no_task_counts_message())
         t = self.n_tasks_ + 1 if fitted else 1
         if fitted:
-            counts = count_actions(observations, optimal, values=values, counts=self.counts_)
+            counts = count_checked(observations, optimal, values=values, counts=self.counts_)
         else:
             counts = _first_counts(observations, optimal, values)
         if not isinstance(self.table_prior, str):  # "pooled" (checked above) has no α⁰

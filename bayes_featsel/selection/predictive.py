@@ -213,6 +213,7 @@ class PredictiveProblem:
                 )
         self.counted_tasks = list(sparse.coords["task"]) if self.has_task else []
         self.codes = sparse.codes()
+        self._columns: np.ndarray | None = None
         self.rows = sparse.rows
         self.entry_task = (
             sparse.task_index() if self.has_task else np.zeros(sparse.n_observed, np.int64)
@@ -391,17 +392,23 @@ class PredictiveProblem:
         task index and its rows.  When the context and the task fit in one 64-bit word
         together they are sorted as one key; otherwise as key rows (the same order).
         """
-        context = pack_codes(self.codes[:, index], cards)
         task_bits = max(1, (self.n_counted_tasks - 1).bit_length())
-        used = sum(max(1, int(k - 1).bit_length()) for k in cards)
-        if context.shape[1] == 1 and used + task_bits <= 64:
+        bits = [max(1, int(k - 1).bit_length()) for k in cards]
+        if sum(bits) + task_bits <= 64:  # the key of pack_codes, as one word, then the task
+            if self._columns is None:  # each feature's codes contiguous, as uint64
+                self._columns = np.ascontiguousarray(self.codes.T, dtype=np.uint64)
+            key = self.entry_task.astype(np.uint64)
+            low = task_bits
+            for j, b in zip(reversed(index), reversed(bits), strict=True):
+                key |= self._columns[j] << np.uint64(low)
+                low += b
             shift = np.uint64(task_bits)
-            key = (context[:, 0] << shift) | self.entry_task.astype(np.uint64)
             merged, rows = merge(key[:, None], self.rows)
             merged = merged[:, 0]
             return merged >> shift, (merged & np.uint64((1 << task_bits) - 1)).astype(
                 np.int64
             ), rows
+        context = pack_codes(self.codes[:, index], cards)
         keys, rows = merge(_with_task(context, self.entry_task), self.rows)
         return comparable(keys[:, :-1]), keys[:, -1].astype(np.int64), rows
 
