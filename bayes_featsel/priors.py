@@ -124,7 +124,7 @@ def state_theta(table: ContextTable, observations: xr.DataArray, prior: Any) -> 
     The states' contexts are looked up among the observed ones: ``(n_states, |A|)``, never
     the whole dense table.
     """
-    a0 = check_prior(prior, _action_axis(table.actions) if table.dense is None else table.dense)
+    a0 = check_prior(prior, _action_axis(table.actions) if table.counts is None else table.counts)
     obs = check_observations(observations)
     positions = observation_positions(obs, table.labels)
     return np.ascontiguousarray(_theta(table.lookup(positions), a0))

@@ -7,19 +7,19 @@ few.  :class:`SparseCounts` stores, for each observed context (and task, when th
 ``xr.DataArray``: ``dims``, ``coords``, ``sizes``, named sums over features, ``sel`` on feature
 values, ``transpose``, addition, pickling and a netCDF round trip.
 
-Context keys are packed into as many unsigned 64-bit words as the features need (each feature
-takes ⌈log₂ K_f⌉ bits and never straddles two words), so ∏K_f may pass 2⁶³.  Rows are kept
-sorted by key, lexicographic over the words, which is the dense array's row-major order (so the
-kernels see the rows in the same order, and seeded draws agree with the dense path's).  Merging
-equal keys is a sort plus ``np.add.reduceat``; ``np.unique(axis=0)`` on the code matrix was
-measured 60× slower.
+Context keys are packed into as many unsigned 64-bit words as the features need
+(:mod:`bayes_featsel._kernels.keys`: each feature takes ⌈log₂ K_f⌉ bits and never straddles
+two words), so ∏K_f may pass 2⁶³.  Rows are kept sorted by key, lexicographic over the words,
+which is the dense array's row-major order: dense counts reduce to the same keys and rows
+(:func:`bayes_featsel.counts._table.as_table`), so the kernels see the rows in the same order
+and seeded draws agree with the dense path's.  Equal keys are merged by a sort and a sum of
+each run of equal keys (:func:`~bayes_featsel._kernels.keys.merge`).
 
 ``count_actions(..., sparse=True)`` makes this form, and ``marginalise``, ``keep``,
 ``prior_table`` (for ε-QPAP), ``conditional_entropy``, ``posterior_entropy``,
-``feature_importance`` and ``select_features`` accept it (plug-in, per-context posterior and
-evidence; the joint model over every cell is refused), giving the dense path's numbers.
-``action_prior`` gives θ of the observed contexts as sparse rows; the online selector does
-not take sparse counts yet.
+``feature_importance``, ``select_features`` and the online selector accept it (plug-in,
+per-context posterior and evidence; the joint model over every cell is refused), giving the
+dense path's numbers.  ``action_prior`` gives θ of the observed contexts as sparse rows.
 """
 
 from __future__ import annotations

@@ -151,15 +151,15 @@ class ContextTable:
     table : tables.Table
         The observed contexts: packed keys (ascending, the dense row-major order), rows of
         action counts, K_Φ and the cardinalities.
-    dense : xr.DataArray or None
-        The validated dense counts (``task`` summed out, ``action`` last) the table was
-        reduced from; None for sparse counts.
+    counts : xr.DataArray or SparseCounts or None
+        The validated counts the table was reduced from (``task`` summed out; dense ones
+        with ``action`` last); None for a table made by :meth:`keep`.
     """
 
     labels: dict[Hashable, list]
     actions: list
     table: tables.Table
-    dense: xr.DataArray | None = None
+    counts: xr.DataArray | SparseCounts | None = None
 
     @property
     def features(self) -> list[Hashable]:
@@ -191,8 +191,8 @@ class ContextTable:
         if not drop:
             return self
         rows = self.table.rows
-        if self.dense is not None and not np.array_equal(rows, np.trunc(rows)):
-            return as_table(sum_out(self.dense, drop), checked=True)
+        if isinstance(self.counts, xr.DataArray) and not np.array_equal(rows, np.trunc(rows)):
+            return as_table(sum_out(self.counts, drop), checked=True)
         index = [j for j, f in enumerate(self.labels) if f not in drop]
         cards = tuple(self.table.cardinalities[j] for j in index)
         codes = unpack(self.table.keys, self.table.cardinalities)[:, index]
@@ -223,7 +223,7 @@ def as_table(counts: xr.DataArray | SparseCounts, *, checked: bool = False) -> C
         table = tables.Table(
             counts.keys, counts.rows, counts.n_contexts, tuple(counts.cardinalities)
         )
-        return ContextTable(coords, actions, table)
+        return ContextTable(coords, actions, table, counts)
     counts = action_last(counts if checked else check_counts(counts))
     labels = {d: dim_labels(counts, d) for d in counts.dims}
     actions = labels.pop("action")
@@ -239,10 +239,7 @@ def prepare(
     the dense tensor's row-major order, and their rows.
     """
     reduced = as_table(counts)
-    source = reduced.dense
-    if source is None:
-        source = counts.sum("task") if "task" in counts.dims else counts
-    return source, reduced.features, reduced.table
+    return reduced.counts, reduced.features, reduced.table
 
 
 class PerFeature(Sequence):

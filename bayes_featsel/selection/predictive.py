@@ -48,8 +48,8 @@ from bayes_featsel._validate import (
     check_labels,
     check_observations,
     check_prior,
-    feature_names,
 )
+from bayes_featsel.counts._encode import observation_positions
 from bayes_featsel.counts._sparse import SparseCounts, as_sparse
 from bayes_featsel.counts._table import DEFAULT_PRIOR, prior_attr
 
@@ -333,38 +333,7 @@ class PredictiveProblem:
 
     def _positions(self, obs: xr.DataArray, label: Hashable) -> np.ndarray:
         """Each state's code of every counts feature, as a position along the counts' dim."""
-        names = feature_names(obs)
-        missing = [f for f in self.features if f not in names]
-        if missing:
-            raise ValueError(
-                f"states[{label!r}] observations lack feature(s) {missing} of counts; they "
-                f"have {names}"
-            )
-        declared = obs.attrs.get("values") or {}
-        codes = obs.values.astype(np.int64, copy=False)
-        out = np.empty((codes.shape[0], len(self.features)), dtype=np.int64)
-        for j, f in enumerate(self.features):
-            col = codes[:, names.index(f)]
-            target = self.coords[f]
-            labels = list(declared[f]) if f in declared else None
-            n = len(target) if labels is None else len(labels)
-            if col.size and col.max() >= n:
-                raise ValueError(
-                    f"states[{label!r}] observations: code {int(col.max())} of feature {f!r} "
-                    f"is out of range for its {n} labels"
-                )
-            if labels is None:
-                out[:, j] = col
-                continue
-            index = {v: k for k, v in enumerate(target)}
-            unknown = [v for v in labels if v not in index]
-            if unknown:
-                raise ValueError(
-                    f"states[{label!r}] observations: labels {unknown} of feature {f!r} are "
-                    f"not values of the counts ({target})"
-                )
-            out[:, j] = np.array([index[v] for v in labels], dtype=np.int64)[col]
-        return out
+        return observation_positions(obs, self.coords, name=f"states[{label!r}] observations")
 
     def feature_index(self, features: Hashable | Iterable[Hashable] | None) -> list[int]:
         """Positions of ``features`` among the counts' features (None: all), in dim order."""
