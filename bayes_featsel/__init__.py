@@ -44,7 +44,7 @@ from bayes_featsel.selection import (
     to_inference_data,
 )
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "CheckpointError",

@@ -238,7 +238,7 @@ ALPHA0_KIND = "the hyperprior α⁰ (a scalar or pseudo-counts over 'action')"
 THETA_KIND = "a θ table (float (n_states, n_actions), each row on the simplex)"
 
 #: Where each kind goes, in error messages.
-_THETA_GOES = "pass a θ table to q_learning(prior=...) (or solve_task(prior=...)) instead"
+_THETA_GOES = "pass a θ table to q_learning(theta=...) (or solve_task(theta=...)) instead"
 _ALPHA0_GOES = (
     "α⁰ goes to prior_table(counts, observations, prior=...), task_prior(counts, domain, "
     "prior=...) or learn_task(domain, episodes, counts=..., prior=...), which turn counts "

@@ -137,7 +137,7 @@ def solve_task(
     policy: str = "optimal",
     gamma: float = 0.99,
     episodes: int | None = None,
-    prior: np.ndarray | None = None,
+    theta: np.ndarray | None = None,
     seed: SeedLike = None,
     **q_options: Any,
 ) -> SolvedTask:
@@ -151,13 +151,13 @@ def solve_task(
     policy : {"optimal", "qlearning"}, default "optimal"
         ``"optimal"``: Q* by :func:`~bayes_featsel.value_iteration`, counted at every
         state.  ``"qlearning"``: :func:`~bayes_featsel.q_learning` for ``episodes``
-        episodes (ε-QPAP when ``prior`` is given), counted where Q was updated, each
+        episodes (ε-QPAP when ``theta`` is given), counted where Q was updated, each
         state's arg-max set over the actions tried there (:meth:`SolvedTask.optimal`).
     gamma : float, default 0.99
         Discount factor γ.
     episodes : int, optional
         Episodes of Q-learning; required with ``policy="qlearning"``.
-    prior : np.ndarray, optional
+    theta : np.ndarray, optional
         θ table for ε-QPAP, float ``(n_states, n_actions)`` (see :func:`task_prior`); only
         with ``policy="qlearning"`` (with ``"optimal"`` it would have no effect and is a
         ``ValueError``).  α⁰ (a scalar or pseudo-counts), a count tensor or a fitted prior
@@ -175,13 +175,13 @@ def solve_task(
     _check_domain(domain, "domain")
     check_choice(policy, "policy", POLICIES)
     if policy == "optimal":
-        if episodes is not None or prior is not None or q_options:
-            extra = [k for k, v in (("episodes", episodes), ("prior", prior)) if v is not None]
+        if episodes is not None or theta is not None or q_options:
+            extra = [k for k, v in (("episodes", episodes), ("theta", theta)) if v is not None]
             raise ValueError(f"{extra + sorted(q_options)} apply to policy='qlearning' only")
         return SolvedTask(domain, value_iteration(domain, gamma))
     if episodes is None:
         raise ValueError("episodes is required with policy='qlearning'")
-    result = q_learning(domain, episodes, prior=prior, gamma=gamma, seed=seed, **q_options)
+    result = q_learning(domain, episodes, theta=theta, gamma=gamma, seed=seed, **q_options)
     return SolvedTask.from_qlearning(domain, result)
 
 
@@ -461,7 +461,7 @@ def counts_and_states(
     >>> _, held_out = counts_and_states(
     ...     bfs.sample_tasks(2, 1, shape=(8, 8), n_components=2), task=["new0", "new1"]
     ... )
-    >>> out = bfs.task_predictive(train, ["PosMM"], scheme="heldout", states=held_out)
+    >>> out = bfs.task_predictive(train, ["PosMM"], scheme="heldout", task_states=held_out)
     >>> out["task"].values.tolist()
     ['new0', 'new1']
     """
@@ -482,7 +482,7 @@ def counts_and_states(
 def task_prior(
     counts: xr.DataArray | None, domain: Domain, *, prior: Any = None
 ) -> np.ndarray | None:
-    """θ_φ(s) of every state of a task, from counts α: the ``prior`` of ε-QPAP.
+    """θ_φ(s) of every state of a task, from counts α: the ``theta`` of ε-QPAP.
 
     Parameters
     ----------
@@ -536,7 +536,7 @@ def task_prior(
         raise TypeError(
             "counts must be a count tensor (xr.DataArray or SparseCounts) or a fitted prior "
             f"with table() and actions, got {describe(counts)}"
-            + (" (a θ table goes to q_learning(prior=...) as it is)" if theta else "")
+            + (" (a θ table goes to q_learning(theta=...) as it is)" if theta else "")
         )
     actions = list(domain.actions)
     if len(labels) != len(set(labels)) or set(labels) != set(actions):
@@ -574,7 +574,7 @@ def learn_task(
     prior : float or array_like, optional
         Hyperprior α⁰ of :func:`task_prior` (None: 0 per cell).  Only with ``counts``: with
         ``counts=None`` it would have no effect and is a ``ValueError``; a θ table is a
-        ``TypeError`` (it goes to :func:`~bayes_featsel.q_learning` as ``prior=``).
+        ``TypeError`` (it goes to :func:`~bayes_featsel.q_learning` as ``theta=``).
     seed : int, np.random.Generator or None
         Seed of the run.
     **q_options
@@ -586,4 +586,4 @@ def learn_task(
     QLearningResult
     """
     theta = task_prior(counts, domain, prior=prior)
-    return q_learning(domain, episodes, prior=theta, seed=seed, **q_options)
+    return q_learning(domain, episodes, theta=theta, seed=seed, **q_options)

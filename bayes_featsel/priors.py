@@ -162,22 +162,22 @@ def _object_table(prior_object: Any, observations: xr.DataArray, prior: Any) -> 
     return table
 
 
-def check_table_prior(table_prior: Any) -> bool:
-    """Whether ``table_prior`` asks for the pooled prior.
+def check_theta_prior(theta_prior: Any) -> bool:
+    """Whether ``theta_prior`` asks for the pooled prior.
 
     Any other string is a ``ValueError``; a θ table, a count tensor or a fitted prior a
     ``TypeError`` (:func:`~bayes_featsel._checks.check_alpha0_kind`).  The values of an α⁰
     are checked against the counts' actions where they are known
     (:func:`~bayes_featsel._validate.check_prior`).
     """
-    if isinstance(table_prior, str):
-        if table_prior != "pooled":
+    if isinstance(theta_prior, str):
+        if theta_prior != "pooled":
             raise ValueError(
-                f"table_prior must be a number, pseudo-counts over the actions or 'pooled', "
-                f"got {table_prior!r}"
+                f"theta_prior must be a number, pseudo-counts over the actions or 'pooled', "
+                f"got {theta_prior!r}"
             )
         return True
-    check_alpha0_kind(table_prior, "table_prior")
+    check_alpha0_kind(theta_prior, "theta_prior")
     return False
 
 

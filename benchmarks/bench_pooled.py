@@ -4,7 +4,7 @@ One command prints every held-out score the README quotes. **Factory** (the defa
 preset): counts of the optimal policies of ``--train`` tasks (``sample_tasks(train, seed)``)
 with a ``task`` dim, scored on ``--heldout`` fresh tasks (``sample_tasks(heldout,
 heldout_seed)``) by the mean over their states of ln Σ_{a optimal} θ(a) (``task_predictive(...,
-scheme="heldout", states=...)``, ties exact): per-context priors (α⁰ = 0.5) of no features,
+scheme="heldout", task_states=...)``, ties exact): per-context priors (α⁰ = 0.5) of no features,
 φ1–φ4, N/S/E/W+PosMM and the set ``select_features(rule="bayes")`` keeps; the pooled default
 ``pooled_prior(counts)`` (its chain, κ and time, with the time of its search alone); the
 README's chain ``[[], φ2, φ3, φ4]`` and the one-level ``[[], φ4]`` under both scipy fits.
@@ -58,7 +58,7 @@ def _pooled(counts, held, name: str, **options) -> None:
         warnings.simplefilter("always", RuntimeWarning)
         pooled = bfs.pooled_prior(counts, **options)
     seconds = time.perf_counter() - t0
-    out = bfs.task_predictive(counts, prior=pooled, scheme="heldout", states=held)
+    out = bfs.task_predictive(counts, prior=pooled, scheme="heldout", task_states=held)
     kappa = ", ".join(f"{k:.3g}" for k in pooled.kappa.values)
     edge = f"  ({len(caught)} edge warning(s))" if caught else ""
     _row(name, out, f"{seconds:5.2f} s  κ [{kappa}]{edge}")
@@ -108,7 +108,7 @@ def factory(args: argparse.Namespace) -> None:
             "φ4": PHI4, "N/S/E/W+PosMM": NSEW_MM,
             f"rule='bayes' ({len(selected)} features)": selected}  # fmt: skip
     for name, feats in sets.items():
-        out = bfs.task_predictive(counts, feats, prior=0.5, scheme="heldout", states=held)
+        out = bfs.task_predictive(counts, feats, prior=0.5, scheme="heldout", task_states=held)
         _row(f"per-context {name}", out)
     pooled = _pooled(counts, held, "pooled default: pooled_prior(counts)")
     pairs = zip(pooled.chain[:-1], pooled.chain[1:], strict=True)
@@ -132,11 +132,11 @@ def synthetic(args: argparse.Namespace, n_states: int) -> None:
     for r in range(len(features) + 1):
         for subset in itertools.combinations(features, r):
             out = bfs.task_predictive(counts, list(subset), prior=0.5, scheme="heldout",
-                                      states=held)  # fmt: skip
+                                      task_states=held)  # fmt: skip
             if float(out["mean"]) > best:
                 best, best_set, best_out = float(out["mean"]), list(subset), out
     _row(f"per-context best of 256: {','.join(best_set)}", best_out)
-    out = bfs.task_predictive(counts, features, prior=0.5, scheme="heldout", states=held)
+    out = bfs.task_predictive(counts, features, prior=0.5, scheme="heldout", task_states=held)
     _row("per-context every feature", out)
     _pooled(counts, held, "pooled [[], every feature] empirical_bayes",
             chain=[[], features], fit="empirical_bayes")  # fmt: skip

@@ -101,7 +101,7 @@ def main() -> None:
     t0 = time.perf_counter()
     tiny = dom.sample_task(0, shape=(7, 7), n_types=2, n_components=1)
     q_learning(tiny, 2, seed=0)
-    q_learning(tiny, 2, seed=0, prior=np.full((tiny.n_states, 6), 1 / 6))
+    q_learning(tiny, 2, seed=0, theta=np.full((tiny.n_states, 6), 1 / 6))
     value_iteration(tiny)
     first = time.perf_counter() - t0
     print(f"first calls in this process (compile or cache load): {first:.2f} s")
@@ -141,7 +141,7 @@ def main() -> None:
         total_steps, total_time = 0, 0.0
         for r in range(args.repeats):
             t = time.perf_counter()
-            res = q_learning(task, args.episodes, prior=prior, seed=args.seed + r)
+            res = q_learning(task, args.episodes, theta=prior, seed=args.seed + r)
             total_time += time.perf_counter() - t
             total_steps += int(res.steps.sum())
         rates[f"numba-{name}"] = (total_steps, total_time)

@@ -13,7 +13,7 @@ relevant one.  Methods:
 - ``search evidence backward, anchor=counts``: α⁰ anchored at the full set (one log evidence
   per set; its equivalent sample size grows with ∏K_f);
 - ``search predictive backward``: the states split into ``--tasks`` tasks (a ``task`` dim),
-  ``search_features(score="predictive", states=...)`` (leave one task out, ties exact).
+  ``search_features(score="predictive", task_states=...)`` (leave one task out, ties exact).
 
 Prints a table of recovery rates (k of n seeds) and, per method, the mean time per call and
 its ratio to the paper's rule timed in the same run (the ratio is what is compared between
@@ -67,7 +67,7 @@ def methods(with_tasks: bool):
     )
     if with_tasks:
         out["search predictive backward (tasks)"] = lambda c, t: bfs.search_features(
-            t[0], score="predictive", states=t[1]
+            t[0], score="predictive", task_states=t[1]
         )
     return out
 

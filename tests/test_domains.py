@@ -317,7 +317,7 @@ def test_random_layout_rejects_bad_arguments():
         random_layout(0, shape=15)
     with pytest.raises(ValueError, match="shape"):
         random_layout(0, shape=(2, 15))
-    with pytest.raises(TypeError, match="rng"):
+    with pytest.raises(TypeError, match="seed"):
         random_layout("seed")
     with pytest.raises(ValueError, match="segment_length"):
         random_layout(0, segment_length=(3, 2))
@@ -453,7 +453,7 @@ def test_sample_task_and_domain_reject_bad_arguments(small_layout):
         sample_task(0, layout=lay, n_components=4)
     with pytest.raises(ValueError, match="layout is given"):
         sample_task(0, layout=lay, n_types=3)
-    with pytest.raises(TypeError, match="rng"):
+    with pytest.raises(TypeError, match="seed"):
         sample_task(1.5)
     with pytest.raises(ValueError, match="distinct"):
         FactoryDomain(lay, [0, 0])

@@ -85,10 +85,10 @@ def test_fig2_pooled_curve_is_the_pooled_prior():
         warnings.simplefilter("ignore", bfs.KappaEdgeWarning)
         pooled = bfs.pooled_prior(per_task, chain=[[], sets["phi2"], sets["phi3"],
                                                    sets["phi4"]], fit="predictive")  # fmt: skip
-    learned = bfs.q_learning(test, FIG2["episodes"], prior=pooled.table(test.observations),
+    learned = bfs.q_learning(test, FIG2["episodes"], theta=pooled.table(test.observations),
                              seed=q_seed)  # fmt: skip
     np.testing.assert_array_equal(ds["returns"].sel(prior="phi4_pooled", run=0), learned.returns)
-    per_context = bfs.q_learning(test, FIG2["episodes"], seed=q_seed, prior=bfs.prior_table(
+    per_context = bfs.q_learning(test, FIG2["episodes"], seed=q_seed, theta=bfs.prior_table(
         per_task.sum("task"), test.observations))  # fmt: skip
     np.testing.assert_array_equal(ds["returns"].sel(prior="phi4", run=0), per_context.returns)
 
@@ -249,7 +249,7 @@ def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
         final = ds[name].isel(run=0, task=-1).values
         kept = [f for f, k in zip(factory.FEATURES, final, strict=True) if k]
         expect = bfs.task_predictive(run.selector.task_counts_, kept, scheme="heldout",
-                                     states=held)  # fmt: skip
+                                     task_states=held)  # fmt: skip
         assert float(ds["heldout_predictive"].sel(rule=rule, run=0)) == float(expect["mean"])
         assert float(ds["heldout_se"].sel(rule=rule, run=0)) == float(expect["se"])
     assert set(ds["reference_predictive"].dims) == {"run", "feature_set"}

@@ -159,7 +159,7 @@ def _runs(small_only: bool = False) -> dict[str, str]:
         if small_only:
             continue
         learned(f"plain{seed}", q_learning(task, 40, seed=seed))
-        learned(f"qpap{seed}", q_learning(task, 40, prior=prior, seed=seed))
+        learned(f"qpap{seed}", q_learning(task, 40, theta=prior, seed=seed))
     if small_only:
         return out
     learned("big", q_learning(sample_task(11, preset="segments"), 30, seed=0))

@@ -59,7 +59,7 @@ def tasks(card):
     ],
 )
 def test_partial_fit_equals_plain_calls(params, tasks, card):
-    sel = OnlineFeatureSelector(**params, table_prior=0.5)
+    sel = OnlineFeatureSelector(**params, theta_prior=0.5)
     total = None
     options = {k: v for k, v in params.items() if k in ("method", "prior")}
     for t, (obs, opt) in enumerate(tasks(), start=1):
@@ -105,7 +105,7 @@ def test_prior_table_before_any_task(tasks):
     obs = tasks(1, 30)[0][0]
     sel = OnlineFeatureSelector()
     np.testing.assert_array_equal(sel.prior_table(obs, actions=4), np.full((30, 4), 0.25))
-    weighted = OnlineFeatureSelector(table_prior=[1.0, 3.0, 0.0, 0.0])
+    weighted = OnlineFeatureSelector(theta_prior=[1.0, 3.0, 0.0, 0.0])
     row = np.array([0.25, 0.75, 0.0, 0.0])
     np.testing.assert_array_equal(weighted.prior_table(obs, actions=list("abcd")), [row] * 30)
     with pytest.raises(ValueError, match="actions"):
@@ -235,7 +235,7 @@ def test_transform_keeps_the_selected_columns_in_order(tasks, card):
 
 def test_parameters_come_from_the_init_signature(tmp_path, tasks):
     assert list(OnlineFeatureSelector().get_params()) == [
-        "rule", "method", "model", "prior", "draws", "hdi_prob", "base", "table_prior", "seed"
+        "rule", "method", "model", "prior", "draws", "hdi_prob", "base", "theta_prior", "seed"
     ]  # fmt: skip
 
     class Wider(OnlineFeatureSelector):
@@ -284,7 +284,7 @@ def test_history_records_the_omega_of_the_rule(tasks):
 
 # ------------------------------------------------------------------ persistence
 def test_save_load_round_trip_exact(tmp_path, tasks):
-    params = {"method": "posterior", "model": "joint", "draws": 30, "seed": 5, "table_prior": 0.5}
+    params = {"method": "posterior", "model": "joint", "draws": 30, "seed": 5, "theta_prior": 0.5}
     sel = OnlineFeatureSelector(**params)
     data = tasks(4)
     for obs, opt in data[:2]:
@@ -310,13 +310,13 @@ def test_save_load_round_trip_exact(tmp_path, tasks):
 def test_save_load_unfitted_and_unusual_params(tmp_path):
     prior = xr.DataArray([0.5, 1.0, 2.0, 0.5], dims="action", coords={"action": list("abcd")})
     sel = OnlineFeatureSelector(
-        rule=0.1, method="posterior", prior=prior, table_prior=[1, 2, 3, 4]
+        rule=0.1, method="posterior", prior=prior, theta_prior=[1, 2, 3, 4]
     )
     sel.save(tmp_path / "u.nc")
     back = OnlineFeatureSelector.load(tmp_path / "u.nc")
     assert not back.is_fitted
     xr.testing.assert_identical(back.prior, prior)
-    assert back.table_prior == [1, 2, 3, 4] and back.rule == 0.1
+    assert back.theta_prior == [1, 2, 3, 4] and back.rule == 0.1
     gen = OnlineFeatureSelector(seed=np.random.default_rng(3))
     gen.save(tmp_path / "g.nc")
     again = OnlineFeatureSelector.load(tmp_path / "g.nc").seed
@@ -485,7 +485,7 @@ def test_run_online_is_algorithm_3():
         obs = task.observations.sel(feature=feats)
         q_seed = int(rng.integers(2**63))
         theta = None if counts is None else bfs.prior_table(bfs.keep(counts, selected), obs)
-        adaptive = q_learning(task, 4, prior=theta, seed=q_seed)
+        adaptive = q_learning(task, 4, theta=theta, seed=q_seed)
         uniform = q_learning(task, 4, seed=q_seed)
         opt = optimal_actions(value_iteration(task), terminal=task.terminal)
         counts = bfs.count_actions(obs, opt, counts=counts)
@@ -522,7 +522,7 @@ def test_run_online_counts_the_learned_policy_at_updated_states():
         obs = task.observations.sel(feature=feats)
         q_seed = int(rng.integers(2**63))
         theta = None if counts is None else bfs.prior_table(counts, obs)  # θ_full
-        learned = q_learning(task, 4, prior=theta, seed=q_seed)  # the "full" learner
+        learned = q_learning(task, 4, theta=theta, seed=q_seed)  # the "full" learner
         every = optimal_actions(learned.Q, terminal=task.terminal).values
         # counted only where its Q-values were updated, over the actions tried there
         q, tried = learned.q_values, learned.tried
@@ -668,16 +668,16 @@ def test_checkpoint_records_ties(tmp_path):
         run_online(1, seed=8, checkpoint=tmp_path, **SMALL)
 
 
-def test_checkpoint_with_a_dataarray_table_prior(tmp_path):
+def test_checkpoint_with_a_dataarray_theta_prior(tmp_path):
     actions = ["N", "S", "E", "W", "Procure", "Assemble"]
     prior = xr.DataArray([1.0, 1.0, 1.0, 1.0, 0.5, 0.5], dims="action", coords={"action": actions})
-    selector = OnlineFeatureSelector(table_prior=prior)
+    selector = OnlineFeatureSelector(theta_prior=prior)
     path = tmp_path / "prior.nc"
     run_online(1, seed=9, selector=selector, checkpoint=path, **SMALL)
     resumed = run_online(2, seed=9, selector=selector, checkpoint=path, **SMALL)
     straight = run_online(2, seed=9, selector=selector, **SMALL)
     xr.testing.assert_identical(resumed.results, straight.results)
-    other = OnlineFeatureSelector(table_prior=prior * 2)
+    other = OnlineFeatureSelector(theta_prior=prior * 2)
     with pytest.raises(ValueError, match="other settings.*selector"):
         run_online(2, seed=9, selector=other, checkpoint=path, **SMALL)
 

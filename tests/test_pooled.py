@@ -68,7 +68,7 @@ def path_levels(counts, score):
 
 def heldout(counts, held, **kwargs):
     """Mean held-out-task score (task_predictive, scheme="heldout")."""
-    out = bfs.task_predictive(counts, scheme="heldout", states=held, **kwargs)
+    out = bfs.task_predictive(counts, scheme="heldout", task_states=held, **kwargs)
     return float(out["mean"])
 
 
@@ -332,7 +332,7 @@ def test_the_default_fit_follows_the_task_dim(layered):
 def test_task_predictive_of_a_pooled_prior_names_the_heldout_scheme(layered):
     counts, held, pooled = layered
     with pytest.raises(ValueError, match=r"cannot leave one out.*scheme='heldout' with "
-                                         r"states= of tasks it was not fitted on"):  # fmt: skip
+                                         r"task_states= of tasks it was not"):  # fmt: skip
         bfs.task_predictive(counts, prior=pooled)  # the default scheme, "loo"
     assert np.isfinite(heldout(counts, held, prior=pooled))
 
@@ -491,8 +491,8 @@ def test_level_counts_are_named_sums(small):
 
 
 # ----------------------------------------------------------------------------- online
-def test_online_selector_pooled_table_prior(tmp_path):
-    sel = bfs.OnlineFeatureSelector(table_prior="pooled")
+def test_online_selector_pooled_theta_prior(tmp_path):
+    sel = bfs.OnlineFeatureSelector(theta_prior="pooled")
     obs0, _ = synthetic_policy(400, relevant=["f0", "f1"], seed=20)
     uniform = sel.prior_table(obs0, actions=4)
     np.testing.assert_array_equal(uniform, np.full((400, 4), 0.25))
@@ -507,7 +507,7 @@ def test_online_selector_pooled_table_prior(tmp_path):
     path = tmp_path / "sel.nc"
     sel.save(path)
     back = bfs.OnlineFeatureSelector.load(path)
-    assert back.table_prior == "pooled"
+    assert back.theta_prior == "pooled"
     np.testing.assert_array_equal(back.prior_table(obs0), table)
-    with pytest.raises(ValueError, match="table_prior must be"):
-        bfs.OnlineFeatureSelector(table_prior="pool").partial_fit(obs, opt)
+    with pytest.raises(ValueError, match="theta_prior must be"):
+        bfs.OnlineFeatureSelector(theta_prior="pool").partial_fit(obs, opt)

@@ -90,7 +90,7 @@ def test_exact_scores_equal_a_plain_loop_with_ties(tasks, scheme, features):
     want = plain_scores(states, features, scheme)
     sparse = bfs.SparseCounts.from_dataarray(dense)
     for counts in (dense, sparse):
-        out = task_predictive(counts, features, scheme=scheme, states=states)
+        out = task_predictive(counts, features, scheme=scheme, task_states=states)
         assert out["task"].values.tolist() == list(states)
         got = out["score"].values
         np.testing.assert_allclose(got, [want[t][0] for t in states], rtol=0, atol=1e-12)
@@ -114,7 +114,7 @@ def test_heldout_scores_equal_a_plain_loop(tasks):
     held = {f"new{k}": v for k, v in enumerate(held.values())}
     want = plain_scores(states, ["x", "z"], "heldout", prior=1.5, held_out=held)
     for counts in (dense, dense.sum("task"), bfs.SparseCounts.from_dataarray(dense)):
-        out = task_predictive(counts, ["x", "z"], scheme="heldout", states=held, prior=1.5)
+        out = task_predictive(counts, ["x", "z"], scheme="heldout", task_states=held, prior=1.5)
         assert out["task"].values.tolist() == ["new0", "new1"]
         np.testing.assert_allclose(out["score"].values, [want[t][0] for t in held], atol=1e-12)
 
@@ -130,7 +130,7 @@ def test_count_only_is_exact_without_ties_and_below_with_them():
             )
             assert out.attrs["ties"].startswith("count-only")
     dense, states = make_tasks(ties=0.5, seed=3)
-    exact = task_predictive(dense, ["x", "z"], states=states)["score"].values
+    exact = task_predictive(dense, ["x", "z"], task_states=states)["score"].values
     counted = task_predictive(dense, ["x", "z"])
     assert (counted["score"].values < exact).all()  # ln θ(a) ≤ ln Σ_opt θ
     # every counted (state, action) pair is a state of its own
@@ -151,10 +151,10 @@ def test_count_only_equals_a_loop_over_count_rows(tasks):
 def test_pseudo_counts_prior_and_unseen_contexts_get_the_normalised_prior(tasks):
     dense, states = tasks
     a0 = xr.DataArray([0.2, 1.0, 3.0], dims="action", coords={"action": ["a2", "a1", "a0"]})
-    out = task_predictive(dense, ["x", "y", "z"], prior=a0, states=states)
+    out = task_predictive(dense, ["x", "y", "z"], prior=a0, task_states=states)
     # a task alone in a context: θ = α⁰/Σα⁰ there; check one state by hand
     obs, opt = make_tasks(n_tasks=1, seed=11)[1]["t0"]
-    held = task_predictive(dense, ["x"], scheme="heldout", states={"h": (obs, opt)}, prior=a0)
+    held = task_predictive(dense, ["x"], scheme="heldout", task_states={"h": (obs, opt)}, prior=a0)
     assert np.isfinite(out["score"].values).all() and np.isfinite(held["mean"].item())
     assert out.attrs["prior"] == [3.0, 1.0, 0.2]
     lonely = bfs.count_actions(*synthetic_policy(5, {"q": 50}, [], n_actions=3, seed=1), task=0)
@@ -187,17 +187,19 @@ class TablePrior:
 def test_a_prior_object_gives_theta(tasks):
     dense, states = tasks
     _, held = make_tasks(n_tasks=2, seed=5)
-    via_object = task_predictive(dense, prior=TablePrior(dense), scheme="heldout", states=held)
-    via_counts = task_predictive(dense, ["x"], scheme="heldout", states=held)
+    via_object = task_predictive(
+        dense, prior=TablePrior(dense), scheme="heldout", task_states=held
+    )
+    via_counts = task_predictive(dense, ["x"], scheme="heldout", task_states=held)
     np.testing.assert_allclose(via_object["score"], via_counts["score"], atol=1e-12)
     assert via_object.attrs["prior"] == "object: TablePrior"
-    leaky = r"cannot leave one out.*scheme='heldout' with states= of tasks it was not fitted on"
+    leaky = r"cannot leave one out.*scheme='heldout' with task_states= of tasks it was not"
     for scheme in ("loo", "sequential"):  # "loo" is the default
         with pytest.raises(ValueError, match=leaky):
-            task_predictive(dense, prior=TablePrior(dense), states=states,
+            task_predictive(dense, prior=TablePrior(dense), task_states=states,
                             **({} if scheme == "loo" else {"scheme": scheme}))  # fmt: skip
     with pytest.raises(ValueError, match="reads its own features"):
-        task_predictive(dense, ["x"], prior=TablePrior(dense), scheme="heldout", states=held)
+        task_predictive(dense, ["x"], prior=TablePrior(dense), scheme="heldout", task_states=held)
 
 
 def test_a_theta_table_or_count_tensor_is_refused_as_prior(tasks):
@@ -207,7 +209,7 @@ def test_a_theta_table_or_count_tensor_is_refused_as_prior(tasks):
     table = bfs.prior_table(bfs.keep(dense, ["x"]), obs, prior=0.5)  # θ per state
     assert table.shape == (obs.sizes["state"], 3)
     wanted = r"prior is the hyperprior α⁰ .* or a fitted prior"
-    for scheme, extra in (("loo", {}), ("heldout", {"states": held})):
+    for scheme, extra in (("loo", {}), ("heldout", {"task_states": held})):
         with pytest.raises(TypeError, match=wanted + r".*2-D array of shape \(60, 3\)"):
             task_predictive(dense, ["x"], prior=table, scheme=scheme, **extra)
     with pytest.raises(TypeError, match=wanted + r".*4-D xarray.DataArray"):
@@ -228,11 +230,11 @@ def test_factory_states_make_ties_exact(small_task):
     assert counts == bfs.SparseCounts.from_dataarray(dense)
     sparse = bfs.policy_counts(domains, "phi2", task=["a", "b", "c"], sparse=True)
     assert sparse == counts
-    exact = task_predictive(counts, factory.FEATURE_SETS["phi2"], states=states)
-    exact_dense = task_predictive(dense, factory.FEATURE_SETS["phi2"], states=states)
+    exact = task_predictive(counts, factory.FEATURE_SETS["phi2"], task_states=states)
+    exact_dense = task_predictive(dense, factory.FEATURE_SETS["phi2"], task_states=states)
     np.testing.assert_allclose(exact["score"], exact_dense["score"], atol=1e-12)
     want = plain_scores(states, ["PosUM", "PosMR"], "loo")
-    got = task_predictive(counts, ["PosUM", "PosMR"], states=states)["score"].values
+    got = task_predictive(counts, ["PosUM", "PosMR"], task_states=states)["score"].values
     np.testing.assert_allclose(got, [want[t][0] for t in states], atol=1e-12)
 
 
@@ -257,16 +259,17 @@ def test_bad_input(tasks):
     with pytest.raises(TypeError, match="counts must be"):
         task_predictive(dense.values, ["x"])
     with pytest.raises(TypeError, match="states must map"):
-        task_predictive(dense, ["x"], states=list(states.values()))
+        task_predictive(dense, ["x"], task_states=list(states.values()))
     with pytest.raises(ValueError, match=r"missing \['t3'\]"):
-        task_predictive(dense, ["x"], states={k: states[k] for k in ["t0", "t1", "t2"]})
+        task_predictive(dense, ["x"], task_states={k: states[k] for k in ["t0", "t1", "t2"]})
     swapped = dict(states)
     swapped["t0"], swapped["t1"] = states["t1"], states["t0"]
     if states["t0"][1].values.sum() != states["t1"][1].values.sum():
         with pytest.raises(ValueError, match="must be the states counted"):
-            task_predictive(dense, ["x"], states=swapped)
+            task_predictive(dense, ["x"], task_states=swapped)
     obs, opt = states["t0"]
     with pytest.raises(ValueError, match="lack feature"):
-        task_predictive(dense, ["x"], states={**states, "t0": (obs.sel(feature=["x", "y"]), opt)})
+        narrow = (obs.sel(feature=["x", "y"]), opt)
+        task_predictive(dense, ["x"], task_states={**states, "t0": narrow})
     with pytest.raises(TypeError, match="must be a pair"):
-        task_predictive(dense, ["x"], states={**states, "t0": obs})
+        task_predictive(dense, ["x"], task_states={**states, "t0": obs})

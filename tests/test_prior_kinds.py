@@ -24,21 +24,22 @@ import bayes_featsel as bfs
 from bayes_featsel.datasets import synthetic_counts, synthetic_policy
 from bayes_featsel.domains import factory
 
-#: Callables of ``bfs.__all__`` the walk leaves out (none: every prior argument has rows).
-EXCLUDED: set[str] = set()
+#: Callables of ``bfs.__all__`` the walk leaves out: the constructor of a fitted result,
+#: whose θ per level ``pooled_prior`` computes (no user passes it).
+EXCLUDED: set[str] = {"PooledPrior"}
 
 #: Callables that take a prior through ``**kwargs`` or another argument, besides those whose
 #: signature has one.
 FORWARDERS = {
-    ("policy_counts", "prior"),  # **q_options to solve_task
+    ("policy_counts", "theta"),  # **q_options to solve_task
     ("run_online", "selector.prior"),
-    ("run_online", "selector.table_prior"),
-    ("run_online", "learning_options['prior']"),
+    ("run_online", "selector.theta_prior"),
+    ("run_online", "learning_options['theta']"),
 }
 
 
 def _is_prior(name: str) -> bool:
-    return name == "prior" or name.endswith("_prior")
+    return name in ("prior", "theta") or name.endswith("_prior")
 
 
 def _public_callables() -> list[tuple[str, Callable]]:
@@ -66,7 +67,8 @@ def discovered() -> set[tuple[str, str]]:
             continue
         found |= {(qualname, p) for p in params if _is_prior(p)}
         forwards = any(p.kind is p.VAR_KEYWORD for p in params.values())
-        if forwards and "prior" in (inspect.getdoc(obj) or ""):
+        doc = inspect.getdoc(obj) or ""
+        if forwards and ("prior=" in doc or "``prior``" in doc):
             found.add((qualname, "prior"))
     return found
 
@@ -112,7 +114,7 @@ def _online(d: SimpleNamespace, **selector: Any) -> Any:
 
 #: What each kind of mistake must say (besides naming the argument).
 SAYS = {
-    "theta-for-alpha0": r"is the hyperprior α⁰ .*; got a 2-D .*q_learning\(prior=\.\.\.\)",
+    "theta-for-alpha0": r"is the hyperprior α⁰ .*; got a 2-D .*q_learning\(theta=\.\.\.\)",
     "counts-for-alpha0": r"is the hyperprior α⁰ .*; got a [3-9]-D xarray\.DataArray .* "
     r"count tensor is the counts argument",
     "fitted-for-alpha0": r"is the hyperprior α⁰ .*; got a fitted prior \(PooledPrior\)",
@@ -135,7 +137,7 @@ class Case:
     target: tuple[str, str]
     kind: str
     call: Callable[[SimpleNamespace], Any]
-    arg: str = "prior"  # the name the message must give
+    arg: str | None = None  # the name the message must give (default: the target's)
     says: str | None = None  # instead of SAYS[kind]
     error: type[Exception] | None = None  # instead of ERRORS[kind]
 
@@ -253,56 +255,56 @@ CASES = [
          .partial_fit(d.obs, d.opt)),
     Case(("OnlineFeatureSelector", "prior"), "plugin",
          lambda d: bfs.OnlineFeatureSelector(prior=0.5).partial_fit(d.obs, d.opt)),
-    Case(("OnlineFeatureSelector", "table_prior"), "theta-for-alpha0",
-         lambda d: bfs.OnlineFeatureSelector(table_prior=d.syn_theta).partial_fit(d.obs, d.opt),
-         arg="table_prior"),
-    Case(("OnlineFeatureSelector", "table_prior"), "theta-for-alpha0",
-         lambda d: bfs.OnlineFeatureSelector(table_prior=d.syn_theta)
+    Case(("OnlineFeatureSelector", "theta_prior"), "theta-for-alpha0",
+         lambda d: bfs.OnlineFeatureSelector(theta_prior=d.syn_theta).partial_fit(d.obs, d.opt),
+         arg="theta_prior"),
+    Case(("OnlineFeatureSelector", "theta_prior"), "theta-for-alpha0",
+         lambda d: bfs.OnlineFeatureSelector(theta_prior=d.syn_theta)
          .prior_table(d.obs, actions=4),
-         arg="table_prior"),
-    Case(("OnlineFeatureSelector", "table_prior"), "fitted-for-alpha0",
-         lambda d: bfs.OnlineFeatureSelector(table_prior=d.pooled).partial_fit(d.obs, d.opt),
-         arg="table_prior"),
-    Case(("OnlineFeatureSelector", "table_prior"), "wrong-length",
-         lambda d: bfs.OnlineFeatureSelector(table_prior=[1.0, 2.0]).partial_fit(d.obs, d.opt),
-         arg="table_prior", says=r"table_prior must be a scalar or have one entry per action",
+         arg="theta_prior"),
+    Case(("OnlineFeatureSelector", "theta_prior"), "fitted-for-alpha0",
+         lambda d: bfs.OnlineFeatureSelector(theta_prior=d.pooled).partial_fit(d.obs, d.opt),
+         arg="theta_prior"),
+    Case(("OnlineFeatureSelector", "theta_prior"), "wrong-length",
+         lambda d: bfs.OnlineFeatureSelector(theta_prior=[1.0, 2.0]).partial_fit(d.obs, d.opt),
+         arg="theta_prior", says=r"theta_prior must be a scalar or have one entry per action",
          error=ValueError),
     # --- run_online: the selector's priors are refused before any task is drawn
     Case(("run_online", "selector.prior"), "theta-for-alpha0",
          lambda d: _online(d, method="posterior", prior=d.syn_theta)),
     Case(("run_online", "selector.prior"), "plugin", lambda d: _online(d, prior=0.5)),
-    Case(("run_online", "selector.table_prior"), "theta-for-alpha0",
-         lambda d: _online(d, table_prior=d.syn_theta), arg="table_prior"),
-    Case(("run_online", "learning_options['prior']"), "ignored",
-         lambda d: bfs.run_online(1, seed=0, learning_options={"prior": d.theta},
+    Case(("run_online", "selector.theta_prior"), "theta-for-alpha0",
+         lambda d: _online(d, theta_prior=d.syn_theta), arg="theta_prior"),
+    Case(("run_online", "learning_options['theta']"), "ignored",
+         lambda d: bfs.run_online(1, seed=0, learning_options={"theta": d.theta},
                                   task_sampler=_no_task),
-         arg="learning_options", says=r"\['prior'\] are set by run_online itself"),
+         arg="learning_options", says=r"\['theta'\] are set by run_online itself"),
     # --- θ: the learners
-    Case(("q_learning", "prior"), "alpha0-for-theta",
-         lambda d: bfs.q_learning(d.task, 5, prior=0.5, seed=0)),
-    Case(("q_learning", "prior"), "pseudo-for-theta",
-         lambda d: bfs.q_learning(d.task, 5, prior=d.pseudo, seed=0)),
-    Case(("q_learning", "prior"), "counts-for-theta",
-         lambda d: bfs.q_learning(d.task, 5, prior=d.counts, seed=0)),
-    Case(("q_learning", "prior"), "fitted-for-theta",
-         lambda d: bfs.q_learning(d.task, 5, prior=d.pooled, seed=0)),
-    Case(("q_learning", "prior"), "other-for-theta",
-         lambda d: bfs.q_learning(d.task, 5, prior="uniform", seed=0)),
-    Case(("solve_task", "prior"), "alpha0-for-theta",
-         lambda d: bfs.solve_task(d.task, policy="qlearning", episodes=5, prior=0.5)),
-    Case(("solve_task", "prior"), "pseudo-for-theta",
-         lambda d: bfs.solve_task(d.task, policy="qlearning", episodes=5, prior=d.pseudo)),
-    Case(("solve_task", "prior"), "ignored",
-         lambda d: bfs.solve_task(d.task, prior=d.theta),
-         says=r"\['prior'\] apply to policy='qlearning' only"),
-    Case(("policy_counts", "prior"), "alpha0-for-theta",
-         lambda d: bfs.policy_counts(d.task, "phi2", policy="qlearning", episodes=5, prior=0.5)),
-    Case(("policy_counts", "prior"), "pseudo-for-theta",
+    Case(("q_learning", "theta"), "alpha0-for-theta",
+         lambda d: bfs.q_learning(d.task, 5, theta=0.5, seed=0)),
+    Case(("q_learning", "theta"), "pseudo-for-theta",
+         lambda d: bfs.q_learning(d.task, 5, theta=d.pseudo, seed=0)),
+    Case(("q_learning", "theta"), "counts-for-theta",
+         lambda d: bfs.q_learning(d.task, 5, theta=d.counts, seed=0)),
+    Case(("q_learning", "theta"), "fitted-for-theta",
+         lambda d: bfs.q_learning(d.task, 5, theta=d.pooled, seed=0)),
+    Case(("q_learning", "theta"), "other-for-theta",
+         lambda d: bfs.q_learning(d.task, 5, theta="uniform", seed=0)),
+    Case(("solve_task", "theta"), "alpha0-for-theta",
+         lambda d: bfs.solve_task(d.task, policy="qlearning", episodes=5, theta=0.5)),
+    Case(("solve_task", "theta"), "pseudo-for-theta",
+         lambda d: bfs.solve_task(d.task, policy="qlearning", episodes=5, theta=d.pseudo)),
+    Case(("solve_task", "theta"), "ignored",
+         lambda d: bfs.solve_task(d.task, theta=d.theta),
+         says=r"\['theta'\] apply to policy='qlearning' only"),
+    Case(("policy_counts", "theta"), "alpha0-for-theta",
+         lambda d: bfs.policy_counts(d.task, "phi2", policy="qlearning", episodes=5, theta=0.5)),
+    Case(("policy_counts", "theta"), "pseudo-for-theta",
          lambda d: bfs.policy_counts(d.task, "phi2", policy="qlearning", episodes=5,
-                                     prior=d.pseudo)),
-    Case(("policy_counts", "prior"), "ignored",
-         lambda d: bfs.policy_counts(d.task, "phi2", prior=d.theta),
-         says=r"\['prior'\] apply to policy='qlearning' only"),
+                                     theta=d.pseudo)),
+    Case(("policy_counts", "theta"), "ignored",
+         lambda d: bfs.policy_counts(d.task, "phi2", theta=d.theta),
+         says=r"\['theta'\] apply to policy='qlearning' only"),
 ]  # fmt: skip
 
 #: The mistakes every α⁰ and every θ argument is walked with.
@@ -317,11 +319,11 @@ PLUGIN = {
 #: Arguments that can be given where they would have no effect.
 IGNORABLE = {
     ("prior_table", "prior"), ("task_prior", "prior"), ("learn_task", "prior"),
-    ("solve_task", "prior"), ("policy_counts", "prior"),
-    ("run_online", "learning_options['prior']"),
+    ("solve_task", "theta"), ("policy_counts", "theta"),
+    ("run_online", "learning_options['theta']"),
 }  # fmt: skip
 #: The θ-table arguments (the others are α⁰).
-THETA = {("q_learning", "prior"), ("solve_task", "prior"), ("policy_counts", "prior")}
+THETA = {("q_learning", "theta"), ("solve_task", "theta"), ("policy_counts", "theta")}
 
 
 def _id(case: Case) -> str:
@@ -340,8 +342,8 @@ def test_the_table_covers_every_prior_argument():
     assert not stale, f"rows of CASES that no public signature has: {sorted(stale)}"
     # a walk that found nothing would pass the two checks above: it must see these
     known = {
-        ("learn_task", "prior"), ("q_learning", "prior"), ("solve_task", "prior"),
-        ("select_features", "prior"), ("OnlineFeatureSelector", "table_prior"),
+        ("learn_task", "prior"), ("q_learning", "theta"), ("solve_task", "theta"),
+        ("select_features", "prior"), ("OnlineFeatureSelector", "theta_prior"),
     }  # fmt: skip
     assert known <= found
 
@@ -352,7 +354,7 @@ def test_every_argument_is_walked_with_every_mistake_that_applies():
         kinds.setdefault(case.target, set()).add(case.kind)
     for target, seen in kinds.items():
         needs = set(THETA_NEEDS if target in THETA else ALPHA0_NEEDS)
-        if target == ("run_online", "learning_options['prior']"):
+        if target == ("run_online", "learning_options['theta']"):
             needs = {"ignored"}  # run_online sets the learners' θ itself
         needs |= {"plugin"} if target in PLUGIN else set()
         needs |= {"ignored"} if target in IGNORABLE else set()
@@ -367,7 +369,8 @@ def test_a_wrong_prior_is_refused_naming_the_argument(data, case):
     message = str(info.value)
     assert type(info.value) is error, message
     # the message opens with the argument's name, or lists it among those it refuses
-    named = re.match(rf"{re.escape(case.arg)}\b", message) or f"['{case.arg}']" in message
+    arg = case.arg or case.target[1].rsplit(".", 1)[-1]
+    named = re.match(rf"{re.escape(arg)}\b", message) or f"['{arg}']" in message
     assert named, message
     assert re.search(case.says or SAYS[case.kind], message, flags=re.S), message
 
@@ -387,7 +390,7 @@ def test_learn_task_default_prior_is_zero_per_cell(data):
     theta = bfs.prior_table(data.counts, data.task.observations, prior=0.0)
     np.testing.assert_array_equal(bfs.task_prior(data.counts, data.task), theta)
     np.testing.assert_array_equal(bfs.task_prior(data.counts, data.task, prior=0.0), theta)
-    expected = bfs.q_learning(data.task, 10, prior=theta, seed=0)
+    expected = bfs.q_learning(data.task, 10, theta=theta, seed=0)
     for prior in ({}, {"prior": None}, {"prior": 0.0}):
         result = bfs.learn_task(data.task, 10, counts=data.counts, seed=0, **prior)
         np.testing.assert_array_equal(result.returns, expected.returns)
@@ -406,8 +409,8 @@ def test_a_fitted_prior_takes_no_prior_or_zero(data, zero):
         )
 
 
-def test_the_selector_still_takes_pseudo_counts_as_its_table_prior(data):
-    sel = bfs.OnlineFeatureSelector(table_prior=[1.0, 3.0, 0.0, 0.0]).partial_fit(
+def test_the_selector_still_takes_pseudo_counts_as_its_theta_prior(data):
+    sel = bfs.OnlineFeatureSelector(theta_prior=[1.0, 3.0, 0.0, 0.0]).partial_fit(
         data.obs, data.opt
     )
     expected = bfs.prior_table(

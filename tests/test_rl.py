@@ -203,7 +203,7 @@ def test_episode_returns_are_undiscounted_reward_sums():
     theta[:, ASSEMBLE] = 0.7
     steps = 500
     result = q_learning(
-        domain, 40, prior=theta, epsilon=1.0, epsilon_decay=1.0, max_steps=steps, seed=0
+        domain, 40, theta=theta, epsilon=1.0, epsilon_decay=1.0, max_steps=steps, seed=0
     )
     assert (result.steps == steps).all()
     n_north = (-result.returns - 10 * steps) / 90
@@ -219,19 +219,19 @@ def test_episode_returns_are_undiscounted_reward_sums():
 def test_prior_exploration_takes_only_actions_with_mass(tiny):
     theta = np.zeros((tiny.n_states, 6))
     theta[:, [E, W]] = 0.5
-    result = q_learning(tiny, 30, prior=theta, epsilon=1.0, epsilon_decay=1.0, seed=2)
+    result = q_learning(tiny, 30, theta=theta, epsilon=1.0, epsilon_decay=1.0, seed=2)
     assert (result.Q.values[:, [N, S, PROCURE, ASSEMBLE]] == 0).all()
     assert (result.Q.values[result.updated][:, [E, W]] != 0).any(axis=0).all()
 
 
 def test_q_learning_rejects_bad_arguments(tiny):
     good = np.full((tiny.n_states, 6), 1 / 6)
-    with pytest.raises(ValueError, match="prior"):
-        q_learning(tiny, 5, prior=good[:-1])
+    with pytest.raises(ValueError, match="theta"):
+        q_learning(tiny, 5, theta=good[:-1])
     with pytest.raises(ValueError, match="summing to 1"):
-        q_learning(tiny, 5, prior=good * 2)
-    with pytest.raises(ValueError, match="prior"):
-        q_learning(tiny, 5, prior=good - 1)
+        q_learning(tiny, 5, theta=good * 2)
+    with pytest.raises(ValueError, match="theta"):
+        q_learning(tiny, 5, theta=good - 1)
     with pytest.raises(ValueError, match="epsilon"):
         q_learning(tiny, 5, epsilon=1.5)
     with pytest.raises(ValueError, match="learning_rate"):
@@ -458,7 +458,7 @@ def test_collisions_match_a_plain_replay_of_the_same_episodes(tiny, prior):
         theta[:, PROCURE] = 0.0  # an action without mass, as priors have
         theta /= theta.sum(axis=1, keepdims=True)
     for seed in (0, 1, 7):
-        result = q_learning(tiny, 25, prior=theta, max_steps=300, seed=seed)
+        result = q_learning(tiny, 25, theta=theta, max_steps=300, seed=seed)
         Q, plain = plain_q_learning(tiny, 25, seed, theta=theta, max_steps=300)
         np.testing.assert_array_equal(result.returns, plain[:, 0])
         np.testing.assert_array_equal(result.steps, plain[:, 1])
@@ -476,7 +476,7 @@ def test_collisions_of_the_one_row_task_are_the_north_moves():
     domain = FactoryDomain(parse_layout("a.A\n"), [0])
     theta = np.zeros((domain.n_states, 6))
     theta[:, [N, ASSEMBLE]] = [0.3, 0.7]
-    result = q_learning(domain, 40, prior=theta, epsilon=1.0, epsilon_decay=1.0,
+    result = q_learning(domain, 40, theta=theta, epsilon=1.0, epsilon_decay=1.0,
                         max_steps=500, seed=0)  # fmt: skip
     np.testing.assert_array_equal(result.collisions, (-result.returns - 10 * 500) / 90)
 

@@ -259,20 +259,20 @@ def test_predictive_path_equals_a_brute_force_loop(direction, exact):
     given = states if exact else None
 
     def per_task(subset):
-        return bfs.task_predictive(dense, subset, states=given)["score"].values
+        return bfs.task_predictive(dense, subset, task_states=given)["score"].values
 
     def value(larger, f):
         return float((per_task(larger) - per_task([g for g in larger if g != f])).mean())
 
     moved, deltas, gaps = brute_force(dense, direction, value)
     for form in (dense, bfs.SparseCounts.from_dataarray(dense)):
-        path = search_features(form, direction=direction, score="predictive", states=given)
+        path = search_features(form, direction=direction, score="predictive", task_states=given)
         assert path["moved"].values[1:].tolist() == moved
         np.testing.assert_allclose(path["delta"].values[1:], deltas, atol=1e-12)
         np.testing.assert_allclose(path["gap"].values[1:], gaps, atol=1e-12)
         for step in range(path.sizes["step"]):
             kept = path["feature"].values[path["selected"].isel(step=step).values].tolist()
-            want = bfs.task_predictive(dense, kept, states=given)
+            want = bfs.task_predictive(dense, kept, task_states=given)
             assert path["score"].values[step] == pytest.approx(want["mean"].item(), abs=1e-12)
             assert path["score_se"].values[step] == pytest.approx(want["se"].item(), abs=1e-12)
         # the paired se of the gain, over tasks
@@ -284,7 +284,7 @@ def test_predictive_path_equals_a_brute_force_loop(direction, exact):
         assert path["delta_se"].values[1] == pytest.approx(se, abs=1e-12)
         assert path.attrs["selected"] == ["x", "z"]
         assert path.attrs["scheme"] == "loo"
-    seq = search_features(dense, score="predictive", scheme="sequential", states=states)
+    seq = search_features(dense, score="predictive", scheme="sequential", task_states=states)
     assert seq.attrs["scheme"] == "sequential"
 
 

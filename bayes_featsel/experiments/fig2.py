@@ -67,7 +67,7 @@ def _fig2_run(
         else:
             theta = task_prior(_dense(keep(counts, spec.feature_sets[name])), test)
         # the same seed for every prior: common random numbers sharpen the comparison
-        learned.append(q_learning(test, episodes, prior=theta, seed=q_seed, **q_options))
+        learned.append(q_learning(test, episodes, theta=theta, seed=q_seed, **q_options))
     dims = ("prior", "episode")
     return xr.Dataset(
         {

@@ -22,7 +22,7 @@ r"""MiniGrid DoorKey end to end: which cells of its egocentric 7×7 view an agen
    backward search), in each of ``runs`` independent runs of ``n_tasks`` fresh layouts.  The
    share of runs that keep a cell and the mean Δ_f are drawn on the 7×7 view
    (:func:`plot_view`).
-4. **Transfer.**  ε-QPAP (Algorithm 1, :func:`bayes_featsel.q_learning` with ``prior=``,
+4. **Transfer.**  ε-QPAP (Algorithm 1, :func:`bayes_featsel.q_learning` with ``theta=``,
    the compiled kernel) learns ``heldout`` new layouts, with the action prior θ of the
    selected cells, against uniform exploration (plain ε-greedy), with common random numbers
    (the same learning seeds for every prior); :func:`early_returns` summarises the early
@@ -316,7 +316,7 @@ def minigrid_study(
     q_settings = {"max_steps": test_tasks[0].max_steps, **q_options}
 
     def learn(task: DoorKeyTask, theta: np.ndarray | None, s: int) -> np.ndarray:
-        return q_learning(task, episodes, prior=theta, seed=int(s), **q_settings).returns
+        return q_learning(task, episodes, theta=theta, seed=int(s), **q_settings).returns
 
     uniform = np.array([[learn(t, None, s) for s in q_seeds[i]] for i, t in enumerate(test_tasks)])
     features = feature_names()

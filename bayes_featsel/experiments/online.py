@@ -112,7 +112,7 @@ def _heldout(
     counts = run.selector.task_counts_
 
     def score(kept: list) -> tuple[float, float]:
-        out = task_predictive(counts, kept, prior=prior, scheme="heldout", states=held)
+        out = task_predictive(counts, kept, prior=prior, scheme="heldout", task_states=held)
         return float(out["mean"]), float(out["se"])
 
     by_rule = [score([f for f in spec.features if bool(final.sel(rule=r, feature=f))])

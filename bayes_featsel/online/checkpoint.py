@@ -149,7 +149,7 @@ PARAM_TYPES: dict[str, tuple[str, Any]] = {
     "draws": ("an integer", lambda v: isinstance(v, int) and not isinstance(v, bool)),
     "hdi_prob": ("a number", is_real),
     "base": ("a number", is_real),
-    "table_prior": (
+    "theta_prior": (
         "a number, a list of numbers, a DataArray or 'pooled'",
         lambda v: v == "pooled" or real_or_list(v) or _tagged(v, "__dataarray__"),
     ),

@@ -62,7 +62,7 @@ __all__ = ["LEARNERS", "CheckpointError", "OnlineRun", "run_online"]
 #: The learners of a task, by their exploration prior (the curves of the paper's Figure 4).
 LEARNERS: tuple[str, ...] = ("uniform", "full", "adaptive")
 #: q_learning options that run_online sets itself.
-_RESERVED_LEARNING = ("prior", "seed", "episodes", "gamma", "domain")
+_RESERVED_LEARNING = ("theta", "seed", "episodes", "gamma", "domain")
 
 
 @dataclass
@@ -279,7 +279,7 @@ def run_online(
         resumed run continues the generator saved in the file.
     selector : OnlineFeatureSelector, optional
         Template whose parameters the run's selector takes (default: the paper's ω = mean
-        plug-in Δ_f); it is not modified.  Its ``prior`` and ``table_prior`` are checked
+        plug-in Δ_f); it is not modified.  Its ``prior`` and ``theta_prior`` are checked
         before any task (a θ table is a ``TypeError``, a prior with the plug-in method a
         ``ValueError``).
     features : str or list of str, optional
@@ -399,7 +399,7 @@ def run_online(
         raise TypeError(
             f"selector must be an OnlineFeatureSelector, got {type(selector).__name__}"
         )
-    selector._check_params()  # its prior and table_prior fail here, before any task
+    selector._check_params()  # its prior and theta_prior fail here, before any task
     every = check_int(checkpoint_every, "checkpoint_every", 1)
     if callback is not None and not callable(callback):
         raise TypeError(f"callback must be callable, got {type(callback).__name__}")
@@ -477,7 +477,7 @@ def _run(settings: RunSettings) -> OnlineRun:
         for m in learners:  # line 5: learn π^t with θ^{t-1} by ε-QPAP (Algorithm 1)
             theta = _exploration_prior(sel, m, obs, s.features, domain.actions)
             learned[m] = solve_task(
-                domain, policy="qlearning", gamma=s.gamma, episodes=s.episodes, prior=theta,
+                domain, policy="qlearning", gamma=s.gamma, episodes=s.episodes, theta=theta,
                 seed=q_seed, **s.learning_options,
             )  # fmt: skip
         if s.policy == "optimal":
@@ -556,7 +556,7 @@ def _exploration_prior(
     if learner == "uniform":
         return None
     if not sel.is_fitted:  # θ^0: no counts yet (Algorithm 3, lines 2–3)
-        if np.ndim(sel.table_prior) == 0:
+        if np.ndim(sel.theta_prior) == 0:
             return None  # uniform θ^0: plain ε-greedy, the same run as "uniform"
         return sel.prior_table(obs, actions=list(actions))  # the normalised α⁰
     counts = sel.counts_

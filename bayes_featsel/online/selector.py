@@ -64,11 +64,8 @@ from bayes_featsel.online.history import (
 )
 from bayes_featsel.pooled.model import PooledPrior
 from bayes_featsel.pooled.model import pooled_prior as fit_pooled
-from bayes_featsel.priors import action_labels, check_table_prior, prior_table, state_theta
+from bayes_featsel.priors import action_labels, check_theta_prior, prior_table, state_theta
 from bayes_featsel.selection.importance import feature_importance
-from bayes_featsel.selection.predictive import task_predictive
-from bayes_featsel.selection.rules import bayes_criterion
-from bayes_featsel.selection.search import search_features
 from bayes_featsel.selection.select import apply_rule, resolve_rule
 
 __all__ = ["NotFittedError", "OnlineFeatureSelector", "n_configurations"]
@@ -108,7 +105,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         Passed to :func:`~bayes_featsel.feature_importance`.
     base : float, default 2
         Logarithm base of Δ_f (bits by default).
-    table_prior : float, array_like or "pooled", default 0.0
+    theta_prior : float, array_like or "pooled", default 0.0
         Hyperprior α⁰ added to the counts in the action prior θ of :meth:`prior_table`
         (θ_φ(a) ∝ α_φ(a) + α⁰(a); contexts with no mass get the normalised α⁰, uniform for
         a scalar).  ``"pooled"``: θ is the pooled prior of :meth:`pooled_prior` instead,
@@ -178,7 +175,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         draws: int = 0,
         hdi_prob: float = 0.94,
         base: float = 2,
-        table_prior: Any = 0.0,
+        theta_prior: Any = 0.0,
         seed: int | np.random.Generator | None = None,
     ):
         self.rule = rule
@@ -188,7 +185,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         self.draws = draws
         self.hdi_prob = hdi_prob
         self.base = base
-        self.table_prior = table_prior
+        self.theta_prior = theta_prior
         self.seed = seed
 
     # ----------------------------------------------------------------- fitted state
@@ -273,8 +270,8 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             counts = count_checked(observations, optimal, values=values, counts=self.counts_)
         else:
             counts = _first_counts(observations, optimal, values)
-        if not isinstance(self.table_prior, str):  # "pooled" (checked above) has no α⁰
-            check_prior(self.table_prior, counts, "table_prior")
+        if not isinstance(self.theta_prior, str):  # "pooled" (checked above) has no α⁰
+            check_prior(self.theta_prior, counts, "theta_prior")
         task_counts = self._task_counts(observations, optimal, counts, t)
         rng = self.rng_ if fitted else check_seed(self.seed, "seed")
         state = rng.bit_generator.state
@@ -285,7 +282,12 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             )  # fmt: skip
             given = task_counts if bayes else counts
             selection = apply_rule(imp, self.rule, counts=given, options=options)
-            criterion = _criterion(task_counts, selection, self.prior) if bayes else None
+            # rule="bayes" selected by a score: its verdict carries it (no second search)
+            criterion = (
+                Criterion(selection.criterion, selection.score, selection.score_se)
+                if bayes
+                else None
+            )
         except BaseException:
             rng.bit_generator.state = state  # leave the stream where it was
             raise
@@ -298,13 +300,13 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         """Check the parameters that need no counts; return the importance method.
 
         The rule and method (:func:`~bayes_featsel.selection.select.resolve_rule`), the model, the
-        kind of ``table_prior`` (:func:`_check_table_prior`) and of ``prior``, and that the
+        kind of ``theta_prior`` (:func:`_check_theta_prior`) and of ``prior``, and that the
         method uses a prior when one is given (the plug-in does not:
         :func:`~bayes_featsel.counts._table.check_prior_use`).
         """
         method = resolve_rule(self.rule, self.method)[1]
         check_choice(self.model, "model", MODELS)
-        check_table_prior(self.table_prior)
+        check_theta_prior(self.theta_prior)
         check_prior_use(self.prior, method)
         return method
 
@@ -343,10 +345,10 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
     ) -> np.ndarray:
         r"""The action prior θ^t_φ(s) of every state of the next task (Algorithm 3, line 8).
 
-        θ^t is θ_full marginalised over the features not in φ^t, with ``table_prior``
+        θ^t is θ_full marginalised over the features not in φ^t, with ``theta_prior``
         added: ``bfs.prior_table(keep(counts_, selected_), observations,
-        prior=table_prior)``.  Before any task (θ^0, Algorithm 3 lines 2–3) every row is
-        the normalised ``table_prior`` (uniform for a scalar), over ``actions``.
+        prior=theta_prior)``.  Before any task (θ^0, Algorithm 3 lines 2–3) every row is
+        the normalised ``theta_prior`` (uniform for a scalar), over ``actions``.
 
         Parameters
         ----------
@@ -366,8 +368,8 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             float ``(n_states, n_actions)``, rows summing to 1, actions in the order of
             ``counts_.action``.
         """
-        pooled = check_table_prior(self.table_prior)
-        alpha0 = 0.0 if pooled else self.table_prior
+        pooled = check_theta_prior(self.theta_prior)
+        alpha0 = 0.0 if pooled else self.theta_prior
         if not self.is_fitted:
             if actions is None:
                 raise ValueError(
@@ -377,7 +379,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             if features is not None and list(features):
                 raise NotFittedError("features: no counts yet to keep features of")
             empty = empty_counts({}, action_labels(actions))
-            check_prior(alpha0, empty, "table_prior")
+            check_prior(alpha0, empty, "theta_prior")
             return prior_table(empty, observations, prior=alpha0)
         if actions is not None:
             labels = labels_of(self.counts_, "action")
@@ -388,7 +390,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
                 raise ValueError(f"actions {given} differ from the counts' actions {labels}")
         if pooled:
             return self.pooled_prior(features).table(observations)
-        check_prior(alpha0, self.counts_, "table_prior")
+        check_prior(alpha0, self.counts_, "theta_prior")
         kept = self.selected_ if features is None else check_features(self.counts_, features)
         return state_theta(self._context_table().keep(kept), observations, alpha0)
 
@@ -400,7 +402,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         return cached[1]
 
     def pooled_prior(self, features: Iterable[Hashable] | None = None) -> PooledPrior:
-        r"""The pooled action prior of ``table_prior="pooled"``: all features under φ^t.
+        r"""The pooled action prior of ``theta_prior="pooled"``: all features under φ^t.
 
         :func:`~bayes_featsel.pooled_prior` over the chain ``[[], φ^t, φ_full]`` (``[[],
         φ_full]`` when φ^t is empty or everything): a context of all the features that the
@@ -554,22 +556,6 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
             The file cannot be read.
         """
         return online_io.load(cls, path)
-
-
-def _criterion(task_counts: SparseCounts, selection: Any, prior: Any) -> Criterion:
-    """What ``rule="bayes"`` selected by: the score of its search at the stop.
-
-    With two tasks or more, the mean leave-one-task-out predictive of the selected set (the
-    search's score at its stop is that set's ``task_predictive``, one evaluation of the ~F²/2
-    the search made); with one, the evidence search's score at its stop (its log evidence
-    relative to the full set), rerun here: with one task it is cheap.
-    """
-    name = bayes_criterion(task_counts)
-    if name == "predictive":
-        score = task_predictive(task_counts, selection.features, prior=prior)
-        return Criterion(name, float(score["mean"]), float(score["se"]))
-    path = search_features(task_counts, direction="backward", score=name, prior=prior)
-    return Criterion(name, float(path["score"].isel(step=path.attrs["stop"])), np.nan)
 
 
 #: Most cells (∏K_f · |A|) for which ``counts_`` is a dense tensor; past it the selector

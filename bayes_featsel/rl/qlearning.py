@@ -105,22 +105,22 @@ class QLearningResult:
         )
 
 
-def _cumulative_prior(prior: Any, shape: tuple[int, int]) -> np.ndarray:
+def _cumulative_prior(theta: Any, shape: tuple[int, int]) -> np.ndarray:
     """Validate θ rows and return their row-wise cumulative sums for the kernel."""
-    check_theta_kind(prior, "prior")
-    theta = prior.values if isinstance(prior, xr.DataArray) else prior
+    check_theta_kind(theta, "theta")
+    theta = theta.values if isinstance(theta, xr.DataArray) else theta
     theta = np.asarray(theta)
     if theta.shape != shape:
         raise ValueError(
-            f"prior must have shape (n_states, n_actions) = {shape}, got {theta.shape}"
+            f"theta must have shape (n_states, n_actions) = {shape}, got {theta.shape}"
         )
     if theta.dtype.kind not in "fiu":
-        raise TypeError(f"prior must hold real numbers, got dtype {theta.dtype}")
+        raise TypeError(f"theta must hold real numbers, got dtype {theta.dtype}")
     theta = np.ascontiguousarray(theta, dtype=np.float64)
     cum, bad = cumulative_prior(theta, 1e-6)
     if bad >= 0:
         raise ValueError(
-            f"prior rows must be θ per state: finite, >= 0 and summing to 1; row {bad} is "
+            f"theta rows must be θ per state: finite, >= 0 and summing to 1; row {bad} is "
             f"{theta[bad].tolist()}"
         )
     return cum
@@ -146,7 +146,7 @@ def q_learning(
     domain: Any,
     episodes: int,
     *,
-    prior: np.ndarray | None = None,
+    theta: np.ndarray | None = None,
     epsilon: float = 0.9,
     learning_rate: float = 0.5,
     gamma: float = 0.99,
@@ -156,7 +156,7 @@ def q_learning(
     q_init: float | np.ndarray = 0.0,
     seed: SeedLike = None,
 ) -> QLearningResult:
-    r"""Learn Q by ε-greedy Q-learning, or by ε-QPAP (Algorithm 1) when ``prior`` is given.
+    r"""Learn Q by ε-greedy Q-learning, or by ε-QPAP (Algorithm 1) when ``theta`` is given.
 
     Each episode starts at a state drawn uniformly from ``domain.start_states`` and runs
     until a terminal state or ``max_steps`` steps.  At each step, with probability ε the
@@ -182,7 +182,7 @@ def q_learning(
         (16 bytes an episode), and ``collisions`` where the domain has a ``collision`` table
         (8 more), must also fit the memory budget
         (:func:`bayes_featsel.set_memory_budget`).
-    prior : np.ndarray, optional
+    theta : np.ndarray, optional
         θ_φ(s) per state, float ``(n_states, n_actions)``, rows summing to 1, as returned by
         ``bayes_featsel.prior_table(counts, domain.observations)``.  None: uniform
         exploration (plain ε-greedy).  A θ table only: α⁰ (a scalar or pseudo-counts), a
@@ -212,7 +212,7 @@ def q_learning(
     Raises
     ------
     TypeError
-        When ``prior`` is not a θ table (not a two-dim array), or another argument is of
+        When ``theta`` is not a θ table (not a two-dim array), or another argument is of
         the wrong kind.
     ValueError
         On a bad argument, or when the learned Q is not finite (the rewards are too large
@@ -258,10 +258,10 @@ def q_learning(
     if not np.isfinite(Q).all():
         raise ValueError("q_init must be finite")
     Q[term] = 0.0
-    if prior is None:
+    if theta is None:
         cum = np.ones((1, 1))
     else:
-        cum = _cumulative_prior(prior, nxt.shape)
+        cum = _cumulative_prior(theta, nxt.shape)
     tried = np.zeros(nxt.shape, dtype=np.bool_)
     returns = np.zeros(episodes)
     steps = np.zeros(episodes, dtype=np.int64)
@@ -276,7 +276,7 @@ def q_learning(
     position = np.array([0, 0, -1, 0], dtype=np.int64)
     running = np.array([epsilon, learning_rate, 0.0])
     while not q_learning_kernel(  # CHUNK_STEPS steps a call: Ctrl-C is seen between calls
-        nxt, rew, term, starts, cum, prior is not None, Q, tried, returns, steps,
+        nxt, rew, term, starts, cum, theta is not None, Q, tried, returns, steps,
         collision, count, collisions, rng_state, position, running, gamma, epsilon_decay,
         learning_rate_decay, max_steps, CHUNK_STEPS,
     ):  # fmt: skip
@@ -285,7 +285,7 @@ def q_learning(
         q_max = float(np.abs(q_init).max()) if np.size(q_init) else 0.0
         raise ValueError(non_finite_message("q_learning", "the learned Q", rew, gamma, q_max))
     settings = {
-        "method": "epsilon-QPAP" if prior is not None else "epsilon-greedy",
+        "method": "epsilon-QPAP" if theta is not None else "epsilon-greedy",
         "episodes": episodes, "epsilon": epsilon, "learning_rate": learning_rate,
         "gamma": gamma, "epsilon_decay": epsilon_decay,
         "learning_rate_decay": learning_rate_decay, "max_steps": max_steps,

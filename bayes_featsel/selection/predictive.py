@@ -21,7 +21,7 @@ actions, not several states).
 Per-state optimal *sets* cannot be recovered from counts when actions tie: a context row
 ``[1, 1]`` may be one state with a tie or two states with one optimal action each.  So:
 
-- with ``states=`` (each task's observations and optimal masks, e.g. from
+- with ``task_states=`` (each task's observations and optimal masks, e.g. from
   :func:`bayes_featsel.multitask.counts_and_states`) the score is exact, ties included;
 - from counts alone every counted (state, action) pair is scored as a state of its own, by
   ln θ(a).  This is exact when every state has one optimal action, and below the exact score
@@ -68,7 +68,7 @@ def task_predictive(
     *,
     prior: Any = None,
     scheme: str = "loo",
-    states: TaskStates | None = None,
+    task_states: TaskStates | None = None,
 ) -> xr.Dataset:
     r"""Task-level log predictive probability of optimal actions under a feature set's prior.
 
@@ -91,16 +91,16 @@ def task_predictive(
         per cell, DESIGN §4); a context no other task visited gets the normalised α⁰ (uniform
         for a scalar).  Or any object with a ``table(observations)`` method returning θ per
         state (``(n_states, |A|)``, actions in the order of ``counts``), such as a pooled
-        prior: θ then comes from it, ``features`` must be None (the object reads its own) and
-        ``scheme`` must be ``"heldout"``, with ``states`` of tasks it was not fitted on (it has
-        seen every task of its counts, so it cannot leave one out).  Not a θ table (an
+        prior: θ then comes from it, ``features`` must be None (the object reads its own)
+        and ``scheme`` must be ``"heldout"``, with ``task_states`` of tasks it was not fitted
+        on (it has seen every task of its counts, so it cannot leave one out).  Not a θ table (an
         ``(n_states, |A|)`` array holds one task's states; pass the object that makes it).
     scheme : {"loo", "sequential", "heldout"}, default "loo"
         ``"loo"``: θ from every other task (totals minus the task's counts);
         ``"sequential"``: θ from the earlier tasks, in the order of the ``task`` dim (the
         first task's score is NaN); ``"heldout"``: θ from all of ``counts``, scored on the
-        tasks of ``states``, which were not counted.
-    states : Mapping, optional
+        tasks of ``task_states``, which were not counted.
+    task_states : Mapping, optional
         Task label → ``(observations, optimal)``: the task's observations (``state``,
         ``feature``; value labels in ``attrs["values"]``, as the domain gives them) and its
         optimal-action mask (``state``, ``action``; bool; rows that are all False, such as
@@ -111,7 +111,7 @@ def task_predictive(
     Returns
     -------
     xr.Dataset
-        Dim ``task`` (the tasks of ``counts``, or of ``states`` for ``"heldout"``), variables
+        Dim ``task`` (the tasks of ``counts``, or of ``task_states`` for ``"heldout"``), variables
 
         - ``score`` (``task``): the task's mean log predictive probability (nats); NaN for a
           task with no score (the first under ``"sequential"``, or one with no counted
@@ -128,9 +128,9 @@ def task_predictive(
     ------
     ValueError
         For an unknown scheme; ``"loo"``/``"sequential"`` on counts without a ``task`` dim or
-        with fewer than 2 tasks; a feature not in ``counts``; ``states`` that miss or add
+        with fewer than 2 tasks; a feature not in ``counts``; ``task_states`` that miss or add
         tasks, lack a feature of ``counts``, or disagree with the counted totals; a prior
-        that is not > 0; ``"heldout"`` without ``states``; a prior object under ``"loo"`` or
+        that is not > 0; ``"heldout"`` without ``task_states``; a prior object under ``"loo"`` or
         ``"sequential"`` (the error names ``scheme="heldout"``).
     TypeError
         For counts or states of the wrong kind, or a prior that is neither α⁰ nor a prior
@@ -143,11 +143,11 @@ def task_predictive(
     >>> counts, states = counts_and_states(
     ...     bfs.sample_tasks(3, 0, shape=(8, 8), n_components=2), "phi2", task=[0, 1, 2]
     ... )
-    >>> out = bfs.task_predictive(counts, bfs.FEATURE_SETS["phi2"], states=states)
+    >>> out = bfs.task_predictive(counts, bfs.FEATURE_SETS["phi2"], task_states=states)
     >>> out["score"].sizes["task"], out.attrs["ties"].startswith("exact")
     (3, True)
     """
-    problem = PredictiveProblem(counts, prior=prior, scheme=scheme, states=states)
+    problem = PredictiveProblem(counts, prior=prior, scheme=scheme, states=task_states)
     if problem.prior_object is not None:
         if features is not None:
             raise ValueError(
@@ -204,7 +204,7 @@ class PredictiveProblem:
                     f"counts has no 'task' dim: scheme={self.scheme!r} scores each task under "
                     "the prior of the other tasks, so it needs per-task counts (e.g. "
                     "policy_counts(..., task=labels) or count_actions(..., task=label)); "
-                    "use scheme='heldout' with states= to score uncounted tasks"
+                    "use scheme='heldout' with task_states= to score uncounted tasks"
                 )
             if sparse.sizes["task"] < 2:
                 raise ValueError(
@@ -227,9 +227,10 @@ class PredictiveProblem:
                     f"prior: a fitted prior ({type(prior).__name__}) has seen every task of "
                     f"the counts it was fitted on and cannot leave one out, so "
                     f"scheme={self.scheme!r} would score it on tasks it was fitted on; use "
-                    "scheme='heldout' with states= of tasks it was not fitted on, e.g. "
-                    "task_predictive(counts, prior=pooled, scheme='heldout', states=held) with "
-                    "_, held = counts_and_states(new_tasks, ...) (a pooled prior fitted by "
+                    "scheme='heldout' with task_states= of tasks it was not fitted on, e.g. "
+                    "task_predictive(counts, prior=pooled, scheme='heldout', "
+                    "task_states=held) with _, held = counts_and_states(new_tasks, ...) (a "
+                    "pooled prior fitted by "
                     "fit='predictive' keeps its own leave-one-task-out score in "
                     "attrs['predictive'])"
                 )
@@ -244,7 +245,7 @@ class PredictiveProblem:
             )
         if self.scheme == "heldout" and states is None:
             raise ValueError(
-                "states: scheme='heldout' scores tasks that were not counted, so it needs "
+                "task_states: scheme='heldout' scores tasks that were not counted, so it needs "
                 "their states (task label -> (observations, optimal))"
             )
         self.states = None if states is None else self._prepare_states(states)
@@ -257,16 +258,16 @@ class PredictiveProblem:
     def _prepare_states(self, states: Any) -> dict[str, Any]:
         if not isinstance(states, Mapping):
             raise TypeError(
-                "states must map task label -> (observations, optimal), got "
+                "task_states must map task label -> (observations, optimal), got "
                 f"{type(states).__name__}"
             )
-        labels = check_labels(list(states), "states: task labels")
+        labels = check_labels(list(states), "task_states: task labels")
         if self.scheme in ("loo", "sequential"):
             missing = [t for t in self.counted_tasks if t not in labels]
             extra = [t for t in labels if t not in self.counted_tasks]
             if missing or extra:
                 raise ValueError(
-                    f"states must hold exactly the tasks of counts {self.counted_tasks} for "
+                    f"task_states must hold exactly the tasks of counts {self.counted_tasks} for "
                     f"scheme={self.scheme!r}: missing {missing}, not in counts {extra}"
                 )
             labels = list(self.counted_tasks)  # scored in the counts' task order
@@ -275,18 +276,18 @@ class PredictiveProblem:
             item = states[label]
             if not isinstance(item, tuple | list) or len(item) != 2:
                 raise TypeError(
-                    f"states[{label!r}] must be a pair (observations, optimal), got "
+                    f"task_states[{label!r}] must be a pair (observations, optimal), got "
                     f"{type(item).__name__}"
                 )
             obs, opt = item
-            obs = check_observations(obs, f"states[{label!r}] observations")
+            obs = check_observations(obs, f"task_states[{label!r}] observations")
             mask = self._mask(opt, obs.sizes["state"], label)
             counted = mask.any(axis=1)
             if self.scheme in ("loo", "sequential"):
                 own = float(self.rows[self.entry_task == i].sum())
                 if float(mask.sum()) != own:
                     raise ValueError(
-                        f"states[{label!r}] has {int(mask.sum())} optimal (state, action) "
+                        f"task_states[{label!r}] has {int(mask.sum())} optimal (state, action) "
                         f"pairs but counts' task {label!r} holds {own:g}: states must be the "
                         "states counted into that task (the same states=, ties= and policy)"
                     )
@@ -306,7 +307,7 @@ class PredictiveProblem:
         }
 
     def _mask(self, optimal: Any, n_states: int, label: Hashable) -> np.ndarray:
-        name = f"states[{label!r}] optimal"
+        name = f"task_states[{label!r}] optimal"
         if isinstance(optimal, xr.DataArray):
             if set(optimal.dims) != {"state", "action"}:
                 raise ValueError(f"{name} must have dims ('state', 'action'), got {optimal.dims}")
@@ -333,7 +334,7 @@ class PredictiveProblem:
 
     def _positions(self, obs: xr.DataArray, label: Hashable) -> np.ndarray:
         """Each state's code of every counts feature, as a position along the counts' dim."""
-        return observation_positions(obs, self.coords, name=f"states[{label!r}] observations")
+        return observation_positions(obs, self.coords, name=f"task_states[{label!r}] observations")
 
     def feature_index(self, features: Hashable | Iterable[Hashable] | None) -> list[int]:
         """Positions of ``features`` among the counts' features (None: all), in dim order."""

@@ -81,7 +81,7 @@ def search_features(
     prior: Any = None,
     anchor: str | None = None,
     scheme: str | None = None,
-    states: Any = None,
+    task_states: Any = None,
     base: float = 2,
 ) -> xr.Dataset:
     r"""Backward elimination or forward selection of features; the path over ``step``.
@@ -105,7 +105,7 @@ def search_features(
     scheme : {"loo", "sequential"}, optional
         The predictive's scheme (default ``"loo"``, see
         :func:`~bayes_featsel.task_predictive`); predictive only.
-    states : Mapping, optional
+    task_states : Mapping, optional
         Per-task states for an exact predictive with ties (as in
         :func:`~bayes_featsel.task_predictive`); predictive only.
     base : float, default 2
@@ -142,7 +142,7 @@ def search_features(
     ------
     ValueError
         For an unknown direction, score, anchor or scheme; options given to a score that
-        takes none (``anchor`` outside the evidence, ``scheme``/``states`` outside the
+        takes none (``anchor`` outside the evidence, ``scheme``/``task_states`` outside the
         predictive); a predictive without a ``task`` dim or with fewer than 2 tasks; a prior
         the score refuses (any prior for ``"plugin"``, where it would have no effect).
     TypeError
@@ -165,12 +165,12 @@ def search_features(
     score = check_choice(score, "score", tuple(SCORERS))
     if anchor is not None and score != "evidence":
         raise ValueError(f"anchor: only score='evidence' has an anchor, not score={score!r}")
-    if (scheme is not None or states is not None) and score != "predictive":
+    if (scheme is not None or task_states is not None) and score != "predictive":
         raise ValueError(
-            f"scheme, states: only score='predictive' takes them, not score={score!r}"
+            f"scheme, task_states: only score='predictive' takes them, not score={score!r}"
         )
     scorer = SCORERS[score](
-        counts, prior=prior, anchor=anchor, scheme=scheme, states=states, base=base
+        counts, prior=prior, anchor=anchor, scheme=scheme, states=task_states, base=base
     )
     return _walk(scorer, direction)
 

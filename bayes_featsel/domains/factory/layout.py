@@ -265,7 +265,7 @@ def preset_options(preset: str | None) -> dict[str, tuple[int, int]]:
 
 
 def random_layout(
-    rng: SeedLike = None,
+    seed: SeedLike = None,
     *,
     shape: tuple[int, int] = (15, 15),
     wall_density: float = 0.2,
@@ -283,7 +283,7 @@ def random_layout(
 
     Parameters
     ----------
-    rng : int, np.random.Generator or None
+    seed : int, np.random.Generator or None
         Seed or generator; the same seed gives the same layout.
     shape : (int, int), default (15, 15)
         Grid size (rows, cols), border included; each at least 3 (and at most 2**31 − 1;
@@ -311,7 +311,7 @@ def random_layout(
         When the interior is too small for the points, or the walls cannot reach
         ``wall_density`` with the free cells connected.
     """
-    rng = check_seed(rng, "rng")
+    rng = check_seed(seed, "seed")
     if segment_length is None:
         segment_length = preset_options(preset)["segment_length"]
     elif preset is not None:

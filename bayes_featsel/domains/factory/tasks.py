@@ -485,7 +485,7 @@ class FactoryDomain:
 
 
 def sample_task(
-    rng: SeedLike = None,
+    seed: SeedLike = None,
     *,
     layout: Layout | None = None,
     n_components: int = 4,
@@ -501,7 +501,7 @@ def sample_task(
 
     Parameters
     ----------
-    rng : int, np.random.Generator or None
+    seed : int, np.random.Generator or None
         Seed or generator; the same seed gives the same task.
     layout : Layout, optional
         Keep this floor; by default a new :func:`random_layout` is drawn (the paper's layout
@@ -525,7 +525,7 @@ def sample_task(
     -------
     FactoryDomain
     """
-    rng = check_seed(rng, "rng")
+    rng = check_seed(seed, "seed")
     options = {"shape": shape, "wall_density": wall_density, "n_types": n_types,
                "segment_length": segment_length, "preset": preset}  # fmt: skip
     options = {k: v for k, v in options.items() if v is not None}
@@ -540,11 +540,11 @@ def sample_task(
     return FactoryDomain(layout, comps.tolist(), items=items, neighbourhood=neighbourhood)
 
 
-def sample_tasks(n: int, rng: SeedLike = None, **kwargs) -> list[FactoryDomain]:
+def sample_tasks(n: int, seed: SeedLike = None, **kwargs) -> list[FactoryDomain]:
     """Draw ``n`` tasks with :func:`sample_task` from one generator (``kwargs`` passed on).
 
     ``n`` is at most 2**31 − 1.
     """
     n = check_int(n, "n", 0, MAX_TASKS)
-    rng = check_seed(rng, "rng")
+    rng = check_seed(seed, "seed")
     return [sample_task(rng, **kwargs) for _ in range(int(n))]

@@ -246,7 +246,7 @@ def parse_keydoor(text: str, *, name: str | None = None) -> KeyDoorLayout:
 
 
 def random_keydoor(
-    rng: SeedLike = None,
+    seed: SeedLike = None,
     *,
     shape: tuple[int, int] = (9, 9),
     wall_density: float = 0.1,
@@ -262,7 +262,7 @@ def random_keydoor(
 
     Parameters
     ----------
-    rng : int, np.random.Generator or None
+    seed : int, np.random.Generator or None
         Seed or generator; the same seed gives the same layout.
     shape : (int, int), default (9, 9)
         Grid size (rows, cols), border included; each from 5 to 2**15.
@@ -273,7 +273,7 @@ def random_keydoor(
     -------
     KeyDoorLayout
     """
-    rng = check_seed(rng, "rng")
+    rng = check_seed(seed, "seed")
     if not isinstance(shape, Sequence) or isinstance(shape, str) or len(shape) != 2:
         raise TypeError(f"shape must be a pair (rows, cols), got {shape!r}")
     rows, cols = (check_int(v, "shape", 5, _MAX_SIDE) for v in shape)
@@ -516,7 +516,7 @@ class KeyDoorDomain:
 
 
 def sample_task(
-    rng: SeedLike = None,
+    seed: SeedLike = None,
     *,
     layout: KeyDoorLayout | None = None,
     shape: tuple[int, int] | None = None,
@@ -528,7 +528,7 @@ def sample_task(
 
     Parameters
     ----------
-    rng : int, np.random.Generator or None
+    seed : int, np.random.Generator or None
         Seed or generator; the same seed gives the same task.
     layout : KeyDoorLayout, optional
         Keep this floor (then ``shape`` and ``wall_density`` cannot be given).
@@ -539,7 +539,7 @@ def sample_task(
     -------
     KeyDoorDomain
     """
-    rng = check_seed(rng, "rng")
+    rng = check_seed(seed, "seed")
     options = {k: v for k, v in (("shape", shape), ("wall_density", wall_density))
                if v is not None}  # fmt: skip
     if layout is None:
@@ -551,8 +551,8 @@ def sample_task(
     return KeyDoorDomain(layout)
 
 
-def sample_tasks(n: int, rng: SeedLike = None, **kwargs) -> list[KeyDoorDomain]:
+def sample_tasks(n: int, seed: SeedLike = None, **kwargs) -> list[KeyDoorDomain]:
     """Draw ``n`` tasks with :func:`sample_task` from one generator (``kwargs`` passed on)."""
     n = check_int(n, "n", 0, MAX_TASKS)
-    rng = check_seed(rng, "rng")
+    rng = check_seed(seed, "seed")
     return [sample_task(rng, **kwargs) for _ in range(int(n))]
