@@ -11,11 +11,11 @@ package registers its domains' gymnasium envs, as importing minigrid registers i
 
 from __future__ import annotations
 
-from bayes_featsel._memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.collect import collect_counts
 from bayes_featsel.counts import SparseCounts, count_actions, empty_counts, keep, marginalise
 from bayes_featsel.domains import Domain
 from bayes_featsel.entropy import conditional_entropy, entropy_moments, posterior_entropy
+from bayes_featsel.memory import MemoryBudgetError, memory_budget, set_memory_budget
 from bayes_featsel.multitask import SolvedTask, learn_task, policy_counts, solve_task, task_prior
 from bayes_featsel.online import (
     CheckpointError,

@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_alpha0_kind
-from bayes_featsel._memory import check_allocation
+from bayes_featsel.memory import check_allocation
 
 #: The bound on the total count of α: a total must be below 2**53, the first integer whose +1
 #: float64 cannot hold (2**53 + 1 == 2**53), so that every +1 of Eq. 1 counts and the kernels'

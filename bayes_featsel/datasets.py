@@ -30,7 +30,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_real, check_seed
-from bayes_featsel._memory import check_allocation
+from bayes_featsel.memory import check_allocation
 
 __all__ = [
     "PLUGIN_BIAS",

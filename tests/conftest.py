@@ -14,8 +14,12 @@ from pathlib import Path
 from types import MappingProxyType
 
 import matplotlib
+import numpy as np
 import pytest
+import xarray as xr
 from hypothesis import configuration as hypothesis_configuration
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 _HYPOTHESIS_STORAGE = pytest.StashKey[Path]()
 
@@ -79,3 +83,42 @@ def pytest_unconfigure(config: pytest.Config) -> None:
     if storage is not None:
         hypothesis_configuration.set_hypothesis_home_dir(None)
         shutil.rmtree(storage, ignore_errors=True)
+
+
+@st.composite
+def dense_counts(draw, with_task: bool | None = None):
+    """A small labelled count tensor, about half its cells empty, maybe with a task dim."""
+    n_features = draw(st.integers(1, 3))
+    cards = draw(st.lists(st.integers(1, 4), min_size=n_features, max_size=n_features))
+    n_actions = draw(st.integers(1, 3))
+    task = draw(st.booleans()) if with_task is None else with_task
+    n_tasks = draw(st.integers(1, 3)) if task else 0
+    shape = ((n_tasks,) if task else ()) + tuple(cards) + (n_actions,)
+    cells = st.one_of(st.just(0.0), st.integers(1, 9).map(float))
+    values = draw(arrays(np.float64, shape, elements=cells))
+    names = [f"f{j}" for j in range(n_features)]
+    dims = (["task"] if task else []) + names + ["action"]
+    coords = {f: [f"{f}v{i}" for i in range(k)] for f, k in zip(names, cards, strict=True)}
+    coords["action"] = [f"a{i}" for i in range(n_actions)]
+    if task:
+        coords["task"] = list(range(1, n_tasks + 1))
+    return xr.DataArray(values, dims=dims, coords=coords)
+
+
+#: A 6×4 factory with two components: small enough for brute force and plain replays.
+TINY = """\
+#######
+#a...B#
+#..#..#
+#.##..#
+#A...b#
+#######
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    """The two-component factory of :data:`TINY`."""
+    from bayes_featsel.domains.factory import FactoryDomain, parse_layout
+
+    return FactoryDomain(parse_layout(TINY), [0, 1])

@@ -191,7 +191,7 @@ def test_sparse_equals_dense_and_is_chosen_when_large():
     )  # fmt: skip
     assert isinstance(big, bfs.SparseCounts) and big.sizes["x0"] == 10
     with pytest.raises(bfs.MemoryBudgetError):
-        with bfs._memory.temporary_memory_budget(10**6):
+        with bfs.memory.temporary_memory_budget(10**6):
             collect_counts(
                 env, lambda obs, info: dict.fromkeys(wide, 0), [q], episodes=1, seed=0,
                 values=wide, sparse=False,

@@ -7,12 +7,9 @@ import numpy as np
 import pytest
 import xarray as xr
 from scipy import integrate, stats
-from scipy.special import digamma, polygamma
+from scipy.special import digamma
 
 import bayes_featsel as bfs
-from bayes_featsel._kernels import rng
-from bayes_featsel._kernels.special import digamma as kernel_digamma
-from bayes_featsel._kernels.special import trigamma
 from bayes_featsel.datasets import synthetic_counts
 
 LN2 = np.log(2.0)
@@ -81,14 +78,6 @@ def test_entropy_moments_keeps_other_dims_and_base():
         bfs.entropy_moments(counts, base=1)
 
 
-def test_digamma_and_trigamma_kernels_match_scipy():
-    x = np.concatenate([np.geomspace(1e-4, 1e7, 5000), np.arange(1, 60) + 0.5])
-    np.testing.assert_allclose(trigamma(x), polygamma(1, x), rtol=1e-14)
-    # ψ has a root near 1.4616: compare absolutely there, relatively elsewhere
-    err = np.abs(kernel_digamma(x) - digamma(x)) / np.maximum(1.0, np.abs(digamma(x)))
-    assert err.max() < 1e-14
-    assert np.isnan(trigamma(np.array([0.0, -1.0]))).all()
-    assert np.isnan(kernel_digamma(np.array([0.0, -1.0]))).all()
 
 
 def eq5_loop(alpha: np.ndarray) -> float:
@@ -227,23 +216,6 @@ def test_tiny_prior_draws_do_not_underflow():
         assert float(post["mean"]) == pytest.approx(d.mean(), abs=5 * d.std() / np.sqrt(3000))
 
 
-def test_gamma_kernel_moments():
-    # Gamma(a) has mean a and variance a; the kernel's three samplers (a = 1/2, a < 1, a ≥ 1)
-    alpha = np.array([[0.5, 0.25, 3.0, 1.0]])
-
-    @numba.njit
-    def draw(a, n, seed):
-        state = rng.stream(seed, 0)
-        out = np.empty((n, a.shape[0]))
-        for i in range(n):
-            for k in range(a.shape[0]):
-                out[i, k] = rng.gamma(a[k], state)
-        return out
-
-    g = draw(alpha[0], 200_000, 5)
-    se = np.sqrt(alpha[0] / 200_000)
-    np.testing.assert_array_less(np.abs(g.mean(axis=0) - alpha[0]), 5 * se)
-    np.testing.assert_allclose(g.var(axis=0), alpha[0], rtol=0.05)
 
 
 @pytest.mark.skipif(

@@ -27,8 +27,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import bayes_featsel as bfs
-from bayes_featsel import _memory
-from bayes_featsel._validate import MAX_TOTAL_COUNT
+from bayes_featsel import memory
 from bayes_featsel.datasets import synthetic_policy
 
 
@@ -278,9 +277,9 @@ def test_counts_past_2_53_are_refused_for_every_method(kw, cells, match):
 
 @pytest.mark.parametrize("kw", METHODS)
 def test_counts_at_2_53_give_finite_numbers(kw):
-    assert MAX_TOTAL_COUNT == 2**53
+    # just below the documented bound MAX_TOTAL_COUNT = 2**53, where float64 still counts
     counts = xr.DataArray([[2.0**51, 2.0**50], [2.0**50, 2.0**51]], dims=("x", "action"))
-    assert float(counts.sum()) < MAX_TOTAL_COUNT
+    assert float(counts.sum()) < 2**53
     imp = bfs.feature_importance(counts, **kw)
     for name in imp.data_vars:
         assert np.isfinite(imp[name].values).all(), name
@@ -418,7 +417,7 @@ def _cards(n_features: int) -> dict[str, int]:
 
 def test_dense_counts_past_the_budget_fail_fast_with_size_and_remedy():
     obs, opt = synthetic_policy(50, _cards(14), n_actions=6, seed=0)
-    with _memory.temporary_memory_budget(1024**3):
+    with memory.temporary_memory_budget(1024**3):
         t0 = time.perf_counter()
         with pytest.raises(bfs.MemoryBudgetError) as info:
             bfs.count_actions(obs, opt)
@@ -438,14 +437,14 @@ def test_dense_counts_past_the_budget_fail_fast_with_size_and_remedy():
 
 def test_converting_counts_to_float64_is_guarded():
     counts = xr.DataArray(np.ones((64, 64, 8), dtype=np.uint8), dims=("x", "y", "action"))
-    with _memory.temporary_memory_budget(200_000):
+    with memory.temporary_memory_budget(200_000):
         with pytest.raises(bfs.MemoryBudgetError, match=r"counts converted from uint8 to float64"):
             bfs.feature_importance(counts)
 
 
 def test_joint_draws_are_guarded():
     counts = xr.DataArray(np.ones((32, 32, 4)), dims=("x", "y", "action"))
-    with _memory.temporary_memory_budget(100_000):
+    with memory.temporary_memory_budget(100_000):
         with pytest.raises(bfs.MemoryBudgetError, match=r"joint model.*model='context'"):
             bfs.feature_importance(counts, method="posterior", model="joint", draws=4, seed=0)
 
@@ -467,7 +466,7 @@ def test_fourteen_features_fail_fast_in_a_process_with_8_gib():
         "except bfs.MemoryBudgetError as err:\n"
         "    print(f'{time.perf_counter() - t0:.3f}', bfs.memory_budget(), err)\n"
     )
-    env = {k: v for k, v in os.environ.items() if k != _memory.ENV_VAR}
+    env = {k: v for k, v in os.environ.items() if k != memory.ENV_VAR}
     run = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, env=env
     )

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from bayes_featsel.counts._count import count_actions
+from bayes_featsel.counts import count_actions
 from bayes_featsel.domains.factory import (
     ACTIONS,
     FEATURE_SETS,

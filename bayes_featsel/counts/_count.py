@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._memory import check_allocation
 from bayes_featsel._validate import (
     DENSE_REMEDY,
     MAX_TOTAL_COUNT,
@@ -30,6 +29,7 @@ from bayes_featsel._validate import (
 )
 from bayes_featsel.counts._encode import declared_labels, to_positions, value_labels
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.memory import check_allocation
 
 __all__ = ["count_actions", "empty_counts", "keep", "marginalise"]
 
@@ -59,7 +59,7 @@ def empty_counts(values: Mapping[Hashable, Sequence], actions: Sequence) -> xr.D
     ValueError, TypeError
         For labels that break the rule above, naming the feature; no action.
     MemoryBudgetError
-        When the dense tensor would pass the memory budget (:mod:`bayes_featsel._memory`);
+        When the dense tensor would pass the memory budget (:mod:`bayes_featsel.memory`);
         the message gives the size and the remedy.
 
     Examples

@@ -33,7 +33,7 @@ import xarray as xr
 
 from bayes_featsel._kernels.keys import find, merge, pack_codes, plan_words
 from bayes_featsel._kernels.keys import unpack as _unpack
-from bayes_featsel._memory import check_allocation
+from bayes_featsel.memory import check_allocation
 
 __all__ = ["SparseCounts", "pack_codes", "plan_words"]
 

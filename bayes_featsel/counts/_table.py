@@ -18,7 +18,6 @@ import xarray as xr
 from bayes_featsel._checks import Interval, check_alpha0_kind, check_int, refuse_unused
 from bayes_featsel._kernels import tables
 from bayes_featsel._kernels.keys import find, merge, pack_codes, unpack
-from bayes_featsel._memory import check_allocation
 from bayes_featsel._validate import (
     MAX_TOTAL_COUNT,
     action_last,
@@ -29,6 +28,7 @@ from bayes_featsel._validate import (
 )
 from bayes_featsel.counts._count import sum_out
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.memory import check_allocation
 
 #: Posterior models of the entropies (DESIGN §3).
 MODELS = ("context", "joint")

@@ -25,11 +25,11 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_int
-from bayes_featsel._memory import check_allocation
 from bayes_featsel.io.atomic import write_bytes
 from bayes_featsel.io.errors import InvalidFileError, PathLike, Refused, check_path, os_error
 from bayes_featsel.io.header import Header, split_header
 from bayes_featsel.io.json import decode_attrs, decode_dataset, encode_attrs, encode_dataset
+from bayes_featsel.memory import check_allocation
 
 __all__ = [
     "ENGINE",

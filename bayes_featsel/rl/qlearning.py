@@ -19,8 +19,8 @@ import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed, check_theta_kind
 from bayes_featsel._kernels.rl import cumulative_prior, q_learning_kernel
-from bayes_featsel._memory import check_allocation
 from bayes_featsel._rng import kernel_seed
+from bayes_featsel.memory import check_allocation
 from bayes_featsel.rl.planning import (
     CHUNK_STEPS,
     MAX_COUNT,

@@ -32,7 +32,7 @@ marginalised out.  Three methods:
     Dir(K_f·α⁰·1) (BDeu-consistent); log BF_f > 0 favours keeping f.
 
 Each method is one function of the reduced counts in the registry
-:data:`bayes_featsel.selection._methods.METHODS` (keyed by ``(method, model)``), which
+:data:`bayes_featsel.selection.methods.METHODS` (keyed by ``(method, model)``), which
 :func:`feature_importance` dispatches to; each selection rule is one function in
 :data:`bayes_featsel.selection.rules.RULES`, which :func:`apply_rule` (behind
 :func:`select_features` and :func:`select_from_importance`) dispatches to, and which also
@@ -58,7 +58,7 @@ from bayes_featsel.counts._table import (
     resolve_prior,
     units,
 )
-from bayes_featsel.selection._methods import METHODS, Tables
+from bayes_featsel.selection.methods import METHODS, Tables
 
 __all__ = ["IMPORTANCE_METHODS", "feature_importance", "to_inference_data"]
 
@@ -69,7 +69,7 @@ def _method_names() -> tuple[str, ...]:
 
 
 #: The importance methods, in the order of their registry
-#: (:data:`bayes_featsel.selection._methods.METHODS`).
+#: (:data:`bayes_featsel.selection.methods.METHODS`).
 IMPORTANCE_METHODS = _method_names()
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
-from bayes_featsel._memory import check_allocation
+from bayes_featsel.memory import check_allocation
 
 __all__ = [
     "DEFAULT_PRESET",

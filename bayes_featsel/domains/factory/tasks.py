@@ -40,13 +40,13 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
-from bayes_featsel._memory import check_allocation
 from bayes_featsel.domains.factory.layout import (
     TERRAIN,
     WALL,
     Layout,
     random_layout,
 )
+from bayes_featsel.memory import check_allocation
 
 __all__ = [
     "ACTIONS",

@@ -378,7 +378,7 @@ def test_shipped_layouts_parse_and_are_documented(tmp_path):
 
 
 def test_shipped_layouts_come_from_the_source_tree_first():
-    source = Path(__file__).resolve().parents[1] / "data" / "layouts"
+    source = Path(__file__).resolve().parents[2] / "data" / "layouts"
     assert LAYOUT_DIR == source == layout_dirs()[0]
     assert layout_dirs()[1] == Path(sys.prefix) / "share" / "bayes_featsel" / "layouts"
 
@@ -602,7 +602,7 @@ def test_run_online_takes_a_preset_by_name():
 
 
 # ----------------------------------------------------------------------------- the registry
-PACKAGE = Path(__file__).resolve().parents[1] / "bayes_featsel"
+PACKAGE = Path(__file__).resolve().parents[2] / "bayes_featsel"
 
 #: Modules outside a domain's folder that name a domain, each with its reason.  The CLI's one
 #: default is the issue's own exception; the rest are listed so that a new one fails the test.

@@ -9,9 +9,11 @@ import numba
 import numpy as np
 import pytest
 from scipy import stats
-from scipy.special import gammainc, gammaln
+from scipy.special import digamma, gammainc, gammaln, polygamma
 
 from bayes_featsel._kernels import rng, sampling, tables
+from bayes_featsel._kernels.special import digamma as kernel_digamma
+from bayes_featsel._kernels.special import trigamma
 from bayes_featsel._rng import make_seeds
 
 # Every KS test below uses a fixed seed and must give p > P_MIN: with a correct sampler a
@@ -340,3 +342,32 @@ def test_joint_posterior_matches_monte_carlo_of_the_joint_model():
     assert abs(mean - h.mean()) < 5 * se_mean
     assert abs(var - h.var()) < 5 * se_var
     assert 5 * se_var < 0.02 * var  # the test is tight enough to see a 10 % error
+
+
+def test_digamma_and_trigamma_kernels_match_scipy():
+    x = np.concatenate([np.geomspace(1e-4, 1e7, 5000), np.arange(1, 60) + 0.5])
+    np.testing.assert_allclose(trigamma(x), polygamma(1, x), rtol=1e-14)
+    # ψ has a root near 1.4616: compare absolutely there, relatively elsewhere
+    err = np.abs(kernel_digamma(x) - digamma(x)) / np.maximum(1.0, np.abs(digamma(x)))
+    assert err.max() < 1e-14
+    assert np.isnan(trigamma(np.array([0.0, -1.0]))).all()
+    assert np.isnan(kernel_digamma(np.array([0.0, -1.0]))).all()
+
+
+def test_gamma_kernel_moments():
+    # Gamma(a) has mean a and variance a; the kernel's three samplers (a = 1/2, a < 1, a ≥ 1)
+    alpha = np.array([[0.5, 0.25, 3.0, 1.0]])
+
+    @numba.njit
+    def draw(a, n, seed):
+        state = rng.stream(seed, 0)
+        out = np.empty((n, a.shape[0]))
+        for i in range(n):
+            for k in range(a.shape[0]):
+                out[i, k] = rng.gamma(a[k], state)
+        return out
+
+    g = draw(alpha[0], 200_000, 5)
+    se = np.sqrt(alpha[0] / 200_000)
+    np.testing.assert_array_less(np.abs(g.mean(axis=0) - alpha[0]), 5 * se)
+    np.testing.assert_allclose(g.var(axis=0), alpha[0], rtol=0.05)

@@ -13,7 +13,7 @@ import xarray as xr
 from scipy.optimize import minimize
 
 import bayes_featsel as bfs
-from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.counts import SparseCounts
 from bayes_featsel.datasets import layered_tasks, synthetic_policy
 from bayes_featsel.domains import factory
 from bayes_featsel.domains.factory import FEATURE_SETS

@@ -11,7 +11,7 @@ import xarray as xr
 import bayes_featsel as bfs
 from bayes_featsel import datasets
 from bayes_featsel.datasets import synthetic_counts, synthetic_policy
-from bayes_featsel.selection import _methods as importance
+from bayes_featsel.selection import methods as importance
 from bayes_featsel.selection import rules, select
 
 

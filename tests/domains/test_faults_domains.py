@@ -30,7 +30,6 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bayes_featsel._memory import MemoryBudgetError, temporary_memory_budget
 from bayes_featsel.domains.factory import (
     ENV_ID,
     FactoryDomain,
@@ -42,6 +41,7 @@ from bayes_featsel.domains.factory import (
     sample_task,
     sample_tasks,
 )
+from bayes_featsel.memory import MemoryBudgetError, temporary_memory_budget
 from bayes_featsel.rl import evaluate_greedy, greedy_rollout, q_learning, value_iteration
 
 MAP = "#####\n#aA.#\n#.bB#\n#####\n"
