@@ -25,6 +25,7 @@ from bayes_featsel._kernels import sampling, tables
 from bayes_featsel._rng import make_seeds
 from bayes_featsel._validate import check_counts
 from bayes_featsel.counts._table import (
+    DEFAULT_PRIOR,
     MODELS,
     check_base,
     check_draws,
@@ -80,13 +81,15 @@ class EntropyMethod(NamedTuple):
     moments: Callable[[tables.Table, Any, bool], tuple[float, float]]
     #: ``(counts, table, a0, n_draws, seed) -> (n_draws,)`` draws; None for the plug-in.
     draws: Callable[..., np.ndarray] | None = None
+    #: α⁰ per cell for ``prior=None``; None: the method takes no prior.
+    default_prior: float | None = DEFAULT_PRIOR
 
 
 #: ``(method, model)`` → its estimate.  The plug-in has no posterior model: it is
 #: registered under ``"context"``.  ``method=`` offers the methods in the order of their
 #: first line here, and ``model=`` the models registered for the method.
 METHODS: dict[tuple[str, str], EntropyMethod] = {
-    ("plugin", "context"): EntropyMethod(_plugin),
+    ("plugin", "context"): EntropyMethod(_plugin, default_prior=None),
     ("posterior", "context"): EntropyMethod(_context, _context_draws),
     ("posterior", "joint"): EntropyMethod(_joint, _joint_draws),
 }
@@ -141,7 +144,7 @@ def conditional_entropy(
     ln_base = check_base(base)
     counts, _, table = prepare(counts)
     refuse_sparse_joint(counts, model)
-    a0 = resolve_prior(prior, counts, method, table)
+    a0 = resolve_prior(prior, counts, method, table, default=entry.default_prior)
     value, _ = entry.moments(table, a0, False)
     attrs = {"method": method, "model": model, "prior": prior_attr(a0), "units": units(base)}
     return xr.DataArray(value / ln_base, attrs=attrs, name="H")
@@ -235,7 +238,7 @@ def posterior_entropy(
     n_draws = check_draws(draws)
     counts, _, table = prepare(counts)
     refuse_sparse_joint(counts, model)
-    a0 = resolve_prior(prior, counts, "posterior", table)
+    a0 = resolve_prior(prior, counts, "posterior", table, default=entry.default_prior)
     mean, var = entry.moments(table, a0, True)
     data: dict[str, Any] = {"mean": mean / ln_base, "var": var / ln_base**2}
     if n_draws:

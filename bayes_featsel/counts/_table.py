@@ -47,7 +47,9 @@ def check_base(base: Any) -> float:
     return float(np.log(float(base)))
 
 
-def check_prior_use(prior: Any, method: str, choose: str = "method='posterior'") -> None:
+def check_prior_use(
+    prior: Any, method: str, choose: str = "method='posterior'", *, default: float | None
+) -> None:
     """Check what needs no counts: ``prior`` is α⁰ by kind, and the method uses one.
 
     Parameters
@@ -55,9 +57,12 @@ def check_prior_use(prior: Any, method: str, choose: str = "method='posterior'")
     prior : Any
         The ``prior`` argument (None: the method's default).
     method : str
-        The method (or score) it goes with; ``"plugin"`` takes no prior.
+        The method (or score) it goes with, for the messages.
     choose : str, default "method='posterior'"
-        The alternative the plug-in's refusal names.
+        The alternative a refusal names.
+    default : float or None
+        The method's default α⁰ per cell, from its registry entry; None: the method takes
+        no prior (the plug-in).
 
     Raises
     ------
@@ -68,31 +73,37 @@ def check_prior_use(prior: Any, method: str, choose: str = "method='posterior'")
         For a prior with the plug-in method, which would have no effect.
     """
     check_alpha0_kind(prior, "prior")
-    if method == "plugin":
-        refuse_unused(
-            prior,
-            "prior",
-            "the plug-in method uses no prior (Eq. 5 with α⁰ = 0)",
-            f"pass prior=None or choose {choose}",
-        )
+    if default is None:
+        why = "the plug-in method uses no prior (Eq. 5 with α⁰ = 0)"
+        if method != "plugin":
+            why = f"method={method!r} uses no prior"
+        refuse_unused(prior, "prior", why, f"pass prior=None or choose {choose}")
 
 
 def resolve_prior(
-    prior: Any, counts: xr.DataArray, method: str, table: tables.Table | None = None
+    prior: Any,
+    counts: xr.DataArray,
+    method: str,
+    table: tables.Table | None = None,
+    *,
+    default: float | None,
+    positive: bool = False,
 ) -> np.ndarray | None:
-    """Apply DESIGN §4's defaults: plug-in takes no prior, the others α⁰ = 0.5 per cell.
+    """Apply the method's default prior, as its registry entry gives it (DESIGN §4).
 
-    The prior is checked by :func:`check_prior_use` first, then its values by
+    ``default`` is the entry's α⁰ per cell for ``prior=None`` (None: the method takes no
+    prior, and α⁰ is None); ``positive``: the method needs α⁰ > 0 (the evidence).  The
+    prior is checked by :func:`check_prior_use` first, then its values by
     :func:`~bayes_featsel._validate.check_prior`.  With ``table`` (the counts' observed
     contexts), the posterior's whole mass, counts plus α⁰ over every context
     (N + K_Φ·Σα⁰, the joint model's total, which bounds every Dirichlet the methods use),
     must stay below :data:`MAX_TOTAL_COUNT`.
     """
-    check_prior_use(prior, method)
-    if method == "plugin":
+    check_prior_use(prior, method, default=default)
+    if default is None:
         return None
     if prior is None:
-        prior = DEFAULT_PRIOR
+        prior = default
     if isinstance(counts, SparseCounts):
         # only the action labels matter to the prior; the per-context Dirichlets of sparse
         # counts each hold n_i + Σα⁰ (below the bound, as the total is), and the joint model
@@ -100,7 +111,7 @@ def resolve_prior(
         actions = counts.coords["action"]
         counts = xr.DataArray(np.zeros(len(actions)), dims=["action"], coords={"action": actions})
         table = None
-    a0 = check_prior(prior, counts, positive=method == "evidence")
+    a0 = check_prior(prior, counts, positive=positive)
     if table is not None:
         mass = float(table.rows.sum()) + table.n_contexts * float(a0.sum())
         if not mass < MAX_TOTAL_COUNT:

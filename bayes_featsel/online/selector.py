@@ -66,6 +66,7 @@ from bayes_featsel.pooled.model import PooledPrior
 from bayes_featsel.pooled.model import pooled_prior as fit_pooled
 from bayes_featsel.priors import action_labels, check_theta_prior, prior_table, state_theta
 from bayes_featsel.selection.importance import feature_importance
+from bayes_featsel.selection.methods import default_prior
 from bayes_featsel.selection.select import apply_rule, resolve_rule
 
 __all__ = ["NotFittedError", "OnlineFeatureSelector", "n_configurations"]
@@ -307,7 +308,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         method = resolve_rule(self.rule, self.method)[1]
         check_choice(self.model, "model", MODELS)
         check_theta_prior(self.theta_prior)
-        check_prior_use(self.prior, method)
+        check_prior_use(self.prior, method, default=default_prior(method))
         return method
 
     def _task_counts(

@@ -148,7 +148,9 @@ def feature_importance(
     ln_base = 1.0 if entry.units else check_base(base)
     counts, fdims, table = prepare(counts)
     refuse_sparse_joint(counts, model)
-    a0 = resolve_prior(prior, counts, method, table)
+    a0 = resolve_prior(
+        prior, counts, method, table, default=entry.default_prior, positive=entry.positive_prior
+    )
     shape = counts.shape[:-1]
     reduced = Tables(counts, fdims, table, coarse_tables(table, fdims), a0, shape)
     est = entry.estimate(reduced)

@@ -9,8 +9,9 @@ takes the sd from the draws where the method has no other, adds the HDI and the 
 
 Adding a method is one function here and one line in :data:`METHODS`; its name becomes a
 choice of ``method=`` (and of ``select_features(method=...)``) by that line alone.  The
-prior's default follows the name (:func:`bayes_featsel.counts._table.resolve_prior`: ``"plugin"``
-takes none, ``"evidence"`` needs α⁰ > 0, any other name gets α⁰ = 0.5 per cell).
+prior's default is the entry's ``default_prior`` (the plug-in takes none, the others α⁰ = 0.5
+per cell; :func:`default_prior` reads it by method name), and ``positive_prior`` says the
+method needs α⁰ > 0 (the evidence).
 """
 
 from __future__ import annotations
@@ -26,13 +27,14 @@ from bayes_featsel._kernels import sampling, tables
 from bayes_featsel._rng import make_seeds
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import (
+    DEFAULT_PRIOR,
     check_joint_draws,
     require_joint_mass,
     require_mass,
 )
 from bayes_featsel.selection._delta import Partition, delta_draws, delta_moments, partitions
 
-__all__ = ["METHODS", "Estimate", "Method", "Tables"]
+__all__ = ["METHODS", "Estimate", "Method", "Tables", "default_prior"]
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,10 @@ class Method(NamedTuple):
     #: Fixed units (the value is not an entropy, so ``base`` does not apply); None: the
     #: entropy units of ``base``.
     units: str | None = None
+    #: α⁰ per cell for ``prior=None``; None: the method takes no prior.
+    default_prior: float | None = DEFAULT_PRIOR
+    #: Whether the method needs α⁰ > 0 (a log evidence of zero pseudo-counts is undefined).
+    positive_prior: bool = False
 
 
 # ----------------------------------------------------------------------------- estimates
@@ -187,8 +193,15 @@ def joint_draws(t: Tables, n_draws: int, seed: Any) -> np.ndarray:
 #: model: they are registered under the default ``"context"``, which their results record.
 #: ``method=`` offers the methods in the order of their first line here.
 METHODS: dict[tuple[str, str], Method] = {
-    ("plugin", "context"): Method(plugin),
+    ("plugin", "context"): Method(plugin, default_prior=None),
     ("posterior", "context"): Method(posterior_context, draws=context_draws),
     ("posterior", "joint"): Method(posterior_joint, draws=joint_draws),
-    ("evidence", "context"): Method(evidence, units="nats (log Bayes factor)"),
+    ("evidence", "context"): Method(
+        evidence, units="nats (log Bayes factor)", positive_prior=True
+    ),
 }
+
+
+def default_prior(method: str) -> float | None:
+    """The default α⁰ per cell of ``method`` (its first registered model's entry)."""
+    return next(entry.default_prior for (name, _), entry in METHODS.items() if name == method)

@@ -60,9 +60,10 @@ from bayes_featsel._kernels import tables
 from bayes_featsel._validate import MAX_TOTAL_COUNT, check_prior
 from bayes_featsel.counts._count import checked, keep
 from bayes_featsel.counts._sparse import SparseCounts, as_sparse
-from bayes_featsel.counts._table import DEFAULT_PRIOR, check_prior_use, prior_attr, units
+from bayes_featsel.counts._table import check_prior_use, prior_attr, units
 from bayes_featsel.entropy import conditional_entropy
 from bayes_featsel.selection.importance import feature_importance
+from bayes_featsel.selection.methods import METHODS, default_prior
 from bayes_featsel.selection.predictive import PredictiveProblem
 
 __all__ = ["ANCHORS", "DIRECTIONS", "SCORES", "search_features"]
@@ -304,9 +305,10 @@ class _Importance(_Scorer):
         self.counts = counts
         self.features = [d for d in counts.dims if d not in ("task", "action")]
         self.prior, self.base = prior, base
-        check_prior_use(prior, self.method, "score='posterior'")
+        default = default_prior(self.method)
+        check_prior_use(prior, self.method, "score='posterior'", default=default)
         self.units = units(base)
-        self.prior_attr = "none" if self.method == "plugin" else _prior_record(prior)
+        self.prior_attr = "none" if default is None else _prior_record(prior, default)
 
     def importance(self, larger, moving):
         imp = feature_importance(
@@ -354,7 +356,9 @@ class _Evidence(_Scorer):
         self.k = dict(zip(self.features, sparse.cardinalities, strict=True))
         actions = sparse.coords["action"]
         dummy = xr.DataArray(np.zeros(len(actions)), dims=["action"], coords={"action": actions})
-        self.a0 = check_prior(DEFAULT_PRIOR if prior is None else prior, dummy, positive=True)
+        evidence = METHODS["evidence", "context"]  # the importance's evidence: its α⁰
+        a0 = evidence.default_prior if prior is None else prior
+        self.a0 = check_prior(a0, dummy, positive=evidence.positive_prior)
         if self.anchor == "counts":
             mass = float(self.a0.sum()) * float(np.prod([float(k) for k in self.k.values()]))
             if not mass < MAX_TOTAL_COUNT:
@@ -464,9 +468,9 @@ SCORERS: dict[str, type[_Scorer]] = {
 SCORES: tuple[str, ...] = tuple(SCORERS)
 
 
-def _prior_record(prior: Any) -> Any:
+def _prior_record(prior: Any, default: float) -> Any:
     if prior is None:
-        return DEFAULT_PRIOR
+        return default
     if np.ndim(prior) == 0 and not isinstance(prior, xr.DataArray):
         return float(prior)
     return np.asarray(prior, dtype=np.float64).tolist()

@@ -354,3 +354,20 @@ def test_the_bayes_rule_returns_the_score_it_selected_by(card):
     for rule in ("mean", 0.1):
         plain = select.apply_rule(bfs.feature_importance(one), rule)
         assert plain.criterion == "none" and np.isnan(plain.score)
+
+
+def test_the_default_prior_of_a_method_is_its_registry_entry(monkeypatch, card):
+    counts = synthetic_counts(300, card, ["x", "z"], seed=4)
+    unit = importance.Method(importance.posterior_context, default_prior=1.0)
+    monkeypatch.setitem(importance.METHODS, ("unit", "context"), unit)
+    got = bfs.feature_importance(counts, method="unit")
+    want = bfs.feature_importance(counts, method="posterior", prior=1.0)
+    np.testing.assert_array_equal(got["delta"].values, want["delta"].values)
+    assert got.attrs["prior"] == want.attrs["prior"] != bfs.feature_importance(
+        counts, method="posterior"
+    ).attrs["prior"]
+    bare = importance.Method(importance.plugin, default_prior=None)
+    monkeypatch.setitem(importance.METHODS, ("bare", "context"), bare)
+    assert bfs.feature_importance(counts, method="bare").attrs["prior"] == "none"
+    with pytest.raises(ValueError, match=r"prior: method='bare' uses no prior"):
+        bfs.feature_importance(counts, method="bare", prior=0.5)
