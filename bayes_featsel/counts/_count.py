@@ -395,6 +395,13 @@ def is_counts(counts: Any) -> bool:
     return isinstance(counts, xr.DataArray | SparseCounts)
 
 
+def to_dataset(counts: xr.DataArray | SparseCounts) -> xr.Dataset:
+    """Counts of either form as the Dataset a file group holds (``SparseCounts.to_dataset``)."""
+    return counts.to_dataset() if isinstance(counts, SparseCounts) else counts.to_dataset(
+        name="counts"
+    )
+
+
 def checked(counts: Any, name: str = "counts") -> xr.DataArray | SparseCounts:
     """Validate counts of either form: dense by :func:`check_counts`, sparse as built."""
     return counts if isinstance(counts, SparseCounts) else check_counts(counts, name)

@@ -32,6 +32,7 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._validate import check_counts
+from bayes_featsel.counts._count import to_dataset
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.io.schema import (
     Var,
@@ -85,10 +86,7 @@ def to_groups(selector: Any, group: str = GROUP) -> dict[str, xr.Dataset]:
     groups = {group: xr.Dataset(attrs=attrs)}
     if fitted:
         counts = selector.counts_
-        groups[f"{group}/counts"] = (
-            counts.to_dataset() if isinstance(counts, SparseCounts)
-            else counts.to_dataset(name="counts")
-        )  # fmt: skip
+        groups[f"{group}/counts"] = to_dataset(counts)
         groups[f"{group}/history"] = selector.history_
         task_counts = getattr(selector, "task_counts_", None)
         if task_counts is not None:

@@ -20,7 +20,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._validate import feature_dims
-from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.counts._count import is_counts
 from bayes_featsel.io.schema import Var, attr_int, attr_str, check_attrs, check_variables, scalar
 from bayes_featsel.selection.select import Selection
 
@@ -77,7 +77,7 @@ def n_configurations(
         :math:`\prod_{f} K_f`, e.g. 4⁹·3 = 786432 for the ten factory features and 4⁴ = 256
         for the four N/S/E/W neighbours (0.033 % of it, paper Section V-C).
     """
-    if not isinstance(counts, xr.DataArray | SparseCounts):
+    if not is_counts(counts):
         raise TypeError(
             f"counts must be an xarray.DataArray or SparseCounts, got {type(counts).__name__}"
         )
