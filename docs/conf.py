@@ -223,7 +223,8 @@ def constant_docstring(app, what, name, obj, options, lines):
     if _COMMENTS is None:
         _COMMENTS = _attr_comments()
     comment = _COMMENTS.get((id(obj), name.rsplit(".", 1)[-1]))
-    type_doc = (type(obj).__doc__ or "").strip()
+    type_doc = type(obj).__doc__  # a slotted dataclass's field has a descriptor here
+    type_doc = type_doc.strip() if isinstance(type_doc, str) else ""
     body = "\n".join(lines).strip()
     if comment and (not body or body == type_doc or type_doc.startswith(body[:40])):
         lines[:] = [*comment]

@@ -12,7 +12,6 @@ from bayes_featsel.experiments.fig2 import fig2
 from bayes_featsel.experiments.fig3 import fig3
 from bayes_featsel.experiments.fig4 import fig4, fig4_dataset
 from bayes_featsel.experiments.fig5 import fig5, fig5_dataset
-from bayes_featsel.experiments.figures import Figure, figures
 from bayes_featsel.experiments.online import LEARNERS, online
 from bayes_featsel.experiments.reproduce import reproduce
 from bayes_featsel.experiments.runner import Executor, make_executor, spawn_seeds
@@ -25,7 +24,6 @@ __all__ = [
     "MIN_TASKS",
     "SCALES",
     "Executor",
-    "Figure",
     "claims",
     "fig2",
     "fig3",
@@ -33,7 +31,6 @@ __all__ = [
     "fig4_dataset",
     "fig5",
     "fig5_dataset",
-    "figures",
     "make_executor",
     "online",
     "render_sensitivity",
