@@ -187,7 +187,7 @@ def test_reproduce_phi5x5_runs_figs_2_and_3_over_the_26_features(tmp_path, capsy
     assert not bool(fig3["member"].sel(feature_set="phi4", feature=list(OUTER_RING)).any())
     summary = (tmp_path / "summary.md").read_text(encoding="utf-8")
     assert "Domain: factory (φ_full = phi5x5)" in summary
-    assert "| phi5x5 (not the paper's; issue 8): the outer ring's cells come out below" in summary
+    assert "| phi5x5 (ours, not the paper's): the outer ring's cells come out below" in summary
     assert "reproduce fig3 --feature-set phi5x5" in summary
     capsys.readouterr()
 

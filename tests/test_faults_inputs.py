@@ -1,4 +1,4 @@
-"""Inputs that cannot mislead (issue 10, items 4, 5 and 7): a fuzz of count tensors and one
+"""Inputs that cannot mislead: a fuzz of count tensors (with their priors and labels) and one
 example per refusal.
 
 The fuzz draws count tensors (1–4 feature dims, int/uint/float16/32/64 dtypes, zeros, huge

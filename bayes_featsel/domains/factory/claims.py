@@ -178,7 +178,7 @@ def _outer_ring_fig3(ds: xr.Dataset) -> list[Claim]:
             if bool(ds["selected"].sel(feature_set="phi5x5", feature=f))]  # fmt: skip
     omega = float(row.mean()) or 1.0
     return [
-        Claim("phi5x5 (not the paper's; issue 8): the outer ring's cells come out below the "
+        Claim("phi5x5 (ours, not the paper's): the outer ring's cells come out below the "
               "3×3 N/S/E/W cells in Fig. 3",
               f"phi5x5 plug-in Δ_f: max outer ring {outer:.4f} vs min N/S/E/W {nsew:.4f}; "
               f"Algorithm 2 on phi5x5 keeps {kept}", float((nsew - outer) / omega),
@@ -254,7 +254,7 @@ def _fig5_claims(ds: xr.Dataset) -> list[Claim]:
         ring_share = {name: float(sel.isel(task=-1).sel(feature=outer).any("feature").mean())
                       for name, sel in rings}  # fmt: skip
         extra = [
-            Claim("phi5x5 (not the paper's; issue 8): online selection keeps no outer-ring "
+            Claim("phi5x5 (ours, not the paper's): online selection keeps no outer-ring "
                   "cell", "share of runs whose final selection holds an outer-ring cell: "
                   + ", ".join(f"{k} {v:.0%}" for k, v in ring_share.items()),
                   -max(ring_share.values()), all(v == 0 for v in ring_share.values())),
