@@ -1,4 +1,4 @@
-"""Validation of the labelled inputs: counts, observations, priors and feature names (floor 1).
+"""Validation of the labelled inputs: counts, observations, priors and feature names (floor 0).
 
 Every public function of the labelled API normalises these inputs here, so that bad input
 fails early with a ``ValueError`` or ``TypeError`` that names the argument and what was wrong,

@@ -1,4 +1,4 @@
-"""Command line: ``bayes-featsel demo`` and ``bayes-featsel reproduce ...`` (floor 5).
+"""Command line: ``bayes-featsel demo`` and ``bayes-featsel reproduce ...`` (floor 6).
 
 Every flag value is checked before any work starts, by argparse ``type=`` converters built
 from the same constraints as the library's own checks (:mod:`bayes_featsel._checks`), so a

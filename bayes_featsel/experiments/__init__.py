@@ -1,4 +1,4 @@
-"""The figures (one module each, registered), their executor and the studies (floor 4).
+"""The figures (one module each, registered), their executor and the studies (floor 5).
 
 Each figure module (``fig2`` … ``fig5``) defines its experiment and registers ``FIGURE``
 (:mod:`bayes_featsel.experiments.figures`); Figs. 4 and 5 share one online run
