@@ -8,17 +8,58 @@ them and in whatever order.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from multiprocessing import get_context
 from typing import Any
 
 from bayes_featsel._checks import check_choice, check_int
 
-__all__ = ["KINDS", "Executor", "make_executor", "spawn_seeds"]
+__all__ = [
+    "KINDS",
+    "THREAD_VARIABLES",
+    "Executor",
+    "make_executor",
+    "spawn_seeds",
+    "worker_threads",
+]
 
 #: Where an executor's runs go.
 KINDS = ("serial", "processes", "dask")
+
+#: The environment variables that size the thread pools of numba, OpenBLAS, MKL and OpenMP.
+THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                    "OMP_NUM_THREADS")  # fmt: skip
+
+
+@contextmanager
+def worker_threads(workers: int) -> Iterator[int]:
+    """Size the thread pools of processes spawned inside the block to share the CPUs.
+
+    Each of ``workers`` processes gets ``cpu_count // workers`` threads (at least one), so
+    that the numba and BLAS pools of the processes together do not ask for more threads
+    than there are CPUs: on two cores, two processes that each start two numba threads
+    spend their time contending.  A variable the user has set is left as it is.  The
+    variables are read when a spawned process imports numba and numpy, so this sizes the
+    children only, and this process's environment is restored on exit.
+
+    Yields
+    ------
+    int
+        The threads per process.
+    """
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    for name, value in saved.items():
+        if value is None:
+            os.environ[name] = str(threads)
+    try:
+        yield threads
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
 
 
 def spawn_seeds(seed: int | None, n: int) -> list[int]:
@@ -73,7 +114,8 @@ class Executor:
         if self.kind == "processes":
             # spawn, not fork: numba's thread pools do not survive a fork safely
             ctx = get_context("spawn")
-            with ProcessPoolExecutor(self._n_workers(jobs), mp_context=ctx) as pool:
+            n = self._n_workers(jobs)
+            with worker_threads(n), ProcessPoolExecutor(n, mp_context=ctx) as pool:
                 futures = [pool.submit(fn, **kw) for kw in jobs]
                 return [f.result() for f in self._bar(futures, desc)]
         return self._dask_map(fn, jobs, desc)
