@@ -11,11 +11,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "comparable",
     "find",
-    "group_sums",
     "key_order",
     "merge",
     "pack_codes",
@@ -99,37 +99,46 @@ def key_order(keys: np.ndarray) -> np.ndarray:
 
 
 def merge(keys: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sort key rows (stable, lexicographic) and add up the rows of equal keys, in order."""
+    """Sort key rows (stable, lexicographic) and add up the rows of equal keys, in order.
+
+    Equal keys' rows are added in their stable sorted order, one after another (as
+    ``np.add.reduceat`` adds them), so fractional rows sum the same on every call.
+    """
     if keys.shape[0] == 0:
         return keys, rows
-    order = key_order(keys)
-    keys, rows = keys[order], rows[order]
-    change = np.any(keys[1:] != keys[:-1], axis=1)
-    if change.all():  # every key distinct (thin contexts): nothing to add up
-        return keys, rows
-    starts = np.flatnonzero(np.r_[True, change])
-    return keys[starts], group_sums(rows, starts)
+    return _merge_sorted(keys, rows, key_order(keys))
 
 
-def group_sums(rows: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """Sums of consecutive groups of rows, bit for bit as ``np.add.reduceat`` on axis 0.
-
-    Group g starts at ``starts[g]``.  Whole numbers whose total stays below 2**53 add up
-    exactly in any order, so for them each group's k-th row is added for k = 1, 2, … at
-    once over the groups (reduceat along the first axis is slow, and most groups hold a few
-    rows); other rows, and groups of more than 16 rows, go to reduceat.
-    """
-    sizes = np.diff(np.r_[starts, rows.shape[0]])
-    top = int(sizes.max())
-    if top > 16 or not (
-        np.array_equal(rows, np.trunc(rows)) and float(np.abs(rows).sum()) < 2.0**53
-    ):
-        return np.add.reduceat(rows, starts, axis=0)
-    out = rows[starts]
-    for k in range(1, top):
-        at = np.flatnonzero(sizes > k)
-        out[at] += rows[starts[at] + k]
-    return out
+@njit(cache=True)
+def _merge_sorted(
+    keys: np.ndarray, rows: np.ndarray, order: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Walk the keys in ``order``: each new key starts a row, an equal one adds into it."""
+    n, n_words = keys.shape
+    n_cols = rows.shape[1]
+    out_keys = np.empty((n, n_words), dtype=keys.dtype)
+    out_rows = np.empty((n, n_cols), dtype=rows.dtype)
+    g = -1
+    for i in range(n):
+        j = order[i]
+        new = g < 0
+        if not new:
+            for w in range(n_words):
+                if keys[j, w] != out_keys[g, w]:
+                    new = True
+                    break
+        if new:
+            g += 1
+            for w in range(n_words):
+                out_keys[g, w] = keys[j, w]
+            for c in range(n_cols):
+                out_rows[g, c] = rows[j, c]
+        else:
+            for c in range(n_cols):
+                out_rows[g, c] += rows[j, c]
+    if g + 1 < n:  # release the unused tail
+        return out_keys[: g + 1].copy(), out_rows[: g + 1].copy()
+    return out_keys, out_rows
 
 
 def comparable(keys: np.ndarray) -> np.ndarray:

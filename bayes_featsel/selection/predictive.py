@@ -44,6 +44,7 @@ import xarray as xr
 
 from bayes_featsel._checks import check_alpha0_kind, check_choice
 from bayes_featsel._kernels.keys import comparable, merge, pack_codes
+from bayes_featsel._kernels.predictive import fold_posterior
 from bayes_featsel._validate import (
     check_labels,
     check_observations,
@@ -397,19 +398,18 @@ class PredictiveProblem:
         context, task, rows = self._merged(index, cards)
         keys = context  # one entry per (context, task), in their order
         first = np.r_[True, context[1:] != context[:-1]] if len(keys) else np.zeros(0, bool)
-        group = np.cumsum(first) - 1
-        start = np.flatnonzero(first)
-        cum = np.cumsum(rows, axis=0)
-        # running sum of each context's rows over tasks, up to and including the entry
-        running = cum - (cum[start] - rows[start])[group] if len(keys) else cum
         if self.states is None:  # count-only: each counted (state, action) pair is a state
-            last = np.r_[start[1:] - 1, len(keys) - 1] if len(keys) else start
-            fold = running[last][group] - rows if self.scheme == "loo" else running - rows
-            theta = _theta(np.maximum(fold, 0.0), self.a0)
+            post = fold_posterior(first, rows, self.a0, self.scheme == "loo")
+            theta = post / post.sum(axis=1, keepdims=True)
             per_entry = (rows * np.log(theta)).sum(axis=1)
             sums = np.bincount(task, weights=per_entry, minlength=n_out)
             n = np.bincount(task, weights=rows.sum(axis=1), minlength=n_out)
         else:
+            group = np.cumsum(first) - 1
+            start = np.flatnonzero(first)
+            cum = np.cumsum(rows, axis=0)
+            # running sum of each context's rows over tasks, up to and including the entry
+            running = cum - (cum[start] - rows[start])[group] if len(keys) else cum
             owner = self.states["owner"]
             # each state's context among the observed ones (once), then (group, task) as one
             # int64 key: group·(T+1) + task, ascending in the entries' order

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from conftest import dense_counts
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -72,13 +73,32 @@ def test_table_keep_and_lookup_match_dense_keep(dense, data):
     assert np.array_equal(table.lookup(grid), expected)
 
 
-def test_group_sums_agree_with_reduceat_bit_for_bit():
-    from bayes_featsel._kernels.keys import group_sums
+@pytest.mark.parametrize("n_words", [1, 2])
+def test_merge_adds_equal_keys_one_after_another_bit_for_bit(n_words):
+    from bayes_featsel._kernels.keys import key_order, merge
 
     rng = np.random.default_rng(3)
-    sizes = rng.integers(1, 6, 400)
-    starts = np.r_[0, np.cumsum(sizes)[:-1]]
-    whole = rng.integers(0, 50, (int(sizes.sum()), 4)).astype(np.float64)
-    fraction = whole * rng.random(whole.shape)  # not whole numbers: reduceat's own order
+    keys = rng.integers(0, 60, (3000, n_words)).astype(np.uint64)  # groups of 1 to ~30 rows
+    keys[:5] = np.uint64(2**64 - 1)  # the top bit compares as unsigned
+    whole = rng.integers(0, 50, (len(keys), 4)).astype(np.float64)
+    fraction = whole * rng.random(whole.shape)  # not whole numbers: the order of addition shows
+    order = key_order(keys)
+    ordered = keys[order]
+    starts = np.flatnonzero(np.r_[True, np.any(ordered[1:] != ordered[:-1], axis=1)])
+    ends = np.r_[starts[1:], len(keys)]
     for rows in (whole, fraction):
-        assert np.array_equal(group_sums(rows, starts), np.add.reduceat(rows, starts, axis=0))
+        merged, sums = merge(keys, rows)
+        assert np.array_equal(merged, ordered[starts])
+        expected = np.empty((len(starts), rows.shape[1]))
+        for g, (start, end) in enumerate(zip(starts, ends, strict=True)):
+            total = rows[order[start]].copy()  # one row after another, in the stable order
+            for i in range(start + 1, end):
+                total = total + rows[order[i]]
+            expected[g] = total
+        assert np.array_equal(sums, expected)
+    distinct = np.arange(10, dtype=np.uint64)[::-1, None]  # every key once: sorted only
+    merged, sums = merge(distinct, whole[:10])
+    assert np.array_equal(merged[:, 0], np.arange(10)) and np.array_equal(sums, whole[:10][::-1])
+    empty_keys, empty_rows = merge(np.zeros((0, 1), np.uint64), np.zeros((0, 4)))
+    assert empty_keys.shape == (0, 1) and empty_rows.shape == (0, 4)
+
