@@ -190,6 +190,28 @@ class ContextTable:
         out[found] = self.table.rows[at[found]]
         return out
 
+    def add_task(
+        self, counts: xr.DataArray | SparseCounts, tasks: SparseCounts, task: Hashable
+    ) -> ContextTable:
+        """The table of ``counts``: this table's plus the contexts of one task of ``tasks``.
+
+        ``counts`` must be this table's counts with task ``task`` of the per-task counts
+        ``tasks`` added (as the online selector adds each task).  Dense counts are then not
+        scanned again for their observed contexts: the task's rows are merged into the
+        table, each after the rows already there, as the dense tensor adds them.  Sparse
+        counts are their own table.
+        """
+        if isinstance(counts, SparseCounts):
+            return as_table(counts, checked=True)
+        index = tasks.coords["task"].index(task)
+        own = tasks.keys[:, -1] == np.uint64(index)
+        keys, rows = merge(
+            np.concatenate([self.table.keys, tasks.keys[own, :-1]]),
+            np.concatenate([self.table.rows, tasks.rows[own]]),
+        )
+        table = tables.Table(keys, rows, self.table.n_contexts, self.table.cardinalities)
+        return ContextTable(self.labels, self.actions, table, action_last(counts))
+
     def keep(self, features: Sequence[Hashable]) -> ContextTable:
         """The table of ``features`` only (others summed out), as :func:`keep` gives it.
 

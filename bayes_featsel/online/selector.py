@@ -65,7 +65,7 @@ from bayes_featsel.online.history import (
 from bayes_featsel.pooled.model import PooledPrior
 from bayes_featsel.pooled.model import pooled_prior as fit_pooled
 from bayes_featsel.priors import action_labels, check_theta_prior, prior_table, state_theta
-from bayes_featsel.selection.importance import feature_importance
+from bayes_featsel.selection.importance import importance_of_table
 from bayes_featsel.selection.methods import default_prior
 from bayes_featsel.selection.select import apply_rule, resolve_rule
 
@@ -274,11 +274,16 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         if not isinstance(self.theta_prior, str):  # "pooled" (checked above) has no α⁰
             check_prior(self.theta_prior, counts, "theta_prior")
         task_counts = self._task_counts(observations, optimal, counts, t)
+        table = (
+            self._context_table().add_task(counts, task_counts, t)
+            if fitted
+            else as_table(counts, checked=True)
+        )
         rng = self.rng_ if fitted else check_seed(self.seed, "seed")
         state = rng.bit_generator.state
         try:
-            imp = feature_importance(
-                counts, method=method, draws=self.draws, hdi_prob=self.hdi_prob, seed=rng,
+            imp = importance_of_table(
+                table, method=method, draws=self.draws, hdi_prob=self.hdi_prob, seed=rng,
                 **options,
             )  # fmt: skip
             given = task_counts if bayes else counts
@@ -295,6 +300,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         row = history_row(counts, imp, selection, self.rule, t, criterion or NO_CRITERION)
         history = append_row(self.history_, row) if fitted else row
         self._set_state(counts, history, rng, task_counts)
+        self._table_of_counts = (counts, table)
         return self
 
     def _check_params(self) -> str:

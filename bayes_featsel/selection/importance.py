@@ -49,16 +49,17 @@ import xarray as xr
 from bayes_featsel._checks import check_choice, check_real
 from bayes_featsel.counts._table import (
     MODELS,
+    ContextTable,
+    as_table,
     check_base,
     check_draws,
     coarse_tables,
-    prepare,
     prior_attr,
     refuse_sparse_joint,
     resolve_prior,
     units,
 )
-from bayes_featsel.selection.methods import METHODS, Tables
+from bayes_featsel.selection.methods import METHODS, Method, Tables
 
 __all__ = ["IMPORTANCE_METHODS", "feature_importance", "to_inference_data"]
 
@@ -128,6 +129,35 @@ def feature_importance(
         no single fine table, so Δ_f is not H(A|Φ−f) minus it), ``method``, ``model``,
         ``prior``, ``units``.
     """
+    checked = _check_options(method, model, draws, hdi_prob, base)
+    return _estimate(as_table(counts), method, model, prior, seed, base, *checked)
+
+
+def importance_of_table(
+    reduced: ContextTable,
+    *,
+    method: str = "plugin",
+    model: str = "context",
+    prior: Any = None,
+    draws: int = 0,
+    hdi_prob: float = 0.94,
+    seed: int | np.random.Generator | None = None,
+    base: float = 2,
+) -> xr.Dataset:
+    """:func:`feature_importance` of counts already reduced to their context table.
+
+    For a caller that keeps the table of validated counts as they grow (the online
+    selector adds each task's contexts into it), so that the counts are neither validated
+    nor reduced again.  ``reduced.counts`` must be the counts the table holds.
+    """
+    checked = _check_options(method, model, draws, hdi_prob, base)
+    return _estimate(reduced, method, model, prior, seed, base, *checked)
+
+
+def _check_options(
+    method: str, model: str, draws: int, hdi_prob: float, base: float
+) -> tuple[Method, int, float, float]:
+    """The registry entry of (method, model), the number of draws, hdi_prob and ln(base)."""
     check_choice(method, "method", _method_names())
     check_choice(model, "model", MODELS)
     entry = METHODS.get((method, model))
@@ -146,20 +176,36 @@ def feature_importance(
         raise ValueError(f"draws: only method={with_draws} has posterior draws, not {method!r}")
     hdi_prob = check_real(hdi_prob, "hdi_prob", 0.0, 1.0, closed="neither")
     ln_base = 1.0 if entry.units else check_base(base)
-    counts, fdims, table = prepare(counts)
+    return entry, n_draws, hdi_prob, ln_base
+
+
+def _estimate(
+    reduced: ContextTable,
+    method: str,
+    model: str,
+    prior: Any,
+    seed: int | np.random.Generator | None,
+    base: float,
+    entry: Method,
+    n_draws: int,
+    hdi_prob: float,
+    ln_base: float,
+) -> xr.Dataset:
+    """Δ_f of every feature from the table, as :func:`feature_importance` returns it."""
+    counts, fdims, table = reduced.counts, reduced.features, reduced.table
     refuse_sparse_joint(counts, model)
     a0 = resolve_prior(
         prior, counts, method, table, default=entry.default_prior, positive=entry.positive_prior
     )
     shape = counts.shape[:-1]
-    reduced = Tables(counts, fdims, table, coarse_tables(table, fdims), a0, shape)
-    est = entry.estimate(reduced)
+    tabled = Tables(counts, fdims, table, coarse_tables(table, fdims), a0, shape)
+    est = entry.estimate(tabled)
 
     data: dict[str, Any] = {"delta": ("feature", est.delta / ln_base)}
     if est.sd is not None:
         data["delta_sd"] = ("feature", est.sd / ln_base)
     if n_draws:
-        draws_delta = entry.draws(reduced, n_draws, seed) / ln_base
+        draws_delta = entry.draws(tabled, n_draws, seed) / ln_base
         if est.sd is None:  # no closed form: the sd of the draws
             data["delta_sd"] = ("feature", draws_delta.std(axis=0, ddof=1))
         data["delta_draws"] = (("chain", "draw", "feature"), draws_delta[None])
