@@ -87,8 +87,10 @@ def prior_table(
     counts : xr.DataArray, SparseCounts or prior object
         Count tensor α over some features (a marginalised prior works as it is); sparse
         counts look the states' contexts up among their observed ones.  Any other object
-        with a ``table(observations)`` method (e.g. :class:`~bayes_featsel.PooledPrior`) is
-        a fitted prior: its table is returned as it is (checked: one row per state, rows
+        with a ``table(observations)`` method is a fitted prior: a
+        :class:`~bayes_featsel.PooledPrior`, or a fitted
+        :class:`~bayes_featsel.OnlineFeatureSelector` (its θ^t over the selected
+        features).  Its table is returned as it is (checked: one row per state, rows
         summing to 1), and ``prior`` must stay 0 (or None): any other α⁰ would have no
         effect and is a ``ValueError``.
     observations : xr.DataArray
@@ -111,9 +113,7 @@ def prior_table(
     ValueError
         When ``prior`` is out of range, or not 0 with a fitted prior.
     """
-    if not is_counts(counts) and callable(
-        getattr(counts, "table", None)
-    ):
+    if not is_counts(counts) and callable(getattr(counts, "table", None)):
         return _object_table(counts, observations, prior)
     return state_theta(as_table(counts), observations, prior)
 

@@ -401,6 +401,26 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         kept = self.selected_ if features is None else check_features(self.counts_, features)
         return state_theta(self._context_table().keep(kept), observations, alpha0)
 
+    def table(self, observations: xr.DataArray) -> np.ndarray:
+        """θ^t of every state: :meth:`prior_table` of the selected features.
+
+        The method of a fitted prior, so that the fitted selector is a θ source wherever one
+        is taken: ``bfs.prior_table(selector, observations)`` returns this table, as it
+        does a :class:`~bayes_featsel.PooledPrior`'s.
+
+        Parameters
+        ----------
+        observations : xr.DataArray
+            (``state``, ``feature``) codes of the states, holding the selected features.
+
+        Returns
+        -------
+        np.ndarray
+            float ``(n_states, n_actions)``, rows summing to 1.
+        """
+        check_is_fitted(self, "table")
+        return self.prior_table(observations)
+
     def _context_table(self) -> ContextTable:
         """The table of ``counts_`` (validated when counted or loaded), once per state."""
         cached = getattr(self, "_table_of_counts", (None, None))

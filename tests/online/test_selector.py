@@ -115,6 +115,20 @@ def test_prior_table_before_any_task(tasks):
         sel.prior_table(obs, actions=["a", "b"])
 
 
+def test_a_fitted_selector_is_a_theta_source_for_prior_table(tasks):
+    sel = OnlineFeatureSelector(theta_prior=0.5)
+    obs = tasks(1, 30)[0][0]
+    with pytest.raises(NotFittedError):
+        bfs.prior_table(sel, obs)
+    for task in tasks(3):
+        sel.partial_fit(*task)
+    expected = bfs.prior_table(bfs.keep(sel.counts_, sel.selected_), obs, prior=0.5)
+    np.testing.assert_array_equal(bfs.prior_table(sel, obs), expected)
+    np.testing.assert_array_equal(sel.table(obs), sel.prior_table(obs))
+    with pytest.raises(ValueError, match="prior"):  # the selector carries its own α⁰
+        bfs.prior_table(sel, obs, prior=0.5)
+
+
 def test_history_dims_and_coords(tasks, card):
     sel = OnlineFeatureSelector(method="posterior")
     for obs, opt in tasks(3):
