@@ -178,6 +178,11 @@ class ContextTable:
         return list(self.labels)
 
     @property
+    def sparse(self) -> bool:
+        """Whether the table was reduced from sparse counts (False for a kept table)."""
+        return isinstance(self.counts, SparseCounts)
+
+    @property
     def rows(self) -> np.ndarray:
         """``(m, |A|)`` counts of the observed contexts."""
         return self.table.rows

@@ -23,7 +23,6 @@ counts.  Only this version is read: a file of another version is refused, naming
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -32,8 +31,9 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._validate import check_counts
-from bayes_featsel.counts._count import to_dataset
+from bayes_featsel.counts._count import labels_of, to_dataset
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.counts._table import as_table
 from bayes_featsel.io.schema import (
     Var,
     attr_int,
@@ -305,30 +305,19 @@ def _read_task_counts(ds: xr.Dataset, selector: Any, where: str) -> SparseCounts
     """
     counts = selector.counts_
     n = int(selector.n_tasks_)
-    sparse = isinstance(counts, SparseCounts)
     fdims = list(counts.dims[:-1])
     names = [str(d) for d in fdims]
     per_task = _read_sparse(ds, where, n, names=names, tasks=n)
     for f in fdims:
-        own = counts.coords[f] if sparse else counts[f].values.tolist()
-        if per_task.coords[str(f)] != own:
+        if per_task.coords[str(f)] != labels_of(counts, f):
             raise ValueError(f"{where}: the labels of {f!r} are not those of the counts")
-    actions = counts.coords["action"] if sparse else counts["action"].values.tolist()
-    if per_task.coords["action"] != actions:
+    if per_task.coords["action"] != labels_of(counts, "action"):
         raise ValueError(f"{where}: the actions are not those of the counts")
     if np.unique(per_task.task_index()).size != n:
         raise ValueError(f"{where}: every task must hold counts (one per partial_fit)")
-    total = per_task.sum("task")
-    if sparse:
-        same = np.array_equal(total.keys, counts.keys) and np.array_equal(
-            total.rows, counts.rows
-        )
-    else:
-        dense = counts.values.reshape(-1, counts.sizes["action"])
-        flat = np.ravel_multi_index(tuple(total.codes().T), counts.shape[:-1]) if names else 0
-        same = np.array_equal(dense[flat].reshape(total.rows.shape), total.rows) and (
-            math.fsum(total.rows.ravel()) == math.fsum(dense.ravel())
-        )
+    # both forms reduce to one table of observed contexts, keyed alike
+    total, table = per_task.sum("task"), as_table(counts, checked=True).table
+    same = np.array_equal(total.keys, table.keys) and np.array_equal(total.rows, table.rows)
     if not same:
         raise ValueError(f"{where}: the per-task counts do not sum to the counts")
     # the counts' own labels (not the file's equal copies), as the other groups use

@@ -198,7 +198,7 @@ def _estimate(
         prior, counts, method, table, default=entry.default_prior, positive=entry.positive_prior
     )
     shape = counts.shape[:-1]
-    tabled = Tables(counts, fdims, table, coarse_tables(table, fdims), a0, shape)
+    tabled = Tables(counts, fdims, table, coarse_tables(table, fdims), a0, shape, reduced.sparse)
     est = entry.estimate(tabled)
 
     data: dict[str, Any] = {"delta": ("feature", est.delta / ln_base)}

@@ -44,9 +44,7 @@ class Tables:
     Attributes
     ----------
     counts : xr.DataArray or SparseCounts
-        Validated, ``task`` summed out, ``action`` last (a method that needs more than the
-        observed contexts, e.g. which fine contexts share a coarse one, starts here: the
-        keys of a sparse table are positions, those of a dense one flat indices).
+        Validated, ``task`` summed out, ``action`` last.
     features : list
         The feature dims, in order (one Δ_f each).
     table : tables.Table
@@ -57,6 +55,8 @@ class Tables:
         α⁰ per action (None for the plug-in).
     shape : tuple of int
         K_f per feature.
+    sparse : bool
+        The counts are sparse (:attr:`~bayes_featsel.counts._table.ContextTable.sparse`).
     cache : dict
         Work that a method's estimate and its draws share within one call (e.g. the fine
         contexts grouped by their coarse context); empty at first.
@@ -68,6 +68,7 @@ class Tables:
     coarse: Sequence[tables.Table]
     a0: np.ndarray | None
     shape: tuple[int, ...]
+    sparse: bool = False
     cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
 
@@ -108,7 +109,7 @@ def plugin(t: Tables) -> Estimate:
     """Eq. 5: the plug-in H(A|Φ−f) − H(A|Φ), a conditional mutual information ≥ 0."""
     require_mass(t.table, "the plug-in H(A|Φ)")
     full = tables.plugin_conditional_entropy(t.table.rows)
-    if isinstance(t.counts, SparseCounts):
+    if t.sparse:
         # N·Δ_f over the coarse contexts that hold two or more fine ones (the others add 0):
         # with many features almost every coarse context holds one
         delta = np.array(
