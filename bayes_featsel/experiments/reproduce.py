@@ -299,8 +299,6 @@ def _figures_in(
         except (OSError, ValueError, TypeError, KeyError) as err:
             unreadable[key] = f"{type(err).__name__}: {err}".splitlines()[0]
             continue
-        if "method" in ds.dims:  # saved before the learner dim was renamed
-            ds = ds.rename(method="learner")
         merged[key] = ds
     return merged, unreadable
 
