@@ -211,8 +211,9 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     executor = make_executor(workers, scheduler, progress=progress)
     if what in STUDIES:
-        return _STUDIES[what](out=out, executor=executor, seed=seed, runs=runs, tasks=tasks,
-                              quick=quick, progress=progress)  # fmt: skip
+        with executor:  # every map of the study shares the processes
+            return _STUDIES[what](out=out, executor=executor, seed=seed, runs=runs,
+                                  tasks=tasks, quick=quick, progress=progress)  # fmt: skip
 
     check_choice(training_policy, "training_policy", ("optimal", "qlearning"))
     learned = ({} if training_policy == "optimal" else
@@ -223,8 +224,9 @@ def reproduce(
         q_on={"q_options": dict(chosen.q_options)} if chosen and chosen.q_options else {},
     )  # fmt: skip
     registry = figures()
-    results = {key: figure.run(ctx) for key, figure in registry.items()
-               if what in (key, "all")}  # fmt: skip
+    with executor:  # the figures' runs share the processes
+        results = {key: figure.run(ctx) for key, figure in registry.items()
+                   if what in (key, "all")}  # fmt: skip
     for key, ds in results.items():
         figure = registry[key]
         origin = {"command": _command(what, spec, preset), "scale": scale, "seed": seed}

@@ -84,6 +84,12 @@ class Executor:
         accepted too.
     progress : bool
         Show a tqdm progress bar over runs (only when stderr is a terminal).
+
+    Notes
+    -----
+    Used as a context manager, a ``"processes"`` executor starts its processes once and
+    every :meth:`map` inside the block shares them (each process imports the package
+    once); otherwise each :meth:`map` starts and stops its own.
     """
 
     def __init__(
@@ -103,6 +109,22 @@ class Executor:
         self.workers = workers
         self.scheduler = scheduler
         self.progress = progress
+        self._shared = False
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> Executor:
+        self._shared = True
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the processes that the ``with`` block shared (cancelling runs not started)."""
+        self._shared = False
+        if self._pool is not None:
+            pool, self._pool = self._pool, None
+            pool.shutdown(wait=True, cancel_futures=True)
 
     def map(
         self, fn: Callable[..., Any], kwargs: Iterable[dict], *, desc: str = "runs"
@@ -111,14 +133,24 @@ class Executor:
         jobs: Sequence[dict] = list(kwargs)
         if self.kind == "serial" or (self.kind == "processes" and self._n_workers(jobs) == 1):
             return [fn(**kw) for kw in self._bar(jobs, desc)]
+        if self.kind == "processes" and self._shared:
+            n = max(1, self.workers or os.cpu_count() or 1)
+            if self._pool is None:
+                self._pool = _process_pool(n)
+            return self._pool_map(self._pool, n, fn, jobs, desc)
         if self.kind == "processes":
-            # spawn, not fork: numba's thread pools do not survive a fork safely
-            ctx = get_context("spawn")
             n = self._n_workers(jobs)
-            with worker_threads(n), ProcessPoolExecutor(n, mp_context=ctx) as pool:
-                futures = [pool.submit(fn, **kw) for kw in jobs]
-                return [f.result() for f in self._bar(futures, desc)]
+            with _process_pool(n) as pool:
+                return self._pool_map(pool, n, fn, jobs, desc)
         return self._dask_map(fn, jobs, desc)
+
+    def _pool_map(
+        self, pool: ProcessPoolExecutor, n: int, fn: Callable, jobs: Sequence[dict], desc: str
+    ) -> list:
+        # a process starts at a submit: its threads are sized as it starts
+        with worker_threads(n):
+            futures = [pool.submit(fn, **kw) for kw in jobs]
+        return [f.result() for f in self._bar(futures, desc)]
 
     def _n_workers(self, jobs: Sequence) -> int:
         return max(1, min(self.workers or os.cpu_count() or 1, len(jobs)))
@@ -151,6 +183,11 @@ class Executor:
         return (
             f"Executor(kind={self.kind!r}, workers={self.workers}, scheduler={self.scheduler!r})"
         )
+
+
+def _process_pool(n: int) -> ProcessPoolExecutor:
+    """``n`` local processes, spawned: numba's thread pools do not survive a fork safely."""
+    return ProcessPoolExecutor(n, mp_context=get_context("spawn"))
 
 
 def make_executor(

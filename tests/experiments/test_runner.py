@@ -42,3 +42,16 @@ def test_the_share_is_at_least_one_thread(unset_thread_variables):
         assert threads == 1
     with worker_threads(1) as threads:
         assert threads == (os.cpu_count() or 1)
+
+
+def test_maps_inside_a_with_block_share_the_processes(unset_thread_variables):
+    with Executor("processes", workers=2) as executor:
+        first = executor.map(os.getpid, [{}, {}, {}, {}])
+        second = executor.map(os.getpid, [{}, {}, {}])
+    assert set(second) <= set(first) and len(set(first)) <= 2
+    assert os.getpid() not in first
+    for pid in set(first):  # stopped on leaving the block
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    again = Executor("processes", workers=2).map(os.getpid, [{}, {}])
+    assert not set(again) & set(first)  # outside a block, each map starts its own
