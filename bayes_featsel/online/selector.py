@@ -65,7 +65,7 @@ from bayes_featsel.online.history import (
 from bayes_featsel.pooled.model import PooledPrior
 from bayes_featsel.pooled.model import pooled_prior as fit_pooled
 from bayes_featsel.priors import action_labels, check_theta_prior, prior_table, state_theta
-from bayes_featsel.selection.importance import importance_of_table
+from bayes_featsel.selection.importance import feature_importance
 from bayes_featsel.selection.methods import default_prior
 from bayes_featsel.selection.select import apply_rule, resolve_rule
 
@@ -282,7 +282,7 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         rng = self.rng_ if fitted else check_seed(self.seed, "seed")
         state = rng.bit_generator.state
         try:
-            imp = importance_of_table(
+            imp = feature_importance(
                 table, method=method, draws=self.draws, hdi_prob=self.hdi_prob, seed=rng,
                 **options,
             )  # fmt: skip

@@ -47,6 +47,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_real
+from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import (
     MODELS,
     ContextTable,
@@ -75,7 +76,7 @@ IMPORTANCE_METHODS = _method_names()
 
 
 def feature_importance(
-    counts: xr.DataArray,
+    counts: xr.DataArray | SparseCounts | ContextTable,
     *,
     method: str = "plugin",
     model: str = "context",
@@ -89,8 +90,11 @@ def feature_importance(
 
     Parameters
     ----------
-    counts : xr.DataArray
-        Count tensor α, dims ``(*features, "action")`` (a ``task`` dim is summed out).
+    counts : xr.DataArray, SparseCounts or ContextTable
+        Count tensor α, dims ``(*features, "action")`` (a ``task`` dim is summed out),
+        dense or sparse.  The context table of validated counts
+        (``bayes_featsel.counts._table.ContextTable``, as the online selector keeps it while
+        its counts grow) is used as it is, neither validated nor reduced again.
     method : {"plugin", "posterior", "evidence"}
         See the module docstring.
     model : {"context", "joint"}
@@ -130,27 +134,7 @@ def feature_importance(
         ``prior``, ``units``.
     """
     checked = _check_options(method, model, draws, hdi_prob, base)
-    return _estimate(as_table(counts), method, model, prior, seed, base, *checked)
-
-
-def importance_of_table(
-    reduced: ContextTable,
-    *,
-    method: str = "plugin",
-    model: str = "context",
-    prior: Any = None,
-    draws: int = 0,
-    hdi_prob: float = 0.94,
-    seed: int | np.random.Generator | None = None,
-    base: float = 2,
-) -> xr.Dataset:
-    """:func:`feature_importance` of counts already reduced to their context table.
-
-    For a caller that keeps the table of validated counts as they grow (the online
-    selector adds each task's contexts into it), so that the counts are neither validated
-    nor reduced again.  ``reduced.counts`` must be the counts the table holds.
-    """
-    checked = _check_options(method, model, draws, hdi_prob, base)
+    reduced = counts if isinstance(counts, ContextTable) else as_table(counts)
     return _estimate(reduced, method, model, prior, seed, base, *checked)
 
 
