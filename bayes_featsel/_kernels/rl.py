@@ -26,60 +26,39 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
-def _sweep(
-    next_state: np.ndarray,
-    reward: np.ndarray,
-    terminal: np.ndarray,
-    gamma: float,
-    V: np.ndarray,
-    delta: float,
+@njit(cache=True, inline="always")
+def _backup(
+    next_state: np.ndarray, reward: np.ndarray, gamma: float, V: np.ndarray, s: int, delta: float
 ) -> float:
-    """One whole Gauss–Seidel sweep; returns max(delta, |ΔV|)."""
-    n_states, n_actions = next_state.shape
-    for s in range(n_states):
-        if terminal[s]:
-            continue
-        best = -np.inf
-        for a in range(n_actions):
-            q = reward[s, a] + gamma * V[next_state[s, a]]
-            if q > best:
-                best = q
-        d = abs(best - V[s])
-        if d > delta:
-            delta = d
-        V[s] = best
-    return delta
+    """Gauss–Seidel backup of the state ``s``: V[s] = max_a R(s, a) + γ V(s'), in place.
 
+    Parameters
+    ----------
+    next_state, reward : np.ndarray
+        The task's tables, ``(n_states, n_actions)``.
+    gamma : float
+        The discount γ.
+    V : np.ndarray
+        float64 ``(n_states,)``, updated at ``s``.
+    s : int
+        A non-terminal state (a signed or an unsigned integer).
+    delta : float
+        The largest change so far.
 
-@njit(cache=True)
-def _backups(
-    next_state: np.ndarray,
-    reward: np.ndarray,
-    terminal: np.ndarray,
-    gamma: float,
-    V: np.ndarray,
-    first: int,
-    stop: int,
-    delta: float,
-) -> float:
-    """Gauss–Seidel backups of the states ``first <= s < stop``; returns max(delta, |ΔV|)."""
-    n_actions = next_state.shape[1]
-    for k in range(stop - first):
-        # An unsigned index needs no wraparound check: ``for s in range(first, stop)`` was
-        # 30 % slower than the ``range(n_states)`` of one uncut sweep, this is within 3 %.
-        s = np.uint64(first + k)
-        if terminal[s]:
-            continue
-        best = -np.inf
-        for a in range(n_actions):
-            q = reward[s, a] + gamma * V[next_state[s, a]]
-            if q > best:
-                best = q
-        d = abs(best - V[s])
-        if d > delta:
-            delta = d
-        V[s] = best
+    Returns
+    -------
+    float
+        max(delta, |ΔV(s)|).
+    """
+    best = -np.inf
+    for a in range(next_state.shape[1]):
+        q = reward[s, a] + gamma * V[next_state[s, a]]
+        if q > best:
+            best = q
+    d = abs(best - V[s])
+    if d > delta:
+        delta = d
+    V[s] = best
     return delta
 
 
@@ -121,10 +100,18 @@ def value_iteration_kernel(
             delta = 0.0
         stop = min(n_states, first + left)
         left -= stop - first
-        if first == 0 and stop == n_states:
-            delta = _sweep(next_state, reward, terminal, gamma, V, delta)
+        if first == 0 and stop == n_states:  # one whole sweep
+            for s in range(n_states):
+                if not terminal[s]:
+                    delta = _backup(next_state, reward, gamma, V, s, delta)
         else:
-            delta = _backups(next_state, reward, terminal, gamma, V, first, stop, delta)
+            for k in range(stop - first):
+                # An unsigned index needs no wraparound check: ``for s in range(first,
+                # stop)`` was 30 % slower than the ``range(n_states)`` of one uncut sweep,
+                # this is within 3 %.
+                u = np.uint64(first + k)
+                if not terminal[u]:
+                    delta = _backup(next_state, reward, gamma, V, u, delta)
         if stop < n_states:  # out of budget within the sweep
             first = stop
             status = VI_RUNNING
