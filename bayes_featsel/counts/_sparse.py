@@ -192,15 +192,21 @@ class SparseCounts:
         lead = ("task",) if self._task_labels is not None else ()
         return (*lead, *self._values, "action")
 
+    def _labels(self) -> dict[Hashable, list]:
+        """Dim → its labels, in the order of :attr:`dims` (the stored lists, not copies).
+
+        Returns
+        -------
+        dict
+            ``task`` (with a task dim), each feature, then ``action``.
+        """
+        lead = {"task": self._task_labels} if self._task_labels is not None else {}
+        return lead | self._values | {"action": self._actions}
+
     @property
     def sizes(self) -> dict[Hashable, int]:
         """Dim → length, as ``xr.DataArray.sizes``."""
-        out: dict[Hashable, int] = {}
-        if self._task_labels is not None:
-            out["task"] = len(self._task_labels)
-        out |= {f: len(v) for f, v in self._values.items()}
-        out["action"] = len(self._actions)
-        return out
+        return {d: len(v) for d, v in self._labels().items()}
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -210,12 +216,7 @@ class SparseCounts:
     @property
     def coords(self) -> dict[Hashable, list]:
         """Dim → labels."""
-        out: dict[Hashable, list] = {}
-        if self._task_labels is not None:
-            out["task"] = list(self._task_labels)
-        out |= {f: list(v) for f, v in self._values.items()}
-        out["action"] = list(self._actions)
-        return out
+        return {d: list(v) for d, v in self._labels().items()}
 
     @property
     def n_observed(self) -> int:
@@ -302,9 +303,9 @@ class SparseCounts:
     def transpose(self, *dims: Hashable) -> SparseCounts:
         """Reorder the feature dims (``task`` and ``action`` keep their places)."""
         features = [d for d in dims if d not in ("task", "action")]
-        if sorted(map(str, features)) != sorted(map(str, self.features)) or len(
-            features
-        ) != len(self.features):
+        if sorted(map(str, features)) != sorted(map(str, self.features)) or len(features) != len(
+            self.features
+        ):
             raise ValueError(
                 f"transpose needs every feature once: got {list(dims)}, features are "
                 f"{self.features}"
