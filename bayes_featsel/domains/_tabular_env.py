@@ -5,8 +5,8 @@ deterministic tables up: ``step`` reads ``next_state``, ``reward`` and ``termina
 ``reset`` draws a start state from ``start_states``, the observation is the state's index
 on the grid (``"state"``) or its feature codes φ(s) (``"features"``), and ``render`` is the
 domain's ``render``.  A subclass gives only what is its own: its task sampler
-(``_new_task``), the grid index of each state (``_state_index``), its spaces, its docs, and
-its env id and episode cap (:func:`register_env`).
+(``_new_task``), the grid index of each state (``_state_index``, ``_cell_codes``), its docs,
+and its env id and episode cap (:func:`register_env`).
 
 Like the env modules that use it, this module imports gymnasium; ``import bayes_featsel``
 does not import it.
@@ -19,6 +19,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 
 from bayes_featsel._checks import check_seed
 from bayes_featsel.domains.base import Domain
@@ -48,11 +49,14 @@ class TabularEnv(gym.Env):
 
     Notes
     -----
-    A subclass sets ``_ACTIONS`` (the action labels) and ``_LAYOUT_OPTIONS``, defines
-    ``_new_task(rng)`` and ``_state_index(domain)``, and sets ``action_space`` and
-    ``observation_space`` after calling this ``__init__``.  ``step`` takes an int (a
-    Python int directly, the fast path of a Python loop; numpy ints and 0-d integer arrays
-    too; a ``bool``, a float or a string is a ``TypeError``).
+    A subclass sets ``_ACTIONS`` (the action labels) and ``_LAYOUT_OPTIONS``, and defines
+    ``_new_task(rng)``, ``_state_index(domain)`` and ``_cell_codes(domain)``.  The spaces
+    follow from the first task: ``action_space`` is ``Discrete(len(_ACTIONS))``;
+    ``observation_space`` is ``Discrete(rows·cols·_cell_codes(domain))`` for ``"state"``,
+    and for ``"features"`` a ``MultiDiscrete`` of the number of labels of each feature in
+    ``domain.values``.  ``step`` takes an int (a Python int directly, the fast path of a
+    Python loop; numpy ints and 0-d integer arrays too; a ``bool``, a float or a string is a
+    ``TypeError``).
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
@@ -63,7 +67,6 @@ class TabularEnv(gym.Env):
     def __init__(
         self,
         render_mode: str | None,
-        *,
         seed: int | np.random.Generator | None,
         layout: Any,
         observation: str,
@@ -93,6 +96,13 @@ class TabularEnv(gym.Env):
             self._layout_options["shape"] = domain.layout.shape
         self._set_domain(domain)
         self.state = int(domain.start_states[0])
+        rows, cols = domain.layout.shape
+        self.action_space = spaces.Discrete(self._n_actions)
+        if observation == "state":
+            self.observation_space = spaces.Discrete(rows * cols * self._cell_codes(domain))
+        else:
+            nvec = [len(labels) for labels in domain.values.values()]
+            self.observation_space = spaces.MultiDiscrete(np.array(nvec, dtype=np.int64))
 
     def _new_task(self, rng: np.random.Generator) -> Domain:
         """Draw a task from ``rng`` (on ``self._layout`` if one is fixed)."""
@@ -100,6 +110,10 @@ class TabularEnv(gym.Env):
 
     def _state_index(self, domain: Domain) -> np.ndarray:
         """The ``"state"`` observation of every state of ``domain``: int ``(n_states,)``."""
+        raise NotImplementedError
+
+    def _cell_codes(self, domain: Domain) -> int:
+        """How many ``"state"`` observations one grid cell spans (``_state_index``'s stride)."""
         raise NotImplementedError
 
     def _set_domain(self, domain: Domain) -> None:

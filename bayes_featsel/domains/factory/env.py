@@ -26,15 +26,12 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 
 from bayes_featsel._checks import check_int
 from bayes_featsel.domains._tabular_env import TabularEnv, register_env
-from bayes_featsel.domains.factory.layout import TERRAIN, WALL, Layout, random_layout
+from bayes_featsel.domains.factory.layout import WALL, Layout, random_layout
 from bayes_featsel.domains.factory.tasks import (
     ACTIONS,
-    FEATURES,
-    ITEMS,
     TABLE_BYTES_PER_STATE,
     FactoryDomain,
     check_tables_fit,
@@ -112,20 +109,7 @@ class FactoryEnv(TabularEnv):
     ):
         self._n_components = n_components
         self._items = items
-        super().__init__(
-            render_mode,
-            seed=seed,
-            layout=layout,
-            observation=observation,
-            layout_options=layout_options,
-        )
-        rows, cols = self.domain.layout.shape
-        self.action_space = spaces.Discrete(len(ACTIONS))
-        if observation == "state":
-            self.observation_space = spaces.Discrete(rows * cols * self.domain.n_status)
-        else:
-            nvec = [len(TERRAIN)] * (len(FEATURES) - 1) + [len(ITEMS[items])]
-            self.observation_space = spaces.MultiDiscrete(np.array(nvec, dtype=np.int64))
+        super().__init__(render_mode, seed, layout, observation, layout_options)
 
     def _new_task(self, rng: np.random.Generator) -> FactoryDomain:
         """Draw a task as ``sample_task`` does; first refuse one that cannot fit in memory."""
@@ -142,6 +126,10 @@ class FactoryEnv(TabularEnv):
             what="FactoryEnv tables (the domain's, and the env's as Python lists)",
         )
         return sample_task(rng, layout=layout, n_components=n_components, items=self._items)
+
+    def _cell_codes(self, domain: FactoryDomain) -> int:
+        """``3**n_components``: the status codes of a cell."""
+        return domain.n_status
 
     def _state_index(self, domain: FactoryDomain) -> np.ndarray:
         """``(row·cols + col)·3**n_components + status code`` of every state."""

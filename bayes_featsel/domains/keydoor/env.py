@@ -14,15 +14,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 
 from bayes_featsel.domains._tabular_env import TabularEnv, register_env
 from bayes_featsel.domains.keydoor.tasks import (
     ACTIONS,
-    FEATURES,
-    HAS_KEY,
     STAGES,
-    TERRAIN,
     KeyDoorDomain,
     KeyDoorLayout,
     sample_task,
@@ -72,25 +68,16 @@ class KeyDoorEnv(TabularEnv):
         observation: str = "state",
         **layout_options: Any,
     ):
-        super().__init__(
-            render_mode,
-            seed=seed,
-            layout=layout,
-            observation=observation,
-            layout_options=layout_options,
-        )
-        rows, cols = self.domain.layout.shape
-        self.action_space = spaces.Discrete(len(ACTIONS))
-        if observation == "state":
-            self.observation_space = spaces.Discrete(rows * cols * len(STAGES))
-        else:
-            nvec = [len(TERRAIN)] * (len(FEATURES) - 1) + [len(HAS_KEY)]
-            self.observation_space = spaces.MultiDiscrete(np.array(nvec, dtype=np.int64))
+        super().__init__(render_mode, seed, layout, observation, layout_options)
 
     def _new_task(self, rng: np.random.Generator) -> KeyDoorDomain:
         if self._layout is not None:
             return sample_task(rng, layout=self._layout)
         return sample_task(rng, **self._layout_options)
+
+    def _cell_codes(self, domain: KeyDoorDomain) -> int:
+        """The stages: a cell's codes."""
+        return len(STAGES)
 
     def _state_index(self, domain: KeyDoorDomain) -> np.ndarray:
         """``(row·cols + col)·3 + stage`` of every state."""
