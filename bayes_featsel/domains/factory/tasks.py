@@ -40,6 +40,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
+from bayes_featsel.domains._grid import free_cells, step_cells, task_layout
 from bayes_featsel.domains.factory.layout import (
     TERRAIN,
     WALL,
@@ -307,12 +308,8 @@ class FactoryDomain:
     # ------------------------------------------------------------------ tables
     def _build(self) -> None:
         grid = self.layout.grid
-        rows, cols = grid.shape
-        walk = grid != WALL
-        cells = np.argwhere(walk).astype(np.int64)
+        cells, cell_id = free_cells(grid, WALL)
         n_cells = len(cells)
-        cell_id = np.full(grid.shape, -1, dtype=np.int64)
-        cell_id[walk] = np.arange(n_cells)
         m = len(self.components)
         n_status = 3**m
         powers = 3 ** np.arange(m, dtype=np.int64)
@@ -325,13 +322,10 @@ class FactoryDomain:
         nxt = np.empty((n_cells, n_status, n_actions), dtype=np.int64)
         rew = np.empty((n_cells, n_status, n_actions), dtype=np.float64)
         r, c = cells[:, 0], cells[:, 1]
-        for a, (dr, dc) in enumerate(_MOVES):
-            tr, tc = r + dr, c + dc
-            inside = (tr >= 0) & (tr < rows) & (tc >= 0) & (tc < cols)
-            ok = inside.copy()
-            ok[inside] = walk[tr[inside], tc[inside]]
-            target = np.where(ok, cell_id[np.clip(tr, 0, rows - 1), np.clip(tc, 0, cols - 1)],
-                              np.arange(n_cells))  # fmt: skip
+        for a, move in enumerate(_MOVES):
+            terrain, target = step_cells(grid, cells, cell_id, move, WALL)
+            ok = terrain != WALL
+            target = np.where(ok, target, np.arange(n_cells))
             nxt[:, :, a] = target[:, None] * n_status + codes[None, :]
             rew[:, :, a] = np.where(ok, REWARDS["move"], REWARDS["collision"])[:, None]
 
@@ -528,13 +522,7 @@ def sample_task(
     rng = check_seed(seed, "seed")
     options = {"shape": shape, "wall_density": wall_density, "n_types": n_types,
                "segment_length": segment_length, "preset": preset}  # fmt: skip
-    options = {k: v for k, v in options.items() if v is not None}
-    if layout is None:
-        layout = random_layout(rng, **options)
-    elif not isinstance(layout, Layout):
-        raise TypeError(f"layout must be a Layout or None, got {type(layout).__name__}")
-    elif options:
-        raise ValueError(f"layout is given, so {sorted(options)} cannot also be given")
+    layout = task_layout(rng, layout, Layout, random_layout, options)
     n_components = check_int(n_components, "n_components (the layout's types)", 1, layout.n_types)
     comps = np.sort(rng.choice(layout.n_types, size=int(n_components), replace=False))
     return FactoryDomain(layout, comps.tolist(), items=items, neighbourhood=neighbourhood)

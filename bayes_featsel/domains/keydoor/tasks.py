@@ -50,6 +50,7 @@ import xarray as xr
 from scipy import ndimage
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
+from bayes_featsel.domains._grid import free_cells, step_cells, task_layout
 from bayes_featsel.memory import check_allocation
 
 __all__ = [
@@ -358,30 +359,21 @@ class KeyDoorDomain:
 
     def _build(self) -> None:
         grid = self.layout.grid
-        rows, cols = grid.shape
-        walk = grid != WALL
-        cells = np.argwhere(walk).astype(np.int64)
+        cells, cell_id = free_cells(grid, WALL)
         n_cells, n_stages, n_actions = len(cells), len(STAGES), len(ACTIONS)
         check_allocation(
             n_cells * n_stages * _BYTES_PER_STATE,
             f"KeyDoorDomain tables for {n_cells} cells x {n_stages} stages",
             "use a smaller layout",
         )
-        cell_id = np.full(grid.shape, -1, dtype=np.int64)
-        cell_id[walk] = np.arange(n_cells)
         r, c = cells[:, 0], cells[:, 1]
         stage = np.arange(n_stages)
         # full product, state = stage * n_cells + cell (stage-major: the order kept below)
         here = stage[:, None] * n_cells + np.arange(n_cells)[None, :]  # (stage, cell)
         nxt = np.empty((n_stages, n_cells, n_actions), dtype=np.int64)
         rew = np.empty((n_stages, n_cells, n_actions), dtype=np.float64)
-        for a, (dr, dc) in enumerate(_MOVES):
-            tr, tc = r + dr, c + dc
-            inside = (tr >= 0) & (tr < rows) & (tc >= 0) & (tc < cols)
-            terrain = np.full(n_cells, WALL, dtype=np.int8)
-            terrain[inside] = grid[tr[inside], tc[inside]]
-            target = np.where(inside, cell_id[np.clip(tr, 0, rows - 1), np.clip(tc, 0, cols - 1)],
-                              -1)  # fmt: skip
+        for a, move in enumerate(_MOVES):
+            terrain, target = step_cells(grid, cells, cell_id, move, WALL)
             ok = (terrain != WALL)[None, :] & ((terrain != DOOR)[None, :] | (stage == 2)[:, None])
             nxt[:, :, a] = np.where(ok, stage[:, None] * n_cells + target[None, :], here)
             rew[:, :, a] = np.where(
@@ -540,15 +532,8 @@ def sample_task(
     KeyDoorDomain
     """
     rng = check_seed(seed, "seed")
-    options = {k: v for k, v in (("shape", shape), ("wall_density", wall_density))
-               if v is not None}  # fmt: skip
-    if layout is None:
-        layout = random_keydoor(rng, **options)
-    elif not isinstance(layout, KeyDoorLayout):
-        raise TypeError(f"layout must be a KeyDoorLayout or None, got {type(layout).__name__}")
-    elif options:
-        raise ValueError(f"layout is given, so {sorted(options)} cannot also be given")
-    return KeyDoorDomain(layout)
+    options = {"shape": shape, "wall_density": wall_density}
+    return KeyDoorDomain(task_layout(rng, layout, KeyDoorLayout, random_keydoor, options))
 
 
 def sample_tasks(n: int, seed: SeedLike = None, **kwargs) -> list[KeyDoorDomain]:
