@@ -25,6 +25,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_seed
+from bayes_featsel._docstrings import fill_doc
 
 __all__ = [
     "BANDS", "OKABE_ITO", "PRIOR_COLORS", "band_description", "band_interval", "feature_palette",
@@ -307,6 +308,23 @@ def _drawn(stats: xr.Dataset) -> np.ndarray:
     return np.concatenate([stats[v].values.ravel() for v in ("center", "lower", "upper")])
 
 
+#: The ``band``, ``seed``, ``n_boot`` entries and Returns of Figs. 2 and 4 (``{x}``: their x).
+_BAND_PARAMETERS = """\
+band : {"ci", "quantile", "sd"}
+    What line and band to draw (:func:`band_interval`, :func:`band_description`): by
+    default the mean with a 95 % bootstrap interval of the mean; the paper's captions use
+    ``"sd"``.  Every band is clipped to the runs' range at each {x}.
+seed : int, np.random.Generator or None
+    Seed of the bootstrap (``band="ci"``).
+n_boot : int
+    Bootstrap resamples (``band="ci"``).
+
+Returns
+-------
+matplotlib.axes.Axes"""
+
+
+@fill_doc(band=_BAND_PARAMETERS.replace("{x}", "episode"))
 def plot_fig2(
     ds: xr.Dataset,
     ax: Any = None,
@@ -327,18 +345,7 @@ def plot_fig2(
     smooth : int
         Width of a moving average over episodes (1: none), taken in each run before the runs
         are summarised.
-    band : {"ci", "quantile", "sd"}
-        What line and band to draw (:func:`band_interval`, :func:`band_description`): by
-        default the mean with a 95 % bootstrap interval of the mean; the paper's captions use
-        ``"sd"``.  Every band is clipped to the runs' range at each episode.
-    seed : int, np.random.Generator or None
-        Seed of the bootstrap (``band="ci"``).
-    n_boot : int
-        Bootstrap resamples (``band="ci"``).
-
-    Returns
-    -------
-    matplotlib.axes.Axes
+    {band}
     """
     check_choice(band, "band", BANDS)
     smooth = check_int(smooth, "smooth", 1)
@@ -406,6 +413,7 @@ def plot_fig3(ds: xr.Dataset, ax: Any = None, *, variable: str = "plugin"):
 _PHASES = {"start": "first episode", "end": "last episode"}
 
 
+@fill_doc(band=_BAND_PARAMETERS.replace("{x}", "task"))
 def plot_fig4(
     ds: xr.Dataset,
     ax: Any = None,
@@ -416,6 +424,8 @@ def plot_fig4(
 ):
     """Figure 4: return in the first and last episode of each task, a line and band per learner.
 
+    A solid line is the first episode of each task, a dashed one the last.
+
     Parameters
     ----------
     ds : xr.Dataset
@@ -424,18 +434,7 @@ def plot_fig4(
     ax : matplotlib.axes.Axes, optional
         Where to draw.  The legend goes outside the axes, on the right: give the figure
         ``layout="constrained"`` (as a new one has) so that it is not cut off.
-    band : {"ci", "quantile", "sd"}
-        What line and band to draw (:func:`band_interval`, :func:`band_description`): by
-        default the mean with a 95 % bootstrap interval of the mean; the paper's captions use
-        ``"sd"``.  Every band is clipped to the runs' range at each task.
-    seed : int, np.random.Generator or None
-        Seed of the bootstrap (``band="ci"``).
-    n_boot : int
-        Bootstrap resamples (``band="ci"``).
-
-    Returns
-    -------
-    matplotlib.axes.Axes
+    {band}
     """
     from matplotlib.ticker import MaxNLocator
 

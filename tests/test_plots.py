@@ -226,6 +226,17 @@ def test_band_description_is_one_sentence_per_band():
     assert all(t.count(". ") == 0 and not t.endswith(".") for t in texts.values())
 
 
+@pytest.mark.parametrize("name, x", [("plot_fig2", "episode"), ("plot_fig4", "task")])
+def test_band_figures_document_band_seed_and_n_boot(name, x):
+    from numpydoc.docscrape import FunctionDoc
+
+    doc = FunctionDoc(getattr(plots, name))
+    params = {p.name: " ".join(p.desc) for p in doc["Parameters"]}
+    assert {"band", "seed", "n_boot"} <= set(params)
+    assert f"clipped to the runs' range at each {x}." in params["band"]
+    assert [r.type for r in doc["Returns"]] == ["matplotlib.axes.Axes"]
+
+
 def test_given_axes_are_returned(fig2_ds, fig4_ds):
     _, ax = plt.subplots(layout="constrained")
     assert plots.plot_fig2(fig2_ds, ax) is ax
