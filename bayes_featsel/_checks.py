@@ -15,9 +15,10 @@ count functions: a scalar or pseudo-counts over ``action``) and a θ table (``pr
 :func:`check_theta_kind` — and an argument that would have no effect is refused, not dropped
 (:func:`refuse_unused`).
 
-This module imports nothing from the package: ``domains/`` and ``rl/`` use it without pulling
-in the entropy kernels.  Checks of labelled inputs (counts, observations, the values of α⁰,
-features) live in :mod:`bayes_featsel._validate`.
+This module imports nothing from the package but :mod:`bayes_featsel._docstrings` (the
+standard library only): ``domains/`` and ``rl/`` use it without pulling in the entropy
+kernels.  Checks of labelled inputs (counts, observations, the values of α⁰, features) live
+in :mod:`bayes_featsel._validate`.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from bayes_featsel._docstrings import fill_doc
 
 __all__ = [
     "ALPHA0_KIND",
@@ -148,19 +151,25 @@ class Options:
         return value
 
 
+#: The ``value`` and ``name`` entries of a check's docstring.
+_VALUE_NAME = """\
+value : Any
+    The argument.
+name : str
+    Its name, for the error message."""
+
+
 def _fmt(x: float) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
 
+@fill_doc(value_name=_VALUE_NAME)
 def check_int(value: Any, name: str, low: int | None = 0, high: int | None = None) -> int:
     """Check an integer argument (``bool`` is not an int here) against ``[low, high]``.
 
     Parameters
     ----------
-    value : Any
-        The argument.
-    name : str
-        Its name, for the error message.
+    {value_name}
     low, high : int, optional
         Inclusive bounds (default ``>= 0``); None leaves a side open.
 
@@ -321,6 +330,7 @@ def describe(value: Any) -> str:
     return f"a {ndim}-D {kind} of shape {tuple(np.shape(value))}{where}"
 
 
+@fill_doc(value_name=_VALUE_NAME)
 def check_alpha0_kind(value: Any, name: str = "prior", *, fitted_ok: bool = False) -> None:
     """Refuse a θ table, a count tensor or a fitted prior where α⁰ belongs.
 
@@ -330,10 +340,7 @@ def check_alpha0_kind(value: Any, name: str = "prior", *, fitted_ok: bool = Fals
 
     Parameters
     ----------
-    value : Any
-        The argument.
-    name : str
-        Its name, for the error message.
+    {value_name}
     fitted_ok : bool, default False
         A fitted prior is accepted too (the caller handles it: ``task_predictive``), so it
         passes, and the message of a refused array says to pass the fitted prior itself.
@@ -371,6 +378,7 @@ def check_alpha0_kind(value: Any, name: str = "prior", *, fitted_ok: bool = Fals
         )
 
 
+@fill_doc(value_name=_VALUE_NAME)
 def check_theta_kind(value: Any, name: str = "prior") -> None:
     """Refuse α⁰, a count tensor or a fitted prior where a θ table belongs.
 
@@ -379,10 +387,7 @@ def check_theta_kind(value: Any, name: str = "prior") -> None:
 
     Parameters
     ----------
-    value : Any
-        The argument.
-    name : str
-        Its name, for the error message.
+    {value_name}
 
     Raises
     ------
