@@ -21,66 +21,12 @@ Nothing here knows of counts, entropies or selection (DESIGN.md §1).
 
 from __future__ import annotations
 
-from bayes_featsel.domains.factory.env import ENV_ID, FactoryEnv
-from bayes_featsel.domains.factory.layout import (
-    DEFAULT_PRESET,
-    LAYOUT_DIR,
-    LEGEND,
-    PRESETS,
-    TERRAIN,
-    Layout,
-    LayoutError,
-    layout_dirs,
-    list_layouts,
-    load_layout,
-    parse_layout,
-    random_layout,
-)
-from bayes_featsel.domains.factory.spec import SPEC
-from bayes_featsel.domains.factory.tasks import (
-    ACTIONS,
-    DIAGONALS,
-    FEATURE_SETS,
-    FEATURES,
-    FEATURES_5X5,
-    ITEMS,
-    NEIGHBOURHOODS,
-    OUTER_RING,
-    REWARDS,
-    STATUS,
-    FactoryDomain,
-    sample_task,
-    sample_tasks,
-)
+from bayes_featsel.domains.factory import env, layout, spec, tasks
+from bayes_featsel.domains.factory.env import *  # noqa: F403
+from bayes_featsel.domains.factory.layout import *  # noqa: F403
+from bayes_featsel.domains.factory.spec import *  # noqa: F403
+from bayes_featsel.domains.factory.tasks import *  # noqa: F403
 from bayes_featsel.domains.factory.tasks import table_nbytes as table_nbytes
 
-__all__ = [
-    "ACTIONS",
-    "DEFAULT_PRESET",
-    "DIAGONALS",
-    "ENV_ID",
-    "FEATURES",
-    "FEATURES_5X5",
-    "FEATURE_SETS",
-    "ITEMS",
-    "LAYOUT_DIR",
-    "LEGEND",
-    "NEIGHBOURHOODS",
-    "OUTER_RING",
-    "PRESETS",
-    "REWARDS",
-    "SPEC",
-    "STATUS",
-    "TERRAIN",
-    "FactoryDomain",
-    "FactoryEnv",
-    "Layout",
-    "LayoutError",
-    "layout_dirs",
-    "list_layouts",
-    "load_layout",
-    "parse_layout",
-    "random_layout",
-    "sample_task",
-    "sample_tasks",
-]
+# what each module exports, the package exports
+__all__ = [*env.__all__, *layout.__all__, *spec.__all__, *tasks.__all__]

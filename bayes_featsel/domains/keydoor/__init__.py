@@ -17,47 +17,10 @@ The gymnasium env :class:`~bayes_featsel.domains.keydoor.env.KeyDoorEnv` is in
 
 from __future__ import annotations
 
-from bayes_featsel.domains.keydoor.env import KEYDOOR_ENV_ID, KeyDoorEnv
-from bayes_featsel.domains.keydoor.spec import SPEC
-from bayes_featsel.domains.keydoor.tasks import (
-    ACTIONS,
-    DIAGONALS,
-    FEATURE_SETS,
-    FEATURES,
-    HAS_KEY,
-    LEGEND,
-    OFFSETS,
-    RELEVANT,
-    REWARDS,
-    STAGES,
-    TERRAIN,
-    KeyDoorDomain,
-    KeyDoorLayout,
-    parse_keydoor,
-    random_keydoor,
-    sample_task,
-    sample_tasks,
-)
+from bayes_featsel.domains.keydoor import env, spec, tasks
+from bayes_featsel.domains.keydoor.env import *  # noqa: F403
+from bayes_featsel.domains.keydoor.spec import *  # noqa: F403
+from bayes_featsel.domains.keydoor.tasks import *  # noqa: F403
 
-__all__ = [
-    "ACTIONS",
-    "DIAGONALS",
-    "FEATURES",
-    "FEATURE_SETS",
-    "HAS_KEY",
-    "KEYDOOR_ENV_ID",
-    "LEGEND",
-    "OFFSETS",
-    "RELEVANT",
-    "REWARDS",
-    "SPEC",
-    "STAGES",
-    "TERRAIN",
-    "KeyDoorDomain",
-    "KeyDoorEnv",
-    "KeyDoorLayout",
-    "parse_keydoor",
-    "random_keydoor",
-    "sample_task",
-    "sample_tasks",
-]
+# what each module exports, the package exports
+__all__ = [*env.__all__, *spec.__all__, *tasks.__all__]
