@@ -263,6 +263,7 @@ class FactoryDomain:
     """
 
     actions: tuple[str, ...] = ACTIONS
+    n_actions: int = len(ACTIONS)
     features: tuple[str, ...] = FEATURES
 
     def __init__(
@@ -365,7 +366,6 @@ class FactoryDomain:
         self.n_cells = n_cells
         self.n_status = n_status
         self.n_states = n_states
-        self.n_actions = n_actions
         self.next_state = nxt.reshape(n_states, n_actions)
         self.reward = rew.reshape(n_states, n_actions)
         self.terminal = terminal.reshape(n_states)

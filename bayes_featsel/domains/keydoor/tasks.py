@@ -349,6 +349,7 @@ class KeyDoorDomain:
     """
 
     actions: tuple[str, ...] = ACTIONS
+    n_actions: int = len(ACTIONS)
     features: tuple[str, ...] = FEATURES
 
     def __init__(self, layout: KeyDoorLayout):
@@ -411,7 +412,6 @@ class KeyDoorDomain:
         self.terminal = grid[self.cells[:, 0], self.cells[:, 1]] == GOAL
         self.start_states = index[start]
         self.n_states = len(keep)
-        self.n_actions = n_actions
 
         # observations: the terrain as the agent sees it in its stage
         seen = np.repeat(np.pad(grid, 1, constant_values=WALL)[None], n_stages, axis=0)
