@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 from bayes_featsel.domains.factory import claims
 from bayes_featsel.domains.factory.layout import DEFAULT_PRESET, PRESETS
 from bayes_featsel.domains.factory.tasks import (
@@ -15,14 +17,20 @@ from bayes_featsel.domains.spec import DomainSpec, FigureSettings, Preset
 
 __all__ = ["SPEC"]
 
+#: What both of the factory's φ_full share: the domain, its task samplers and its claims.
+_settings = functools.partial(
+    FigureSettings,
+    name="factory",
+    sample_task=sample_task,
+    sample_tasks=sample_tasks,
+    paper_claims=True,
+)
+
 
 def _phi4() -> FigureSettings:
-    return FigureSettings(
-        name="factory",
+    return _settings(
         description="the factory domain of the paper (Section V-A), φ_full = φ4 (ten "
         "features: the 3×3 cells around the robot and Items)",
-        sample_task=sample_task,
-        sample_tasks=sample_tasks,
         features=tuple(FEATURES),
         feature_sets=FEATURE_SETS,
         priors=("uniform", "phi1", "phi2", "phi3", "phi4", "phi4_pooled"),
@@ -30,19 +38,15 @@ def _phi4() -> FigureSettings:
         reference_sets=("phi2", "phi3", "phi4"),
         counted="phi4",
         full_set="phi4",
-        paper_claims=True,
         default_sampler=True,
         pooled={"phi4_pooled": ("phi2", "phi3", "phi4")},
     )
 
 
 def _phi5x5() -> FigureSettings:
-    return FigureSettings(
-        name="factory",
+    return _settings(
         description="the factory domain of the paper (Section V-A), φ_full = phi5x5 (26 "
         "features: the 5×5 cells around the robot and Items; the 3×3 names as in φ4)",
-        sample_task=sample_task,
-        sample_tasks=sample_tasks,
         features=tuple(FEATURES_5X5),
         feature_sets={**FEATURE_SETS, "phi5x5": list(FEATURES_5X5)},
         # phi1-phi4 marginalised from the 26 features' counts; the 26 features themselves
@@ -53,7 +57,6 @@ def _phi5x5() -> FigureSettings:
         reference_sets=("phi2", "phi3", "phi4", "phi5x5"),
         counted=tuple(FEATURES_5X5),
         full_set="phi5x5",
-        paper_claims=True,
         task_options={"neighbourhood": 5},
         sparse=True,
         pooled={"phi5x5_pooled": ("phi2", "phi3", "phi4", "phi5x5")},
