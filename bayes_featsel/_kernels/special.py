@@ -33,6 +33,32 @@ def _digamma(x: float) -> float:
     return acc + np.log(x) - 0.5 * t - t2 * series
 
 
+@njit(cache=True, inline="always")
+def _trigamma_series(t2: float) -> float:
+    """The Bernoulli sum of the asymptotic series of ψ′ and of q, in Horner form.
+
+    ψ′(x) = t + t²/2 + t³·S and q(x) = t/2 + t²·S at t = 1/x, with this sum S.
+
+    Parameters
+    ----------
+    t2 : float
+        t² = 1/x², for x ≥ 10.
+
+    Returns
+    -------
+    float
+        S = Σ_k B_2k t^(2k−2) = B_2 + B_4 t² + … + B_14 t¹² (:data:`_BERNOULLI`).
+    """
+    return 1.0 / 6.0 - t2 * (
+        1.0 / 30.0
+        - t2
+        * (
+            1.0 / 42.0
+            - t2 * (1.0 / 30.0 - t2 * (5.0 / 66.0 - t2 * (691.0 / 2730.0 - t2 * 7.0 / 6.0)))
+        )
+    )
+
+
 @njit(cache=True)
 def _trigamma(x: float) -> float:
     acc = 0.0
@@ -41,15 +67,7 @@ def _trigamma(x: float) -> float:
         x += 1.0
     t = 1.0 / x
     t2 = t * t
-    series = 1.0 / 6.0 - t2 * (
-        1.0 / 30.0
-        - t2
-        * (
-            1.0 / 42.0
-            - t2 * (1.0 / 30.0 - t2 * (5.0 / 66.0 - t2 * (691.0 / 2730.0 - t2 * 7.0 / 6.0)))
-        )
-    )
-    return acc + t + 0.5 * t2 + t * t2 * series
+    return acc + t + 0.5 * t2 + t * t2 * _trigamma_series(t2)
 
 
 @vectorize([float64(float64)], cache=True)
@@ -89,18 +107,7 @@ def _q(x: float) -> float:
         return x * _trigamma(x) - 1.0
     u = 1.0 / x
     u2 = u * u
-    return 0.5 * u + u2 * (
-        1.0 / 6.0
-        - u2
-        * (
-            1.0 / 30.0
-            - u2
-            * (
-                1.0 / 42.0
-                - u2 * (1.0 / 30.0 - u2 * (5.0 / 66.0 - u2 * (691.0 / 2730.0 - u2 * 7.0 / 6.0)))
-            )
-        )
-    )
+    return 0.5 * u + u2 * _trigamma_series(u2)
 
 
 @njit(cache=True)
