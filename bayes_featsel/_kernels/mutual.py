@@ -292,8 +292,7 @@ def mutual_information_moments(
         r = starts[c + 1] - lo
         u = float(n_values - r)
         total_n = 0.0
-        for a in range(n_act):
-            ncol[a] = 0.0
+        ncol[:] = 0.0
         for i in range(r):
             rho_i = 0.0
             for a in range(n_act):
