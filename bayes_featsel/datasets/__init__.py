@@ -20,7 +20,6 @@ known to differ, each with its relevant set in ``observations.attrs["relevant"]`
 :data:`STRUCTURAL` maps a name to each, and :func:`structural_counts` counts one.
 """
 
-
 from bayes_featsel.datasets.structural import (
     PLUGIN_BIAS,
     PLUGIN_BIAS_SEEDS,
@@ -50,4 +49,3 @@ __all__ = [
     "synthetic_policy",
     "xor_features",
 ]
-

@@ -40,6 +40,34 @@ def _labelled(
     return observations, mask
 
 
+#: The ``noise``, ``ties`` and ``seed`` entries of a synthetic case's docstring.
+_NOISE_TIES_SEED = """\
+noise, ties : float
+    Probabilities of a random optimal action and of a tied second action.
+seed : int or np.random.Generator, optional
+    Randomness."""
+
+
+def _case_returns(relevant: Sequence[str]) -> str:
+    """The Returns section of a structural case's docstring, naming its relevant set.
+
+    Parameters
+    ----------
+    relevant : sequence of str
+        The case's relevant features by construction.
+
+    Returns
+    -------
+    str
+        Docstring text for :func:`~bayes_featsel._docstrings.fill_doc`.
+    """
+    names = ", ".join(f'"{f}"' for f in relevant)
+    return f"""\
+Returns
+-------
+observations, optimal : xr.DataArray
+    As :func:`synthetic_policy` returns them; ``observations.attrs["relevant"]`` is
+    ``[{names}]``."""
 
 
 def _draw_codes(rng: np.random.Generator, cardinalities: Mapping[str, int], n: int) -> np.ndarray:

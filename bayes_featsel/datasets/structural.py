@@ -9,11 +9,21 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_choice, check_int, check_real, check_seed
-from bayes_featsel.datasets._draws import _check_common, _draw_codes, _labelled, _optimal, _table
+from bayes_featsel._docstrings import fill_doc
+from bayes_featsel.datasets._draws import (
+    _NOISE_TIES_SEED,
+    _case_returns,
+    _check_common,
+    _draw_codes,
+    _labelled,
+    _optimal,
+    _table,
+)
 from bayes_featsel.datasets.synthetic import synthetic_policy
 from bayes_featsel.memory import check_allocation
 
 
+@fill_doc(noise_ties_seed=_NOISE_TIES_SEED, returns=_case_returns(["r0", "r1"]))
 def many_valued_distractors(
     n_states: int = 2000,
     *,
@@ -39,15 +49,9 @@ def many_valued_distractors(
         Number of states (independent draws).
     n_actions : int, default 4
         Number of actions ``|A|``.
-    noise, ties : float
-        Probabilities of a random optimal action and of a tied second action.
-    seed : int or np.random.Generator, optional
-        Randomness.
+    {noise_ties_seed}
 
-    Returns
-    -------
-    observations, optimal : xr.DataArray
-        As :func:`synthetic_policy`; ``observations.attrs["relevant"]`` is ``["r0", "r1"]``.
+    {returns}
     """
     rng = check_seed(seed, "seed")
     n_states, n_actions, noise, ties = _check_common(n_states, n_actions, noise, ties)
@@ -126,6 +130,7 @@ def fresh_noise_distractors(
     return _labelled(codes, card, optimal, ["r0", "r1"], f"{distractor}_noise")
 
 
+@fill_doc(noise_ties_seed=_NOISE_TIES_SEED, returns=_case_returns(["x", "y"]))
 def xor_features(
     n_states: int = 2000,
     *,
@@ -151,15 +156,9 @@ def xor_features(
         Number of states (independent draws).
     n_actions : int, default 3
         Number of actions (≥ 2).
-    noise, ties : float
-        Probabilities of a random optimal action and of a tied second action.
-    seed : int or np.random.Generator, optional
-        Randomness.
+    {noise_ties_seed}
 
-    Returns
-    -------
-    observations, optimal : xr.DataArray
-        ``observations.attrs["relevant"]`` is ``["x", "y"]``.
+    {returns}
     """
     rng = check_seed(seed, "seed")
     n_states, n_actions, noise, ties = _check_common(n_states, n_actions, noise, ties)
@@ -169,6 +168,7 @@ def xor_features(
     return _labelled(codes, card, optimal, ["x", "y"], "xor")
 
 
+@fill_doc(noise_ties_seed=_NOISE_TIES_SEED, returns=_case_returns(["u", "v", "w"]))
 def identifying_features(
     n_states: int = 3000,
     *,
@@ -194,15 +194,9 @@ def identifying_features(
         Number of observations (states drawn with replacement from the 36 × 12 contexts).
     n_actions : int, default 4
         Number of actions.
-    noise, ties : float
-        Probabilities of a random optimal action and of a tied second action.
-    seed : int or np.random.Generator, optional
-        Randomness.
+    {noise_ties_seed}
 
-    Returns
-    -------
-    observations, optimal : xr.DataArray
-        ``observations.attrs["relevant"]`` is ``["u", "v", "w"]``.
+    {returns}
     """
     rng = check_seed(seed, "seed")
     n_states, n_actions, noise, ties = _check_common(n_states, n_actions, noise, ties)
@@ -214,6 +208,7 @@ def identifying_features(
     return _labelled(codes, card, optimal, ["u", "v", "w"], "identifying")
 
 
+@fill_doc(noise_ties_seed=_NOISE_TIES_SEED, returns=_case_returns(["r0", "r1", "r2"]))
 def small_effect(
     n_states: int = 8000,
     *,
@@ -242,15 +237,9 @@ def small_effect(
         Probability that r2 = 1 switches the preferred action.
     n_actions : int, default 4
         Number of actions.
-    noise, ties : float
-        Probabilities of a random optimal action and of a tied second action.
-    seed : int or np.random.Generator, optional
-        Randomness.
+    {noise_ties_seed}
 
-    Returns
-    -------
-    observations, optimal : xr.DataArray
-        ``observations.attrs["relevant"]`` is ``["r0", "r1", "r2"]``.
+    {returns}
     """
     rng = check_seed(seed, "seed")
     n_states, n_actions, noise, ties = _check_common(n_states, n_actions, noise, ties)
@@ -277,6 +266,7 @@ PLUGIN_BIAS: dict[str, int] = {
 PLUGIN_BIAS_SEEDS: tuple[int, ...] = tuple(range(20))
 
 
+@fill_doc(returns=_case_returns(["r0", "r1", "r2"]))
 def plugin_bias(
     n_states: int = 16_000,
     *,
@@ -309,10 +299,7 @@ def plugin_bias(
     seed : int or np.random.Generator, default 0
         Randomness; the pinned seeds are :data:`PLUGIN_BIAS_SEEDS`.
 
-    Returns
-    -------
-    observations, optimal : xr.DataArray
-        ``observations.attrs["relevant"]`` is ``["r0", "r1", "r2"]``.
+    {returns}
     """
     obs, mask = synthetic_policy(
         n_states, PLUGIN_BIAS, ["r0", "r1", "r2"], n_actions=5, noise=noise, ties=ties, seed=seed

@@ -9,10 +9,18 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
-from bayes_featsel.datasets._draws import _check_common, _draw_codes, _labelled, _optimal
+from bayes_featsel._docstrings import fill_doc
+from bayes_featsel.datasets._draws import (
+    _NOISE_TIES_SEED,
+    _check_common,
+    _draw_codes,
+    _labelled,
+    _optimal,
+)
 from bayes_featsel.memory import check_allocation
 
 
+@fill_doc(noise_ties_seed=_NOISE_TIES_SEED)
 def synthetic_policy(
     n_states: int = 2000,
     cardinalities: Mapping[str, int] | None = None,
@@ -39,10 +47,7 @@ def synthetic_policy(
         Features the optimal action depends on (default: the first two).
     n_actions : int
         Number of actions ``|A|``.
-    noise, ties : float
-        Probabilities of a random optimal action and of a tied second action.
-    seed : int or np.random.Generator, optional
-        Randomness.
+    {noise_ties_seed}
 
     Returns
     -------
@@ -75,15 +80,10 @@ def synthetic_policy(
         f"synthetic observations and optimal actions of {n_states:,} states",
         "ask for fewer states or actions",
     )
-    codes = np.column_stack([rng.integers(0, cardinalities[f], n_states) for f in names])
+    codes = _draw_codes(rng, cardinalities, n_states)
     idx = [names.index(f) for f in relevant]
     best = codes[:, idx].sum(axis=1) % n_actions if idx else np.zeros(n_states, np.int64)
-    random_best = rng.random(n_states) < noise
-    best = np.where(random_best, rng.integers(0, n_actions, n_states), best)
-    optimal = np.zeros((n_states, n_actions), dtype=bool)
-    optimal[np.arange(n_states), best] = True
-    tied = rng.random(n_states) < ties
-    optimal[np.flatnonzero(tied), rng.integers(0, n_actions, int(tied.sum()))] = True
+    optimal = _optimal(best, n_actions, noise, ties, rng)
     actions = [f"a{k}" for k in range(n_actions)]
     observations = xr.DataArray(
         codes,
@@ -107,7 +107,6 @@ def synthetic_counts(
     from bayes_featsel.counts._count import count_actions
 
     return count_actions(*synthetic_policy(n_states, cardinalities, relevant, **kwargs))
-
 
 
 def layered_tasks(
