@@ -14,8 +14,9 @@ nothing of RL; this module joins them:
 A task is any :class:`~bayes_featsel.Domain` (the protocol of
 :mod:`bayes_featsel.domains.base`: MDP tables, start states, action labels, observations),
 checked by its attributes, not its class; :class:`~bayes_featsel.FactoryDomain` is
-one.  Feature sets are validated against the features of the tasks' observations: the
-factory's keys of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``) name factory features.
+one.  Feature sets are validated against the features of the tasks' observations: a name of
+a feature set is one of the default domain's (:func:`~bayes_featsel.domains.get_domain`: the
+sets of its first φ_full, the factory's ``"phi1"`` … ``"phi4"``), and names its features.
 """
 
 from __future__ import annotations
@@ -37,8 +38,7 @@ from bayes_featsel._checks import (
 )
 from bayes_featsel.counts._count import checked, count_actions, is_counts, labels_of
 from bayes_featsel.counts._sparse import SparseCounts
-from bayes_featsel.domains import Domain
-from bayes_featsel.domains.factory import FEATURE_SETS, FEATURES
+from bayes_featsel.domains import Domain, get_domain
 from bayes_featsel.priors import prior_table
 from bayes_featsel.rl import (
     QLearningResult,
@@ -196,37 +196,33 @@ def feature_list(
     Parameters
     ----------
     features : str, sequence of str or None
-        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``), distinct names of ``known``,
-        or None for all of ``known``.
+        The name of one of the default domain's feature sets (those of its first φ_full,
+        :func:`~bayes_featsel.domains.get_domain`: the factory's ``"phi1"`` … ``"phi4"``),
+        distinct names of ``known``, or None for all of ``known``.
     name : str, default "features"
         The argument name used in error messages.
     known : sequence, optional
         The domain's features, in its order: the ``feature`` coord of its observations
-        (default: the factory's ``FEATURES``).  A key of ``FEATURE_SETS`` must name features
-        of ``known``.
+        (default: the default domain's first φ_full).  A named feature set must name
+        features of ``known``.
 
     Returns
     -------
     list
         The features, in the order of ``known`` whatever order they were given in.
     """
-    known = list(FEATURES) if known is None else list(known)
+    default = get_domain()
+    known = list(default.features) if known is None else list(known)
     if features is None:
         return known
     if isinstance(features, str):
-        if features not in FEATURE_SETS:
+        if features not in default.feature_sets:
             raise ValueError(
-                f"{name} must be a key of FEATURE_SETS {list(FEATURE_SETS)} or a list of "
-                f"features, got {features!r}"
+                f"{name} must be a feature set of the {default.name} domain "
+                f"{list(default.feature_sets)} or a list of features, got {features!r}"
             )
-        names = list(FEATURE_SETS[features])
-        missing = [f for f in names if f not in known]
-        if missing:
-            raise ValueError(
-                f"{name}={features!r} is a feature set of the factory domain: the tasks' "
-                f"observations have no {missing} (their features: {known})"
-            )
-        return names
+        task = f"{name}={features!r} is a feature set of the {default.name} domain, but a task"
+        return _observed_features(default.feature_sets[features], known, task)
     if not isinstance(features, Sequence):
         raise TypeError(f"{name} must be a str or a sequence of str, got {features!r}")
     names = list(features)
@@ -234,6 +230,20 @@ def feature_list(
     if unknown or not names or len(set(names)) != len(names):
         raise ValueError(f"{name} must list distinct features of {known}, got {names}")
     return [f for f in known if f in names]
+
+
+def _observed_features(features: Sequence, observed: Sequence, task: str, hint: str = "") -> list:
+    """``features`` as a list when each is in ``observed`` (a task's features), else a ValueError.
+
+    The error reads ``"<task> has no features [...] in its observations (it has [...])<hint>"``.
+    """
+    missing = [f for f in features if f not in observed]
+    if missing:
+        have = list(observed)
+        raise ValueError(
+            f"{task} has no features {missing} in its observations (it has {have}){hint}"
+        )
+    return list(features)
 
 
 def _check_domain(domain: Any, name: str) -> None:
@@ -281,9 +291,9 @@ def policy_counts(
         solved here with ``policy``; a :class:`SolvedTask` (e.g.
         ``SolvedTask.from_qlearning(domain, result)``) is counted as it is.
     feature_set : str or list of str, default "phi4"
-        A key of ``FEATURE_SETS`` (``"phi1"`` … ``"phi4"``, factory features) or feature
-        names of the tasks' observations (the count dims follow the order of the first
-        task's ``feature`` coord; see :func:`feature_list`).
+        The name of one of the default domain's feature sets (the factory's ``"phi1"`` …
+        ``"phi4"``) or feature names of the tasks' observations (the count dims follow the
+        order of the first task's ``feature`` coord; see :func:`feature_list`).
     policy : {"optimal", "qlearning"}, default "optimal"
         How bare domains are solved (see :func:`solve_task`); ``episodes``, ``seed`` and
         ``q_options`` apply to ``"qlearning"`` only (an error otherwise).

@@ -1,10 +1,12 @@
-"""What a domain registers: one :class:`DomainSpec`, read by the experiments, CLI and summary.
+"""What a domain registers: a :class:`DomainSpec`, read by the library, experiments and CLI.
 
 A domain folder ``domains/<name>/`` defines a module-level ``SPEC`` (a :class:`DomainSpec`) in
 its ``__init__``; :mod:`bayes_featsel.domains.registry` collects them.  The spec holds:
 
 - the figure settings of each φ_full the domain offers (:class:`FigureSettings`: the task
-  sampler, the features, the feature sets, which sets each figure uses);
+  sampler, the features, the feature sets, which sets each figure uses); the default
+  domain's first φ_full is also what :func:`~bayes_featsel.policy_counts` and
+  :func:`~bayes_featsel.run_online` use without a domain of their own;
 - its presets (:class:`Preset`: named task and learner options, ``--preset``);
 - the claims judged on its figures (functions returning :class:`Claim` records) and the
   extra lines it adds to ``summary.md``;
@@ -97,7 +99,8 @@ class FigureSettings:
         Options given to ``sample_task`` by default (under the caller's own).
     default_sampler : bool
         The online runs use :func:`~bayes_featsel.run_online`'s own sampler (with
-        ``task_options``), rather than ``task_sampler=``.
+        ``task_options``), rather than ``task_sampler=``: true only of the default domain's
+        first φ_full, whose ``sample_task`` that sampler is.
     sparse : bool
         Count φ_full into :class:`~bayes_featsel.SparseCounts` (its dense tensor is too large).
     pooled : Mapping[str, tuple of str]
@@ -179,6 +182,12 @@ class DomainSpec:
         claims (measurements beyond its claims).
     counted_note : str
         A sentence under "What was counted" for the domain's figures.
+    preset_option : str, optional
+        The option of ``sample_task`` that names a preset (a key of ``presets``), which
+        :func:`~bayes_featsel.run_online` sets to ``default_preset`` (:meth:`named_preset`).
+    preset_fixes : tuple of str
+        The options of ``sample_task`` that fix what a preset names: with one of them given,
+        no preset is named.
     """
 
     name: str
@@ -192,6 +201,8 @@ class DomainSpec:
     claims_note: str = ""
     summary_lines: LinesFn | None = None
     counted_note: str = ""
+    preset_option: str | None = None
+    preset_fixes: tuple[str, ...] = ()
 
     @property
     def full_sets(self) -> tuple[str, ...]:
@@ -207,3 +218,17 @@ class DomainSpec:
         if name not in self.presets:
             raise ValueError(f"preset must be one of {sorted(self.presets)}, got {name!r}")
         return self.presets[name]
+
+    def named_preset(self, task_options: Mapping[str, Any]) -> dict[str, Any]:
+        """``task_options`` with the preset named: ``preset_option=default_preset`` added.
+
+        Nothing is added where the domain has no preset option or default, or where the
+        options name a preset or set an option of ``preset_fixes``.  A run that records its
+        options so keeps meaning the same tasks whatever the default preset later becomes.
+        """
+        options = dict(task_options)
+        if self.preset_option is None or self.default_preset is None:
+            return options
+        if any(key in options for key in (self.preset_option, *self.preset_fixes)):
+            return options
+        return {**options, self.preset_option: self.default_preset}

@@ -1,4 +1,4 @@
-r"""The online loop of Algorithm 3 on factory tasks, checkpointed after every task.
+r"""The online loop of Algorithm 3 on successive tasks, checkpointed after every task.
 
 :func:`run_online` is where the RL layer (through :mod:`bayes_featsel.multitask`) meets the
 :class:`~bayes_featsel.OnlineFeatureSelector`, which itself knows nothing of RL.  It
@@ -6,8 +6,9 @@ lives in its own module so that importing the selector does not import the RL la
 
 For task t = 1, 2, … (Algorithm 3, line 4) with one generator from the top:
 
-1. draw the task (a new layout and components, :func:`~bayes_featsel.sample_task`,
-   or any :class:`~bayes_featsel.Domain` from ``run_online(task_sampler=...)``);
+1. draw the task: by default from the default domain's ``sample_task``
+   (:func:`~bayes_featsel.domains.get_domain`; the factory's: a new layout and components),
+   or any :class:`~bayes_featsel.Domain` from ``run_online(task_sampler=...)``;
 2. learn it by ε-QPAP (Algorithm 1, line 5) with the prior θ^{t-1} of each learner asked
    for — ``"adaptive"``: θ_full marginalised onto the features selected after task t−1
    (Algorithm 3); ``"full"``: θ_full over every feature; ``"uniform"``: plain ε-greedy.
@@ -46,9 +47,15 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel._checks import check_choice, check_int, check_seed
-from bayes_featsel.domains import Domain, TaskSampler
-from bayes_featsel.domains.factory import DEFAULT_PRESET, sample_task
-from bayes_featsel.multitask import POLICIES, STATES, TIES, feature_list, solve_task
+from bayes_featsel.domains import Domain, TaskSampler, get_domain, get_spec
+from bayes_featsel.multitask import (
+    POLICIES,
+    STATES,
+    TIES,
+    _observed_features,
+    feature_list,
+    solve_task,
+)
 from bayes_featsel.online.run_file import (
     RunSettings,
     empty_results,
@@ -124,6 +131,7 @@ class OnlineRun:
         Returns
         -------
         pathlib.Path
+            The checkpoint written, which ``run_online(checkpoint=...)`` resumes.
 
         Raises
         ------
@@ -185,21 +193,6 @@ def _options(options: Any, name: str, reserved: Sequence[str] = ()) -> dict[str,
     if bad:
         raise ValueError(f"{name}: {bad} are set by run_online itself")
     return dict(options)
-
-
-#: The options of ``sample_task`` that fix the wall form of the factory's random layouts.
-_WALL_OPTIONS = ("preset", "segment_length", "layout")
-
-
-def _named_walls(task_options: dict[str, Any], default: str) -> dict[str, Any]:
-    """``task_options`` with the wall form named: ``preset=default`` unless one is given.
-
-    A run records the preset it draws its tasks with, so that its checkpoint keeps meaning
-    the same tasks whatever the library's default later becomes.
-    """
-    if any(key in task_options for key in _WALL_OPTIONS):
-        return task_options
-    return {**task_options, "preset": default}
 
 
 # --------------------------------------------------------------------------- results
@@ -267,7 +260,7 @@ def run_online(
     callback: Callable[[OnlineRun], Any] | None = None,
     task_sampler: TaskSampler | None = None,
 ) -> OnlineRun:
-    r"""Run Algorithm 3 for ``n_tasks`` successive factory tasks, checkpointing as it goes.
+    r"""Run Algorithm 3 for ``n_tasks`` successive tasks, checkpointing as it goes.
 
     Parameters
     ----------
@@ -283,7 +276,10 @@ def run_online(
         before any task (a θ table is a ``TypeError``, a prior with the plug-in method a
         ``ValueError``).
     features : str or list of str, optional
-        φ_full: a key of ``FEATURE_SETS`` or feature names (default: all ten).
+        φ_full: the name of one of the default domain's feature sets
+        (:func:`~bayes_featsel.multitask.feature_list`: the factory's ``"phi1"`` …
+        ``"phi4"``) or feature names (default: every feature of the default domain's first
+        φ_full, the factory's ten).
     learners : str or list of {"adaptive", "full", "uniform"}, default "adaptive"
         The learners of each task, by exploration prior: θ^{t-1} of the selected features
         (``"adaptive"``, Algorithm 3), θ_full^{t-1} over all of φ_full (``"full"``), none
@@ -310,9 +306,12 @@ def run_online(
     atol : float, default 1e-6
         Tie tolerance of the counted arg-max sets (Eq. 1).
     task_options : Mapping, optional
-        Options of :func:`~bayes_featsel.sample_task` (``shape``, ``wall_density``,
-        ``n_types``, ``n_components``, ``items``, ...), the default sampler; an error
-        together with ``task_sampler``.
+        Options of the default sampler, the default domain's ``sample_task`` (the
+        factory's :func:`~bayes_featsel.sample_task`: ``shape``, ``wall_density``,
+        ``n_types``, ``n_components``, ``items``, ...), over its first φ_full's own; an
+        error together with ``task_sampler``.  Where the domain has presets and the options
+        name none (:meth:`~bayes_featsel.domains.DomainSpec.named_preset`), the run adds
+        its default preset, and records it.
     learning_options : Mapping, optional
         Options of :func:`~bayes_featsel.q_learning` (``epsilon``, ``learning_rate``,
         ``max_steps``, ...).
@@ -341,9 +340,9 @@ def run_online(
         draws each new task from the run's generator, which must be its only source of
         randomness.  It may return any :class:`~bayes_featsel.Domain` (checked by
         its attributes); the features (``features``) must be features of its observations,
-        and a str or None ``features`` names factory features (``FEATURE_SETS``,
-        ``FEATURES``): name them for another domain.  Default:
-        ``sample_task(rng, **task_options)``, the factory.  A checkpoint records a custom
+        and a str or None ``features`` names features of the default domain: name them for
+        another domain.  Default: the default domain's ``sample_task(rng, **task_options)``
+        (the factory's).  A checkpoint records a custom
         sampler by its qualified name (``"module:qualname"``) and a resumed run must pass a
         sampler of the same name; the name cannot tell two lambdas (``"<lambda>"``) or two
         ``functools.partial`` objects apart, so keeping the same sampler for one checkpoint
@@ -391,7 +390,7 @@ def run_online(
     check_choice(ties, "ties", TIES)
     task_options = _options(task_options, "task_options")
     if task_sampler is None:
-        task_options = _named_walls(task_options, DEFAULT_PRESET)
+        task_options = get_spec().named_preset(get_domain().options(task_options))
     learning_options = _options(learning_options, "learning_options", _RESERVED_LEARNING)
     if selector is None:
         selector = OnlineFeatureSelector()
@@ -509,7 +508,7 @@ def _run(settings: RunSettings) -> OnlineRun:
 
 
 def _sampler_features(features: Any) -> list:
-    """φ_full with a custom sampler: factory names for a str or None, else names as given.
+    """φ_full with a custom sampler: the default domain's for a str or None, else as given.
 
     Names given as a list are checked against each drawn task's observations
     (:func:`_draw_task`), in the order given.
@@ -530,9 +529,9 @@ def _draw_task(
     task_options: Mapping[str, Any],
     features: list,
 ) -> Domain:
-    """A new task: the factory's ``sample_task`` or the custom sampler's, checked."""
+    """A new task: the default domain's ``sample_task`` or the custom sampler's, checked."""
     if sampler is None:
-        return sample_task(rng, **task_options)
+        return get_domain().sample_task(rng, **task_options)
     domain = sampler(rng)
     if not isinstance(domain, Domain):
         raise TypeError(
@@ -540,12 +539,8 @@ def _draw_task(
             "next_state, reward, terminal, start_states, actions and observations)"
         )
     have = domain.observations["feature"].values.tolist()
-    missing = [f for f in features if f not in have]
-    if missing:
-        raise ValueError(
-            f"the task of task_sampler has no features {missing} in its observations "
-            f"(it has {have}); pass features= naming its features"
-        )
+    _observed_features(features, have, "the task of task_sampler",
+                      "; pass features= naming its features")  # fmt: skip
     return domain
 
 

@@ -610,8 +610,6 @@ NAMED_OUTSIDE = {
     ("cli.py", "factory"): "the CLI's one default (--domain factory)",
     ("experiments/minigrid.py", "minigrid"): "the MiniGrid study, floor 4: above its folder",
     ("experiments/sensitivity.py", "factory"): "the factory's sensitivity study, floor 4",
-    ("multitask.py", "factory"): "policy_counts' default feature names (the factory's)",
-    ("online/loop.py", "factory"): "run_online's default sampler (the factory's)",
 }
 
 
@@ -683,6 +681,16 @@ def test_the_registry_lists_each_domain_folder_with_a_spec():
         get_spec("maze")
     with pytest.raises(ValueError, match="feature_set must be one of"):
         get_domain("keydoor", "phi4")
+
+
+def test_the_default_spec_names_its_default_preset():
+    from bayes_featsel.domains import get_spec
+
+    spec = get_spec()
+    assert spec.named_preset({"shape": (8, 8)}) == {"shape": (8, 8), "preset": "cells"}
+    for given in ({"preset": "segments"}, {"segment_length": (2, 3)}, {"layout": None}):
+        assert spec.named_preset(given) == given  # a preset, or what one fixes, is given
+    assert get_spec("keydoor").named_preset({"n": 1}) == {"n": 1}  # no presets
 
 
 #: Runs in a copy of the package without domains/keydoor/.

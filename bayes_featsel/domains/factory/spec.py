@@ -94,4 +94,7 @@ SPEC = DomainSpec(
     summary_lines=claims.summary_lines,
     counted_note="The Items flag follows the `stage` definition of "
     "`bayes_featsel.domains.factory.ITEMS` unless the domain options above say otherwise.",
+    # a given layout, or segment_length, fixes the wall form that a preset names
+    preset_option="preset",
+    preset_fixes=("segment_length", "layout"),
 )
