@@ -25,7 +25,7 @@ import pkgutil
 
 from bayes_featsel.domains.base import Domain, TaskSampler
 from bayes_featsel.domains.registry import default_name, domain_names, get_domain, get_spec
-from bayes_featsel.domains.spec import Claim, DomainSpec, FigureSettings, Preset
+from bayes_featsel.domains.spec import Claim, DomainSpec, FigureSettings, Preset, Sensitivity
 
 __all__ = [
     "Claim",
@@ -33,6 +33,7 @@ __all__ = [
     "DomainSpec",
     "FigureSettings",
     "Preset",
+    "Sensitivity",
     "TaskSampler",
     "default_name",
     "domain_names",

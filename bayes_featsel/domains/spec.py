@@ -10,7 +10,8 @@ its ``__init__``; :mod:`bayes_featsel.domains.registry` collects them.  The spec
 - its presets (:class:`Preset`: named task and learner options, ``--preset``);
 - the claims judged on its figures (functions returning :class:`Claim` records) and the
   extra lines it adds to ``summary.md``;
-- what the CLI offers for it (a help line, the studies it runs).
+- what the CLI offers for it (a help line, the studies it runs, the settings of its
+  sensitivity study, :class:`Sensitivity`).
 
 Nothing here knows of counts, entropies or selection (DESIGN.md §1): the claims are
 functions of the figures' Datasets.
@@ -23,7 +24,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
-__all__ = ["Claim", "DomainSpec", "FigureSettings", "Preset"]
+__all__ = ["Claim", "DomainSpec", "FigureSettings", "Preset", "Sensitivity"]
 
 
 class Claim(NamedTuple):
@@ -143,6 +144,37 @@ class FigureSettings:
         return self.counted if isinstance(self.counted, str) else list(self.counted)
 
 
+@dataclass(frozen=True)
+class Sensitivity:
+    """A domain's sensitivity study (``reproduce sensitivity``): what it varies and reports.
+
+    :func:`~bayes_featsel.experiments.sensitivity` reruns online selection under each
+    configuration on the domain's first φ_full, and ``sensitivity.md`` compares each run's
+    final selection with ``expected``.
+
+    Attributes
+    ----------
+    configs : Mapping[str, tuple[Mapping, Mapping]]
+        Configuration name → (options of the domain's ``sample_task``, counting options of
+        :func:`~bayes_featsel.run_online`: ``ties``, ``states``); each changes one choice of
+        the domain's default configuration.
+    expected : tuple of str
+        The selection each run's is compared with (features of the first φ_full).
+    expected_label : str
+        How the table names ``expected``.
+    ratios : tuple of str
+        Features whose Δ_f / ω the table gives a column each.
+    max_ratios : Mapping[str, tuple of str]
+        Column label → features: a column of the largest Δ_f / ω among them.
+    """
+
+    configs: Mapping[str, tuple[Mapping[str, Any], Mapping[str, Any]]]
+    expected: tuple[str, ...]
+    expected_label: str
+    ratios: tuple[str, ...] = ()
+    max_ratios: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+
+
 #: ``claims(figure_key, ds) -> list[Claim]``: the claims judged on one figure of the domain.
 ClaimsFn = Callable[[str, Any], list]
 #: ``lines(results) -> list[str]``: lines a domain adds to ``summary.md`` after the claims.
@@ -188,6 +220,8 @@ class DomainSpec:
     preset_fixes : tuple of str
         The options of ``sample_task`` that fix what a preset names: with one of them given,
         no preset is named.
+    sensitivity : Sensitivity, optional
+        The settings of the sensitivity study, for a domain whose ``studies`` list it.
     """
 
     name: str
@@ -203,6 +237,14 @@ class DomainSpec:
     counted_note: str = ""
     preset_option: str | None = None
     preset_fixes: tuple[str, ...] = ()
+    sensitivity: Sensitivity | None = None
+
+    def __post_init__(self) -> None:
+        if ("sensitivity" in self.studies) != (self.sensitivity is not None):
+            raise ValueError(
+                f"domain {self.name!r}: a spec lists the sensitivity study in studies exactly "
+                "when it gives its settings (sensitivity=)"
+            )
 
     @property
     def full_sets(self) -> tuple[str, ...]:

@@ -54,6 +54,18 @@ def _domain_attrs(spec: FigureSettings) -> dict[str, str]:
     return {"domain": spec.name, "feature_set": spec.full_set}
 
 
+def _sampling(spec: FigureSettings, task_options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The arguments of :func:`~bayes_featsel.run_online` that draw the tasks of ``spec``.
+
+    Its own sampler, with the options (``spec.default_sampler``: the default domain's first
+    φ_full), else ``task_sampler=`` with the options bound and φ_full's ``features=``.
+    """
+    options = spec.options(task_options)
+    if spec.default_sampler:
+        return {"task_options": options}
+    return {"task_sampler": spec.sampler(options), "features": list(spec.features)}
+
+
 def training_counts(
     n_policies: int,
     seed: int | np.random.Generator | None,

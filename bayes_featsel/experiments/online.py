@@ -10,7 +10,13 @@ import xarray as xr
 
 from bayes_featsel._checks import check_choice, check_int
 from bayes_featsel.domains import FigureSettings, get_domain
-from bayes_featsel.experiments.common import MIN_TASKS, _concat_runs, _domain_attrs, _serial
+from bayes_featsel.experiments.common import (
+    MIN_TASKS,
+    _concat_runs,
+    _domain_attrs,
+    _sampling,
+    _serial,
+)
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.multitask import POLICIES, counts_and_states
 from bayes_featsel.online.loop import LEARNERS
@@ -50,15 +56,10 @@ def _online_run(
         kept = select_features(run.selector.task_counts_, rule="bayes", prior=prior)
         bayes.append(np.isin(run.selector.history_["feature"].values, kept))
 
-    # the factory's φ4 through run_online's own sampler (its runs as before), others by name
-    sampling: dict[str, Any] = (
-        {"task_options": task_options} if spec.default_sampler
-        else {"task_sampler": spec.sampler(task_options), "features": features}
-    )  # fmt: skip
     run = run_online(
         tasks, seed=seed, selector=OnlineFeatureSelector(**selector), learners=LEARNERS,
         policy=policy, states=states, episodes=episodes, learning_options=q_options,
-        callback=None if rule == "bayes" else select_bayes, **sampling,
+        callback=None if rule == "bayes" else select_bayes, **_sampling(spec, task_options),
     )  # fmt: skip
     history = run.selector.history_
     counts = run.selector.counts_

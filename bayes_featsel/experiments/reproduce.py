@@ -212,7 +212,7 @@ def reproduce(
     executor = make_executor(workers, scheduler, progress=progress)
     if what in STUDIES:
         return _STUDIES[what](out=out, executor=executor, seed=seed, runs=runs, tasks=tasks,
-                              quick=quick, progress=progress)  # fmt: skip
+                              quick=quick, progress=progress, domain=owner.name)  # fmt: skip
 
     check_choice(training_policy, "training_policy", ("optimal", "qlearning"))
     learned = ({} if training_policy == "optimal" else
@@ -266,11 +266,12 @@ def _calibrate(*, out: Path, executor: Any, quick: bool, progress: bool, **_: An
 
 
 def _sensitivity(*, out: Path, executor: Any, seed: int, runs: int | None, tasks: int | None,
-                 **_: Any) -> dict:  # fmt: skip
-    """The sensitivity study: sensitivity.nc and sensitivity.md."""
+                 domain: str, **_: Any) -> dict:  # fmt: skip
+    """The sensitivity study of ``domain``: sensitivity.nc and sensitivity.md."""
     from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
 
-    ds = sensitivity(seeds=runs or 5, tasks=tasks or 30, seed=seed, executor=executor)
+    ds = sensitivity(seeds=runs or 5, tasks=tasks or 30, seed=seed, executor=executor,
+                     domain=domain)  # fmt: skip
     _save_nc(ds, out / "sensitivity.nc")
     _write_text(out / "sensitivity.md", render_sensitivity(ds))
     return {"sensitivity": ds}

@@ -1,10 +1,11 @@
-"""How much the factory's selection results (the paper's) depend on choices it leaves open.
+"""How much a domain's selection results depend on choices it leaves open.
 
 Online selection (Algorithm 3, counting each task's optimal policy) is rerun under each
-configuration of :data:`CONFIGS` — wall form and density, grid size, number of component
-types, the Items definition, tie counting, and counting all states against only the visited
-ones — and
-the final selection and Δ_f are compared with the paper's (N/S/E/W only).
+configuration of the domain's :class:`~bayes_featsel.domains.Sensitivity` settings (its
+spec's ``sensitivity``; for the default domain :data:`CONFIGS`: the factory's wall form and
+density, grid size, number of component types, the Items definition, tie counting, and
+counting all states against only the visited ones), and the final selection and Δ_f are
+compared with the selection it expects (the paper's N/S/E/W only, for the factory).
 """
 
 from __future__ import annotations
@@ -16,54 +17,58 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel._checks import check_int
-from bayes_featsel.domains.factory import DIAGONALS, FEATURE_SETS, FEATURES
+from bayes_featsel.domains import Sensitivity, get_domain, get_spec
+from bayes_featsel.experiments.common import _domain_attrs, _sampling
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.selection.select import select_features
 
 __all__ = ["CONFIGS", "render_sensitivity", "sensitivity"]
 
-#: name → (task options of ``sample_task``, counting options of ``run_online``); each row
-#: changes one choice of the default configuration (the ``cells`` preset: single-cell walls
-#: over 20 % of a 15×15 interior, 8 component types, Items = stage).
-CONFIGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
-    "default": ({}, {}),
-    "wall segments of 2–6 cells": ({"preset": "segments"}, {}),
-    "walls 10 %": ({"wall_density": 0.1}, {}),
-    "walls 30 %": ({"wall_density": 0.3}, {}),
-    "single-cell walls 12 %": ({"wall_density": 0.12, "segment_length": (1, 1)}, {}),
-    "grid 20×20": ({"shape": (20, 20)}, {}),
-    "grid 20×20, single-cell walls 12 %": (
-        {"shape": (20, 20), "wall_density": 0.12, "segment_length": (1, 1)},
-        {},
-    ),
-    "14 component types": ({"n_types": 14}, {}),
-    "Items = next": ({"items": "next"}, {}),
-    "Items = holding": ({"items": "holding"}, {}),
-    "ties: first arg-max only": ({}, {"ties": "first"}),
-    "visited states only": ({}, {"states": "visited"}),
-}
+
+def _settings(domain: str | None) -> Sensitivity:
+    """The sensitivity settings of domain ``domain`` (None: the default domain)."""
+    spec = get_spec(domain)
+    if spec.sensitivity is None:
+        raise ValueError(f"domain {spec.name!r} declares no sensitivity study")
+    return spec.sensitivity
+
+
+#: The default domain's configurations: name → (task options of ``sample_task``, counting
+#: options of ``run_online``); each row changes one choice of the default configuration (for
+#: the factory, the ``cells`` preset: single-cell walls over 20 % of a 15×15 interior, 8
+#: component types, Items = stage).  Empty where the default domain declares no study.
+CONFIGS: Mapping[str, tuple[dict[str, Any], dict[str, Any]]] = (
+    {} if get_spec().sensitivity is None else get_spec().sensitivity.configs
+)
 
 
 def _selection_run(
-    *, seed: int, tasks: int, task_options: Mapping[str, Any], counting: Mapping[str, Any]
+    *,
+    seed: int,
+    tasks: int,
+    task_options: Mapping[str, Any],
+    counting: Mapping[str, Any],
+    domain: str | None = None,
 ) -> dict[str, np.ndarray]:
     from bayes_featsel.online.loop import run_online
 
+    spec = get_domain(domain)
+    features = list(spec.features)
     # selection only needs the counted optimal policies: one plain ε-greedy episode per task
     # is the cheapest learner run_online accepts
     run = run_online(
-        tasks, seed=seed, learners="uniform", episodes=1, task_options=dict(task_options),
+        tasks, seed=seed, learners="uniform", episodes=1, **_sampling(spec, task_options),
         **counting,
-    )
+    )  # fmt: skip
     sel = run.selector
     last = sel.history_.isel(task=-1)
     # the threshold-free rule on the run's per-task counts: the task-level predictive
     bayes = select_features(sel.task_counts_, rule="bayes")
     return {
-        "delta": last["delta"].sel(feature=list(FEATURES)).values,
+        "delta": last["delta"].sel(feature=features).values,
         "omega": float(last["omega"]),
-        "selected": last["selected"].sel(feature=list(FEATURES)).values,
-        "selected_bayes": np.isin(FEATURES, bayes),
+        "selected": last["selected"].sel(feature=features).values,
+        "selected_bayes": np.isin(features, bayes),
     }
 
 
@@ -74,20 +79,24 @@ def sensitivity(
     tasks: int = 30,
     seed: int | None = 0,
     executor: Executor | None = None,
+    domain: str | None = None,
 ) -> xr.Dataset:
     """Final online selection and Δ_f under each configuration.
 
     Parameters
     ----------
     configs : Mapping, optional
-        name → (``sample_task`` options, ``SolvedTask.optimal`` options); default
-        :data:`CONFIGS`.
+        name → (``sample_task`` options, ``SolvedTask.optimal`` options); default the
+        domain's (:data:`CONFIGS` for the default domain).
     seeds, tasks : int
         Independent runs per configuration and tasks per run.
     seed : int, optional
         Root seed; every configuration sees the same run seeds.
     executor : Executor, optional
         Where the runs go (default: serially here).
+    domain : str, optional
+        A registered domain whose spec declares the study (None: the default domain); the
+        runs are over its first φ_full.
 
     Returns
     -------
@@ -97,22 +106,25 @@ def sensitivity(
         run's per-task counts (the threshold-free backward search on the leave-one-task-out
         predictive, α⁰ = 0.5), the same tasks as the paper's rule saw.
     """
-    configs = dict(CONFIGS if configs is None else configs)
+    settings = _settings(domain)
+    spec = get_domain(domain)
+    features = list(spec.features)
+    configs = dict(settings.configs if configs is None else configs)
     if not configs:
         raise ValueError("configs is empty")
     seeds = check_int(seeds, "seeds", 1)
     tasks = check_int(tasks, "tasks", 1)
     run_seeds = spawn_seeds(seed, seeds)
     jobs = [
-        {"seed": s, "tasks": tasks, "task_options": dom, "counting": cnt}
+        {"seed": s, "tasks": tasks, "task_options": dom, "counting": cnt, "domain": spec.name}
         for dom, cnt in configs.values()
         for s in run_seeds
     ]
     res = (executor or Executor("serial")).map(_selection_run, jobs, desc="sensitivity")
     shape = (len(configs), seeds)
-    delta = np.array([r["delta"] for r in res]).reshape(*shape, len(FEATURES))
-    selected = np.array([r["selected"] for r in res]).reshape(*shape, len(FEATURES))
-    bayes = np.array([r["selected_bayes"] for r in res]).reshape(*shape, len(FEATURES))
+    delta = np.array([r["delta"] for r in res]).reshape(*shape, len(features))
+    selected = np.array([r["selected"] for r in res]).reshape(*shape, len(features))
+    bayes = np.array([r["selected_bayes"] for r in res]).reshape(*shape, len(features))
     omega = np.array([r["omega"] for r in res]).reshape(shape)
     ds = xr.Dataset(
         {
@@ -121,17 +133,34 @@ def sensitivity(
             "selected_bayes": (("config", "seed", "feature"), bayes),
             "omega": (("config", "seed"), omega),
         },
-        coords={"config": list(configs), "seed": np.arange(seeds), "feature": list(FEATURES)},
+        coords={"config": list(configs), "seed": np.arange(seeds), "feature": features},
     )
     ds.attrs = {"tasks": tasks, "root_seed": -1 if seed is None else seed,
-                "configs": repr(configs)}  # fmt: skip
+                "configs": repr(configs), **_domain_attrs(spec)}  # fmt: skip
     return ds
 
 
+#: How the table counts the features of the selection it expects ("top four Δ_f").
+_COUNT_WORDS = ("one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten")
+
+
 def render_sensitivity(ds: xr.Dataset) -> str:
-    """The markdown table of ``sensitivity.md``."""
-    nsew = np.isin(FEATURES, FEATURE_SETS["phi2"])
+    """The markdown table of ``sensitivity.md``.
+
+    Its columns are those of the domain's :class:`~bayes_featsel.domains.Sensitivity`
+    settings (the domain of ``ds.attrs["domain"]``, else the default domain).
+    """
+    settings = _settings(ds.attrs.get("domain"))
+    label, k = settings.expected_label, len(settings.expected)
+    expected = np.isin(ds["feature"].values.tolist(), settings.expected)
+    top = _COUNT_WORDS[k - 1] if 0 < k <= len(_COUNT_WORDS) else str(k)
     n = ds.sizes["seed"]
+    header = [
+        "configuration", f"exactly {label} selected", f"top {top} Δ_f = {label}",
+        "mean # selected", *(f"{f} Δ/ω" for f in settings.ratios),
+        *(f"max {name} Δ/ω" for name in settings.max_ratios), f"exactly {label}, rule=bayes",
+        "mean # selected, rule=bayes",
+    ]  # fmt: skip
     lines = [
         "# Sensitivity of online feature selection",
         "",
@@ -141,27 +170,26 @@ def render_sensitivity(ds: xr.Dataset) -> str:
         "The rule=bayes columns are the threshold-free selection on the same runs' per-task "
         "counts (a backward search on the leave-one-task-out predictive, α⁰ = 0.5).",
         "",
-        "| configuration | exactly N/S/E/W selected | top four Δ_f = N/S/E/W | mean # selected "
-        "| PosMM Δ/ω | Items Δ/ω | max diagonal Δ/ω | exactly N/S/E/W, rule=bayes "
-        "| mean # selected, rule=bayes |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
     ]
     for cfg in ds["config"].values:
         sub = ds.sel(config=cfg)
         sel = sub["selected"].values
-        exact = int((sel == nsew).all(axis=1).sum())
+        exact = int((sel == expected).all(axis=1).sum())
         bayes = sub["selected_bayes"].values
-        exact_bayes = int((bayes == nsew).all(axis=1).sum())
-        top4 = 0
-        for d in sub["delta"].values:
-            top4 += set(np.argsort(-d)[:4]) == set(np.flatnonzero(nsew))
+        exact_bayes = int((bayes == expected).all(axis=1).sum())
+        top_k = sum(set(np.argsort(-d)[:k]) == set(np.flatnonzero(expected))
+                    for d in sub["delta"].values)  # fmt: skip
         # ω = 0 only when every Δ_f is 0: report the ratio as 0 there rather than inf/NaN
         omega = sub["omega"].where(sub["omega"] > 0)
         ratio = (sub["delta"] / omega).fillna(0.0).mean("seed")
-        diag = ratio.sel(feature=list(DIAGONALS)).max()
-        lines.append(
-            f"| {cfg} | {exact}/{n} | {top4}/{n} | {sel.sum(axis=1).mean():.1f} | "
-            f"{float(ratio.sel(feature='PosMM')):.2f} | {float(ratio.sel(feature='Items')):.2f}"
-            f" | {float(diag):.2f} | {exact_bayes}/{n} | {bayes.sum(axis=1).mean():.1f} |"
-        )
+        cells = [
+            cfg, f"{exact}/{n}", f"{top_k}/{n}", f"{sel.sum(axis=1).mean():.1f}",
+            *(f"{float(ratio.sel(feature=f)):.2f}" for f in settings.ratios),
+            *(f"{float(ratio.sel(feature=list(group)).max()):.2f}"
+              for group in settings.max_ratios.values()),
+            f"{exact_bayes}/{n}", f"{bayes.sum(axis=1).mean():.1f}",
+        ]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

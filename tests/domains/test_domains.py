@@ -609,7 +609,6 @@ PACKAGE = Path(__file__).resolve().parents[2] / "bayes_featsel"
 NAMED_OUTSIDE = {
     ("cli.py", "factory"): "the CLI's one default (--domain factory)",
     ("experiments/minigrid.py", "minigrid"): "the MiniGrid study, floor 4: above its folder",
-    ("experiments/sensitivity.py", "factory"): "the factory's sensitivity study, floor 4",
 }
 
 
@@ -691,6 +690,14 @@ def test_the_default_spec_names_its_default_preset():
     for given in ({"preset": "segments"}, {"segment_length": (2, 3)}, {"layout": None}):
         assert spec.named_preset(given) == given  # a preset, or what one fixes, is given
     assert get_spec("keydoor").named_preset({"n": 1}) == {"n": 1}  # no presets
+
+
+def test_a_spec_declares_the_sensitivity_study_it_lists():
+    from bayes_featsel.domains import DomainSpec, get_spec
+
+    assert get_spec().sensitivity.expected == tuple(FEATURE_SETS["phi2"])
+    with pytest.raises(ValueError, match="sensitivity"):
+        DomainSpec(name="maze", help="", settings={}, studies=("sensitivity",))
 
 
 #: Runs in a copy of the package without domains/keydoor/.

@@ -1,19 +1,20 @@
-"""The factory's registry entry: its figure settings, presets and the paper's claims."""
+"""The factory's registry entry: its figure settings, presets, the paper's claims and studies."""
 
 from __future__ import annotations
 
 from bayes_featsel.domains.factory import claims
 from bayes_featsel.domains.factory.layout import DEFAULT_PRESET, PRESETS
 from bayes_featsel.domains.factory.tasks import (
+    DIAGONALS,
     FEATURE_SETS,
     FEATURES,
     FEATURES_5X5,
     sample_task,
     sample_tasks,
 )
-from bayes_featsel.domains.spec import DomainSpec, FigureSettings, Preset
+from bayes_featsel.domains.spec import DomainSpec, FigureSettings, Preset, Sensitivity
 
-__all__ = ["SPEC"]
+__all__ = ["SENSITIVITY", "SPEC"]
 
 
 def _phi4() -> FigureSettings:
@@ -81,6 +82,35 @@ PRESET_RECORDS: dict[str, Preset] = {
     ),
 }
 
+#: The sensitivity study: how much the paper's selection (N/S/E/W only, φ2) depends on the
+#: choices the paper leaves open, with the Δ_f / ω of PosMM, Items and the diagonals.  Its
+#: configurations: name → (task options of ``sample_task``, counting options of
+#: ``run_online``); each changes one choice of the default configuration (the ``cells``
+#: preset: single-cell walls over 20 % of a 15×15 interior, 8 component types, Items = stage).
+SENSITIVITY = Sensitivity(
+    configs={
+        "default": ({}, {}),
+        "wall segments of 2–6 cells": ({"preset": "segments"}, {}),
+        "walls 10 %": ({"wall_density": 0.1}, {}),
+        "walls 30 %": ({"wall_density": 0.3}, {}),
+        "single-cell walls 12 %": ({"wall_density": 0.12, "segment_length": (1, 1)}, {}),
+        "grid 20×20": ({"shape": (20, 20)}, {}),
+        "grid 20×20, single-cell walls 12 %": (
+            {"shape": (20, 20), "wall_density": 0.12, "segment_length": (1, 1)},
+            {},
+        ),
+        "14 component types": ({"n_types": 14}, {}),
+        "Items = next": ({"items": "next"}, {}),
+        "Items = holding": ({"items": "holding"}, {}),
+        "ties: first arg-max only": ({}, {"ties": "first"}),
+        "visited states only": ({}, {"states": "visited"}),
+    },
+    expected=tuple(FEATURE_SETS["phi2"]),
+    expected_label="N/S/E/W",
+    ratios=("PosMM", "Items"),
+    max_ratios={"diagonal": tuple(DIAGONALS)},
+)
+
 SPEC = DomainSpec(
     name="factory",
     help="the paper's",
@@ -97,4 +127,5 @@ SPEC = DomainSpec(
     # a given layout, or segment_length, fixes the wall form that a preset names
     preset_option="preset",
     preset_fixes=("segment_length", "layout"),
+    sensitivity=SENSITIVITY,
 )
