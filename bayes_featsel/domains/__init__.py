@@ -3,14 +3,16 @@
 - :mod:`bayes_featsel.domains.base`: the :class:`Domain` protocol (the tables planning,
   counting and the online loop read) and the :data:`TaskSampler` type;
 - :mod:`bayes_featsel.domains.spec`: the :class:`DomainSpec` each domain folder registers
-  (its figure settings, presets, claims and what the CLI offers);
+  (its figure settings, presets, claims and what the CLI offers), or the
+  :class:`ViewBenchmark` of a folder that is a study's benchmark;
 - :mod:`bayes_featsel.domains.registry`: the registered domains (:func:`get_spec`,
-  :func:`get_domain`, :func:`domain_names`), found with :mod:`pkgutil`;
+  :func:`get_domain`, :func:`domain_names`) and benchmarks (:func:`get_benchmark`), found
+  with :mod:`pkgutil`;
 - one subpackage per domain (``factory``, the paper's; ``keydoor``; ``minigrid``), each with
   its own public names: ``from bayes_featsel.domains.factory import sample_task``.
 
 A new domain is one new folder here whose tasks satisfy :class:`Domain` and whose
-``__init__`` defines ``SPEC``.
+``__init__`` defines ``SPEC`` (or ``BENCHMARK``).
 
 Importing this package imports every domain folder in it, and each registers its gymnasium
 envs as it is imported (the convention of minigrid and ale-py: importing the package
@@ -24,8 +26,21 @@ import importlib
 import pkgutil
 
 from bayes_featsel.domains.base import Domain, TaskSampler
-from bayes_featsel.domains.registry import default_name, domain_names, get_domain, get_spec
-from bayes_featsel.domains.spec import Claim, DomainSpec, FigureSettings, Preset, Sensitivity
+from bayes_featsel.domains.registry import (
+    default_name,
+    domain_names,
+    get_benchmark,
+    get_domain,
+    get_spec,
+)
+from bayes_featsel.domains.spec import (
+    Claim,
+    DomainSpec,
+    FigureSettings,
+    Preset,
+    Sensitivity,
+    ViewBenchmark,
+)
 
 __all__ = [
     "Claim",
@@ -35,8 +50,10 @@ __all__ = [
     "Preset",
     "Sensitivity",
     "TaskSampler",
+    "ViewBenchmark",
     "default_name",
     "domain_names",
+    "get_benchmark",
     "get_domain",
     "get_spec",
 ]

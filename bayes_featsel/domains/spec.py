@@ -13,6 +13,10 @@ its ``__init__``; :mod:`bayes_featsel.domains.registry` collects them.  The spec
 - what the CLI offers for it (a help line, the studies it runs, the settings of its
   sensitivity study, :class:`Sensitivity`).
 
+A folder whose tasks are a benchmark of a study rather than of the figures defines
+``BENCHMARK`` instead: a record of the study's type (:class:`ViewBenchmark`), which the
+study finds by that type (:func:`~bayes_featsel.domains.registry.get_benchmark`).
+
 Nothing here knows of counts, entropies or selection (DESIGN.md §1): the claims are
 functions of the figures' Datasets.
 """
@@ -24,7 +28,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
-__all__ = ["Claim", "DomainSpec", "FigureSettings", "Preset", "Sensitivity"]
+__all__ = ["Claim", "DomainSpec", "FigureSettings", "Preset", "Sensitivity", "ViewBenchmark"]
 
 
 class Claim(NamedTuple):
@@ -274,3 +278,61 @@ class DomainSpec:
         if any(key in options for key in (self.preset_option, *self.preset_fixes)):
             return options
         return {**options, self.preset_option: self.default_preset}
+
+
+@dataclass(frozen=True)
+class ViewBenchmark:
+    """A benchmark of seeded layouts planned exactly, seen through an egocentric square view.
+
+    What the view study (:mod:`bayes_featsel.experiments.minigrid`) reads of the domain that
+    registers it as its folder's ``BENCHMARK``: each seed is one task, planned exactly, and
+    played on its real gymnasium env.
+
+    Attributes
+    ----------
+    name : str
+        The benchmark's registry key.
+    task_type : type
+        The class of the planned tasks: a :class:`~bayes_featsel.Domain` with ``seed``,
+        ``optimal`` (the tie-aware optimal-action mask, state × action), ``plan``,
+        ``tie_share``, ``n_views``, ``seconds`` (planning time) and ``max_steps`` (the env's
+        step limit), its observations' labels in ``observations.attrs["values"]``.
+    plan : callable
+        ``plan(seed, **options) -> task``.
+    make_env : callable
+        ``make_env(task) -> gymnasium.Env``: the task's real env, reset to its layout, whose
+        ``info["state"]`` is the task's state.
+    observer : callable
+        ``observer(task) -> features``, ``features(obs, info) -> dict``: the labels of one
+        observation of the task's env, as the task's observations have them.
+    features : tuple of str
+        The features, in the order of the tasks' observations.
+    actions : tuple of str
+        The action labels.
+    env_id : callable
+        ``env_id(size) -> str``: the gymnasium id of the benchmark's env of a size.
+    view_size : int
+        Side of the square view.
+    agent : tuple of int
+        The agent's (row, col) in the view.
+    cell_position : callable
+        ``cell_position(feature) -> (row, col)``, or None for a feature outside the view.
+    carry_feature : str
+        The one feature outside the view.
+    reward_note : str
+        What the tasks' reward is, for the study's attrs.
+    """
+
+    name: str
+    task_type: type
+    plan: Callable[..., Any]
+    make_env: Callable[[Any], Any]
+    observer: Callable[[Any], Callable[[Any, Any], dict]]
+    features: tuple[str, ...]
+    actions: tuple[str, ...]
+    env_id: Callable[[int], str]
+    view_size: int
+    agent: tuple[int, int]
+    cell_position: Callable[[Any], tuple[int, int] | None]
+    carry_feature: str
+    reward_note: str

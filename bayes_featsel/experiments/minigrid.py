@@ -1,7 +1,9 @@
 r"""MiniGrid DoorKey end to end: which cells of its egocentric 7×7 view an agent needs.
 
-:func:`minigrid_study` runs the paper's pipeline on a benchmark domain
-(:mod:`bayes_featsel.domains.minigrid`; needs the extra ``bayes_featsel[minigrid]``):
+:func:`minigrid_study` runs the paper's pipeline on a benchmark domain: the registered
+:class:`~bayes_featsel.domains.ViewBenchmark` (:func:`~bayes_featsel.domains.get_benchmark`),
+MiniGrid's DoorKey (:mod:`bayes_featsel.domains.minigrid`; needs the extra
+``bayes_featsel[minigrid]``):
 
 1. **Tasks.**  Each seed of ``MiniGrid-DoorKey-{size}x{size}-v0`` is one task (one layout),
    planned exactly by breadth-first search
@@ -45,19 +47,7 @@ from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel.collect import collect_counts
 from bayes_featsel.counts._count import count_actions, keep
 from bayes_featsel.counts._sparse import SparseCounts
-from bayes_featsel.domains.minigrid import (
-    ACTIONS,
-    GOAL_REWARD,
-    STEP_REWARD,
-    VIEW_SIZE,
-    DoorKeyTask,
-    cell_position,
-    env_id,
-    feature_names,
-    make_env,
-    plan_doorkey,
-    view_features,
-)
+from bayes_featsel.domains import ViewBenchmark, get_benchmark
 from bayes_featsel.priors import prior_table
 from bayes_featsel.rl import q_learning
 from bayes_featsel.selection.importance import feature_importance
@@ -79,17 +69,14 @@ __all__ = [
 COUNTING = ("all_states", "optimal_paths")
 #: The selection rules compared: the paper's Algorithm 2 and the threshold-free rule.
 RULES = ("mean", "bayes")
-#: What the tables' reward is, for the results' attrs.
-REWARD_NOTE = (
-    f"{STEP_REWARD:+g} a step, {GOAL_REWARD:+g} for the step that enters the goal (in place of "
-    f"{STEP_REWARD:+g}); a plan of L steps returns 2 - L (MiniGrid's own reward depends on the "
-    "step count and is not used)"
-)
 
 
-def plan_tasks(
-    seeds: Sequence[int], *, size: int = 6, door_state: bool = False
-) -> list[DoorKeyTask]:
+def _benchmark() -> ViewBenchmark:
+    """The registered view benchmark: DoorKey's (``bayes_featsel.domains.minigrid.BENCHMARK``)."""
+    return get_benchmark(ViewBenchmark)
+
+
+def plan_tasks(seeds: Sequence[int], *, size: int = 6, door_state: bool = False) -> list:
     """Plan the DoorKey layouts of ``seeds`` (:func:`.plan_doorkey`).
 
     Parameters
@@ -108,16 +95,18 @@ def plan_tasks(
     seeds = [check_int(s, "seeds[i]", 0, 2**63 - 1) for s in seeds]
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds must not repeat (they label the tasks), got {seeds}")
-    return [plan_doorkey(s, size=size, door_state=door_state) for s in seeds]
+    plan = _benchmark().plan
+    return [plan(s, size=size, door_state=door_state) for s in seeds]
 
 
-def _check_tasks(tasks: Any) -> list[DoorKeyTask]:
+def _check_tasks(tasks: Any) -> list:
     tasks = list(tasks)
+    kind = _benchmark().task_type
     if not tasks:
-        raise ValueError("tasks is empty: give at least one DoorKeyTask")
-    bad = [type(t).__name__ for t in tasks if not isinstance(t, DoorKeyTask)]
+        raise ValueError(f"tasks is empty: give at least one {kind.__name__}")
+    bad = [type(t).__name__ for t in tasks if not isinstance(t, kind)]
     if bad:
-        raise TypeError(f"tasks must be DoorKeyTask objects (plan_tasks), got {bad[0]}")
+        raise TypeError(f"tasks must be {kind.__name__} objects (plan_tasks), got {bad[0]}")
     values = [t.observations.attrs["values"] for t in tasks]
     if any(v != values[0] for v in values):
         raise ValueError("tasks mix door_state=True and False observations; plan them alike")
@@ -127,7 +116,7 @@ def _check_tasks(tasks: Any) -> list[DoorKeyTask]:
     return tasks
 
 
-def state_counts(tasks: Sequence[DoorKeyTask]) -> SparseCounts:
+def state_counts(tasks: Sequence[Any]) -> SparseCounts:
     """α over every reachable non-terminal state of each task (Eq. 1, one visit per state).
 
     Parameters
@@ -142,11 +131,10 @@ def state_counts(tasks: Sequence[DoorKeyTask]) -> SparseCounts:
         ``attrs["visits"]``: the states counted.
     """
     tasks = _check_tasks(tasks)
+    actions = list(_benchmark().actions)
     counts = None
     for task in tasks:
-        optimal = xr.DataArray(
-            task.optimal, dims=("state", "action"), coords={"action": list(ACTIONS)}
-        )
+        optimal = xr.DataArray(task.optimal, dims=("state", "action"), coords={"action": actions})
         counts = count_actions(
             task.observations, optimal, values=task.observations.attrs["values"],
             counts=counts, task=task.seed, sparse=True,
@@ -156,7 +144,7 @@ def state_counts(tasks: Sequence[DoorKeyTask]) -> SparseCounts:
     return counts
 
 
-def path_counts(tasks: Sequence[DoorKeyTask], *, episodes: int, seed: SeedLike) -> SparseCounts:
+def path_counts(tasks: Sequence[Any], *, episodes: int, seed: SeedLike) -> SparseCounts:
     """α on the optimal paths: ``episodes`` episodes a task on the real env (Eq. 1, per visit).
 
     Each task's real gymnasium env (:func:`~bayes_featsel.domains.minigrid.make_env`, reset
@@ -181,30 +169,27 @@ def path_counts(tasks: Sequence[DoorKeyTask], *, episodes: int, seed: SeedLike) 
         ``attrs["visits"]``: the visits counted.
     """
     tasks = _check_tasks(tasks)
-    door_state = "door_open" in tasks[0].observations.attrs["values"][feature_names()[0]]
-
-    def features(obs: Any, info: Any) -> dict:
-        return view_features(obs, info, door_state=door_state)
-
+    bench = _benchmark()
     policies = {t.seed: (lambda obs, info, t=t: t.optimal[info["state"]]) for t in tasks}
     counts = collect_counts(
-        [make_env(t) for t in tasks], features, policies, episodes=episodes, seed=seed,
-        values=tasks[0].observations.attrs["values"], sparse=True, actions=list(ACTIONS),
+        [bench.make_env(t) for t in tasks], bench.observer(tasks[0]), policies,
+        episodes=episodes, seed=seed, values=tasks[0].observations.attrs["values"],
+        sparse=True, actions=list(bench.actions),
     )  # fmt: skip
     counts.attrs = {**counts.attrs, "counting": "optimal_paths"}
     return counts
 
 
-def _prior(counts: SparseCounts, selected: list, task: DoorKeyTask, alpha0: float) -> np.ndarray:
+def _prior(counts: SparseCounts, selected: list, task: Any, alpha0: float) -> np.ndarray:
     """θ_φ̃(s) of every state of ``task`` from the counts of the selected features only."""
     if not selected:  # no feature: one row, the action marginal over every context
         total = counts.rows.sum(axis=0) + alpha0
-        row = total / total.sum() if total.sum() > 0 else np.full(len(ACTIONS), 1 / len(ACTIONS))
+        row = total / total.sum() if total.sum() > 0 else np.full(total.size, 1 / total.size)
         return np.tile(row, (task.n_states, 1))
     return prior_table(keep(counts, selected), task.observations, prior=alpha0)
 
 
-def _tasks_table(tasks: list[DoorKeyTask], role: list[int]) -> xr.Dataset:
+def _tasks_table(tasks: list, role: list[int]) -> xr.Dataset:
     live = [~t.terminal for t in tasks]
     return xr.Dataset(
         {
@@ -315,11 +300,12 @@ def minigrid_study(
     test_tasks = plan_tasks(test_seeds, size=size, door_state=door_state)
     q_settings = {"max_steps": test_tasks[0].max_steps, **q_options}
 
-    def learn(task: DoorKeyTask, theta: np.ndarray | None, s: int) -> np.ndarray:
+    def learn(task: Any, theta: np.ndarray | None, s: int) -> np.ndarray:
         return q_learning(task, episodes, theta=theta, seed=int(s), **q_settings).returns
 
     uniform = np.array([[learn(t, None, s) for s in q_seeds[i]] for i, t in enumerate(test_tasks)])
-    features = feature_names()
+    bench = _benchmark()
+    features = list(bench.features)
     priors = ["uniform"] + [f"{c}/{r}" for c in COUNTING for r in RULES]
     all_tasks, roles = list(test_tasks), [-1] * heldout
     per_run = []
@@ -361,7 +347,7 @@ def minigrid_study(
             )
         )
     ds = xr.concat(per_run, dim="run")
-    positions = [cell_position(f) or (-1, -1) for f in features]
+    positions = [bench.cell_position(f) or (-1, -1) for f in features]
     ds = ds.assign_coords(
         run=np.arange(runs),
         counting=list(COUNTING),
@@ -376,9 +362,9 @@ def minigrid_study(
     )
     ds = xr.merge([ds, _tasks_table(all_tasks, roles)])
     ds["delta"].attrs = {"long_name": "plug-in Delta_f (Eq. 5)", "units": "bits"}
-    ds["returns"].attrs = {"long_name": "undiscounted return", "reward": REWARD_NOTE}
+    ds["returns"].attrs = {"long_name": "undiscounted return", "reward": bench.reward_note}
     ds.attrs = {
-        "env_id": env_id(size),
+        "env_id": bench.env_id(size),
         "size": size,
         "n_tasks": n_tasks,
         "runs": runs,
@@ -387,7 +373,7 @@ def minigrid_study(
         "early": early,
         "alpha0": alpha0,
         "door_state": int(door_state),
-        "reward": REWARD_NOTE,
+        "reward": bench.reward_note,
         "q_options": repr(q_settings),
     }
     return ds
@@ -437,7 +423,8 @@ def early_returns(ds: xr.Dataset, *, early: int | None = None) -> xr.Dataset:
         {k: ("prior", np.asarray(v)) for k, v in rows.items()},
         coords={"prior": ds["prior"].values},
     )
-    out.attrs = {"early": early, "reward": ds.attrs.get("reward", REWARD_NOTE)}
+    reward = ds.attrs["reward"] if "reward" in ds.attrs else _benchmark().reward_note
+    out.attrs = {"early": early, "reward": reward}
     return out
 
 
@@ -460,19 +447,21 @@ def view_grid(values: xr.DataArray) -> xr.DataArray:
     if not isinstance(values, xr.DataArray) or values.dims != ("feature",):
         dims = getattr(values, "dims", None)
         raise ValueError(f"values must be an xr.DataArray with the one dim 'feature', got {dims}")
-    grid = np.full((VIEW_SIZE, VIEW_SIZE), np.nan)
+    bench = _benchmark()
+    size = bench.view_size
+    grid = np.full((size, size), np.nan)
     carrying = np.nan
     for f, v in zip(values["feature"].values.tolist(), values.values.tolist(), strict=True):
-        pos = cell_position(f)
+        pos = bench.cell_position(f)
         if pos is not None:
             grid[pos] = v
-        elif f == "Carrying":
+        elif f == bench.carry_feature:
             carrying = float(v)
     return xr.DataArray(
         grid,
         dims=("row", "col"),
-        coords={"row": np.arange(VIEW_SIZE), "col": np.arange(VIEW_SIZE)},
-        attrs={"Carrying": carrying, "long_name": values.attrs.get("long_name", "")},
+        coords={"row": np.arange(size), "col": np.arange(size)},
+        attrs={bench.carry_feature: carrying, "long_name": values.attrs.get("long_name", "")},
     )
 
 
@@ -517,10 +506,12 @@ def plot_view(
         grid.to_pandas(), ax=ax, annot=True, fmt=fmt, cmap=cmap, vmin=vmin, vmax=vmax,
         square=True, cbar=True, annot_kws={"fontsize": 7},
     )  # fmt: skip
-    ax.add_patch(plt.Rectangle((3, 6), 1, 1, fill=False, edgecolor="red", lw=2))
-    ax.set_xlabel("view column (agent at 3)")
-    ax.set_ylabel("view row (agent at 6, ahead ↑)")
-    carry = grid.attrs["Carrying"]
-    suffix = "" if math.isnan(carry) else f"  (Carrying: {carry:{fmt}})"
+    bench = _benchmark()
+    row, col = bench.agent
+    ax.add_patch(plt.Rectangle((col, row), 1, 1, fill=False, edgecolor="red", lw=2))
+    ax.set_xlabel(f"view column (agent at {col})")
+    ax.set_ylabel(f"view row (agent at {row}, ahead ↑)")
+    carry = grid.attrs[bench.carry_feature]
+    suffix = "" if math.isnan(carry) else f"  ({bench.carry_feature}: {carry:{fmt}})"
     ax.set_title((title or "") + suffix, fontsize=9)
     return ax

@@ -604,11 +604,10 @@ def test_run_online_takes_a_preset_by_name():
 # ----------------------------------------------------------------------------- the registry
 PACKAGE = Path(__file__).resolve().parents[2] / "bayes_featsel"
 
-#: Modules outside a domain's folder that name a domain, each with its reason.  The CLI's one
-#: default is the issue's own exception; the rest are listed so that a new one fails the test.
+#: Modules outside a domain's folder that name a domain, each with its reason: only the CLI's
+#: one default.  Everything else reads the domains through the registry.
 NAMED_OUTSIDE = {
     ("cli.py", "factory"): "the CLI's one default (--domain factory)",
-    ("experiments/minigrid.py", "minigrid"): "the MiniGrid study, floor 4: above its folder",
 }
 
 
@@ -698,6 +697,18 @@ def test_a_spec_declares_the_sensitivity_study_it_lists():
     assert get_spec().sensitivity.expected == tuple(FEATURE_SETS["phi2"])
     with pytest.raises(ValueError, match="sensitivity"):
         DomainSpec(name="maze", help="", settings={}, studies=("sensitivity",))
+
+
+def test_a_study_finds_its_benchmark_by_type():
+    from bayes_featsel.domains import DomainSpec, ViewBenchmark, get_benchmark
+
+    bench = get_benchmark(ViewBenchmark)
+    assert get_benchmark(ViewBenchmark, bench.name) is bench
+    assert bench.features[-1] == bench.carry_feature and bench.cell_position("x") is None
+    with pytest.raises(LookupError, match="named 'maze'"):
+        get_benchmark(ViewBenchmark, "maze")
+    with pytest.raises(LookupError, match="none is registered"):
+        get_benchmark(DomainSpec)  # specs are SPEC, not BENCHMARK
 
 
 #: Runs in a copy of the package without domains/keydoor/.

@@ -8,7 +8,10 @@ deterministic dynamics and gives a :class:`DoorKeyTask` (a
 breadth-first distances and every tied optimal action.  The features (50: the 49 view cells'
 object types and ``Carrying``) are named in :mod:`bayes_featsel.domains.minigrid.features`.
 :func:`make_env` wraps the real gymnasium env of a task so that
-:func:`bayes_featsel.collect_counts` follows its optimal actions.
+:func:`bayes_featsel.collect_counts` follows its optimal actions.  :data:`BENCHMARK` is the
+folder's registry entry (``domains/minigrid/spec.py``), the
+:class:`~bayes_featsel.domains.ViewBenchmark` that the view study
+(:mod:`bayes_featsel.experiments.minigrid`) reads.
 
 Needs the optional extra ``bayes_featsel[minigrid]`` (minigrid 3.x, which also installs
 pygame-ce).  minigrid is imported by the functions that use it, never by
@@ -28,6 +31,7 @@ from bayes_featsel.domains.minigrid.features import (
     cell_position,
     feature_names,
     feature_values,
+    task_view_features,
     view_codes,
     view_feature,
     view_features,
@@ -41,14 +45,17 @@ from bayes_featsel.domains.minigrid.planner import (
     plan_doorkey,
     state_key,
 )
+from bayes_featsel.domains.minigrid.spec import BENCHMARK, REWARD_NOTE
 
 __all__ = [
     "ACTIONS",
+    "BENCHMARK",
     "CARRY_FEATURE",
     "CARRY_VALUES",
     "CELL_VALUES",
     "DOOR_STATE_VALUES",
     "GOAL_REWARD",
+    "REWARD_NOTE",
     "STEP_REWARD",
     "VIEW_SIZE",
     "DoorKeyTask",
@@ -60,6 +67,7 @@ __all__ = [
     "make_env",
     "plan_doorkey",
     "state_key",
+    "task_view_features",
     "view_codes",
     "view_feature",
     "view_features",

@@ -32,7 +32,8 @@ checked against it by the planner.
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+import functools
+from collections.abc import Callable, Hashable
 from typing import Any
 
 import numpy as np
@@ -46,6 +47,7 @@ __all__ = [
     "cell_position",
     "feature_names",
     "feature_values",
+    "task_view_features",
     "view_codes",
     "view_feature",
     "view_features",
@@ -173,6 +175,23 @@ def view_codes(image: Any, carrying: str | None, *, door_state: bool = False) ->
     else:
         raise ValueError(f"carrying must be None or one of {CARRY_VALUES[1:]}, got {carrying!r}")
     return np.append(codes, carry)
+
+
+def task_view_features(task: Any) -> Callable[[Any, Any], dict[str, str]]:
+    """:func:`view_features` as ``task``'s observations have them (door states where they do).
+
+    Parameters
+    ----------
+    task : DoorKeyTask
+        A planned layout.
+
+    Returns
+    -------
+    callable
+        ``features(obs, info) -> dict``, a ``feature_fn`` for ``collect_counts``.
+    """
+    door_state = "door_open" in task.observations.attrs["values"][feature_names()[0]]
+    return functools.partial(view_features, door_state=door_state)
 
 
 def view_features(obs: Any, info: Any, *, door_state: bool = False) -> dict[str, str]:
