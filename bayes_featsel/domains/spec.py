@@ -220,7 +220,8 @@ class DomainSpec:
         A sentence under "What was counted" for the domain's figures.
     preset_option : str, optional
         The option of ``sample_task`` that names a preset (a key of ``presets``), which
-        :func:`~bayes_featsel.run_online` sets to ``default_preset`` (:meth:`named_preset`).
+        :func:`~bayes_featsel.run_online` sets to ``default_preset`` where its options leave
+        the preset open (:meth:`named_preset`).
     preset_fixes : tuple of str
         The options of ``sample_task`` that fix what a preset names: with one of them given,
         no preset is named.
