@@ -56,13 +56,13 @@ def checkpoint(base, tmp_path):
 def tasks_computed(monkeypatch):
     """The tasks that run_online draws (so that a test can say none was computed)."""
     calls = []
-    real = online_loop.sample_task
+    real = online_loop._draw_task
 
     def counted(*args, **kwargs):
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(online_loop, "sample_task", counted)
+    monkeypatch.setattr(online_loop, "_draw_task", counted)
     return calls
 
 
