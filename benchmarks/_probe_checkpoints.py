@@ -454,8 +454,8 @@ def _trial(spec: dict, folder: Path, base: bytes, reference: dict) -> dict:
         data = _edited(base, spec, folder)
     path.write_bytes(data)
     computed = []
-    real = online_loop.sample_task
-    online_loop.sample_task = lambda *a, **k: computed.append(1) or real(*a, **k)
+    real = online_loop._draw_task
+    online_loop._draw_task = lambda *a, **k: computed.append(1) or real(*a, **k)
     try:
         run = run_online(3, seed=RUN_SEED, checkpoint=path, **SMALL)
     except (ValueError, TypeError, OSError) as err:
@@ -464,7 +464,7 @@ def _trial(spec: dict, folder: Path, base: bytes, reference: dict) -> dict:
         out["detail"] = f"{type(err).__name__}: {err}"[:300]
         return out
     finally:
-        online_loop.sample_task = real
+        online_loop._draw_task = real
     out["silent_wrong"] = int(not _same(run, reference))
     out["lost_progress"] = int(len(computed) != 1)  # it started over
     out["detail"] = "loaded"
