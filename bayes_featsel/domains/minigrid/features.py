@@ -180,15 +180,8 @@ def view_codes(image: Any, carrying: str | None, *, door_state: bool = False) ->
 def task_view_features(task: Any) -> Callable[[Any, Any], dict[str, str]]:
     """:func:`view_features` as ``task``'s observations have them (door states where they do).
 
-    Parameters
-    ----------
-    task : DoorKeyTask
-        A planned layout.
-
-    Returns
-    -------
-    callable
-        ``features(obs, info) -> dict``, a ``feature_fn`` for ``collect_counts``.
+    ``task`` is a planned layout (a :class:`~bayes_featsel.domains.minigrid.DoorKeyTask`); the
+    result, ``features(obs, info) -> dict``, is a ``feature_fn`` for ``collect_counts``.
     """
     door_state = "door_open" in task.observations.attrs["values"][feature_names()[0]]
     return functools.partial(view_features, door_state=door_state)
