@@ -213,7 +213,8 @@ def reproduce(
     if what in STUDIES:
         with executor:  # every map of the study shares the processes
             return _STUDIES[what](out=out, executor=executor, seed=seed, runs=runs,
-                                  tasks=tasks, quick=quick, progress=progress)  # fmt: skip
+                                  tasks=tasks, quick=quick, progress=progress,
+                                  domain=owner.name)  # fmt: skip
 
     check_choice(training_policy, "training_policy", ("optimal", "qlearning"))
     learned = ({} if training_policy == "optimal" else
@@ -268,11 +269,12 @@ def _calibrate(*, out: Path, executor: Any, quick: bool, progress: bool, **_: An
 
 
 def _sensitivity(*, out: Path, executor: Any, seed: int, runs: int | None, tasks: int | None,
-                 **_: Any) -> dict:  # fmt: skip
-    """The sensitivity study: sensitivity.nc and sensitivity.md."""
+                 domain: str, **_: Any) -> dict:  # fmt: skip
+    """The sensitivity study of ``domain``: sensitivity.nc and sensitivity.md."""
     from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
 
-    ds = sensitivity(seeds=runs or 5, tasks=tasks or 30, seed=seed, executor=executor)
+    ds = sensitivity(seeds=runs or 5, tasks=tasks or 30, seed=seed, executor=executor,
+                     domain=domain)  # fmt: skip
     _save_nc(ds, out / "sensitivity.nc")
     _write_text(out / "sensitivity.md", render_sensitivity(ds))
     return {"sensitivity": ds}
