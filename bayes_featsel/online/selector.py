@@ -402,11 +402,10 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         return state_theta(self._context_table().keep(kept), observations, alpha0)
 
     def table(self, observations: xr.DataArray) -> np.ndarray:
-        """θ^t of every state: :meth:`prior_table` of the selected features.
+        """θ^t of every state (:meth:`prior_table`): the method of a fitted prior.
 
-        The method of a fitted prior, so that the fitted selector is a θ source wherever one
-        is taken: ``bfs.prior_table(selector, observations)`` returns this table, as it
-        does a :class:`~bayes_featsel.PooledPrior`'s.
+        A fitted selector is then a θ source as a :class:`~bayes_featsel.PooledPrior` is:
+        ``bfs.prior_table(selector, observations)`` returns this table.
 
         Parameters
         ----------
