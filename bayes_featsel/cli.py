@@ -185,6 +185,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler-timeout", type=_number(SECONDS), default=10.0, metavar="SECONDS",
         help="how long to try to reach --scheduler (default 10)",
     )  # fmt: skip
+    rep.add_argument(
+        "--run-timeout", type=_number(SECONDS), default=None, metavar="SECONDS",
+        help="stop when the worker processes finish no run for this long (a stopped or hung "
+        "worker); the finished runs are kept in OUT/runs and the same command resumes them "
+        "(default: wait)",
+    )  # fmt: skip
     rep.add_argument("--no-progress", action="store_true", help="no progress bars")
     rep.set_defaults(subparser=rep)  # main() reports late checks through rep.error
     return parser
@@ -289,6 +295,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import time
 
     from bayes_featsel.experiments.reproduce import reproduce
+    from bayes_featsel.experiments.runner import RunsLost
 
     t0 = time.perf_counter()
     try:
@@ -299,8 +306,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             scheduler=client, progress=not args.no_progress, band=args.band,
             domain=args.domain, feature_set=args.feature_set, preset=args.preset,
             quick=args.quick, training_policy=args.training_policy,
-            policy_episodes=args.policy_episodes,
+            policy_episodes=args.policy_episodes, run_timeout=args.run_timeout,
         )  # fmt: skip
+    except RunsLost as err:  # a dead or stopped worker: one line, the finished runs kept
+        print(f"bayes-featsel reproduce: error: {err}", file=sys.stderr)
+        return 1
     finally:
         if client is not None:
             client.close()

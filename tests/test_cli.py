@@ -203,3 +203,26 @@ def test_a_reader_that_closes_the_pipe_gets_no_traceback():
     proc.stderr.close()
     assert proc.wait(timeout=300) == 1
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+def test_lost_runs_are_one_line_and_status_1(tmp_path, monkeypatch, capsys):
+    from bayes_featsel.experiments.runner import RunsLost
+
+    # the module itself (bayes_featsel.experiments.reproduce is the function)
+    module = sys.modules["bayes_featsel.experiments.reproduce"]
+
+    def lose(*args, **kwargs):
+        raise RunsLost("online runs: a worker process died; 3 of 10 runs finished, kept in X")
+
+    monkeypatch.setattr(module, "reproduce", lose)
+    assert main(["reproduce", "fig4", "--out", str(tmp_path), "--run-timeout", "30"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "3 of 10 runs finished, kept in X" in err
+    assert "Traceback" not in err
+
+
+def test_reproduce_keeps_no_run_files_once_the_figures_are_written(tmp_path):
+    from bayes_featsel.experiments.reproduce import RUNS_FOLDER, reproduce
+
+    reproduce("fig3", runs=1, training_policies=2, out=tmp_path, workers=1, progress=False)
+    assert (tmp_path / "fig3.nc").is_file() and not (tmp_path / RUNS_FOLDER).exists()

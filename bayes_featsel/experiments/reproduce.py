@@ -22,10 +22,11 @@ from bayes_featsel.domains.registry import specs
 from bayes_featsel.experiments.common import SCALES
 from bayes_featsel.experiments.figures import Figure, RunContext, figures
 from bayes_featsel.experiments.presets import configured, get_preset
+from bayes_featsel.experiments.run_store import RunStore
 from bayes_featsel.experiments.runner import make_executor
 from bayes_featsel.experiments.summary import render_summary
 
-__all__ = ["FIGURES", "STUDIES", "TARGETS", "reproduce", "resolve_settings"]
+__all__ = ["FIGURES", "RUNS_FOLDER", "STUDIES", "TARGETS", "reproduce", "resolve_settings"]
 
 #: The registered figures, each saved as ``figN.nc`` / ``figN.png``.
 FIGURES = tuple(figures())
@@ -33,6 +34,8 @@ FIGURES = tuple(figures())
 STUDIES = ("sensitivity", "calibrate")
 #: What ``reproduce`` runs: one figure, all of them, or a study.
 TARGETS = (*FIGURES, "all", *STUDIES)
+#: The folder of ``out`` that keeps the finished runs until the figures are written.
+RUNS_FOLDER = "runs"
 
 
 def resolve_settings(scale: str = "quick", **overrides: Any) -> dict[str, int]:
@@ -130,6 +133,7 @@ def reproduce(
     quick: bool = False,
     training_policy: str = "optimal",
     policy_episodes: int = 100,
+    run_timeout: float | None = None,
 ) -> dict[str, xr.Dataset]:
     """Run one figure, all of them, the sensitivity study or the calibration, into ``out``.
 
@@ -154,7 +158,10 @@ def reproduce(
     out : path
         Output folder (created).
     workers : int, optional
-        Local processes (1: serial in this process).
+        Local processes (1: serial in this process).  Each finished run is kept under
+        ``out/runs/`` until the figures are written, so that a run stopped by a dead worker
+        (:class:`~bayes_featsel.experiments.runner.RunsLost`) or a killed process resumes
+        from its finished runs when the same call is made again.
     scheduler : str or distributed.Client, optional
         Address of a dask.distributed scheduler (or a connected Client): runs go there.
     progress : bool
@@ -180,6 +187,9 @@ def reproduce(
         counted from the adaptive learner's own greedy policy (``online(policy=...)``).
     policy_episodes : int, default 100
         Q-learning episodes per training task of Figs. 2–3 (``training_policy="qlearning"``).
+    run_timeout : float, optional
+        Seconds the local worker processes may go without finishing a run before the call
+        stops with ``RunsLost`` (a stopped or hung worker); None waits for ever.
 
     Returns
     -------
@@ -209,12 +219,16 @@ def reproduce(
     )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    executor = make_executor(workers, scheduler, progress=progress)
+    store = RunStore(out / RUNS_FOLDER)
+    executor = make_executor(workers, scheduler, progress=progress, store=store,
+                             timeout=run_timeout)  # fmt: skip
     if what in STUDIES:
         with executor:  # every map of the study shares the processes
-            return _STUDIES[what](out=out, executor=executor, seed=seed, runs=runs,
-                                  tasks=tasks, quick=quick, progress=progress,
-                                  domain=owner.name)  # fmt: skip
+            study = _STUDIES[what](out=out, executor=executor, seed=seed, runs=runs,
+                                   tasks=tasks, quick=quick, progress=progress,
+                                   domain=owner.name)  # fmt: skip
+        store.clear()
+        return study
 
     check_choice(training_policy, "training_policy", ("optimal", "qlearning"))
     learned = ({} if training_policy == "optimal" else
@@ -248,6 +262,7 @@ def reproduce(
         unreadable=unreadable,
     )  # fmt: skip
     _write_text(out / "summary.md", text)
+    store.clear()  # the runs live on in the figures' files
     return results
 
 

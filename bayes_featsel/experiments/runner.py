@@ -2,22 +2,29 @@
 
 Every run is a top-level function called with keyword arguments that include its own seed
 (a ``np.random.SeedSequence`` child), so the results are the same whichever executor ran
-them and in whatever order.
+them and in whatever order.  With a store (:class:`~bayes_featsel.experiments.run_store.
+RunStore`) each finished run is saved as it finishes and reused by a rerun, so a dead or
+stopped worker loses no finished run: the map stops with :class:`RunsLost`, one line that
+says what was kept.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from multiprocessing import get_context
+from pathlib import Path
 from typing import Any
 
-from bayes_featsel._checks import check_choice, check_int
+from bayes_featsel._checks import check_choice, check_int, check_real
+from bayes_featsel.experiments.run_store import RunStore
 
 __all__ = [
     "KINDS",
+    "RunsLost",
     "THREAD_VARIABLES",
     "Executor",
     "make_executor",
@@ -31,6 +38,14 @@ KINDS = ("serial", "processes", "dask")
 #: The environment variables that size the thread pools of numba, OpenBLAS, MKL and OpenMP.
 THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                     "OMP_NUM_THREADS")  # fmt: skip
+
+
+class RunsLost(RuntimeError):
+    """A map stopped before its runs finished (a worker died, or none finished in time).
+
+    The message is one line: what happened, how many runs finished and where they are kept
+    (the same call resumes from them), or that they are lost when the executor has no store.
+    """
 
 
 @contextmanager
@@ -84,6 +99,12 @@ class Executor:
         accepted too.
     progress : bool
         Show a tqdm progress bar over runs (only when stderr is a terminal).
+    store : str, Path or RunStore, optional
+        Keep each finished run (an ``xr.Dataset``) in this folder as it finishes, and reuse
+        a kept run instead of computing it again: a map that stops resumes from there.
+    timeout : float, optional
+        Seconds the local processes may go without finishing a run before the map stops
+        (a stopped or hung worker); None waits for ever.
 
     Notes
     -----
@@ -99,8 +120,12 @@ class Executor:
         workers: int | None = None,
         scheduler: Any = None,
         progress: bool = False,
+        store: str | Path | RunStore | None = None,
+        timeout: float | None = None,
     ):
         check_choice(kind, "kind", KINDS)
+        if timeout is not None:
+            timeout = check_real(timeout, "timeout", 0.0, None, closed="neither")
         if workers is not None:
             workers = check_int(workers, "workers", 1)
         if kind == "dask" and scheduler is None:
@@ -109,6 +134,8 @@ class Executor:
         self.workers = workers
         self.scheduler = scheduler
         self.progress = progress
+        self.store = store if store is None or isinstance(store, RunStore) else RunStore(store)
+        self.timeout = timeout
         self._shared = False
         self._pool: ProcessPoolExecutor | None = None
 
@@ -126,31 +153,87 @@ class Executor:
             pool, self._pool = self._pool, None
             pool.shutdown(wait=True, cancel_futures=True)
 
+    def _stop(self) -> None:
+        """Stop the processes at once, a stopped or hung one included."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        # a stopped process never exits by itself: the executor would wait on it for ever
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.kill()
+        pool.shutdown(wait=True, cancel_futures=True)
+
     def map(
         self, fn: Callable[..., Any], kwargs: Iterable[dict], *, desc: str = "runs"
     ) -> list[Any]:
-        """Call ``fn(**kw)`` for every ``kw``; results come back in the order given."""
-        jobs: Sequence[dict] = list(kwargs)
-        if self.kind == "serial" or (self.kind == "processes" and self._n_workers(jobs) == 1):
-            return [fn(**kw) for kw in self._bar(jobs, desc)]
-        if self.kind == "processes" and self._shared:
-            n = max(1, self.workers or os.cpu_count() or 1)
-            if self._pool is None:
-                self._pool = _process_pool(n)
-            return self._pool_map(self._pool, n, fn, jobs, desc)
-        if self.kind == "processes":
-            n = self._n_workers(jobs)
-            with _process_pool(n) as pool:
-                return self._pool_map(pool, n, fn, jobs, desc)
-        return self._dask_map(fn, jobs, desc)
+        """Call ``fn(**kw)`` for every ``kw``; results come back in the order given.
 
-    def _pool_map(
-        self, pool: ProcessPoolExecutor, n: int, fn: Callable, jobs: Sequence[dict], desc: str
-    ) -> list:
-        # a process starts at a submit: its threads are sized as it starts
-        with worker_threads(n):
-            futures = [pool.submit(fn, **kw) for kw in jobs]
-        return [f.result() for f in self._bar(futures, desc)]
+        Raises
+        ------
+        RunsLost
+            When a local worker process dies, or none finishes a run within ``timeout``.
+        """
+        jobs: Sequence[dict] = list(kwargs)
+        results: list[Any] = [None] * len(jobs)
+        todo = []
+        for i, kw in enumerate(jobs):
+            kept = None if self.store is None else self.store.load(fn, kw)
+            if kept is None:
+                todo.append(i)
+            else:
+                results[i] = kept
+        finished = len(jobs) - len(todo)
+        try:
+            for i, result in self._finished(fn, jobs, todo, desc):
+                results[i] = result
+                finished += 1
+                if self.store is not None:
+                    self.store.save(fn, jobs[i], result)
+        except (BrokenProcessPool, TimeoutError) as err:
+            self._stop()
+            what = ("a worker process died" if isinstance(err, BrokenProcessPool) else
+                    f"no run finished in {self.timeout:g} s (a stopped or hung worker?)")
+            kept = (f"kept in {self.store.folder} (the same command resumes from them)"
+                    if self.store is not None else "lost (the executor keeps no store)")
+            raise RunsLost(
+                f"{desc}: {what}; {finished} of {len(jobs)} runs finished, {kept}"
+            ) from None
+        return results
+
+    def _finished(
+        self, fn: Callable, jobs: Sequence[dict], todo: list[int], desc: str
+    ) -> Iterator[tuple[int, Any]]:
+        """``(index, result)`` of the runs in ``todo``, each as it finishes."""
+        if not todo:
+            return
+        if self.kind == "serial" or (self.kind == "processes" and self._n_workers(todo) == 1):
+            for i in self._bar(todo, desc):
+                yield i, fn(**jobs[i])
+            return
+        if self.kind == "dask":
+            yield from self._dask_finished(fn, jobs, todo, desc)
+            return
+        n = max(1, self.workers or os.cpu_count() or 1) if self._shared else self._n_workers(todo)
+        if self._pool is None:
+            self._pool = _process_pool(n)
+        try:
+            # a process starts at a submit: its threads are sized as it starts
+            with worker_threads(n):
+                futures = {self._pool.submit(fn, **jobs[i]): i for i in todo}
+            pending = set(futures)
+            ticks = iter(self._bar(range(len(todo)), desc))
+            while pending:
+                done, pending = wait(pending, timeout=self.timeout, return_when=FIRST_COMPLETED)
+                if not done:
+                    raise TimeoutError
+                for future in done:
+                    next(ticks, None)
+                    yield futures[future], future.result()
+        except BaseException:
+            self._stop()  # the others' runs go too: a failed map is rerun from its store
+            raise
+        if not self._shared:
+            self.close()
 
     def _n_workers(self, jobs: Sequence) -> int:
         return max(1, min(self.workers or os.cpu_count() or 1, len(jobs)))
@@ -163,9 +246,11 @@ class Executor:
         # disable=None: no bar when stderr is not a terminal (logs, CI, pipes)
         return tqdm(items, desc=desc, leave=False, disable=None)
 
-    def _dask_map(self, fn: Callable, jobs: Sequence[dict], desc: str) -> list:
+    def _dask_finished(
+        self, fn: Callable, jobs: Sequence[dict], todo: list[int], desc: str
+    ) -> Iterator[tuple[int, Any]]:
         try:
-            from distributed import Client
+            from distributed import Client, as_completed
         except ImportError as err:  # pragma: no cover - depends on the install
             raise ImportError(
                 "the dask executor needs dask.distributed: pip install 'bayes_featsel[dask]'"
@@ -173,8 +258,11 @@ class Executor:
         own = not isinstance(self.scheduler, Client)
         client = Client(self.scheduler) if own else self.scheduler
         try:
-            futures = [client.submit(fn, pure=False, **kw) for kw in jobs]
-            return [f.result() for f in self._bar(futures, desc)]
+            futures = {client.submit(fn, pure=False, **jobs[i]): i for i in todo}
+            ticks = iter(self._bar(range(len(todo)), desc))
+            for future in as_completed(futures):  # dask retries a run whose worker died
+                next(ticks, None)
+                yield futures[future], future.result()
         finally:
             if own:
                 client.close()
@@ -191,14 +279,21 @@ def _process_pool(n: int) -> ProcessPoolExecutor:
 
 
 def make_executor(
-    workers: int | None = None, scheduler: Any = None, *, progress: bool = False
+    workers: int | None = None,
+    scheduler: Any = None,
+    *,
+    progress: bool = False,
+    store: str | Path | RunStore | None = None,
+    timeout: float | None = None,
 ) -> Executor:
     """The executor the CLI asks for: dask when ``scheduler`` is given, else local processes.
 
-    ``workers=1`` runs serially in this process.
+    ``workers=1`` runs serially in this process; ``store`` and ``timeout`` as
+    :class:`Executor` takes them.
     """
+    kept = {"progress": progress, "store": store, "timeout": timeout}
     if scheduler is not None:
-        return Executor("dask", scheduler=scheduler, progress=progress)
+        return Executor("dask", scheduler=scheduler, **kept)
     if workers == 1:
-        return Executor("serial", progress=progress)
-    return Executor("processes", workers=workers, progress=progress)
+        return Executor("serial", **kept)
+    return Executor("processes", workers=workers, **kept)

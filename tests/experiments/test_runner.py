@@ -3,11 +3,23 @@
 from __future__ import annotations
 
 import os
+import signal
+import time
+from pathlib import Path
 
 import numba
+import numpy as np
 import pytest
+import xarray as xr
 
-from bayes_featsel.experiments.runner import THREAD_VARIABLES, Executor, worker_threads
+from bayes_featsel.experiments.run_store import RunStore
+from bayes_featsel.experiments.runner import THREAD_VARIABLES, Executor, RunsLost, worker_threads
+
+
+def slow_pid() -> int:
+    """This process's id, after a pause that keeps a worker busy while others start."""
+    time.sleep(0.3)
+    return os.getpid()
 
 
 @pytest.fixture
@@ -46,12 +58,88 @@ def test_the_share_is_at_least_one_thread(unset_thread_variables):
 
 def test_maps_inside_a_with_block_share_the_processes(unset_thread_variables):
     with Executor("processes", workers=2) as executor:
-        first = executor.map(os.getpid, [{}, {}, {}, {}])
-        second = executor.map(os.getpid, [{}, {}, {}])
-    assert set(second) <= set(first) and len(set(first)) <= 2
-    assert os.getpid() not in first
-    for pid in set(first):  # stopped on leaving the block
+        first = executor.map(slow_pid, [{}] * 4)
+        second = executor.map(slow_pid, [{}] * 4)
+    shared = set(first)
+    assert len(shared) == 2 and os.getpid() not in shared
+    assert set(second) <= shared  # the second map ran in the first map's processes
+    for pid in shared:  # stopped on leaving the block
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
     again = Executor("processes", workers=2).map(os.getpid, [{}, {}])
-    assert not set(again) & set(first)  # outside a block, each map starts its own
+    assert not set(again) & shared  # outside a block, each map starts its own
+
+
+# ------------------------------------------------------------------ finished runs kept
+def small_run(seed: int, log: str, die: str | None = None, stop: bool = False) -> xr.Dataset:
+    """A run that logs its seed; with ``die``, seed 3 kills its process once (a dead
+    worker), with ``stop`` it stops its process (a stopped worker)."""
+    with open(log, "a", encoding="utf-8") as f:
+        f.write(f"{seed}\n")
+    if seed == 3 and die is not None and not Path(die).exists():
+        time.sleep(1.0)  # the other runs finish first
+        Path(die).touch()
+        os._exit(1)
+    if seed == 3 and stop:
+        os.kill(os.getpid(), signal.SIGSTOP)
+    values = np.random.default_rng(seed).random(4)
+    return xr.Dataset({"x": ("i", values)}, coords={"i": np.arange(4)}, attrs={"seed": seed})
+
+
+def logged(log: Path) -> list[int]:
+    return sorted(int(x) for x in log.read_text(encoding="utf-8").split()) if log.exists() else []
+
+
+def test_a_store_keeps_each_run_and_a_rerun_reuses_it(tmp_path):
+    log = tmp_path / "log"
+    jobs = [{"seed": s, "log": str(log)} for s in range(4)]
+    store = RunStore(tmp_path / "runs")
+    first = Executor("serial", store=store).map(small_run, jobs)
+    assert store.count() == 4 and logged(log) == [0, 1, 2, 3]
+    again = Executor("serial", store=store).map(small_run, jobs)
+    assert logged(log) == [0, 1, 2, 3]  # nothing ran again
+    for a, b in zip(first, again, strict=True):
+        xr.testing.assert_identical(a, b)
+    # a damaged file, and another run's file under this run's name, are computed again
+    files = sorted((tmp_path / "runs").glob("run-*.nc"))
+    files[0].write_bytes(files[0].read_bytes()[:100])
+    files[2].write_bytes(files[1].read_bytes())
+    redone = Executor("serial", store=store).map(small_run, jobs)
+    assert len(logged(log)) == 6
+    for a, b in zip(first, redone, strict=True):
+        xr.testing.assert_identical(a, b)
+    store.clear()
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_dead_worker_loses_no_finished_run(tmp_path):
+    log, die = tmp_path / "log", tmp_path / "died"
+    jobs = [{"seed": s, "log": str(log), "die": str(die)} for s in range(4)]
+    executor = Executor("processes", workers=2, store=tmp_path / "runs")
+    with pytest.raises(RunsLost, match=r"a worker process died; 3 of 4 runs finished, kept in"):
+        executor.map(small_run, jobs)
+    assert logged(log) == [0, 1, 2, 3]
+    resumed = executor.map(small_run, jobs)  # the same call resumes: only seed 3 runs
+    assert logged(log) == [0, 1, 2, 3, 3]
+    expected = Executor("serial").map(small_run, [{**kw, "die": None} for kw in jobs])
+    for a, b in zip(expected, resumed, strict=True):
+        xr.testing.assert_identical(a, b)
+
+
+def test_a_stopped_worker_is_stopped_by_the_timeout(tmp_path):
+    log = tmp_path / "log"
+    jobs = [{"seed": s, "log": str(log), "stop": True} for s in range(4)]
+    executor = Executor("processes", workers=2, store=tmp_path / "runs", timeout=8.0)
+    start = time.perf_counter()
+    with pytest.raises(RunsLost, match=r"no run finished in 8 s.*3 of 4 runs finished, kept"):
+        executor.map(small_run, jobs)
+    assert time.perf_counter() - start < 30
+    with pytest.raises(ValueError, match="timeout"):
+        Executor("processes", timeout=0)
+
+
+def test_without_a_store_the_error_says_the_runs_are_lost(tmp_path):
+    log, die = tmp_path / "log", tmp_path / "died"
+    jobs = [{"seed": s, "log": str(log), "die": str(die)} for s in range(4)]
+    with pytest.raises(RunsLost, match="lost"):
+        Executor("processes", workers=2).map(small_run, jobs)
