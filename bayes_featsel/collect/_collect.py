@@ -1,22 +1,4 @@
-r"""Counts α from any gymnasium environment with discrete actions (paper Eq. 1, per visit).
-
-:func:`collect_counts` runs episodes of one or more policies in a gymnasium environment, asks
-a feature function for the features φ of every visited observation, and counts the optimal
-actions of the policy there: at every visit each optimal action adds +1 to
-:math:`\alpha_{\phi}(a)`.  With several policies (tasks) the counts carry a ``task`` dim, one
-slice per policy, which the task-level criteria (``select_features(rule="bayes")``) use.
-
-The observations are accumulated per episode in plain integer arrays and counted with
-:func:`bayes_featsel.count_actions` once per policy, so the counts are exactly those of
-``count_actions`` on the visited (observation, optimal-set) pairs.
-
-:func:`tabular_q` gives the optimal action values of a deterministic toy-text environment
-(Taxi, FrozenLake with ``is_slippery=False``, CliffWalking) from its own transition table
-``env.unwrapped.P``, by :func:`bayes_featsel.value_iteration`: a Q-table policy for the
-collector.
-
-gymnasium is imported inside the functions that need it.
-"""
+"""collect_counts (the episode loop, the policies and their masks) and tabular_q."""
 
 from __future__ import annotations
 
@@ -30,6 +12,7 @@ import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel._validate import check_labels
+from bayes_featsel.collect._features import _declared_values, _Encoder
 from bayes_featsel.counts._count import count_actions
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.rl import value_iteration
@@ -138,109 +121,6 @@ def _mask(raw: Any, n_actions: int, name: str, where: str) -> np.ndarray:
             "needs at least one"
         )
     return mask
-
-
-# ---------------------------------------------------------------------------- features
-class _Encoder:
-    """Feature values → integer codes, discovered or declared, checked at every step."""
-
-    def __init__(self, declared: Mapping[Hashable, list]):
-        self.declared = declared
-        self.names: list[Hashable] | None = None
-        self.tables: list[dict] = []
-
-    def start(self, row: Mapping) -> None:
-        names = list(row)
-        if not names:
-            raise ValueError("feature_fn returned no features; it must return at least one")
-        check_labels(names, "feature_fn: feature names")
-        extra = [f for f in self.declared if f not in row]
-        if extra:
-            raise ValueError(
-                f"values declares feature(s) {extra} that feature_fn does not return "
-                f"(it returns {names})"
-            )
-        self.names = names
-        self.tables = [
-            {v: i for i, v in enumerate(self.declared[f])} if f in self.declared else {}
-            for f in names
-        ]
-        self.fixed = [f in self.declared for f in names]
-
-    def encode(self, row: Any) -> list[int]:
-        if not isinstance(row, Mapping):
-            raise TypeError(
-                f"feature_fn must return a mapping feature name -> value, got "
-                f"{type(row).__name__}"
-            )
-        if self.names is None:
-            self.start(row)
-        if len(row) != len(self.names):
-            self._wrong_names(row)
-        codes = []
-        for f, table, fixed in zip(self.names, self.tables, self.fixed, strict=True):
-            try:
-                value = row[f]
-            except KeyError:
-                self._wrong_names(row)
-            try:
-                code = table.get(value)
-            except TypeError:
-                raise TypeError(
-                    f"feature_fn: feature {f!r} returned the unhashable value {value!r} "
-                    f"({type(value).__name__}); a feature's values must be discrete labels "
-                    "(strings or numbers)"
-                ) from None
-            if code is None:
-                if fixed:
-                    raise ValueError(
-                        f"feature_fn: feature {f!r} returned the value {value!r}, which values= "
-                        f"does not declare (declared: {list(table)})"
-                    )
-                code = table[value] = len(table)
-            codes.append(code)
-        return codes
-
-    def _wrong_names(self, row: Mapping) -> None:
-        missing = [f for f in self.names if f not in row]
-        extra = [f for f in row if f not in self.names]
-        raise ValueError(
-            f"feature_fn must return the same features at every step: missing {missing}, "
-            f"extra {extra} (the first step gave {self.names})"
-        )
-
-    def labels(self) -> tuple[dict[Hashable, list], list[np.ndarray | None]]:
-        """The value labels of every feature and, for discovered ones, the code remapping."""
-        out, remaps = {}, []
-        for f, table, fixed in zip(self.names, self.tables, self.fixed, strict=True):
-            seen = list(table)  # order of first appearance
-            if fixed:
-                out[f], remap = seen, None
-            else:
-                try:
-                    ordered = sorted(seen)
-                except TypeError:
-                    ordered = seen
-                position = {v: i for i, v in enumerate(ordered)}
-                remap = np.array([position[v] for v in seen], dtype=np.int64)
-                out[f] = ordered
-            out[f] = check_labels(out[f], f"feature_fn: values of feature {f!r}")
-            remaps.append(remap)
-        return out, remaps
-
-
-def _declared_values(values: Any) -> dict[Hashable, list]:
-    if values is None:
-        return {}
-    if not isinstance(values, Mapping):
-        raise TypeError(f"values must map feature -> labels, got {type(values).__name__}")
-    out = {}
-    for f, labels in values.items():
-        labels = check_labels(labels, f"values[{f!r}]")
-        if not labels:
-            raise ValueError(f"values[{f!r}] is empty; a feature needs at least one value")
-        out[f] = labels
-    return out
 
 
 # ---------------------------------------------------------------------------- collector
