@@ -367,3 +367,116 @@ def test_bayes_rule_keeps_taxi_state_and_drops_fresh_noise(seed):
     # one task: the state-level evidence decides, with the same outcome
     single = collect_counts(env, taxi_with_distractors(env, seed), [q], episodes=40, seed=seed)
     assert bfs.select_features(single, rule="bayes") == TAXI_REAL
+
+
+# ---------------------------------------------------------------------------- collector hygiene
+def test_a_policy_that_refills_one_buffer_counts_as_fresh_masks():
+    """A policy may return the same array, refilled, at every step: each visit keeps its mask."""
+    env = frozen()
+    q = tabular_q(env)
+    optimal = q >= q.max(axis=1, keepdims=True) - 1e-6
+    features = lake_features(MAP_A)
+    buffer, ints = np.zeros(4, bool), np.zeros(4, np.int64)
+
+    def refill(obs, info):
+        buffer[:] = optimal[obs]
+        return buffer
+
+    def refill_ints(obs, info):  # a 0/1 mask, refilled
+        ints[:] = optimal[obs]
+        return ints
+
+    fresh = collect_counts(env, features, [q], episodes=3, seed=0)
+    assert float(fresh.sum()) == 23  # with the masks kept by reference, the buffer gave 18
+    for policy in (refill, refill_ints):
+        xr.testing.assert_identical(
+            collect_counts(env, features, [policy], episodes=3, seed=0), fresh
+        )
+    two = collect_counts(env, features, [refill, q], episodes=3, seed=0)
+    np.testing.assert_array_equal(two.sel(task=0).values, two.sel(task=1).values)
+
+
+class Forever(gym.Env):
+    """Two observations in turn, never terminated nor truncated; every action optimal."""
+
+    observation_space = spaces.Discrete(2)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.obs = 0
+        return self.obs, {}
+
+    def step(self, action):
+        self.obs ^= 1
+        return self.obs, 0.0, False, False, {}
+
+
+def both(obs, info):
+    return np.ones(2, bool)
+
+
+def by_obs(obs, info):
+    return {"x": int(obs)}
+
+
+def test_visit_buffers_grow_past_their_first_size_exactly():
+    rows = bfs.collect._visits.FIRST_ROWS
+    counts = collect_counts(Forever(), by_obs, [both, both], episodes=3, seed=0, max_steps=rows)
+    assert counts.attrs["visits"] == 2 * 3 * rows  # grown past FIRST_ROWS rows, twice
+    np.testing.assert_array_equal(counts.values, np.full((2, 2, 2), 3 * rows // 2))
+
+
+def test_a_run_too_large_for_the_budget_is_refused_at_once():
+    """Every episode has a visit: 10**9 episodes cannot fit in 1 MiB, refused before running."""
+    import time
+    import tracemalloc
+
+    env = frozen()
+    q = tabular_q(env)
+    tracemalloc.start()
+    start = time.perf_counter()
+    try:
+        with bfs.memory.temporary_memory_budget(2**20):
+            with pytest.raises(bfs.MemoryBudgetError, match=r"visit buffers for 1,000,000,000"):
+                collect_counts(env, lake_features(MAP_A), [q], episodes=10**9, seed=0)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert time.perf_counter() - start < 5
+    assert peak < 2**20
+
+
+@pytest.mark.parametrize(
+    ("feature_fn", "match"),
+    [
+        (by_obs, r"visit buffers for [\d,]+ visits \(1 int64 feature codes"),
+        # a new float at every visit: the value tables outgrow the budget first
+        (lambda obs, info: {"x": float(info.get("t", 0.5)) + obs}, None),
+    ],
+)
+def test_visits_that_outgrow_the_budget_are_refused_within_it(feature_fn, match):
+    import tracemalloc
+
+    class Clock(gym.Wrapper):
+        def reset(self, **kwargs):
+            self.t = 0
+            return self.env.reset(**kwargs)
+
+        def step(self, action):
+            self.t += 1
+            obs, r, term, trunc, info = self.env.step(action)
+            return obs, r, term, trunc, {**info, "t": self.t / 7}
+
+    budget = 256 * 1024
+    tracemalloc.start()
+    try:
+        with bfs.memory.temporary_memory_budget(budget):
+            with pytest.raises(bfs.MemoryBudgetError, match=match or "value tables") as info:
+                collect_counts(Clock(Forever()), feature_fn, [both], episodes=1, seed=0,
+                               max_steps=10**7)  # fmt: skip
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert "over the memory budget of 256.0 KiB" in str(info.value)
+    assert peak < 4 * budget

@@ -6,7 +6,8 @@ actions of the policy there: at every visit each optimal action adds +1 to
 :math:`\alpha_{\phi}(a)`.  With several policies (tasks) the counts carry a ``task`` dim, one
 slice per policy, which the task-level criteria (``select_features(rule="bayes")``) use.
 
-The observations are accumulated per episode in plain integer arrays and counted with
+The visits (feature codes and a copy of each optimal mask) are accumulated in arrays that grow
+in steps the memory budget checks (:mod:`bayes_featsel.memory`), and counted with
 :func:`bayes_featsel.count_actions` once per policy, so the counts are exactly those of
 ``count_actions`` on the visited (observation, optimal-set) pairs.
 

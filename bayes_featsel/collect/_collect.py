@@ -13,6 +13,7 @@ import xarray as xr
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel._validate import check_labels
 from bayes_featsel.collect._features import _declared_values, _Encoder
+from bayes_featsel.collect._visits import _Visits
 from bayes_featsel.counts._count import count_actions
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.rl import value_iteration
@@ -101,7 +102,11 @@ def _policy(policy: Any, n_actions: int, atol: float, name: str) -> Callable:
 
 
 def _mask(raw: Any, n_actions: int, name: str, where: str) -> np.ndarray:
-    """Check one mask of optimal actions: ``n_actions`` bools (or 0/1), at least one True."""
+    """Check one mask of optimal actions: ``n_actions`` bools (or 0/1), at least one True.
+
+    The result may be the policy's own array, which it may refill at its next call: the
+    caller copies it (``_Visits.add``) before calling the policy again.
+    """
     mask = np.asarray(raw)
     if mask.shape != (n_actions,):
         raise ValueError(
@@ -132,34 +137,27 @@ def _run_policy(
     n_actions: int,
     start: int,
     encoder: _Encoder,
+    visits: _Visits,
     rng: np.random.Generator,
     episodes: int,
     max_steps: int | None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Run ``episodes`` episodes; return the visits' codes (visit, feature) and masks."""
-    code_blocks, mask_blocks = [], []
+) -> None:
+    """Run ``episodes`` episodes into ``visits``."""
     for episode in range(episodes):
         obs, info = env.reset(seed=int(rng.integers(2**63)))
-        codes, masks = [], []
         step = 0
         while max_steps is None or step < max_steps:
-            codes.append(encoder.encode(feature_fn(obs, info)))
+            codes = encoder.encode(feature_fn(obs, info))
             mask = _mask(
                 policy(obs, info), n_actions, name, f"(episode {episode}, step {step})"
             )
-            masks.append(mask)
-            best = np.flatnonzero(mask)
+            # stored (copied) before the policy is asked again: it may refill one buffer
+            best = np.flatnonzero(visits.add(codes, mask))
             action = int(best[rng.integers(best.size)])
             obs, _, terminated, truncated, info = env.step(start + action)
             step += 1
             if terminated or truncated:
                 break
-        if codes:
-            code_blocks.append(np.asarray(codes, dtype=np.int64))
-            mask_blocks.append(np.stack(masks))
-    if not code_blocks:
-        return np.zeros((0, len(encoder.names or [])), np.int64), np.zeros((0, n_actions), bool)
-    return np.concatenate(code_blocks), np.concatenate(mask_blocks)
 
 
 def collect_counts(
@@ -194,7 +192,8 @@ def collect_counts(
         ``None`` or NaN).  Feature noise belongs here: draw it from a generator of your own.
     policies : sequence or mapping of policies
         Each policy is either a callable ``(obs, info) -> mask``, the boolean mask (length
-        ``n`` = ``env.action_space.n``, at least one True) of its optimal actions, or a
+        ``n`` = ``env.action_space.n``, at least one True) of its optimal actions (copied
+        when received, so a policy may refill and return one array), or a
         Q-table: a 2-d array ``(n_observations, n)`` indexed by a discrete observation, whose
         optimal set is the tie-aware arg-max (``Q >= max Q - atol``).  A mapping's keys label
         the tasks (default: positions 0, 1, …).  Where the observation does not determine the
@@ -243,7 +242,10 @@ def collect_counts(
         without a True entry, a Q-table asked about an observation that is not an index of
         its rows.
     MemoryBudgetError
-        When dense counts (``sparse=False``) would pass the memory budget.
+        When dense counts (``sparse=False``) would pass the memory budget; or the visits:
+        their buffers (8 bytes a feature and 1 an action, per visit) and the features' value
+        tables count against the budget as they grow, and a run whose ``episodes`` × policies
+        visits (every episode has one) cannot fit is refused at its first visit.
 
     Notes
     -----
@@ -323,14 +325,17 @@ def collect_counts(
         _policy(p, n_actions, atol, n) for p, n in zip(items, policy_names, strict=True)
     ]
 
-    encoder = _Encoder(_declared_values(values))
+    visits = _Visits(n_actions, minimum=episodes * len(items))
+    encoder = _Encoder(_declared_values(values), visits.charge_tables)
     streams = rng.spawn(len(items))
-    runs = [
-        _run_policy(e, feature_fn, pol, name, n_actions, start, encoder, g, episodes, max_steps)
-        for e, (_, start), pol, name, g in zip(
-            envs, spaces, callables, policy_names, streams, strict=True
+    ends = []
+    for e, (_, start), pol, name, g in zip(
+        envs, spaces, callables, policy_names, streams, strict=True
+    ):
+        _run_policy(
+            e, feature_fn, pol, name, n_actions, start, encoder, visits, g, episodes, max_steps
         )
-    ]
+        ends.append(visits.n)
     value_labels, remaps = encoder.labels()
     features = encoder.names
     n_tasks = len(items)
@@ -339,9 +344,8 @@ def collect_counts(
         sparse = cells > DENSE_MAX_CELLS
 
     counts = None
-    visits = 0
-    for label, (codes, masks) in zip(labels, runs, strict=True):
-        codes = codes.copy()
+    for label, begin, end in zip(labels, [0, *ends[:-1]], ends, strict=True):
+        codes, masks = visits.rows(begin, end)  # the buffer's own rows: remapped in place
         for j, remap in enumerate(remaps):
             if remap is not None and len(codes):
                 codes[:, j] = remap[codes[:, j]]
@@ -356,8 +360,7 @@ def collect_counts(
             observations, optimal, values=value_labels, counts=counts,
             task=label if n_tasks > 1 else None, sparse=bool(sparse),
         )  # fmt: skip
-        visits += len(codes)
-    counts.attrs = {**counts.attrs, "episodes": episodes, "visits": visits}
+    counts.attrs = {**counts.attrs, "episodes": episodes, "visits": visits.n}
     return counts
 
 

@@ -2,21 +2,28 @@
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Mapping
+import sys
+from collections.abc import Callable, Hashable, Mapping
 from typing import Any
 
 import numpy as np
 
 from bayes_featsel._validate import check_labels
 
+#: Bytes a new value costs in its table (dict entry and list slot), besides the value itself.
+_ENTRY_BYTES = 100
+
 
 class _Encoder:
     """Feature values → integer codes, discovered or declared, checked at every step."""
 
-    def __init__(self, declared: Mapping[Hashable, list]):
+    def __init__(
+        self, declared: Mapping[Hashable, list], charge: Callable[[int], None] | None = None
+    ):
         self.declared = declared
         self.names: list[Hashable] | None = None
         self.tables: list[dict] = []
+        self.charge = charge  # told the bytes of every new value (the budget's ledger)
 
     def start(self, row: Mapping) -> None:
         names = list(row)
@@ -67,6 +74,8 @@ class _Encoder:
                         f"does not declare (declared: {list(table)})"
                     )
                 code = table[value] = len(table)
+                if self.charge is not None:
+                    self.charge(_ENTRY_BYTES + sys.getsizeof(value))
             codes.append(code)
         return codes
 
