@@ -480,3 +480,16 @@ def test_visits_that_outgrow_the_budget_are_refused_within_it(feature_fn, match)
         tracemalloc.stop()
     assert "over the memory budget of 256.0 KiB" in str(info.value)
     assert peak < 4 * budget
+
+
+def test_an_episode_that_never_ends_is_truncated_at_the_cap():
+    from bayes_featsel.collect import MAX_EPISODE_STEPS
+
+    with pytest.warns(RuntimeWarning, match=r"1 episode\(s\) neither terminated nor truncated"):
+        counts = collect_counts(Forever(), by_obs, [both], episodes=1, seed=0)
+    assert counts.attrs["visits"] == MAX_EPISODE_STEPS == 100_000
+    # a max_steps of its own, or the env's time limit, ends it without a warning
+    short = collect_counts(Forever(), by_obs, [both], episodes=2, seed=0, max_steps=7)
+    assert short.attrs["visits"] == 14
+    limited = gym.wrappers.TimeLimit(Forever(), max_episode_steps=5)
+    assert collect_counts(limited, by_obs, [both], episodes=2, seed=0).attrs["visits"] == 10

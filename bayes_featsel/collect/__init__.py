@@ -19,6 +19,11 @@ collector.
 gymnasium is imported inside the functions that need it.
 """
 
-from bayes_featsel.collect._collect import DENSE_MAX_CELLS, collect_counts, tabular_q
+from bayes_featsel.collect._collect import (
+    DENSE_MAX_CELLS,
+    MAX_EPISODE_STEPS,
+    collect_counts,
+    tabular_q,
+)
 
-__all__ = ["DENSE_MAX_CELLS", "collect_counts", "tabular_q"]
+__all__ = ["DENSE_MAX_CELLS", "MAX_EPISODE_STEPS", "collect_counts", "tabular_q"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import operator
+import warnings
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from typing import Any
 
@@ -18,13 +19,16 @@ from bayes_featsel.counts._count import count_actions
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.rl import value_iteration
 
-__all__ = ["DENSE_MAX_CELLS", "collect_counts", "tabular_q"]
+__all__ = ["DENSE_MAX_CELLS", "MAX_EPISODE_STEPS", "collect_counts", "tabular_q"]
 
 #: With ``sparse=None``, counts whose dense tensor (tasks × ∏K_f × ``|A|``) has more cells than
 #: this are collected as :class:`~bayes_featsel.SparseCounts`.  A fixed number (80 MB of
 #: float64), so that the form of a result does not depend on the machine; the paper's φ4
 #: (4⁹·3·6 ≈ 4.7 M cells) stays dense.
 DENSE_MAX_CELLS = 10_000_000
+#: With ``max_steps=None``, an episode that neither terminates nor truncates is truncated
+#: after this many steps (with a ``RuntimeWarning``), as gymnasium's ``TimeLimit`` would.
+MAX_EPISODE_STEPS = 100_000
 
 Policy = Callable[[Any, Any], Any] | np.ndarray
 
@@ -141,12 +145,14 @@ def _run_policy(
     rng: np.random.Generator,
     episodes: int,
     max_steps: int | None,
-) -> None:
-    """Run ``episodes`` episodes into ``visits``."""
+) -> int:
+    """Run ``episodes`` episodes into ``visits``; return how many were cut at the cap."""
+    limit = MAX_EPISODE_STEPS if max_steps is None else max_steps
+    capped = 0
     for episode in range(episodes):
         obs, info = env.reset(seed=int(rng.integers(2**63)))
         step = 0
-        while max_steps is None or step < max_steps:
+        while step < limit:
             codes = encoder.encode(feature_fn(obs, info))
             mask = _mask(
                 policy(obs, info), n_actions, name, f"(episode {episode}, step {step})"
@@ -158,6 +164,9 @@ def _run_policy(
             step += 1
             if terminated or truncated:
                 break
+        else:
+            capped += max_steps is None
+    return capped
 
 
 def collect_counts(
@@ -212,8 +221,10 @@ def collect_counts(
         never visited is absent unless declared, and K_f (so Δ_f) depends on the value set:
         declare ``values`` when the full set is known.
     max_steps : int, optional
-        Most steps an episode takes (default: until the env terminates or truncates it;
-        ``gymnasium.make`` adds the registered time limit).
+        Most steps an episode takes.  By default an episode runs until the env terminates or
+        truncates it (``gymnasium.make`` adds the registered time limit), and at most
+        :data:`MAX_EPISODE_STEPS` steps: one still running then is truncated there, as
+        gymnasium's ``TimeLimit`` truncates, with a ``RuntimeWarning``.
     sparse : bool, optional
         ``True``: :class:`~bayes_featsel.SparseCounts`; ``False``: a dense ``xr.DataArray``
         (refused when it would pass the memory budget); ``None`` (default): sparse when the
@@ -246,6 +257,12 @@ def collect_counts(
         their buffers (8 bytes a feature and 1 an action, per visit) and the features' value
         tables count against the budget as they grow, and a run whose ``episodes`` × policies
         visits (every episode has one) cannot fit is refused at its first visit.
+
+    Warns
+    -----
+    RuntimeWarning
+        When episodes were truncated at :data:`MAX_EPISODE_STEPS` (``max_steps=None`` and an
+        env that neither terminated nor truncated them), saying how many.
 
     Notes
     -----
@@ -328,14 +345,23 @@ def collect_counts(
     visits = _Visits(n_actions, minimum=episodes * len(items))
     encoder = _Encoder(_declared_values(values), visits.charge_tables)
     streams = rng.spawn(len(items))
-    ends = []
+    ends, capped = [], 0
     for e, (_, start), pol, name, g in zip(
         envs, spaces, callables, policy_names, streams, strict=True
     ):
-        _run_policy(
+        capped += _run_policy(
             e, feature_fn, pol, name, n_actions, start, encoder, visits, g, episodes, max_steps
         )
         ends.append(visits.n)
+    if capped:
+        warnings.warn(
+            f"collect_counts: {capped} episode(s) neither terminated nor truncated within "
+            f"MAX_EPISODE_STEPS = {MAX_EPISODE_STEPS:,} steps and were truncated there; pass "
+            "max_steps, or make the env with its time limit (gymnasium.make, "
+            "gymnasium.wrappers.TimeLimit)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     value_labels, remaps = encoder.labels()
     features = encoder.names
     n_tasks = len(items)
