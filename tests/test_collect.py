@@ -493,3 +493,49 @@ def test_an_episode_that_never_ends_is_truncated_at_the_cap():
     assert short.attrs["visits"] == 14
     limited = gym.wrappers.TimeLimit(Forever(), max_episode_steps=5)
     assert collect_counts(limited, by_obs, [both], episodes=2, seed=0).attrs["visits"] == 10
+
+
+@pytest.mark.parametrize(
+    ("first", "then", "error", "match"),
+    [
+        (1, True, TypeError, r"value True is a bool, equal in Python to the value 1"),
+        (True, 1, TypeError, r"value True is a bool; labels"),
+        (1, np.True_, TypeError, r"value np.True_ is a bool, equal in Python to the value 1"),
+        (np.True_, np.int64(1), TypeError, r"value np.True_ is a bool; labels"),
+        (0, False, TypeError, r"value False is a bool, equal in Python to the value 0"),
+        (1, 1.0, ValueError, r"value 1.0 \(float\), equal in Python to the value 1 \(int\)"),
+        (1.0, 1, ValueError, r"value 1 \(int\), equal in Python to the value 1.0 \(float\)"),
+        (np.int64(1), 1.0, ValueError, r"value 1.0 \(float\), equal .* value np.int64\(1\)"),
+    ],
+)
+def test_equal_labels_of_other_kinds_are_refused_in_either_order(first, then, error, match):
+    """``True == 1 == 1.0`` in Python: a feature mixing them is refused, whichever comes first."""
+    env = frozen()
+    q = tabular_q(env)
+
+    def features(obs, info):
+        return {"row": int(obs) // 4, "x": first if obs == 0 else then}
+
+    with pytest.raises(error, match=r"feature_fn: (values of )?feature 'x'.*" + match):
+        collect_counts(env, features, [q], episodes=2, seed=0)
+
+
+def test_declared_labels_refuse_equal_values_of_other_kinds():
+    env = frozen()
+    q = tabular_q(env)
+    for value, error, match in [
+        (True, TypeError, r"value True is a bool, equal in Python to the value 1 values= decl"),
+        (1.0, ValueError, r"value 1.0 \(float\), equal in Python to the value 1 \(int\) values="),
+    ]:
+        with pytest.raises(error, match=match):
+            collect_counts(
+                env, lambda obs, info, v=value: {"x": v}, [q], episodes=1, seed=0,
+                values={"x": [0, 1]},
+            )  # fmt: skip
+    # numbers of one kind are one label: numpy's and Python's ints alike
+    mixed = collect_counts(
+        env, lambda obs, info: {"x": np.int64(1) if obs == 0 else 1}, [q], episodes=2, seed=0
+    )
+    assert mixed.x.values.tolist() == [1]
+    with pytest.raises(ValueError, match=r"values of feature 'x': NaN is not a label"):
+        collect_counts(env, lambda obs, info: {"x": float("nan")}, [q], episodes=1, seed=0)

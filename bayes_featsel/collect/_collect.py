@@ -198,7 +198,10 @@ def collect_counts(
     feature_fn : callable
         ``feature_fn(obs, info)`` returns a mapping feature name → value: the same names at
         every step, each value a discrete label (a string or a number; not a ``bool``,
-        ``None`` or NaN).  Feature noise belongs here: draw it from a generator of your own.
+        ``None`` or NaN).  Python has ``True == 1 == 1.0``: a ``bool`` is refused wherever it
+        comes, and so is a value equal to one of another kind that came before (``1.0``
+        after ``1``, or the other way); ``1`` and ``np.int64(1)`` are one label.  Feature
+        noise belongs here: draw it from a generator of your own.
     policies : sequence or mapping of policies
         Each policy is either a callable ``(obs, info) -> mask``, the boolean mask (length
         ``n`` = ``env.action_space.n``, at least one True) of its optimal actions (copied
