@@ -1,27 +1,10 @@
-r"""Counts α from any gymnasium environment with discrete actions (paper Eq. 1, per visit).
-
-:func:`collect_counts` runs episodes of one or more policies in a gymnasium environment, asks
-a feature function for the features φ of every visited observation, and counts the optimal
-actions of the policy there: at every visit each optimal action adds +1 to
-:math:`\alpha_{\phi}(a)`.  With several policies (tasks) the counts carry a ``task`` dim, one
-slice per policy, which the task-level criteria (``select_features(rule="bayes")``) use.
-
-The observations are accumulated per episode in plain integer arrays and counted with
-:func:`bayes_featsel.count_actions` once per policy, so the counts are exactly those of
-``count_actions`` on the visited (observation, optimal-set) pairs.
-
-:func:`tabular_q` gives the optimal action values of a deterministic toy-text environment
-(Taxi, FrozenLake with ``is_slippery=False``, CliffWalking) from its own transition table
-``env.unwrapped.P``, by :func:`bayes_featsel.value_iteration`: a Q-table policy for the
-collector.
-
-gymnasium is imported inside the functions that need it.
-"""
+"""collect_counts (the episode loop, the policies and their masks) and tabular_q."""
 
 from __future__ import annotations
 
 import math
 import operator
+import warnings
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from typing import Any
 
@@ -30,17 +13,22 @@ import xarray as xr
 
 from bayes_featsel._checks import SeedLike, check_int, check_real, check_seed
 from bayes_featsel._validate import check_labels
+from bayes_featsel.collect._features import _declared_values, _Encoder
+from bayes_featsel.collect._visits import _Visits
 from bayes_featsel.counts._count import count_actions
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.rl import value_iteration
 
-__all__ = ["DENSE_MAX_CELLS", "collect_counts", "tabular_q"]
+__all__ = ["DENSE_MAX_CELLS", "MAX_EPISODE_STEPS", "collect_counts", "tabular_q"]
 
 #: With ``sparse=None``, counts whose dense tensor (tasks × ∏K_f × ``|A|``) has more cells than
 #: this are collected as :class:`~bayes_featsel.SparseCounts`.  A fixed number (80 MB of
 #: float64), so that the form of a result does not depend on the machine; the paper's φ4
 #: (4⁹·3·6 ≈ 4.7 M cells) stays dense.
 DENSE_MAX_CELLS = 10_000_000
+#: With ``max_steps=None``, an episode that neither terminates nor truncates is truncated
+#: after this many steps (with a ``RuntimeWarning``), as gymnasium's ``TimeLimit`` would.
+MAX_EPISODE_STEPS = 100_000
 
 Policy = Callable[[Any, Any], Any] | np.ndarray
 
@@ -118,7 +106,11 @@ def _policy(policy: Any, n_actions: int, atol: float, name: str) -> Callable:
 
 
 def _mask(raw: Any, n_actions: int, name: str, where: str) -> np.ndarray:
-    """Check one mask of optimal actions: ``n_actions`` bools (or 0/1), at least one True."""
+    """Check one mask of optimal actions: ``n_actions`` bools (or 0/1), at least one True.
+
+    The result may be the policy's own array, which it may refill at its next call: the
+    caller copies it (``_Visits.add``) before calling the policy again.
+    """
     mask = np.asarray(raw)
     if mask.shape != (n_actions,):
         raise ValueError(
@@ -140,109 +132,6 @@ def _mask(raw: Any, n_actions: int, name: str, where: str) -> np.ndarray:
     return mask
 
 
-# ---------------------------------------------------------------------------- features
-class _Encoder:
-    """Feature values → integer codes, discovered or declared, checked at every step."""
-
-    def __init__(self, declared: Mapping[Hashable, list]):
-        self.declared = declared
-        self.names: list[Hashable] | None = None
-        self.tables: list[dict] = []
-
-    def start(self, row: Mapping) -> None:
-        names = list(row)
-        if not names:
-            raise ValueError("feature_fn returned no features; it must return at least one")
-        check_labels(names, "feature_fn: feature names")
-        extra = [f for f in self.declared if f not in row]
-        if extra:
-            raise ValueError(
-                f"values declares feature(s) {extra} that feature_fn does not return "
-                f"(it returns {names})"
-            )
-        self.names = names
-        self.tables = [
-            {v: i for i, v in enumerate(self.declared[f])} if f in self.declared else {}
-            for f in names
-        ]
-        self.fixed = [f in self.declared for f in names]
-
-    def encode(self, row: Any) -> list[int]:
-        if not isinstance(row, Mapping):
-            raise TypeError(
-                f"feature_fn must return a mapping feature name -> value, got "
-                f"{type(row).__name__}"
-            )
-        if self.names is None:
-            self.start(row)
-        if len(row) != len(self.names):
-            self._wrong_names(row)
-        codes = []
-        for f, table, fixed in zip(self.names, self.tables, self.fixed, strict=True):
-            try:
-                value = row[f]
-            except KeyError:
-                self._wrong_names(row)
-            try:
-                code = table.get(value)
-            except TypeError:
-                raise TypeError(
-                    f"feature_fn: feature {f!r} returned the unhashable value {value!r} "
-                    f"({type(value).__name__}); a feature's values must be discrete labels "
-                    "(strings or numbers)"
-                ) from None
-            if code is None:
-                if fixed:
-                    raise ValueError(
-                        f"feature_fn: feature {f!r} returned the value {value!r}, which values= "
-                        f"does not declare (declared: {list(table)})"
-                    )
-                code = table[value] = len(table)
-            codes.append(code)
-        return codes
-
-    def _wrong_names(self, row: Mapping) -> None:
-        missing = [f for f in self.names if f not in row]
-        extra = [f for f in row if f not in self.names]
-        raise ValueError(
-            f"feature_fn must return the same features at every step: missing {missing}, "
-            f"extra {extra} (the first step gave {self.names})"
-        )
-
-    def labels(self) -> tuple[dict[Hashable, list], list[np.ndarray | None]]:
-        """The value labels of every feature and, for discovered ones, the code remapping."""
-        out, remaps = {}, []
-        for f, table, fixed in zip(self.names, self.tables, self.fixed, strict=True):
-            seen = list(table)  # order of first appearance
-            if fixed:
-                out[f], remap = seen, None
-            else:
-                try:
-                    ordered = sorted(seen)
-                except TypeError:
-                    ordered = seen
-                position = {v: i for i, v in enumerate(ordered)}
-                remap = np.array([position[v] for v in seen], dtype=np.int64)
-                out[f] = ordered
-            out[f] = check_labels(out[f], f"feature_fn: values of feature {f!r}")
-            remaps.append(remap)
-        return out, remaps
-
-
-def _declared_values(values: Any) -> dict[Hashable, list]:
-    if values is None:
-        return {}
-    if not isinstance(values, Mapping):
-        raise TypeError(f"values must map feature -> labels, got {type(values).__name__}")
-    out = {}
-    for f, labels in values.items():
-        labels = check_labels(labels, f"values[{f!r}]")
-        if not labels:
-            raise ValueError(f"values[{f!r}] is empty; a feature needs at least one value")
-        out[f] = labels
-    return out
-
-
 # ---------------------------------------------------------------------------- collector
 def _run_policy(
     env: Any,
@@ -252,34 +141,32 @@ def _run_policy(
     n_actions: int,
     start: int,
     encoder: _Encoder,
+    visits: _Visits,
     rng: np.random.Generator,
     episodes: int,
     max_steps: int | None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Run ``episodes`` episodes; return the visits' codes (visit, feature) and masks."""
-    code_blocks, mask_blocks = [], []
+) -> int:
+    """Run ``episodes`` episodes into ``visits``; return how many were cut at the cap."""
+    limit = MAX_EPISODE_STEPS if max_steps is None else max_steps
+    capped = 0
     for episode in range(episodes):
         obs, info = env.reset(seed=int(rng.integers(2**63)))
-        codes, masks = [], []
         step = 0
-        while max_steps is None or step < max_steps:
-            codes.append(encoder.encode(feature_fn(obs, info)))
+        while step < limit:
+            codes = encoder.encode(feature_fn(obs, info))
             mask = _mask(
                 policy(obs, info), n_actions, name, f"(episode {episode}, step {step})"
             )
-            masks.append(mask)
-            best = np.flatnonzero(mask)
+            # stored (copied) before the policy is asked again: it may refill one buffer
+            best = np.flatnonzero(visits.add(codes, mask))
             action = int(best[rng.integers(best.size)])
             obs, _, terminated, truncated, info = env.step(start + action)
             step += 1
             if terminated or truncated:
                 break
-        if codes:
-            code_blocks.append(np.asarray(codes, dtype=np.int64))
-            mask_blocks.append(np.stack(masks))
-    if not code_blocks:
-        return np.zeros((0, len(encoder.names or [])), np.int64), np.zeros((0, n_actions), bool)
-    return np.concatenate(code_blocks), np.concatenate(mask_blocks)
+        else:
+            capped += max_steps is None
+    return capped
 
 
 def collect_counts(
@@ -311,10 +198,14 @@ def collect_counts(
     feature_fn : callable
         ``feature_fn(obs, info)`` returns a mapping feature name → value: the same names at
         every step, each value a discrete label (a string or a number; not a ``bool``,
-        ``None`` or NaN).  Feature noise belongs here: draw it from a generator of your own.
+        ``None`` or NaN).  Python has ``True == 1 == 1.0``: a ``bool`` is refused wherever it
+        comes, and so is a value equal to one of another kind that came before (``1.0``
+        after ``1``, or the other way); ``1`` and ``np.int64(1)`` are one label.  Feature
+        noise belongs here: draw it from a generator of your own.
     policies : sequence or mapping of policies
         Each policy is either a callable ``(obs, info) -> mask``, the boolean mask (length
-        ``n`` = ``env.action_space.n``, at least one True) of its optimal actions, or a
+        ``n`` = ``env.action_space.n``, at least one True) of its optimal actions (copied
+        when received, so a policy may refill and return one array), or a
         Q-table: a 2-d array ``(n_observations, n)`` indexed by a discrete observation, whose
         optimal set is the tie-aware arg-max (``Q >= max Q - atol``).  A mapping's keys label
         the tasks (default: positions 0, 1, …).  Where the observation does not determine the
@@ -333,8 +224,10 @@ def collect_counts(
         never visited is absent unless declared, and K_f (so Δ_f) depends on the value set:
         declare ``values`` when the full set is known.
     max_steps : int, optional
-        Most steps an episode takes (default: until the env terminates or truncates it;
-        ``gymnasium.make`` adds the registered time limit).
+        Most steps an episode takes.  By default an episode runs until the env terminates or
+        truncates it (``gymnasium.make`` adds the registered time limit), and at most
+        :data:`MAX_EPISODE_STEPS` steps: one still running then is truncated there, as
+        gymnasium's ``TimeLimit`` truncates, with a ``RuntimeWarning``.
     sparse : bool, optional
         ``True``: :class:`~bayes_featsel.SparseCounts`; ``False``: a dense ``xr.DataArray``
         (refused when it would pass the memory budget); ``None`` (default): sparse when the
@@ -363,7 +256,16 @@ def collect_counts(
         without a True entry, a Q-table asked about an observation that is not an index of
         its rows.
     MemoryBudgetError
-        When dense counts (``sparse=False``) would pass the memory budget.
+        When dense counts (``sparse=False``) would pass the memory budget; or the visits:
+        their buffers (8 bytes a feature and 1 an action, per visit) and the features' value
+        tables count against the budget as they grow, and a run whose ``episodes`` × policies
+        visits (every episode has one) cannot fit is refused at its first visit.
+
+    Warns
+    -----
+    RuntimeWarning
+        When episodes were truncated at :data:`MAX_EPISODE_STEPS` (``max_steps=None`` and an
+        env that neither terminated nor truncated them), saying how many.
 
     Notes
     -----
@@ -443,14 +345,26 @@ def collect_counts(
         _policy(p, n_actions, atol, n) for p, n in zip(items, policy_names, strict=True)
     ]
 
-    encoder = _Encoder(_declared_values(values))
+    visits = _Visits(n_actions, minimum=episodes * len(items))
+    encoder = _Encoder(_declared_values(values), visits.charge_tables)
     streams = rng.spawn(len(items))
-    runs = [
-        _run_policy(e, feature_fn, pol, name, n_actions, start, encoder, g, episodes, max_steps)
-        for e, (_, start), pol, name, g in zip(
-            envs, spaces, callables, policy_names, streams, strict=True
+    ends, capped = [], 0
+    for e, (_, start), pol, name, g in zip(
+        envs, spaces, callables, policy_names, streams, strict=True
+    ):
+        capped += _run_policy(
+            e, feature_fn, pol, name, n_actions, start, encoder, visits, g, episodes, max_steps
         )
-    ]
+        ends.append(visits.n)
+    if capped:
+        warnings.warn(
+            f"collect_counts: {capped} episode(s) neither terminated nor truncated within "
+            f"MAX_EPISODE_STEPS = {MAX_EPISODE_STEPS:,} steps and were truncated there; pass "
+            "max_steps, or make the env with its time limit (gymnasium.make, "
+            "gymnasium.wrappers.TimeLimit)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     value_labels, remaps = encoder.labels()
     features = encoder.names
     n_tasks = len(items)
@@ -459,9 +373,8 @@ def collect_counts(
         sparse = cells > DENSE_MAX_CELLS
 
     counts = None
-    visits = 0
-    for label, (codes, masks) in zip(labels, runs, strict=True):
-        codes = codes.copy()
+    for label, begin, end in zip(labels, [0, *ends[:-1]], ends, strict=True):
+        codes, masks = visits.rows(begin, end)  # the buffer's own rows: remapped in place
         for j, remap in enumerate(remaps):
             if remap is not None and len(codes):
                 codes[:, j] = remap[codes[:, j]]
@@ -476,8 +389,7 @@ def collect_counts(
             observations, optimal, values=value_labels, counts=counts,
             task=label if n_tasks > 1 else None, sparse=bool(sparse),
         )  # fmt: skip
-        visits += len(codes)
-    counts.attrs = {**counts.attrs, "episodes": episodes, "visits": visits}
+    counts.attrs = {**counts.attrs, "episodes": episodes, "visits": visits.n}
     return counts
 
 
