@@ -20,7 +20,11 @@ choice is the least-squares coefficient of that choice's level (one-hot, the ``s
 level as reference) over every evaluation of the study.
 
 Each evaluation (one configuration, one seed) is saved as it finishes under
-``<out>/calibration_runs/``, so an interrupted study resumes where it stopped; the figures'
+``<out>/calibration_runs/``, so an interrupted study resumes where it stopped: a checked file
+recording what it evaluated, reused only when it reads cleanly, records the evaluation wanted
+and holds valid values, else computed again
+(:mod:`~bayes_featsel.experiments.calibration_runs`).  The study holds the lock of that
+folder from start to end: a second study on the same folder fails at once.  The figures'
 runs go through the executor (local processes or dask) as in the other experiments.
 """
 
@@ -38,6 +42,11 @@ import xarray as xr
 
 from bayes_featsel._checks import check_int
 from bayes_featsel.domains import get_spec
+from bayes_featsel.experiments.calibration_runs import (
+    evaluation_record,
+    reuse_or_evaluate,
+    study_lock,
+)
 from bayes_featsel.experiments.common import SCALES
 from bayes_featsel.experiments.fig2 import fig2 as run_fig2
 from bayes_featsel.experiments.fig3 import fig3 as run_fig3
@@ -158,16 +167,6 @@ def evaluate(
     )
 
 
-def _cached(path: Path, run: Callable[[], xr.Dataset]) -> xr.Dataset:
-    from bayes_featsel.io import load_dataset, save_dataset
-
-    if path.exists():
-        return load_dataset(path)
-    ds = run()
-    save_dataset(ds, path)
-    return ds
-
-
 def calibrate(
     *,
     size: str = "default",
@@ -196,15 +195,36 @@ def calibrate(
         ``stage`` and level of every choice, ``confirm_margin``/``confirm_holds`` (preset,
         claim) at the confirmation sizes on the held-out seed; attrs: the pick, sizes,
         seeds, the number of evaluations and their wall time.
+
+    Raises
+    ------
+    LockedError
+        Another study runs on ``out`` (the message names it and the holder's pid); nothing
+        is computed.
+
+    Warns
+    -----
+    RecomputedWarning
+        For each saved evaluation that is not reused (unreadable, of another evaluation, or
+        holding invalid values; :mod:`~bayes_featsel.experiments.calibration_runs`), naming
+        the file and the reason; it is computed again and overwritten.
     """
     if size not in SIZES:
         raise ValueError(f"size must be one of {sorted(SIZES)}, got {size!r}")
+    cache = Path(out) / "calibration_runs"
+    cache.mkdir(parents=True, exist_ok=True)
+    with study_lock(out, cache):
+        return _study(size, cache, executor, progress)
+
+
+def _study(
+    size: str, cache: Path, executor: Executor | None, progress: Callable[[str], None] | None
+) -> xr.Dataset:
+    """The study of :func:`calibrate`, its folder locked."""
     spec = SIZES[size]
     names = tuple(spec.get("choices", tuple(CHOICES)))
     n_seeds = check_int(spec["seeds"], "seeds", 1)
     seeds = [SEARCH_SEED + i for i in range(n_seeds)]
-    cache = Path(out) / "calibration_runs"
-    cache.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     evaluated: dict[Config, list[xr.Dataset]] = {}
     stage: dict[Config, str] = {}
@@ -218,7 +238,9 @@ def calibrate(
         results = []
         for s in seeds:
             path = cache / f"{size}-{tag}-{_digest(key)}-seed{s}.nc"
-            results.append(_cached(path, lambda s=s: evaluate(
+            record = evaluation_record(size=size, config=config, task_options=task,
+                                       q_options=q, seed=s, sizes=spec["search"])
+            results.append(reuse_or_evaluate(path, record, lambda s=s: evaluate(
                 task, q, seed=s, sizes=spec["search"], executor=executor)))  # fmt: skip
             if progress is not None:
                 held = int(results[-1]["holds"].sum())
@@ -227,7 +249,7 @@ def calibrate(
         return results
 
     def score(config: Config) -> tuple[float, float]:
-        ds = xr.concat(evaluated[config], dim="seed")
+        ds = xr.concat(evaluated[config], dim="seed", join="exact")
         return float(ds["holds"].sum("claim").mean()), float(
             ds["margin"].clip(-1, 1).sum("claim").mean()
         )
@@ -256,14 +278,17 @@ def calibrate(
     for preset, config in (("picked", pick), ("segments", baseline)):
         task, q = options(config)
         path = cache / f"{size}-confirm-{preset}-{_digest(repr((size, config)))}.nc"
-        confirm[preset] = _cached(path, lambda task=task, q=q: evaluate(
+        record = evaluation_record(size=size, config=config, task_options=task, q_options=q,
+                                   seed=CONFIRM_SEED, sizes=spec["confirm"])
+        confirm[preset] = reuse_or_evaluate(path, record, lambda task=task, q=q: evaluate(
             task, q, seed=CONFIRM_SEED, sizes=spec["confirm"], executor=executor))  # fmt: skip
         if progress is not None:
             progress(f"confirm: {preset} ({_label(config)}): "
                      f"{int(confirm[preset]['holds'].sum())} claims hold")  # fmt: skip
 
     search = xr.concat(
-        [xr.concat(evaluated[c], dim="seed") for c in configs], dim="config"
+        [xr.concat(evaluated[c], dim="seed", join="exact") for c in configs], dim="config",
+        join="exact",
     ).assign_coords(config=[_label(c) for c in configs], seed=seeds)
     search = search.assign_coords(stage=("config", [stage[c] for c in configs]))
     for name in names:
@@ -272,7 +297,7 @@ def calibrate(
         search = search.assign_coords(
             {f"choice_{name}": ("config", [_level_text(name, levels[i]) for i in chosen_level])}
         )
-    conf = xr.concat(list(confirm.values()), dim="preset").assign_coords(
+    conf = xr.concat(list(confirm.values()), dim="preset", join="exact").assign_coords(
         preset=[f"picked: {_label(pick)}", "segments (baseline)"]
     )
     ds = search.assign(confirm_margin=conf["margin"], confirm_holds=conf["holds"])
