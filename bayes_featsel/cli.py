@@ -289,6 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import time
 
     from bayes_featsel.experiments.reproduce import reproduce
+    from bayes_featsel.io import LockedError
 
     t0 = time.perf_counter()
     try:
@@ -301,6 +302,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             quick=args.quick, training_policy=args.training_policy,
             policy_episodes=args.policy_episodes,
         )  # fmt: skip
+    except LockedError as err:  # another study holds the folder: one line, nothing computed
+        rep.error(f"argument --out: {err.strerror}")
     finally:
         if client is not None:
             client.close()
