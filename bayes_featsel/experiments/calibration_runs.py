@@ -59,8 +59,8 @@ __all__ = [
 
 #: ``format`` of a saved evaluation (its header's and its root group's attribute).
 FORMAT = "bayes_featsel.calibration_evaluation"
-#: The version written and read: a checked file recording its evaluation.  Version 1 is the
-#: plain netCDF file (no header, no record) that earlier versions wrote; it is recomputed.
+#: The version written and read: a checked file recording its evaluation (version 1: a
+#: plain netCDF file, without the header or the record, which is computed again).
 FORMAT_VERSION = 2
 
 #: The claims an evaluation judges, in order: the factory domain's claims on Figs. 2–5, as
