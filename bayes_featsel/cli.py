@@ -296,6 +296,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from bayes_featsel.experiments.reproduce import reproduce
     from bayes_featsel.experiments.runner import RunsLost
+    from bayes_featsel.io import LockedError
 
     t0 = time.perf_counter()
     try:
@@ -311,6 +312,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RunsLost as err:  # a dead or stopped worker: one line, the finished runs kept
         print(f"bayes-featsel reproduce: error: {err}", file=sys.stderr)
         return 1
+    except LockedError as err:  # another study holds the folder: one line, nothing computed
+        rep.error(f"argument --out: {err.strerror}")
     finally:
         if client is not None:
             client.close()
