@@ -15,6 +15,7 @@ import contextlib
 import errno
 import math
 import os
+import stat
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from io import BytesIO
@@ -137,11 +138,49 @@ def encode_groups(
         merged.update(attrs)
         root.attrs = encode_attrs(merged, "attrs")
     buf = BytesIO()
-    root.to_netcdf(buf, mode="w", engine=ENGINE, encoding=_encoding(root, complevel))
+    _write_group(buf, root, None, "w", complevel)
     for key in sorted(prepared):  # parents before children
-        ds = prepared[key]
-        ds.to_netcdf(buf, mode="a", group=key, engine=ENGINE, encoding=_encoding(ds, complevel))
+        _write_group(buf, prepared[key], key, "a", complevel)
     return buf.getvalue()
+
+
+def _check_names(ds: xr.Dataset, where: str) -> None:
+    """Variable and attribute names a netCDF file can hold: non-empty strings."""
+    named = [("variable", k) for k in ds.variables] + [("attribute", k) for k in ds.attrs]
+    named += [("attribute", k) for v in ds.variables.values() for k in v.attrs]
+    for what, name in named:
+        if not isinstance(name, str) or not name:
+            raise (ValueError if isinstance(name, str) else TypeError)(
+                f"{where}: {what} name {name!r} must be a non-empty string for netCDF"
+            )
+
+
+def _write_group(
+    buf: BytesIO, ds: xr.Dataset, group: str | None, mode: str, complevel: int | None
+) -> None:
+    """Write ``ds`` into the in-memory file ``buf`` (as ``group``), as ``to_netcdf`` would.
+
+    The store is opened with xarray's HDF5 lock, so that no write lock is asked of a dask
+    scheduler: with a ``distributed`` client active, ``to_netcdf`` would take a distributed
+    lock named by the buffer, which the scheduler cannot know (the buffer is this call's
+    own, so the HDF5 lock is all it needs).  Dask-backed data are computed first.
+    """
+    from xarray.backends import H5NetCDFStore
+    from xarray.backends.locks import HDF5_LOCK
+
+    where = "root group" if group is None else f"group {group!r}"
+    _check_names(ds, where)
+    ds = ds.load()  # computes dask-backed data; numpy-backed data are left as they are
+    unlimited = ds.encoding.get("unlimited_dims")
+    if isinstance(unlimited, str):
+        unlimited = [unlimited]
+    unlimited = None if unlimited is None else set(unlimited) & set(ds.dims)
+    store = H5NetCDFStore.open(buf, mode=mode, lock=HDF5_LOCK)
+    try:
+        target = store if group is None else store.get_child_store(group)
+        ds.dump_to_store(target, encoding=_encoding(ds, complevel), unlimited_dims=unlimited)
+    finally:
+        store.close()
 
 
 def save_groups(
@@ -202,18 +241,62 @@ def save_dataset(ds: xr.Dataset, path: PathLike, *, complevel: int | None = 1) -
     return save_groups(path, {"/": ds}, complevel=complevel)
 
 
+#: What ``st_mode`` says a path is, for the error that refuses anything but a regular file.
+_FILE_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISSOCK, "a socket"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+)
+
+
+def _not_regular(mode: int) -> str:
+    for test, kind in _FILE_KINDS:
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
 def read_bytes(path: PathLike) -> bytes:
-    """The whole file, its size checked against the memory budget first (errors name it)."""
+    """The whole file, a regular file only, its size checked against the memory budget first.
+
+    The file is opened without blocking (``O_NONBLOCK``: a FIFO with no writer opens at
+    once) and refused unless ``fstat`` calls it a regular file, before a byte is read: a
+    device (``/dev/zero`` reports size 0 and never ends), a FIFO, a socket or a directory is
+    an :class:`InvalidFileError` naming it.  Then exactly the size ``fstat`` reported is
+    read; a file that grew meanwhile is refused.  Every error names the file.
+    """
     path = check_path(path)
+    flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
-        with open(path, "rb") as fh:
-            size = os.fstat(fh.fileno()).st_size
-            check_allocation(size, f"reading {str(path)!r}", "free memory, or raise the budget")
-            return fh.read()
+        mode = os.stat(path).st_mode  # a socket cannot be opened: say what it is
+        if stat.S_ISSOCK(mode):
+            raise InvalidFileError(path, "it is a socket, not a regular file: refused")
+        fd = os.open(path, flags)
     except FileNotFoundError as err:
         raise FileNotFoundError(errno.ENOENT, "no such file", str(path)) from err
     except OSError as err:
         raise os_error(err, path, " (cannot read it)") from err
+    try:
+        with open(fd, "rb", buffering=0, closefd=True) as fh:
+            info = os.fstat(fh.fileno())
+            if not stat.S_ISREG(info.st_mode):
+                kind = _not_regular(info.st_mode)
+                raise InvalidFileError(path, f"it is {kind}, not a regular file: refused")
+            size = info.st_size
+            check_allocation(size, f"reading {str(path)!r}", "free memory, or raise the budget")
+            data = bytearray()
+            while len(data) <= size:  # read past the size once: a file that grew is refused
+                chunk = fh.read(size + 1 - len(data))
+                if not chunk:
+                    break
+                data += chunk
+    except OSError as err:
+        raise os_error(err, path, " (cannot read it)") from err
+    if len(data) > size:
+        raise InvalidFileError(path, f"it grew while it was read (past its {size} bytes)")
+    return bytes(data)
 
 
 def _data_dtype_ok(dset: Any) -> bool:
@@ -415,7 +498,13 @@ class CheckedFile:
     groups: dict[str, xr.Dataset]
 
 
-def load_checked(path: PathLike, formats: Mapping[str, int]) -> CheckedFile:
+#: What a file without the header is, in the message refusing it (the selector's formats).
+_HEADERLESS = "an HDF5 file of format_version 1, or a plain netCDF file"
+
+
+def load_checked(
+    path: PathLike, formats: Mapping[str, int], *, headerless: str = _HEADERLESS
+) -> CheckedFile:
     """Read a checked file: verify its header, inspect its HDF5 structure, then parse it.
 
     Parameters
@@ -424,6 +513,9 @@ def load_checked(path: PathLike, formats: Mapping[str, int]) -> CheckedFile:
         The file.
     formats : Mapping[str, int]
         Format name → the one version of it that the caller reads (the current one).
+    headerless : str
+        What a file without the header is (and how to read it), for the message that
+        refuses one.
 
     Returns
     -------
@@ -443,8 +535,8 @@ def load_checked(path: PathLike, formats: Mapping[str, int]) -> CheckedFile:
     if header is None:
         versions = sorted(set(formats.values()))
         raise InvalidFileError(
-            path, "it has no bayes_featsel header (an HDF5 file of format_version 1, or a "
-            f"plain netCDF file); this version of bayes_featsel reads format_version "
+            path, f"it has no bayes_featsel header ({headerless}); this version of "
+            "bayes_featsel reads format_version "
             f"{' or '.join(map(str, versions))} only"
         )  # fmt: skip
     if header.format not in formats:
