@@ -117,7 +117,10 @@ class SparseCounts:
         for f, labels in self._values.items():
             self._values[f] = check_labels(labels, f"values[{f!r}]")
         self._actions = check_labels(self._actions, "actions")
-        self._task_labels = None if tasks is None else list(task_labels or [])
+        self._task_labels = None
+        if tasks is not None:  # distinct and never NaN, as any dim's labels
+            given = [] if task_labels is None else task_labels
+            self._task_labels = check_labels(given, "task_labels")
         keys = pack_codes(codes, self.cardinalities)
         if tasks is not None:
             tasks = np.asarray(tasks)
@@ -447,33 +450,54 @@ class SparseCounts:
 
     @classmethod
     def from_dataset(cls, ds: xr.Dataset) -> SparseCounts:
-        """Invert :meth:`to_dataset`."""
-        if int(ds.attrs.get("sparse_counts", 0)) != 1:
-            raise ValueError("ds is not a SparseCounts Dataset (attrs['sparse_counts'] != 1)")
-        n = int(ds.attrs["n_features"])
-        names = ds["feature"].values.tolist()
-        values = {names[j]: ds[f"values_{j}"].values.tolist() for j in range(n)}
-        attrs = {k: v for k, v in ds.attrs.items() if k not in ("sparse_counts", "n_features")}
-        has_task = "task_index" in ds
-        return cls(
-            ds["codes"].values.reshape(-1, n), ds["rows"].values, values,
-            ds["action"].values.tolist(),
-            tasks=ds["task_index"].values if has_task else None,
-            task_labels=ds["task"].values.tolist() if has_task else None, attrs=attrs,
-        )  # fmt: skip
+        """Invert :meth:`to_dataset`, every variable and label checked as user input.
+
+        Attributes other than ``sparse_counts`` and ``n_features`` are the counts' ``attrs``.
+
+        Raises
+        ------
+        ValueError, TypeError
+            A Dataset of another layout (a variable missing or of another dtype or dims, a
+            ``task`` coord without ``task_index`` or the reverse), labels that repeat or are
+            NaN, codes outside their labels, counts NaN, infinite or negative.
+        """
+        from bayes_featsel.counts._file import read_sparse
+
+        if not isinstance(ds, xr.Dataset):
+            raise TypeError(f"ds must be an xarray.Dataset, got {type(ds).__name__}")
+        return read_sparse(ds, "ds")
 
     def to_netcdf(self, path: Any) -> None:
-        """Write to a netCDF file atomically (:func:`bayes_featsel.io.save_dataset`)."""
-        from bayes_featsel.io import save_dataset
+        """Write to a checked netCDF file atomically (``docs/file_format.md``).
 
-        save_dataset(self.to_dataset(), path)
+        The file is written whole in memory, behind a header holding its SHA-256
+        (:func:`bayes_featsel.io.save_groups`); ``attrs`` are saved as JSON.
+        """
+        from bayes_featsel.counts._file import save
+
+        save(self, path)
 
     @classmethod
     def load(cls, path: Any) -> SparseCounts:
-        """Read a file written by :meth:`to_netcdf`."""
-        from bayes_featsel.io import load_dataset
+        """Read a file written by :meth:`to_netcdf`, checked as user input.
 
-        return cls.from_dataset(load_dataset(path))
+        Only a regular file is read; its header and checksum are verified before any byte
+        is parsed, it is read with CF decoding off, and every attribute, variable and label
+        is checked (:meth:`from_dataset`'s checks, ``task_index`` required exactly when the
+        file says the counts have a ``task`` dim).
+
+        Raises
+        ------
+        bayes_featsel.io.InvalidFileError
+            A corrupt, truncated, edited or foreign file, or one without the header (a
+            plain netCDF file: read it with ``xarray.open_dataset`` and
+            :meth:`from_dataset`); the message names the file.
+        FileNotFoundError, OSError
+            The file cannot be read (naming it).
+        """
+        from bayes_featsel.counts._file import load
+
+        return load(path)
 
 
 def as_sparse(counts: Any) -> SparseCounts:

@@ -12,6 +12,7 @@ travels as the JSON string of ``rng.bit_generator.state``: see :func:`generator_
 from __future__ import annotations
 
 import json
+import math
 import re
 from collections.abc import Collection, Mapping
 from typing import Any
@@ -33,6 +34,7 @@ __all__ = [
     "params_from_json",
     "params_to_json",
     "parse_json",
+    "record_json",
     "to_json",
 ]
 
@@ -121,6 +123,44 @@ def to_json(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [to_json(v) for v in value]
     return value
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)  # 'nan', 'inf', '-inf'
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
+
+
+def record_json(record: Mapping[str, Any], what: str, *, default: Any = None) -> str:
+    """The JSON text of a record of provenance, as :func:`parse_json` reads it back.
+
+    Parameters
+    ----------
+    record : Mapping
+        Values of JSON types, numpy scalars and arrays, nested mappings and sequences.
+    what : str
+        What it is, for the error message.
+    default : callable, optional
+        Turns a value of any other type into a JSON one (``str``, say); without it such a
+        value is a ``TypeError``.
+
+    Returns
+    -------
+    str
+        A JSON object; a non-finite float is written as the string ``"nan"``, ``"inf"`` or
+        ``"-inf"`` (JSON has no such number, and :func:`parse_json` refuses ``NaN``).
+    """
+    if not isinstance(record, Mapping):
+        raise TypeError(f"{what} must be a mapping, got {type(record).__name__}")
+    try:
+        plain = json.loads(json.dumps(to_json(record), default=default))
+        return json.dumps(_finite(plain), allow_nan=False)
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"{what} cannot be saved as JSON: {err}") from err
 
 
 def params_to_json(params: Mapping[str, Any], *, generators: str = "state") -> dict[str, Any]:

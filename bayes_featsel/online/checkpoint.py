@@ -32,6 +32,7 @@ import xarray as xr
 from bayes_featsel import io
 from bayes_featsel._validate import check_counts
 from bayes_featsel.counts._count import labels_of, to_dataset
+from bayes_featsel.counts._file import read_labels, read_sparse
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import as_table
 from bayes_featsel.io.schema import (
@@ -185,15 +186,6 @@ def _params_record(names: list[str]) -> Any:
 
 
 # --------------------------------------------------------------------------- counts
-def _label_kinds(var: xr.Variable, where: str) -> list:
-    labels = var.values.tolist()
-    if var.dtype.kind == "f" and not np.isfinite(var.values).all():
-        raise ValueError(f"{where}: value labels must be finite")
-    if len(set(labels)) != len(labels):
-        raise ValueError(f"{where}: value labels repeat ({labels})")
-    return labels
-
-
 def _read_counts(ds: xr.Dataset, where: str) -> xr.DataArray:
     """A count tensor group (variable ``counts`` and its coords), validated as user input."""
     if "counts" not in ds.variables:
@@ -208,7 +200,7 @@ def _read_counts(ds: xr.Dataset, where: str) -> xr.DataArray:
     if ds.attrs:
         raise ValueError(f"{where}: attribute(s) {sorted(ds.attrs)} are not allowed")
     variables = check_variables(ds, spec, where)
-    coords = {d: (d, _label_kinds(variables[d], f"{where}, coord {d!r}")) for d in dims}
+    coords = {d: (d, read_labels(variables[d], f"{where}, coord {d!r}")) for d in dims}
     counts = variables["counts"]
     out = xr.DataArray(counts.values, dims=dims, coords=coords, attrs=dict(counts.attrs))
     out.coords["action"].attrs = dict(variables["action"].attrs)
@@ -228,65 +220,18 @@ def _read_sparse(
 ) -> SparseCounts:
     """A :meth:`~bayes_featsel.SparseCounts.to_dataset` group, validated as user input.
 
-    ``codes`` (entry, feature) int, ``rows`` (entry, action) float, with ``tasks``:
-    ``task_index`` (entry) int and coord ``task`` (1..tasks); coords ``feature``, ``action``
-    and ``values_<j>`` (the labels of feature j).  The entries are distinct, every code
-    within its feature's labels, every count finite and >= 0.  ``names``: the features it
-    must have, in order.
+    The layout's own checks (:func:`bayes_featsel.counts._file.read_sparse`: every variable,
+    label, code and count; no entry twice), the attribute ``n_policies`` equal to
+    ``n_policies`` and no other; with ``tasks``: a ``task`` dim whose labels are 1..tasks.
+    ``names``: the features it must have, in order.
     """
-    labels = "Uiufb"
-    n_features = ds.attrs.get("n_features")
-    if names is not None:
-        n_features = len(names)
-    check_attrs(
-        ds.attrs,
-        {
-            "sparse_counts": attr_int(1, 1),
-            "n_features": attr_int(0 if names is None else n_features, n_features),
-            "n_policies": attr_int(n_policies, n_policies),
-        },
-        where,
-    )
-    n_features = int(ds.attrs["n_features"])
-    spec: dict[str, Var] = {
-        "codes": Var(("entry", "feature"), "i"),
-        "rows": Var(("entry", "action"), "f"),
-        "feature": Var(("feature",), "U", itemsize=None),
-        "action": Var(("action",), labels, itemsize=None),
-    }
+    out = read_sparse(
+        ds, where, attrs={"n_policies": attr_int(n_policies, n_policies)}, names=names,
+        task=tasks is not None, task_kinds="i",
+    )  # fmt: skip
     if tasks is not None:
-        spec["task_index"] = Var(("entry",), "i")
-        spec["task"] = Var(("task",), "i")
-    for j in range(n_features):
-        spec[f"values_{j}"] = Var((f"values_{j}",), labels, itemsize=None)
-    v = check_variables(ds, spec, where)
-    features = v["feature"].values.tolist()
-    if names is not None and features != names:
-        raise ValueError(f"{where}: the features {features} are not the counts' {names}")
-    if len(set(features)) != len(features) or len(features) != n_features:
-        raise ValueError(f"{where}: {n_features} distinct features expected, got {features}")
-    values = {
-        f: _label_kinds(v[f"values_{j}"], f"{where}, coord 'values_{j}'")
-        for j, f in enumerate(features)
-    }
-    actions = _label_kinds(v["action"], f"{where}, coord 'action'")
-    index = None
-    if tasks is not None:
-        _check_tasks(v["task"].values, tasks, where)
-        index = v["task_index"].values
-    codes = v["codes"].values
-    try:
-        out = SparseCounts(
-            codes, v["rows"].values, values, actions, tasks=index,
-            task_labels=None if tasks is None else list(range(1, tasks + 1)),
-            attrs={"n_policies": n_policies},
-        )  # fmt: skip
-    except (ValueError, TypeError) as err:  # codes, counts or task indices out of range
-        raise type(err)(f"{where}: {err}") from err
-    if out.n_observed != codes.shape[0]:
-        raise ValueError(
-            f"{where}: entries repeat a context" + (" and task" if tasks is not None else "")
-        )
+        _check_tasks(np.asarray(out.coords["task"]), tasks, where)
+    out.attrs = {"n_policies": n_policies}
     return out
 
 
