@@ -69,7 +69,6 @@ the chain it chooses itself, drops the levels at the upper edge.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -97,9 +96,6 @@ __all__ = ["FITS", "KappaEdgeWarning", "PooledPrior", "pooled_prior"]
 
 #: The fits of :func:`pooled_prior`.
 FITS: tuple[str, ...] = ("empirical_bayes", "predictive", "nuts", "advi")
-
-#: ``format`` attribute of a file written by :meth:`PooledPrior.to_netcdf`, and its version.
-FORMAT, FORMAT_VERSION = "bayes_featsel.PooledPrior", 1
 
 
 class PooledPrior:
@@ -270,62 +266,62 @@ class PooledPrior:
 
     # ------------------------------------------------------------------ persistence
     def to_groups(self, group: str = "pooled") -> dict[str, xr.Dataset]:
-        """The prior as netCDF groups under ``group`` (for a file of several objects)."""
-        root = xr.Dataset({"kappa": ("level", self.kappa.values), "m": self.m.variable},
-                          coords={"action": self.actions,
-                                  "level": self.kappa["level"].values})  # fmt: skip
-        root.attrs = {
-            "format": FORMAT,
-            "format_version": FORMAT_VERSION,
-            "fit": self.fit,
-            "chain": json.dumps([[str(f) for f in lv] for lv in self.chain]),
-            "provenance": json.dumps(self.attrs, default=str),
-        }
-        out = {group: root}
-        for ell, (c, t) in enumerate(zip(self._counts, self._theta, strict=True), start=1):
-            out[f"{group}/level_{ell}/counts"] = c.to_dataset()
-            out[f"{group}/level_{ell}/theta"] = t.to_dataset()
-        return out
+        """The prior as netCDF groups under ``group`` (for a file of several objects).
+
+        The layout and what reading it checks: :mod:`bayes_featsel.pooled.prior_file`.
+        """
+        from bayes_featsel.pooled import prior_file
+
+        return prior_file.to_groups(self, group)
 
     @classmethod
     def from_groups(cls, groups: Mapping[str, xr.Dataset], group: str = "pooled") -> PooledPrior:
-        """Invert :meth:`to_groups` (group paths with or without a leading ``/``)."""
-        plain = {k.lstrip("/"): v for k, v in groups.items()}
-        group = group.strip("/")
-        if group not in plain:
-            raise ValueError(f"no group {group!r} holds a PooledPrior; groups: {sorted(plain)}")
-        root = plain[group]
-        if root.attrs.get("format") != FORMAT:
-            raise ValueError(
-                f"group {group!r} is not a PooledPrior (format {root.attrs.get('format')!r})"
-            )
-        if int(root.attrs.get("format_version", -1)) != FORMAT_VERSION:
-            raise ValueError(
-                f"PooledPrior format_version {root.attrs.get('format_version')!r} is not "
-                f"{FORMAT_VERSION}"
-            )
-        chain = json.loads(root.attrs["chain"])
-        counts, theta = [], []
-        for ell in range(1, len(chain)):
-            counts.append(SparseCounts.from_dataset(plain[f"{group}/level_{ell}/counts"]))
-            theta.append(SparseCounts.from_dataset(plain[f"{group}/level_{ell}/theta"]).rows)
-        return cls(
-            chain, counts, theta, root["kappa"].values, root["m"].values, str(root.attrs["fit"]),
-            attrs=json.loads(root.attrs.get("provenance", "{}")),
-        )  # fmt: skip
+        """Invert :meth:`to_groups` (group paths with or without a leading ``/``).
+
+        Every group, variable and attribute is checked as user input: κ finite and > 0, m
+        and every θ row on the simplex, the chain nested and matching each level's
+        features, a known fit, each level's labels those of the finest level, its counts
+        the finest counts summed onto it and θ their posterior mean
+        (:mod:`bayes_featsel.pooled.prior_file`).
+
+        Raises
+        ------
+        ValueError, TypeError
+            Naming the group and what is wrong.
+        """
+        from bayes_featsel.pooled import prior_file
+
+        return prior_file.read_prior(cls, groups, group)
 
     def to_netcdf(self, path: Any) -> None:
-        """Write to a netCDF file atomically (``.idata`` is not written: use its own)."""
-        from bayes_featsel.io import save_groups
+        """Write to a checked netCDF file atomically (``.idata`` is not written: use its own).
 
-        save_groups(path, self.to_groups())
+        The file is written whole in memory, behind a header holding its SHA-256
+        (``docs/file_format.md``).
+        """
+        from bayes_featsel.pooled import prior_file
+
+        prior_file.save(self, path)
 
     @classmethod
     def load(cls, path: Any) -> PooledPrior:
-        """Read a file written by :meth:`to_netcdf`."""
-        from bayes_featsel.io import load_groups
+        """Read a file written by :meth:`to_netcdf`, checked as user input.
 
-        return cls.from_groups(load_groups(path))
+        Only a regular file is read; its header and checksum are verified before any byte
+        is parsed, it is read with CF decoding off, and its groups are checked as
+        :meth:`from_groups` checks them.
+
+        Raises
+        ------
+        bayes_featsel.io.InvalidFileError
+            A corrupt, truncated, edited or foreign file, one of another format version or
+            without the header (fit the prior again); the message names the file.
+        FileNotFoundError, OSError
+            The file cannot be read (naming it).
+        """
+        from bayes_featsel.pooled import prior_file
+
+        return prior_file.load(cls, path)
 
 
 def _level_index(level: int, n: int) -> int:
