@@ -122,3 +122,30 @@ def tiny():
     from bayes_featsel.domains.factory import FactoryDomain, parse_layout
 
     return FactoryDomain(parse_layout(TINY), [0, 1])
+
+
+# ------------------------------------------------------------------ edited checked files
+def rewrite(path, edit, variant, version=None):
+    """Edit the HDF5 payload of ``path`` with h5py; then keep the old header ("raw"),
+    write a header for the edited payload ("signed", a forged edit; of ``version`` when
+    given), or none ("bare": a plain HDF5 file)."""
+    import h5py
+
+    from bayes_featsel import io
+
+    data = path.read_bytes()
+    header, _ = io.header.split_header(data, path)
+    tmp = path.with_name("payload.h5")
+    tmp.write_bytes(data[io.header.HEADER_SIZE :])
+    with h5py.File(tmp, "r+") as f:
+        edit(f)
+    payload = tmp.read_bytes()
+    tmp.unlink()
+    if variant == "raw":
+        path.write_bytes(header.to_bytes() + payload)
+    elif variant == "signed":
+        version = header.format_version if version is None else version
+        signed = io.header.Header.for_payload(header.format, version, payload)
+        path.write_bytes(signed.to_bytes() + payload)
+    else:
+        path.write_bytes(payload)

@@ -59,9 +59,9 @@ def read_labels(var: xr.Variable, where: str) -> list:
     """The labels of one dim as read from a file: finite, distinct (Python scalars)."""
     labels = var.values.tolist()
     if var.dtype.kind == "f" and not np.isfinite(var.values).all():
-        raise ValueError(f"{where}: value labels must be finite")
+        raise ValueError(f"{where}: labels must be finite")
     if len(set(labels)) != len(labels):
-        raise ValueError(f"{where}: value labels repeat ({labels})")
+        raise ValueError(f"{where}: labels repeat ({labels})")
     return labels
 
 
@@ -148,12 +148,13 @@ def read_sparse(
         for j, f in enumerate(features)
     }
     actions = read_labels(v["action"], f"{where}, coord 'action'")
+    tasks = read_labels(v["task"], f"{where}, coord 'task'") if task else None
     codes = v["codes"].values
     try:
         out = SparseCounts(
             codes, v["rows"].values, values, actions,
             tasks=v["task_index"].values if task else None,
-            task_labels=v["task"].values if task else None, attrs=provenance,
+            task_labels=tasks, attrs=provenance,
         )  # fmt: skip
     except (ValueError, TypeError) as err:  # codes, counts, labels or task indices
         raise type(err)(f"{where}: {err}") from err

@@ -21,6 +21,7 @@ import h5py
 import numpy as np
 import pytest
 import xarray as xr
+from conftest import rewrite
 
 from bayes_featsel import io
 from bayes_featsel.datasets import synthetic_policy
@@ -275,28 +276,6 @@ def test_byte_flips_fail_at_load(checkpoint, tasks_computed):
 
 
 # ------------------------------------------------------------------ edited files
-def rewrite(path, edit, variant, version=None):
-    """Edit the HDF5 payload of ``path`` with h5py; then keep the old header ("raw"),
-    write a header for the edited payload ("signed", a forged edit; of ``version`` when
-    given), or none ("bare": a plain HDF5 file)."""
-    data = path.read_bytes()
-    header, _ = io.header.split_header(data, path)
-    tmp = path.with_name("payload.h5")
-    tmp.write_bytes(data[io.header.HEADER_SIZE :])
-    with h5py.File(tmp, "r+") as f:
-        edit(f)
-    payload = tmp.read_bytes()
-    tmp.unlink()
-    if variant == "raw":
-        path.write_bytes(header.to_bytes() + payload)
-    elif variant == "signed":
-        version = header.format_version if version is None else version
-        signed = io.header.Header.for_payload(header.format, version, payload)
-        path.write_bytes(signed.to_bytes() + payload)
-    else:
-        path.write_bytes(payload)
-
-
 def set_versions(version):
     """The format_version attribute of the root and the selector's group set to ``version``."""
 
