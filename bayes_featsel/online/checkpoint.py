@@ -316,7 +316,11 @@ def read_selector(
         raise ValueError(f"{where}: group(s) {unknown} are not allowed below it")
     missing = sorted(required - below)
     if missing:
-        raise ValueError(f"{where}: group(s) {missing} are missing (n_tasks={n_tasks})")
+        raise ValueError(
+            f"{where}: group(s) {missing} are missing: a fitted selector of format_version "
+            f"{FORMAT_VERSION} holds the groups {sorted(required)} below it (n_tasks="
+            f"{n_tasks}); the file is corrupt or was edited"
+        )
     if n_tasks and "rng_state" not in attrs:
         raise ValueError(f"{where}: attribute 'rng_state' is missing (n_tasks={n_tasks})")
     if not n_tasks and "rng_state" in attrs:
