@@ -4,7 +4,11 @@ Each probe feeds the library damaged or hostile input and counts what happened:
 
 - checkpoints: truncated at 20 offsets, 150 single-byte flips, 100 edited checkpoints;
 - count tensors: 1 000 random tensors (odd dtypes, huge, NaN, negative, duplicate labels);
-- layouts: 500 fuzzed layout texts.
+- layouts: 500 fuzzed layout texts;
+- PooledPrior and SparseCounts files: truncated at 20 offsets, 200 bit flips each, every edit
+  of a catalogue (raw, signed and bare), devices, a FIFO and a directory
+  (``_probe_files.py``; a hang or an exception that is not the library's is a crash there,
+  and a forged but consistent file is not counted as silently wrong).
 
 A *crash* is a process killed by a signal or an exception that is not the library's own
 ``ValueError``/``TypeError``/``OSError`` family; *silent wrong* is input that was accepted and
@@ -34,8 +38,16 @@ def main() -> int:
     scale = 10 if args.quick else 1
 
     import _probe_checkpoints
+    import _probe_files
     import _probe_inputs
     import _probe_layouts
+
+    def files() -> list[dict]:
+        rows = _probe_files.probe(truncations=max(2, 20 // scale), flips=200 // scale,
+                                  seed=args.seed)  # fmt: skip
+        return [{"kind": f"{r['surface']} {r['kind']}", "tried": r["tried"],
+                 "crashes": r["unclean"] + r["hangs"], "silent_wrong": r["silent_wrong"],
+                 "errors_naming_file": r["refused"]} for r in rows]  # fmt: skip
 
     rows: list[dict] = []
     timings: list[tuple[str, float]] = []
@@ -45,6 +57,7 @@ def main() -> int:
             seed=args.seed)),
         ("count tensors", lambda: _probe_inputs.probe(tensors=1000 // scale, seed=args.seed)),
         ("layouts", lambda: _probe_layouts.probe(layouts=500 // scale, seed=args.seed)),
+        ("files", files),
     ):  # fmt: skip
         t0 = time.perf_counter()
         rows += run()
