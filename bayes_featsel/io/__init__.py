@@ -9,16 +9,18 @@ One module per job:
 - :mod:`~bayes_featsel.io.header`: the 512-byte checksummed header of a checked file;
 - :mod:`~bayes_featsel.io.atomic`: atomic writes (a temporary file, flushed, renamed);
 - :mod:`~bayes_featsel.io.locking`: the advisory lock of a file, one writer at a time;
-- :mod:`~bayes_featsel.io.netcdf`: Datasets and groups, encoded in memory and written
-  atomically; the hardened reader (header verified, HDF5 structure inspected, then parsed);
+- :mod:`~bayes_featsel.io.netcdf`: Datasets and groups, encoded in memory (no dask lock)
+  and written atomically; the hardened reader (a regular file only, header verified, HDF5
+  structure inspected, then parsed);
 - :mod:`~bayes_featsel.io.schema`: the allow-lists a reader checks groups, variables and
   attributes against.
 
 ``__all__`` is the public API; the building blocks of the file readers of
-:mod:`bayes_featsel.online` (the header, allow-lists, bounded JSON) are used through their
-modules (``io.schema.Var``, ``io.header.split_header``, ...).  The layout of a checked file
-(selector files and run checkpoints) and what reading one checks are specified in
-``docs/file_format.md``.
+:mod:`bayes_featsel.online`, :mod:`bayes_featsel.pooled` and :mod:`bayes_featsel.counts`
+(the header, allow-lists, bounded JSON) are used through their modules
+(``io.schema.Var``, ``io.header.split_header``, ...).  The layout of a checked file
+(selector files, run checkpoints, pooled priors, sparse counts) and what reading one checks
+are specified in ``docs/file_format.md``.
 """
 
 from bayes_featsel.io import atomic as atomic

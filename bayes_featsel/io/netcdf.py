@@ -1,8 +1,9 @@
 """netCDF files of Datasets and groups: encoded in memory, written atomically, read hardened.
 
 A file is encoded whole in memory first (h5netcdf writes every group into an
-``io.BytesIO``), so no HDF5 call touches the disk, then written by
-:func:`~bayes_featsel.io.atomic.write_bytes`.  A file is read into memory whole; a checked
+``io.BytesIO``, under xarray's HDF5 lock and no dask scheduler's), so no HDF5 call touches
+the disk, then written by :func:`~bayes_featsel.io.atomic.write_bytes`.  A file is read
+into memory whole, a regular file only (:func:`read_bytes`); a checked
 file's header is verified (:func:`~bayes_featsel.io.header.split_header`) before any HDF5
 call sees a byte, h5py then inspects the structure, and xarray parses it from memory.  What
 is checked is listed in ``docs/file_format.md``.  Numeric variables are compressed (zlib,
