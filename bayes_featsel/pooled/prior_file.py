@@ -9,10 +9,9 @@ attribute as user input:
 
 - ``GROUP``: attributes ``format``, ``format_version``, ``fit`` (one of
   :data:`~bayes_featsel.pooled.model.FITS`), ``chain`` (JSON: lists of feature names, the
-  root ``[]`` first, each level a strict subset of the next, in the finest level's order)
-  and ``provenance`` (JSON object: ``PooledPrior.attrs``); variables ``kappa`` (``level``
-  1…K: finite, > 0) and ``m`` (``action``: on the simplex), coords ``level`` and
-  ``action``;
+  root ``[]`` first, each level a strict subset of the next) and ``provenance`` (JSON
+  object: ``PooledPrior.attrs``); variables ``kappa`` (``level`` 1…K: finite, > 0) and
+  ``m`` (``action``: on the simplex), coords ``level`` and ``action``;
 - ``GROUP/level_ℓ/counts`` and ``GROUP/level_ℓ/theta`` for ℓ = 1…K, nothing else (each a
   :meth:`~bayes_featsel.SparseCounts.to_dataset` layout without a ``task`` dim, read by
   :func:`~bayes_featsel.counts._file.read_sparse`): the level's features as the chain
@@ -50,6 +49,7 @@ from bayes_featsel.io.schema import (
     check_variables,
     check_version,
 )
+from bayes_featsel.pooled.model import FITS
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "GROUP", "load", "read_prior", "save", "to_groups"]
 
@@ -129,17 +129,12 @@ def _chain(value: Any, where: str) -> list[list[str]]:
             raise ValueError(f"{where}: level {ell} repeats a feature: {level}")
     if value[0]:
         raise ValueError(f"{where}: the first level is the root [], got {value[0]}")
-    finest = value[-1]
     for ell in range(1, len(value)):
         coarse, fine = value[ell - 1], value[ell]
         if not set(coarse) < set(fine):
             raise ValueError(
                 f"{where} is not nested coarse to fine: level {ell - 1} {coarse} is not a strict "
                 f"subset of level {ell} {fine}"
-            )
-        if fine != [f for f in finest if f in set(fine)]:
-            raise ValueError(
-                f"{where}: level {ell} {fine} is not in the finest level's order {finest}"
             )
     return value
 
@@ -205,8 +200,6 @@ def _same_counts(level: SparseCounts, marginal: SparseCounts, where: str) -> Non
 
 def read_prior(cls: type, groups: Mapping[str, xr.Dataset], group: str = GROUP) -> Any:
     """Validate a prior's groups and rebuild it (``PooledPrior.from_groups``)."""
-    from bayes_featsel.pooled.model import FITS
-
     if not isinstance(groups, Mapping):
         raise TypeError(f"groups must map group paths to Datasets, got {type(groups).__name__}")
     if not isinstance(group, str):
@@ -288,7 +281,7 @@ def read_prior(cls: type, groups: Mapping[str, xr.Dataset], group: str = GROUP) 
             raise ValueError(f"{cw}: the actions are not those of 'm' ({actions})")
         removed = [f for f in chain[-1] if f not in chain[ell]]
         if removed:
-            _same_counts(c, finest.sum(removed), cw)
+            _same_counts(c, finest.sum(removed).transpose(*chain[ell]), cw)
         ds, tw = part(ell, "theta")
         theta = read_sparse(ds, tw, attrs={}, names=chain[ell], task=False)
         if theta.coords != c.coords or not np.array_equal(theta.keys, c.keys):

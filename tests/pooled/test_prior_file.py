@@ -170,7 +170,7 @@ EDITS = {
     "actions reversed": (set_values(f"{P}/action", lambda d: d[::-1]), "actions"),
     "chain reordered": (set_json(P, "chain", lambda c: [c[0], c[2], c[1], c[3]]), "nested"),
     "chain level reordered": (
-        set_json(P, "chain", lambda c: [*c[:2], c[2][::-1], c[3]]), "finest level's order"
+        set_json(P, "chain", lambda c: [*c[:2], c[2][::-1], c[3]]), "features"
     ),
     "chain shortened": (set_json(P, "chain", lambda c: c[:3]), "not allowed"),
     "chain renamed": (
