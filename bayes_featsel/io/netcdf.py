@@ -269,7 +269,9 @@ def read_bytes(path: PathLike) -> bytes:
     read; a file that grew meanwhile is refused.  Every error names the file.
     """
     path = check_path(path)
-    flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_CLOEXEC", 0)
+    flags = os.O_RDONLY | getattr(os, "O_BINARY", 0)  # O_BINARY: Windows only
+    for name in ("O_NONBLOCK", "O_NOCTTY", "O_CLOEXEC"):  # POSIX only
+        flags |= getattr(os, name, 0)
     try:
         mode = os.stat(path).st_mode  # a socket cannot be opened: say what it is
         if stat.S_ISSOCK(mode):
