@@ -1,11 +1,11 @@
 """Finished runs kept on disk, so that an interrupted experiment resumes where it stopped.
 
 An :class:`~bayes_featsel.experiments.runner.Executor` with a store saves each run's
-``xr.Dataset`` as it finishes, one file per run, through the package's checked netCDF path
-(checksummed header, atomic write).  A file is named by a digest of the run's key, and it
-records the key itself: the run function and its keyword arguments (the seed among them) as
-canonical JSON.  A rerun reuses a file only when it reads cleanly and holds the same key;
-anything else is computed again (and overwritten).
+``xr.Dataset`` as it finishes, one checked file per run (format :data:`FORMAT`: the
+checksummed header, an atomic write; docs/file_format.md, "Kept runs").  A file is named
+by a digest of the run's key, and it records the key itself: the run function and its
+keyword arguments (the seed among them) as canonical JSON.  A rerun reuses a file only when
+it reads cleanly and holds the same key; anything else is computed again (and overwritten).
 """
 
 from __future__ import annotations
@@ -18,10 +18,12 @@ from typing import Any
 
 import xarray as xr
 
-__all__ = ["RunStore", "run_key"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "RunStore", "run_key"]
 
 #: The attribute of a stored run that holds its key.
 KEY_ATTR = "run_key"
+#: The checked-file format of a kept run, and its version.
+FORMAT, FORMAT_VERSION = "bayes_featsel.run", 1
 
 
 def run_key(fn: Callable[..., Any], kwargs: dict[str, Any]) -> str:
@@ -48,17 +50,18 @@ class RunStore:
 
     def load(self, fn: Callable[..., Any], kwargs: dict[str, Any]) -> xr.Dataset | None:
         """The stored result of this run, or None (not stored, unreadable, another run's)."""
-        from bayes_featsel.io import load_dataset
+        from bayes_featsel.io import load_checked
 
         key = run_key(fn, kwargs)
         path = self._path(key)
         if not path.is_file():
             return None
         try:
-            ds = load_dataset(path)
+            groups = load_checked(path, {FORMAT: FORMAT_VERSION}).groups
         except (OSError, ValueError, TypeError, KeyError):
             return None  # a damaged file is computed again
-        if ds.attrs.get(KEY_ATTR) != key:
+        ds = groups.get("/")
+        if set(groups) != {"/"} or ds is None or ds.attrs.get(KEY_ATTR) != key:
             return None
         ds.attrs = {k: v for k, v in ds.attrs.items() if k != KEY_ATTR}
         return ds
@@ -67,13 +70,14 @@ class RunStore:
         """Keep a finished run's result (an ``xr.Dataset``; anything else is not kept)."""
         if not isinstance(result, xr.Dataset):
             return False
-        from bayes_featsel.io import save_dataset
+        from bayes_featsel.io import save_groups
 
         key = run_key(fn, kwargs)
         self.folder.mkdir(parents=True, exist_ok=True)
         stored = result.copy()
         stored.attrs = {**result.attrs, KEY_ATTR: key}
-        save_dataset(stored, self._path(key))
+        save_groups(self._path(key), {"/": stored}, format_name=FORMAT,
+                    format_version=FORMAT_VERSION)  # fmt: skip
         return True
 
     def count(self) -> int:

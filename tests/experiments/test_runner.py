@@ -143,3 +143,53 @@ def test_without_a_store_the_error_says_the_runs_are_lost(tmp_path):
     jobs = [{"seed": s, "log": str(log), "die": str(die)} for s in range(4)]
     with pytest.raises(RunsLost, match="lost"):
         Executor("processes", workers=2).map(small_run, jobs)
+
+
+# ------------------------------------------------------------------ the cluster route
+@pytest.fixture
+def cluster(tmp_path):
+    """A real ``dask scheduler`` and one ``dask worker`` process (two worker processes)."""
+    pytest.importorskip("distributed")
+    import json
+    import shutil
+    import subprocess
+    import sys
+
+    dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
+    info = tmp_path / "scheduler.json"
+    env = {**os.environ, "DASK_TEMPORARY_DIRECTORY": str(tmp_path)}
+    common = {"cwd": tmp_path, "env": env, "stdout": subprocess.DEVNULL,
+              "stderr": subprocess.DEVNULL}  # fmt: skip
+    scheduler = subprocess.Popen(
+        [dask, "scheduler", "--scheduler-file", str(info), "--port", "0", "--no-dashboard"],
+        **common,
+    )
+    worker = None
+    try:
+        deadline = time.monotonic() + 60
+        while not info.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(info.read_text(encoding="utf-8"))["address"]
+        worker = subprocess.Popen(
+            [dask, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+            **common,
+        )
+        yield address
+    finally:
+        for process in (worker, scheduler):
+            if process is not None:
+                process.terminate()
+                process.wait(timeout=60)
+
+
+def test_the_cluster_route_writes_the_local_run_s_bytes(cluster, tmp_path):
+    from bayes_featsel.cli import main
+
+    sizes = ["--runs", "2", "--training-policies", "2", "--tasks", "2", "--episodes", "2",
+             "--no-progress"]  # fmt: skip
+    local, remote = tmp_path / "local", tmp_path / "remote"
+    assert main(["reproduce", "fig2", "--out", str(local), "--workers", "1", *sizes]) == 0
+    assert main(["reproduce", "fig2", "--out", str(remote), "--scheduler", cluster,
+                 "--scheduler-timeout", "60", *sizes]) == 0  # fmt: skip
+    assert (remote / "fig2.nc").read_bytes() == (local / "fig2.nc").read_bytes()
+    assert not (remote / "runs").exists()
