@@ -26,16 +26,8 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.io import schema
 from bayes_featsel.io.json import record_json
-from bayes_featsel.io.schema import (
-    Var,
-    attr_int,
-    attr_json,
-    attr_str,
-    check_attrs,
-    check_variables,
-    check_version,
-)
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "LABEL_KINDS", "load", "read_labels", "read_sparse",
            "save"]  # fmt: skip
@@ -108,8 +100,10 @@ def read_sparse(
         labels; two entries of one context (and task).  The message starts with ``where``.
     """
     structural: dict[str, Callable[[Any, str], Any]] = {
-        "sparse_counts": attr_int(1, 1),
-        "n_features": attr_int(0) if names is None else attr_int(len(names), len(names)),
+        "sparse_counts": schema.attr_int(1, 1),
+        "n_features": (
+            schema.attr_int(0) if names is None else schema.attr_int(len(names), len(names))
+        ),
     }
     if attrs is None:
         if "sparse_counts" not in ds.attrs:
@@ -118,26 +112,26 @@ def read_sparse(
             )
         provenance = {k: v for k, v in ds.attrs.items() if k not in structural}
         given = {k: ds.attrs[k] for k in structural if k in ds.attrs}
-        checked = check_attrs(given, structural, where)
+        checked = schema.check_attrs(given, structural, where)
     else:
-        checked = check_attrs(ds.attrs, {**structural, **attrs}, where)
+        checked = schema.check_attrs(ds.attrs, {**structural, **attrs}, where)
         provenance = {k: v for k, v in checked.items() if k not in structural}
     n_features = int(checked["n_features"])
     if task is None:
         task = "task" in ds.variables or "task_index" in ds.variables
-    spec: dict[str, Var] = {
-        "codes": Var(("entry", "feature"), "i"),
-        "rows": Var(("entry", "action"), "f"),
-        "feature": Var(("feature",), "U" if n_features else "Uf", itemsize=None),
-        "action": Var(("action",), LABEL_KINDS, itemsize=None),
+    spec: dict[str, schema.Var] = {
+        "codes": schema.Var(("entry", "feature"), "i"),
+        "rows": schema.Var(("entry", "action"), "f"),
+        "feature": schema.Var(("feature",), "U" if n_features else "Uf", itemsize=None),
+        "action": schema.Var(("action",), LABEL_KINDS, itemsize=None),
     }
     if task:
-        spec["task_index"] = Var(("entry",), "i")
+        spec["task_index"] = schema.Var(("entry",), "i")
         numeric = set(task_kinds) <= set("iuf")  # 8-byte numbers, as the layout writes them
-        spec["task"] = Var(("task",), task_kinds, itemsize=8 if numeric else None)
+        spec["task"] = schema.Var(("task",), task_kinds, itemsize=8 if numeric else None)
     for j in range(n_features):
-        spec[f"values_{j}"] = Var((f"values_{j}",), LABEL_KINDS, itemsize=None)
-    v = check_variables(ds, spec, where)
+        spec[f"values_{j}"] = schema.Var((f"values_{j}",), LABEL_KINDS, itemsize=None)
+    v = schema.check_variables(ds, spec, where)
     features = v["feature"].values.tolist()
     if names is not None and features != list(names):
         raise ValueError(f"{where}: the features {features} are not the counts' {list(names)}")
@@ -172,10 +166,10 @@ def _provenance(value: Any, where: str) -> dict[str, Any]:
 
 #: The attributes of a SparseCounts file's root group besides the layout's own.
 _FILE_ATTRS: dict[str, Callable[[Any, str], Any]] = {
-    "format": attr_str(choices=(FORMAT,)),
-    "format_version": lambda value, at: check_version(value, FORMAT_VERSION, at),
-    "task_dim": attr_int(0, 1),
-    "provenance": attr_json(_provenance),
+    "format": schema.attr_str(choices=(FORMAT,)),
+    "format_version": lambda value, at: schema.check_version(value, FORMAT_VERSION, at),
+    "task_dim": schema.attr_int(0, 1),
+    "provenance": schema.attr_json(_provenance),
 }
 
 
@@ -204,7 +198,8 @@ def load(path: io.PathLike) -> SparseCounts:
             raise ValueError(f"group(s) {other} are not allowed in a SparseCounts file")
         ds = checked.groups["/"]
         where = "the root group"
-        task_dim = attr_int(0, 1)(ds.attrs.get("task_dim", 0), f"{where}, attribute 'task_dim'")
+        task_at = f"{where}, attribute 'task_dim'"
+        task_dim = schema.attr_int(0, 1)(ds.attrs.get("task_dim", 0), task_at)
         out = read_sparse(ds, where, attrs=_FILE_ATTRS, task=bool(task_dim))
         out.attrs = dict(out.attrs["provenance"])
     return out

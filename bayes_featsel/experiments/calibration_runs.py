@@ -33,14 +33,7 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel.domains.factory.claims import CLAIM_SHARE
-from bayes_featsel.io.schema import (
-    Var,
-    attr_int,
-    attr_json,
-    attr_str,
-    check_attrs,
-    check_variables,
-)
+from bayes_featsel.io import schema
 
 __all__ = [
     "CLAIMS",
@@ -104,9 +97,9 @@ _RANGES: dict[int, tuple[float, float]] = {
 _ORDERED = ((0, 1), (3, 4))
 
 _SPEC = {
-    "claim": Var(("claim",), "U", itemsize=None),
-    "margin": Var(("claim",), "f"),
-    "holds": Var(("claim",), "b", itemsize=None),
+    "claim": schema.Var(("claim",), "U", itemsize=None),
+    "margin": schema.Var(("claim",), "f"),
+    "holds": schema.Var(("claim",), "b", itemsize=None),
 }
 
 
@@ -272,12 +265,12 @@ def read_evaluation(path: io.PathLike, record: Mapping[str, Any]) -> xr.Dataset:
         if extra:
             raise ValueError(f"group(s) {extra} are not allowed")
         root = checked.groups["/"]
-        attrs = check_attrs(
+        attrs = schema.check_attrs(
             root.attrs,
             {
-                "format": attr_str(choices=(FORMAT,)),
-                "format_version": attr_int(FORMAT_VERSION, FORMAT_VERSION),
-                "evaluation": attr_json(_record),
+                "format": schema.attr_str(choices=(FORMAT,)),
+                "format_version": schema.attr_int(FORMAT_VERSION, FORMAT_VERSION),
+                "evaluation": schema.attr_json(_record),
             },
             "the root group",
         )
@@ -290,7 +283,7 @@ def read_evaluation(path: io.PathLike, record: Mapping[str, Any]) -> xr.Dataset:
                 + "; ".join(f"{k} {found.get(k)!r}, wanted {wanted.get(k)!r}" for k in keys)
                 + ")"
             )
-        variables = check_variables(root, _SPEC, "the root group")
+        variables = schema.check_variables(root, _SPEC, "the root group")
         claims = variables["claim"].values.tolist()
         margin, holds = variables["margin"].values, variables["holds"].values
         check_values(claims, margin, holds)

@@ -35,16 +35,7 @@ from bayes_featsel.counts._count import labels_of, to_dataset
 from bayes_featsel.counts._file import read_labels, read_sparse
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import as_table
-from bayes_featsel.io.schema import (
-    Var,
-    attr_int,
-    attr_json,
-    attr_str,
-    check_attrs,
-    check_variables,
-    check_version,
-    scalar,
-)
+from bayes_featsel.io import schema
 from bayes_featsel.online.history import is_real, read_history, real_or_list
 
 __all__ = [
@@ -193,13 +184,13 @@ def _read_counts(ds: xr.Dataset, where: str) -> xr.DataArray:
     dims = tuple(str(d) for d in ds.variables["counts"].dims)
     if not dims or dims[-1] != "action" or "action" in dims[:-1]:
         raise ValueError(f"{where}: counts must have dims (*features, 'action'), got {dims}")
-    spec: dict[str, Var] = {
-        "counts": Var(dims, "f", {"n_policies": attr_int(0)}),
-        **{d: Var((d,), "Uiufb", itemsize=None) for d in dims},
+    spec: dict[str, schema.Var] = {
+        "counts": schema.Var(dims, "f", {"n_policies": schema.attr_int(0)}),
+        **{d: schema.Var((d,), "Uiufb", itemsize=None) for d in dims},
     }
     if ds.attrs:
         raise ValueError(f"{where}: attribute(s) {sorted(ds.attrs)} are not allowed")
-    variables = check_variables(ds, spec, where)
+    variables = schema.check_variables(ds, spec, where)
     coords = {d: (d, read_labels(variables[d], f"{where}, coord {d!r}")) for d in dims}
     counts = variables["counts"]
     out = xr.DataArray(counts.values, dims=dims, coords=coords, attrs=dict(counts.attrs))
@@ -226,7 +217,7 @@ def _read_sparse(
     ``names``: the features it must have, in order.
     """
     out = read_sparse(
-        ds, where, attrs={"n_policies": attr_int(n_policies, n_policies)}, names=names,
+        ds, where, attrs={"n_policies": schema.attr_int(n_policies, n_policies)}, names=names,
         task=tasks is not None, task_kinds="i",
     )  # fmt: skip
     if tasks is not None:
@@ -287,7 +278,7 @@ def read_selector(
     if not isinstance(group, str):
         raise TypeError(f"group must be a str, got {type(group).__name__}")
     if version is not None:
-        check_version(version, FORMAT_VERSION, "version")
+        schema.check_version(version, FORMAT_VERSION, "version")
     key = "/" + group.strip("/")
     groups = {("/" + str(k).strip("/")): v for k, v in groups.items()}
     if key not in groups:
@@ -296,14 +287,14 @@ def read_selector(
     ds = groups[key]
     if ds.variables:
         raise ValueError(f"{where} holds no variables, got {sorted(map(str, ds.variables))}")
-    attrs = check_attrs(
+    attrs = schema.check_attrs(
         ds.attrs,
         {
-            "format": attr_str(choices=(FORMAT,)),
-            "format_version": lambda value, at: check_version(value, FORMAT_VERSION, at),
-            "params": attr_json(_params_record(cls._get_param_names())),
-            "n_tasks": attr_int(0),
-            "rng_state": lambda value, at: io.generator_from_state(scalar(value)),
+            "format": schema.attr_str(choices=(FORMAT,)),
+            "format_version": lambda value, at: schema.check_version(value, FORMAT_VERSION, at),
+            "params": schema.attr_json(_params_record(cls._get_param_names())),
+            "n_tasks": schema.attr_int(0),
+            "rng_state": lambda value, at: io.generator_from_state(schema.scalar(value)),
         },
         where,
         optional=("rng_state",),

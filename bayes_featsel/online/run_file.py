@@ -27,16 +27,7 @@ import xarray as xr
 
 from bayes_featsel import io
 from bayes_featsel.domains import TaskSampler
-from bayes_featsel.io.schema import (
-    Var,
-    attr_int,
-    attr_json,
-    attr_str,
-    check_attrs,
-    check_variables,
-    check_version,
-    scalar,
-)
+from bayes_featsel.io import schema
 from bayes_featsel.online.checkpoint import GROUP
 from bayes_featsel.online.selector import OnlineFeatureSelector
 
@@ -243,35 +234,36 @@ def _read_results(ds: xr.Dataset | None, params: Mapping[str, Any], n: int) -> x
         if n:
             raise ValueError(f"{where} is missing ({n} tasks done)")
         return empty_results(learners)
-    attrs = check_attrs(
+    attrs = schema.check_attrs(
         ds.attrs,
         {
-            "episodes": attr_int(episodes, episodes),
-            "later_episode": attr_int(later, later),
-            "counted_policy": attr_str(),
-            "counted_states": attr_str(choices=(params["states"],)),
-            "counted_ties": attr_str(choices=(params["ties"],)),
-            "features": attr_json(_features_attr(params["features"])),
+            "episodes": schema.attr_int(episodes, episodes),
+            "later_episode": schema.attr_int(later, later),
+            "counted_policy": schema.attr_str(),
+            "counted_states": schema.attr_str(choices=(params["states"],)),
+            "counted_ties": schema.attr_str(choices=(params["ties"],)),
+            "features": schema.attr_json(_features_attr(params["features"])),
         },
         where,
     )
     if not n:
-        v = check_variables(ds, {"learner": Var(("learner",), "U", itemsize=None)}, where)
+        spec = {"learner": schema.Var(("learner",), "U", itemsize=None)}
+        v = schema.check_variables(ds, spec, where)
         _labels(v["learner"], learners, f"{where}, coord 'learner'")
         return empty_results(learners)
-    text = {"long_name": attr_str(), "description": attr_str()}
+    text = {"long_name": schema.attr_str(), "description": schema.attr_str()}
     spec = {
-        "task": Var(("task",), "i"),
-        "learner": Var(("learner",), "U", itemsize=None),
-        "phase": Var(("phase",), "U", itemsize=None),
-        "episode_number": Var(("phase",), "i"),
-        "episode": Var(("episode",), "i"),
-        "returns": Var(("task", "learner", "phase"), "f", text),
-        "episode_returns": Var(("task", "learner", "episode"), "f", text),
-        "episode_steps": Var(("task", "learner", "episode"), "i", text),
-        "n_states": Var(("task",), "i"),
+        "task": schema.Var(("task",), "i"),
+        "learner": schema.Var(("learner",), "U", itemsize=None),
+        "phase": schema.Var(("phase",), "U", itemsize=None),
+        "episode_number": schema.Var(("phase",), "i"),
+        "episode": schema.Var(("episode",), "i"),
+        "returns": schema.Var(("task", "learner", "phase"), "f", text),
+        "episode_returns": schema.Var(("task", "learner", "episode"), "f", text),
+        "episode_steps": schema.Var(("task", "learner", "episode"), "i", text),
+        "n_states": schema.Var(("task",), "i"),
     }
-    v = check_variables(ds, spec, where)
+    v = schema.check_variables(ds, spec, where)
     _labels(v["task"], range(1, n + 1), f"{where}, coord 'task' (n_tasks_done={n})")
     _labels(v["learner"], learners, f"{where}, coord 'learner'")
     _labels(v["phase"], ["start", "end"], f"{where}, coord 'phase'")
@@ -331,15 +323,17 @@ def load_checkpoint(
         root = groups["/"]
         if root.variables:
             raise ValueError(f"the root group holds variables {sorted(map(str, root.variables))}")
-        attrs = check_attrs(
+        attrs = schema.check_attrs(
             root.attrs,
             {
-                "format": attr_str(choices=(FORMAT,)),
-                "format_version": lambda value, at: check_version(value, FORMAT_VERSION, at),
-                "run_params": attr_json(_settings_record),
-                "rng_state": lambda value, at: io.generator_from_state(scalar(value)),
-                "n_tasks_done": attr_int(0),
-                "description": attr_str(),
+                "format": schema.attr_str(choices=(FORMAT,)),
+                "format_version": (
+                    lambda value, at: schema.check_version(value, FORMAT_VERSION, at)
+                ),
+                "run_params": schema.attr_json(_settings_record),
+                "rng_state": lambda value, at: io.generator_from_state(schema.scalar(value)),
+                "n_tasks_done": schema.attr_int(0),
+                "description": schema.attr_str(),
             },
             "the root group",
         )

@@ -40,15 +40,8 @@ import xarray as xr
 from bayes_featsel import io
 from bayes_featsel.counts._file import LABEL_KINDS, read_labels, read_sparse
 from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.io import schema
 from bayes_featsel.io.json import record_json
-from bayes_featsel.io.schema import (
-    Var,
-    attr_json,
-    attr_str,
-    check_attrs,
-    check_variables,
-    check_version,
-)
 from bayes_featsel.pooled.model import FITS
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "GROUP", "load", "read_prior", "save", "to_groups"]
@@ -210,14 +203,14 @@ def read_prior(cls: type, groups: Mapping[str, xr.Dataset], group: str = GROUP) 
         raise ValueError(f"no group {key!r} holds a PooledPrior; groups: {sorted(groups)}")
     where = f"group {key!r}"
     root = groups[key]
-    attrs = check_attrs(
+    attrs = schema.check_attrs(
         root.attrs,
         {
-            "format": attr_str(choices=(FORMAT,)),
-            "format_version": lambda value, at: check_version(value, FORMAT_VERSION, at),
-            "fit": attr_str(choices=FITS),
-            "chain": attr_json(_chain),
-            "provenance": attr_json(_object),
+            "format": schema.attr_str(choices=(FORMAT,)),
+            "format_version": lambda value, at: schema.check_version(value, FORMAT_VERSION, at),
+            "fit": schema.attr_str(choices=FITS),
+            "chain": schema.attr_json(_chain),
+            "provenance": schema.attr_json(_object),
         },
         where,
     )
@@ -241,12 +234,12 @@ def read_prior(cls: type, groups: Mapping[str, xr.Dataset], group: str = GROUP) 
         if ds.attrs or ds.variables:
             raise ValueError(f"group {key + '/' + lv!r} holds nothing but its two groups")
     spec = {
-        "kappa": Var(("level",), "f"),
-        "m": Var(("action",), "f"),
-        "action": Var(("action",), LABEL_KINDS, itemsize=None),
-        "level": Var(("level",), "i"),
+        "kappa": schema.Var(("level",), "f"),
+        "m": schema.Var(("action",), "f"),
+        "action": schema.Var(("action",), LABEL_KINDS, itemsize=None),
+        "level": schema.Var(("level",), "i"),
     }
-    v = check_variables(root, spec, where)
+    v = schema.check_variables(root, spec, where)
     level = v["level"].values.tolist()
     if level != list(range(1, n_levels + 1)):
         raise ValueError(f"{where}: the levels must be 1..{n_levels} (the chain's), got {level}")
