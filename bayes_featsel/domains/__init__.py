@@ -35,6 +35,7 @@ from bayes_featsel.domains.registry import (
 )
 from bayes_featsel.domains.spec import (
     Claim,
+    ClaimChecks,
     DomainSpec,
     FigureSettings,
     Preset,
@@ -44,6 +45,7 @@ from bayes_featsel.domains.spec import (
 
 __all__ = [
     "Claim",
+    "ClaimChecks",
     "Domain",
     "DomainSpec",
     "FigureSettings",

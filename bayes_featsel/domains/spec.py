@@ -28,7 +28,15 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
-__all__ = ["Claim", "DomainSpec", "FigureSettings", "Preset", "Sensitivity", "ViewBenchmark"]
+__all__ = [
+    "Claim",
+    "ClaimChecks",
+    "DomainSpec",
+    "FigureSettings",
+    "Preset",
+    "Sensitivity",
+    "ViewBenchmark",
+]
 
 
 class Claim(NamedTuple):
@@ -179,6 +187,28 @@ class Sensitivity:
     max_ratios: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class ClaimChecks:
+    """What a saved judgement of a domain's claims must hold to be trusted again.
+
+    The calibration study (``reproduce calibrate``) reuses a saved evaluation only when its
+    claims and margins agree with these.
+
+    Attributes
+    ----------
+    claims : tuple of str
+        The claims judged on the domain's figures, in the order they are judged.
+    ranges : Mapping[int, tuple[float, float]]
+        Claim index → (low, high): the range a margin's definition confines it to.
+    ordered : tuple of (int, int)
+        Pairs (i, j) whose definitions order their margins, margin i ≤ margin j.
+    """
+
+    claims: tuple[str, ...]
+    ranges: Mapping[int, tuple[float, float]] = field(default_factory=dict)
+    ordered: tuple[tuple[int, int], ...] = ()
+
+
 #: ``claims(figure_key, ds) -> list[Claim]``: the claims judged on one figure of the domain.
 ClaimsFn = Callable[[str, Any], list]
 #: ``lines(results) -> list[str]``: lines a domain adds to ``summary.md`` after the claims.
@@ -227,6 +257,9 @@ class DomainSpec:
         no preset is named.
     sensitivity : Sensitivity, optional
         The settings of the sensitivity study, for a domain whose ``studies`` list it.
+    claim_checks : ClaimChecks, optional
+        What a saved judgement of the claims must hold, for a domain whose ``studies`` list
+        the calibration.
     """
 
     name: str
@@ -243,6 +276,7 @@ class DomainSpec:
     preset_option: str | None = None
     preset_fixes: tuple[str, ...] = ()
     sensitivity: Sensitivity | None = None
+    claim_checks: ClaimChecks | None = None
 
     def __post_init__(self) -> None:
         if ("sensitivity" in self.studies) != (self.sensitivity is not None):

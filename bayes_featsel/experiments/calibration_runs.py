@@ -32,7 +32,7 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel import io
-from bayes_featsel.domains.factory.claims import CLAIM_SHARE
+from bayes_featsel.domains import ClaimChecks, get_spec
 from bayes_featsel.io import schema
 
 __all__ = [
@@ -56,22 +56,12 @@ FORMAT = "bayes_featsel.calibration_evaluation"
 #: plain netCDF file, without the header or the record, which is computed again).
 FORMAT_VERSION = 2
 
-#: The claims an evaluation judges, in order: the factory domain's claims on Figs. 2–5, as
+#: What the claims of the default domain's figures must hold to be trusted again
+#: (:class:`~bayes_featsel.domains.ClaimChecks` of its spec).
+_CHECKS = get_spec().claim_checks or ClaimChecks(claims=())
+#: The claims an evaluation judges, in order: the default domain's claims on its figures, as
 #: :func:`~bayes_featsel.experiments.summary.claims` gives them.
-CLAIMS: tuple[str, ...] = (
-    "Fig. 2: φ2 and φ3 are the most beneficial priors",
-    "Fig. 2: φ4 is below φ2 and φ3 (too many contexts for the data)",
-    "Fig. 2: every feature-set prior beats uniform (plain ε-greedy)",
-    "Fig. 3: N, S, E, W neighbours (PosUM, PosDM, PosML, PosMR) are the most important",
-    "Fig. 3: the diagonal cells are relatively unimportant (each below every N/S/E/W)",
-    "Fig. 3: the own cell (PosMM) and Items are not among the relevant features",
-    "Fig. 3: relative importance is consistent across φ2, φ3, φ4",
-    "Fig. 4: in the first episode, adaptive (selected) prior ≥ full 10-feature prior",
-    "Fig. 4: both priors are considerably better than none at the start",
-    "Fig. 4: at the last episode all three reach about the same return",
-    "Fig. 5: online selection converges to φ2's four features (N/S/E/W)",
-    "Storage: 4⁹·3 = 786,432 configurations → 256 (0.033 %)",
-)
+CLAIMS: tuple[str, ...] = _CHECKS.claims
 #: The version of :data:`CLAIMS` a record names (the first 16 hex digits of the SHA-256 of
 #: the claims, one a line): a file judged on another list of claims is not reused.
 CLAIMS_VERSION = hashlib.sha256("\n".join(CLAIMS).encode()).hexdigest()[:16]
@@ -83,18 +73,10 @@ CLAIMS_VERSION = hashlib.sha256("\n".join(CLAIMS).encode()).hexdigest()[:16]
 #: :class:`RecomputedWarning` that a resume will compute it again.
 MAX_MARGIN = 50.0
 
-#: The range of the margins whose definition bounds them (claim index → (low, high)):
-#: a share of runs minus :data:`~bayes_featsel.domains.factory.claims.CLAIM_SHARE` (Fig. 5,
-#: the storage), and ``0.1 − spread / gap`` for "about the same return" (a spread is ≥ 0).
-_RANGES: dict[int, tuple[float, float]] = {
-    9: (-MAX_MARGIN, 0.1 + 1e-12),
-    10: (-CLAIM_SHARE, 1.0 - CLAIM_SHARE),
-    11: (-CLAIM_SHARE, 1.0 - CLAIM_SHARE),
-}
-#: Pairs (i, j) whose margins their definitions order, margin i ≤ margin j: the same gap
-#: over the same scale, against the maximum over a larger set for i (Fig. 2: φ4 is one of
-#: the priors "most beneficial" beats; Fig. 3: the diagonals are among the non-N/S/E/W).
-_ORDERED = ((0, 1), (3, 4))
+#: The range of the margins whose definition bounds them (claim index → (low, high)).
+_RANGES = _CHECKS.ranges
+#: Pairs (i, j) whose margins their definitions order, margin i ≤ margin j.
+_ORDERED = _CHECKS.ordered
 
 _SPEC = {
     "claim": schema.Var(("claim",), "U", itemsize=None),
@@ -183,6 +165,7 @@ def check_values(claims: Sequence[str], margin: np.ndarray, holds: np.ndarray) -
         raise ValueError(f"holds must be {len(CLAIMS)} bools, got {holds.dtype} {holds.shape}")
     for i, (claim, m, h) in enumerate(zip(CLAIMS, margin.tolist(), holds.tolist(), strict=True)):
         low, high = _RANGES.get(i, (-MAX_MARGIN, MAX_MARGIN))
+        low, high = max(low, -MAX_MARGIN), min(high, MAX_MARGIN)
         if not np.isfinite(m):
             raise ValueError(f"claim {claim!r}: margin {m} is not finite")
         if not low <= m <= high:

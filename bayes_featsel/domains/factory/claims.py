@@ -11,6 +11,7 @@ which a clearly ordered pair keeps its order), shares of runs minus :data:`CLAIM
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -25,9 +26,17 @@ from bayes_featsel.domains.factory.tasks import (
     OUTER_RING,
     REWARDS,
 )
-from bayes_featsel.domains.spec import Claim
+from bayes_featsel.domains.spec import Claim, ClaimChecks
 
-__all__ = ["CLAIM_SHARE", "CLAIMS_NOTE", "claims", "pooled_lines", "rule_lines", "summary_lines"]
+__all__ = [
+    "CLAIM_CHECKS",
+    "CLAIM_SHARE",
+    "CLAIMS_NOTE",
+    "claims",
+    "pooled_lines",
+    "rule_lines",
+    "summary_lines",
+]
 
 NSEW = FEATURE_SETS["phi2"]
 FULL_CONFIGURATIONS = 4**9 * 3
@@ -37,6 +46,37 @@ PAPER_PRIORS = ("uniform", "phi1", "phi2", "phi3", "phi4")
 #: of the runs satisfies it: 10 runs of a random domain are not all alike, and the paper
 #: reports one curve per setting, not a count of runs.
 CLAIM_SHARE = 0.8
+
+#: What a saved judgement of these claims must hold to be trusted again (the calibration's
+#: resume): the claims in the order they are judged; the ranges their margins' definitions
+#: allow (a share of runs minus :data:`CLAIM_SHARE` for Fig. 5 and the storage; ``0.1 −
+#: spread / gap`` for "about the same return", a spread being ≥ 0); and the pairs their
+#: definitions order (the same gap over the same scale, against the maximum over a larger
+#: set for the first: Fig. 2's φ4 is one of the priors "most beneficial" beats, Fig. 3's
+#: diagonals are among the non-N/S/E/W).
+CLAIM_CHECKS = ClaimChecks(
+    claims=(
+    "Fig. 2: φ2 and φ3 are the most beneficial priors",
+    "Fig. 2: φ4 is below φ2 and φ3 (too many contexts for the data)",
+    "Fig. 2: every feature-set prior beats uniform (plain ε-greedy)",
+    "Fig. 3: N, S, E, W neighbours (PosUM, PosDM, PosML, PosMR) are the most important",
+    "Fig. 3: the diagonal cells are relatively unimportant (each below every N/S/E/W)",
+    "Fig. 3: the own cell (PosMM) and Items are not among the relevant features",
+    "Fig. 3: relative importance is consistent across φ2, φ3, φ4",
+    "Fig. 4: in the first episode, adaptive (selected) prior ≥ full 10-feature prior",
+    "Fig. 4: both priors are considerably better than none at the start",
+    "Fig. 4: at the last episode all three reach about the same return",
+    "Fig. 5: online selection converges to φ2's four features (N/S/E/W)",
+    "Storage: 4⁹·3 = 786,432 configurations → 256 (0.033 %)",
+),
+    ranges={
+        9: (-math.inf, 0.1 + 1e-12),
+        10: (-CLAIM_SHARE, 1.0 - CLAIM_SHARE),
+        11: (-CLAIM_SHARE, 1.0 - CLAIM_SHARE),
+    },
+    ordered=((0, 1), (3, 4)),
+)
+
 
 def _fmt(x: float) -> str:
     return f"{x:,.1f}"

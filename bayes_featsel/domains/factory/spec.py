@@ -131,4 +131,5 @@ SPEC = DomainSpec(
     preset_option="preset",
     preset_fixes=("segment_length", "layout"),
     sensitivity=SENSITIVITY,
+    claim_checks=claims.CLAIM_CHECKS,
 )
