@@ -9,6 +9,9 @@ Each probe feeds the library damaged or hostile input and counts what happened:
   of a catalogue (raw, signed and bare), devices, a FIFO and a directory
   (``_probe_files.py``; a hang or an exception that is not the library's is a crash there,
   and a forged but consistent file is not counted as silently wrong).
+- the calibration's resume: an evaluation file truncated at 20 offsets, 200 bit flips,
+  forged edits with a valid header, swapped files, the old format and a concurrent study
+  (``_probe_calibration.py``; a file used although damaged is silently wrong there).
 
 A *crash* is a process killed by a signal or an exception that is not the library's own
 ``ValueError``/``TypeError``/``OSError`` family; *silent wrong* is input that was accepted and
@@ -37,6 +40,7 @@ def main() -> int:
     args = parser.parse_args()
     scale = 10 if args.quick else 1
 
+    import _probe_calibration
     import _probe_checkpoints
     import _probe_files
     import _probe_inputs
@@ -58,6 +62,10 @@ def main() -> int:
         ("count tensors", lambda: _probe_inputs.probe(tensors=1000 // scale, seed=args.seed)),
         ("layouts", lambda: _probe_layouts.probe(layouts=500 // scale, seed=args.seed)),
         ("files", files),
+        ("calibration", lambda: [
+            {**r, "kind": f"calibration {r['kind']}"}
+            for r in _probe_calibration.probe(truncations=max(2, 20 // scale),
+                                              flips=200 // scale, seed=args.seed)]),
     ):  # fmt: skip
         t0 = time.perf_counter()
         rows += run()
