@@ -149,3 +149,31 @@ def rewrite(path, edit, variant, version=None):
         path.write_bytes(signed.to_bytes() + payload)
     else:
         path.write_bytes(payload)
+
+
+# edits of an HDF5 payload for rewrite(): each returns edit(f), f an open h5py.File
+def set_attr(where, name, value):
+    """Set attribute ``name`` of the object at ``where``."""
+
+    def edit(f):
+        f[where].attrs[name] = value
+
+    return edit
+
+
+def set_values(where, fn):
+    """Replace the values of the dataset at ``where`` by ``fn(values)``."""
+
+    def edit(f):
+        f[where][...] = fn(f[where][()])
+
+    return edit
+
+
+def delete(where):
+    """Delete the object at ``where``."""
+
+    def edit(f):
+        del f[where]
+
+    return edit

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import rewrite
+from conftest import delete, rewrite, set_attr, set_values
 
 from bayes_featsel import io
 from bayes_featsel.counts import SparseCounts
@@ -36,27 +36,6 @@ def saved(tmp_path):
     path = tmp_path / "c.nc"
     counts.to_netcdf(path)
     return counts, path
-
-
-def set_attr(where, name, value):
-    def edit(f):
-        f[where].attrs[name] = value
-
-    return edit
-
-
-def set_values(where, fn):
-    def edit(f):
-        f[where][...] = fn(f[where][()])
-
-    return edit
-
-
-def delete(where):
-    def edit(f):
-        del f[where]
-
-    return edit
 
 
 def assert_refused(path, match=None):

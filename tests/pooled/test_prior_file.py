@@ -13,7 +13,7 @@ import json
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import rewrite
+from conftest import delete, rewrite, set_attr, set_values
 
 import bayes_featsel as bfs
 from bayes_featsel import io
@@ -54,30 +54,9 @@ def assert_refused(path, match=None):
     return err.value
 
 
-def set_attr(where, name, value):
-    def edit(f):
-        f[where].attrs[name] = value
-
-    return edit
-
-
-def set_values(where, fn):
-    def edit(f):
-        f[where][...] = fn(f[where][()])
-
-    return edit
-
-
 def set_json(where, name, fn):
     def edit(f):
         f[where].attrs[name] = json.dumps(fn(json.loads(f[where].attrs[name])))
-
-    return edit
-
-
-def delete(where):
-    def edit(f):
-        del f[where]
 
     return edit
 
