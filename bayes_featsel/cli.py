@@ -187,9 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     rep.add_argument(
         "--run-timeout", type=_number(SECONDS), default=None, metavar="SECONDS",
-        help="stop when the worker processes finish no run for this long (a stopped or hung "
-        "worker); the finished runs are kept in OUT/runs and the same command resumes them "
-        "(default: wait)",
+        help="stop when the worker processes (local, or --scheduler's) finish no run for this "
+        "long (a stopped or hung worker); the finished runs are kept in OUT/runs and the same "
+        "command resumes them (default: wait)",
     )  # fmt: skip
     rep.add_argument("--no-progress", action="store_true", help="no progress bars")
     rep.set_defaults(subparser=rep)  # main() reports late checks through rep.error

@@ -1,8 +1,10 @@
-"""Fault probe of PooledPrior and SparseCounts files: a table of outcomes per surface and kind.
+"""Fault probe of PooledPrior, SparseCounts and figure files: a table of outcomes per surface
+and kind.
 
-:func:`probe` saves a pooled prior (three levels, empirical Bayes) and sparse counts with a
-``task`` dim, then, in a worker subprocess (restarted after a crash or a hang), damages a
-fresh copy per trial and loads it (``PooledPrior.load``, ``SparseCounts.load``):
+:func:`probe` saves a pooled prior (three levels, empirical Bayes), sparse counts with a
+``task`` dim and a figure file (a small real Fig. 2, as ``reproduce`` saves it), then, in a
+worker subprocess (restarted after a crash or a hang), damages a fresh copy per trial and
+loads it (``PooledPrior.load``, ``SparseCounts.load``, ``experiments.load_figure``):
 
 - ``truncation``: the file cut at evenly spread lengths (0 … size−1);
 - ``flip``: one bit flipped at a random offset (header and payload);
@@ -14,9 +16,11 @@ fresh copy per trial and loads it (``PooledPrior.load``, ``SparseCounts.load``):
 An edit is either a corruption (κ of −1, 0, NaN or inf or a string; m NaN, negative or
 doubled; θ rows doubled, zeroed or permuted; labels reversed in one group; a reordered
 chain; an unknown fit; CF attributes; a deleted ``task_index``; repeated or NaN task
-labels; missing, extra or nested parts ...), which must be refused, or a *forged valid*
-file (a count changed, every group's labels of one feature reversed alike, the provenance
-changed, the fit named another of the same θ): such a file is consistent, so no reader can
+labels; a figure's variable of another dtype or dims, its ``figure`` or ``contents`` changed,
+repeated labels; missing, extra or nested parts ...), which must be refused, or a *forged
+valid* file (a count changed, every group's labels of one feature reversed alike, the
+provenance changed, the fit named another of the same θ, a figure's return or label or
+attribute changed): such a file is consistent, so no reader can
 tell it from a saved one once it is re-signed; its ``raw`` and ``bare`` variants are
 refused, and its ``signed`` variant is counted apart (``forged_valid``), not as silently
 wrong.
@@ -47,7 +51,9 @@ from typing import Any
 
 import numpy as np
 
-SURFACES = ("pooled prior", "sparse counts")
+#: Each surface's file, as :func:`_make` writes it.
+FILES = {"pooled prior": "pooled.nc", "sparse counts": "sparse.nc", "figure file": "fig2.nc"}
+SURFACES = tuple(FILES)
 KINDS = ("truncation", "flip", "edit", "path")
 COLUMNS = ("tried", "refused", "loaded_same", "unclean", "hangs", "silent_wrong",
            "forged_valid", "probe_error")
@@ -71,18 +77,28 @@ def _make(work: Path) -> None:
         task_labels=[10, 20], attrs={"n_policies": 2, "note": "probe"},
     )  # fmt: skip
     sparse.to_netcdf(work / "sparse.nc")
+    from bayes_featsel.experiments import fig2, save_figure
+
+    small = {"shape": (9, 9), "n_types": 4, "n_components": 2}
+    ds = fig2(runs=2, training_policies=2, episodes=3, seed=1, task_options=small)
+    ds.attrs["reproduce"] = {"command": "reproduce fig2", "scale": "quick", "seed": 1}
+    save_figure(ds, work / "fig2.nc")
 
 
 def _loader(surface: str):
     import bayes_featsel as bfs
     from bayes_featsel.counts import SparseCounts
+    from bayes_featsel.experiments import load_figure
 
-    return bfs.PooledPrior.load if surface == "pooled prior" else SparseCounts.load
+    return {"pooled prior": bfs.PooledPrior.load, "sparse counts": SparseCounts.load,
+            "figure file": load_figure}[surface]  # fmt: skip
 
 
 def _same(surface: str, a: Any, b: Any) -> bool:
     if surface == "sparse counts":
         return a == b and a.attrs == b.attrs
+    if surface == "figure file":
+        return a.identical(b) and a.attrs == b.attrs
     fine = b.counts(-1)
     codes = np.array(np.meshgrid(*[np.arange(k) for k in fine.cardinalities],
                                  indexing="ij")).reshape(len(fine.cardinalities), -1).T
@@ -278,6 +294,65 @@ for _name, _edit in {
     EDITS[("sparse counts", _name)] = (_edit, "valid")
 
 
+def _string_returns(f, rng):
+    import h5py
+
+    shape = f["returns"].shape
+    del f["returns"]
+    f.create_dataset("returns", data=np.full(shape, "a", dtype=object),
+                     dtype=h5py.string_dtype())  # fmt: skip
+
+
+for _name, _edit in {
+    "scale_factor": _attr("returns", "scale_factor", 10.0),
+    "add_offset": _attr("returns", "add_offset", 1.0),
+    "_FillValue": _attr("steps", "_FillValue", np.int64(0)),
+    "missing_value": _attr("returns", "missing_value", 0.0),
+    "valid_max": _attr("collisions", "valid_max", np.int64(0)),
+    "units since": _attr("returns", "units", "hours since 2000-01-01"),
+    "calendar": _attr("episode", "calendar", "noleap"),
+    "_Unsigned": _attr("steps", "_Unsigned", "true"),
+    "unknown root attribute": _attr("/", "note", "x"),
+    "unknown variable attribute": _attr("steps", "long_name", "x"),
+    "figure changed": _attr("/", "figure", "fig3"),
+    "contents unknown": _attr("/", "contents", "fig9"),
+    "contents another figure": _attr("/", "contents", "fig3"),
+    "format changed": _attr("/", "format", "bayes_featsel.run"),
+    "format_version 2": _attr("/", "format_version", np.int64(2)),
+    "format_version 1.0": _attr("/", "format_version", 1.0),
+    "seed a string": _attr("/", "seed", "zero"),
+    "seed a float": _attr("/", "seed", 0.5),
+    "training_policies an array": _attr("/", "training_policies", np.arange(3)),
+    "reproduce nested": _attr("/", "reproduce", '{"a": ' * 3000 + "1" + "}" * 3000),
+    "reproduce a list": _attr("/", "reproduce", "[1, 2]"),
+    "reproduce of objects": _attr("/", "reproduce", '{"a": {"b": 1}}'),
+    "reproduce NaN": _attr("/", "reproduce", '{"a": NaN}'),
+    "json_attrs emptied": _attr("/", "json_attrs", "[]"),
+    "json_attrs naming a missing one": _attr("/", "json_attrs", '["reproduce", "zzz"]'),
+    "returns as strings": _string_returns,
+    "steps as floats": lambda f, r: _replace("steps", np.zeros(f["steps"].shape))(f, r),
+    "returns as int32": lambda f, r: _replace("returns", f["returns"][()].astype(np.int32))(f, r),
+    "prior labels repeated": _value("prior", lambda d, r: np.repeat(d[:1], len(d))),
+    "run labels repeated": _value("run", lambda d, r: np.zeros_like(d)),
+    "missing returns": _delete("returns"),
+    "missing coord": _delete("prior"),
+    "extra variable": lambda f, r: f.create_dataset("x", data=np.zeros(3)),
+    "extra group": lambda f, r: f.create_group("more"),
+    "soft link": lambda f, r: f.__setitem__("alias", __import__("h5py").SoftLink("/returns")),
+    "external link": lambda f, r: f.__setitem__("ext", __import__("h5py").ExternalLink(
+        "other.h5", "/x")),
+}.items():
+    EDITS[("figure file", _name)] = (_edit, "refuse")
+for _name, _edit in {
+    "a return changed": _value("returns", lambda d, r: d + 1),
+    "a count of steps changed": _value("steps", lambda d, r: d + 1),
+    "prior labels reversed": _value("prior", lambda d, r: d[::-1]),
+    "counted_states changed": _attr("/", "counted_states", "visited"),
+    "seed changed": _attr("/", "seed", np.int64(7)),
+}.items():
+    EDITS[("figure file", _name)] = (_edit, "valid")
+
+
 # --------------------------------------------------------------------------- the parent
 def probe(
     *, truncations: int = 20, flips: int = 200, edits: int | None = None, seed: int = 0,
@@ -293,7 +368,7 @@ def probe(
         work = Path(tmp)
         _make(work)
         trials: list[dict[str, Any]] = []
-        for surface, file in zip(SURFACES, ("pooled.nc", "sparse.nc"), strict=True):
+        for surface, file in FILES.items():
             size = (work / file).stat().st_size
             for length in np.linspace(0, size - 1, truncations).astype(int):
                 trials.append({"surface": surface, "kind": "truncation", "length": int(length)})
@@ -331,14 +406,22 @@ def _reader(stream, lines: queue.Queue) -> None:
     lines.put(None)
 
 
-def _run_trials(trials: list[dict], work: Path) -> list[dict]:
-    """Every trial in a worker subprocess, restarted after one that crashed or hung it."""
+def _run_trials(
+    trials: list[dict], work: Path, script: str = __file__, timeout: float = TRIAL_TIMEOUT
+) -> list[dict]:
+    """Every trial in a worker subprocess, restarted after one that crashed or hung it.
+
+    The worker is ``script --worker WORK START``: it reads ``WORK/trials.json`` and prints
+    one JSON line ``{"i": i}`` as it begins trial ``i`` and ``{"i": i, "outcome": ...}`` as
+    it ends it; a trial that gives no answer within ``timeout`` seconds (or kills the
+    worker) is a hang, and the worker is started again after it.
+    """
     (work / "trials.json").write_text(json.dumps(trials))
     outcomes: dict[int, dict] = {}
     start = 0
     while start < len(trials):
         proc = subprocess.Popen(
-            [sys.executable, __file__, "--worker", str(work), str(start)],
+            [sys.executable, script, "--worker", str(work), str(start)],
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
         )  # fmt: skip
         lines: queue.Queue = queue.Queue()
@@ -346,7 +429,7 @@ def _run_trials(trials: list[dict], work: Path) -> list[dict]:
         begun, dead = None, False
         while True:
             try:
-                line = lines.get(timeout=TRIAL_TIMEOUT + (60 if begun is None else 0))
+                line = lines.get(timeout=timeout + (60 if begun is None else 0))
             except queue.Empty:
                 dead = True
                 break
@@ -432,10 +515,8 @@ def _trial(spec: dict, folder: Path, bases: dict, saved: dict) -> dict:
 
 def _worker(work: Path, start: int) -> None:
     trials = json.loads((work / "trials.json").read_text())
-    bases = {"pooled prior": (work / "pooled.nc").read_bytes(),
-             "sparse counts": (work / "sparse.nc").read_bytes()}  # fmt: skip
-    saved = {s: _loader(s)(work / f) for s, f in zip(SURFACES, ("pooled.nc", "sparse.nc"),
-                                                      strict=True)}  # fmt: skip
+    bases = {s: (work / f).read_bytes() for s, f in FILES.items()}
+    saved = {s: _loader(s)(work / f) for s, f in FILES.items()}
     for i in range(start, len(trials)):
         print(json.dumps({"i": i}), flush=True)
         folder = work / f"trial{i}"

@@ -5,18 +5,29 @@ Each probe feeds the library damaged or hostile input and counts what happened:
 - checkpoints: truncated at 20 offsets, 150 single-byte flips, 100 edited checkpoints;
 - count tensors: 1 000 random tensors (odd dtypes, huge, NaN, negative, duplicate labels);
 - layouts: 500 fuzzed layout texts;
-- PooledPrior and SparseCounts files: truncated at 20 offsets, 200 bit flips each, every edit
-  of a catalogue (raw, signed and bare), devices, a FIFO and a directory
-  (``_probe_files.py``; a hang or an exception that is not the library's is a crash there,
-  and a forged but consistent file is not counted as silently wrong).
+- PooledPrior, SparseCounts and figure files (``figN.nc``): truncated at 20 offsets, 200 bit
+  flips each, every edit of a catalogue (raw, signed and bare: CF attributes, other dtypes,
+  dims or labels, unknown parts, nested JSON, ...), devices, a FIFO and a directory
+  (``_probe_files.py``; an exception that is not the library's is a crash there, and a
+  forged but consistent file is not counted as silently wrong).
 - the calibration's resume: an evaluation file truncated at 20 offsets, 200 bit flips,
   forged edits with a valid header, swapped files, the old format and a concurrent study
   (``_probe_calibration.py``; a file used although damaged is silently wrong there).
+- worker kills: ``reproduce fig2`` with one worker process killed, or stopped under
+  ``--run-timeout``, in the local pool and on a real dask cluster, once some runs are kept
+  (``_probe_workers.py``; 3 trials per kind, 1 with ``--quick``): a run kept before the
+  fault and gone after it is lost; a resumed ``fig2.nc`` that is not the reference's is
+  silently wrong;
+- the collector: masks refilled in one buffer, runs too large for the memory budget,
+  episodes that never end, labels equal in Python but of other kinds in either order
+  (``_probe_collector.py``; 40 trials of each kind but the endless ones, 10).
 
 A *crash* is a process killed by a signal or an exception that is not the library's own
-``ValueError``/``TypeError``/``OSError`` family; *silent wrong* is input that was accepted and
-gave a wrong result (NaN, a resume that diverges, a layout that does not round-trip); *lost*
-is finished work that a failed write lost.  The goal is zero in all three columns.
+``ValueError``/``TypeError``/``OSError`` family (for the worker kills: another exit status, a
+traceback, or a process left behind); a *hang* is a trial with no answer in its time;
+*silent wrong* is input that was accepted and gave a wrong result (NaN, a resume that
+diverges, a layout that does not round-trip); *lost* is finished work that a failed write
+or a dead worker lost.  The goal is zero in all four columns.
 
     python benchmarks/fault_probe.py [--seed 0] [--quick]
 """
@@ -30,7 +41,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-COLUMNS = ("kind", "tried", "crashes", "silent_wrong", "lost_progress", "named")
+#: ``named``: errors naming the file, argument or position (where a probe refuses input);
+#: for the worker kills and the collector, the trials with the expected outcome.
+COLUMNS = ("kind", "tried", "crashes", "hangs", "silent_wrong", "lost_progress", "named")
 
 
 def main() -> int:
@@ -42,16 +55,31 @@ def main() -> int:
 
     import _probe_calibration
     import _probe_checkpoints
+    import _probe_collector
     import _probe_files
     import _probe_inputs
     import _probe_layouts
+    import _probe_workers
 
     def files() -> list[dict]:
         rows = _probe_files.probe(truncations=max(2, 20 // scale), flips=200 // scale,
                                   seed=args.seed)  # fmt: skip
         return [{"kind": f"{r['surface']} {r['kind']}", "tried": r["tried"],
-                 "crashes": r["unclean"] + r["hangs"], "silent_wrong": r["silent_wrong"],
-                 "errors_naming_file": r["refused"]} for r in rows]  # fmt: skip
+                 "crashes": r["unclean"], "hangs": r["hangs"],
+                 "silent_wrong": r["silent_wrong"], "errors_naming_file": r["refused"]}
+                for r in rows]  # fmt: skip
+
+    def workers() -> list[dict]:
+        rows = _probe_workers.probe(trials=3 if scale == 1 else 1, seed=args.seed)
+        return [{"kind": f"workers: {r['kind']}", "tried": r["tried"], "crashes": r["crashes"],
+                 "hangs": r["hangs"], "silent_wrong": r["silent_wrong"],
+                 "lost_progress": r["lost_runs"], "ok": r["ok"]} for r in rows]  # fmt: skip
+
+    def collector() -> list[dict]:
+        rows = _probe_collector.probe(trials=40 // scale, seed=args.seed)
+        return [{"kind": f"collector: {r['kind']}", "tried": r["tried"],
+                 "crashes": r["unclean"], "hangs": r["hangs"],
+                 "silent_wrong": r["silent_wrong"], "ok": r["ok"]} for r in rows]  # fmt: skip
 
     rows: list[dict] = []
     timings: list[tuple[str, float]] = []
@@ -66,6 +94,8 @@ def main() -> int:
             {**r, "kind": f"calibration {r['kind']}"}
             for r in _probe_calibration.probe(truncations=max(2, 20 // scale),
                                               flips=200 // scale, seed=args.seed)]),
+        ("workers", workers),
+        ("collector", collector),
     ):  # fmt: skip
         t0 = time.perf_counter()
         rows += run()
@@ -75,14 +105,16 @@ def main() -> int:
     print("|" + "---|" * len(COLUMNS))
     for row in rows:
         named = row.get("errors_naming_file", row.get("errors_naming_argument",
-                                                     row.get("errors_naming_position", "")))
-        cells = [row["kind"], row["tried"], row["crashes"], row["silent_wrong"],
-                 row.get("lost_progress", 0), named]  # fmt: skip
+                                                     row.get("errors_naming_position",
+                                                             row.get("ok", ""))))
+        cells = [row["kind"], row["tried"], row["crashes"], row.get("hangs", 0),
+                 row["silent_wrong"], row.get("lost_progress", 0), named]  # fmt: skip
         print("| " + " | ".join(str(c) for c in cells) + " |")
     print()
     for name, seconds in timings:
         print(f"{name}: {seconds:.1f} s")
-    bad = sum(r["crashes"] + r["silent_wrong"] + r.get("lost_progress", 0) for r in rows)
+    bad = sum(r["crashes"] + r.get("hangs", 0) + r["silent_wrong"] + r.get("lost_progress", 0)
+              for r in rows)  # fmt: skip
     print("all clear" if bad == 0 else f"{bad} faults")
     return 0 if bad == 0 else 1
 

@@ -52,12 +52,15 @@ from bayes_featsel.experiments.fig2 import fig2 as run_fig2
 from bayes_featsel.experiments.fig3 import fig3 as run_fig3
 from bayes_featsel.experiments.fig4 import fig4_dataset
 from bayes_featsel.experiments.fig5 import fig5_dataset
+from bayes_featsel.experiments.figure_file import FLOAT, INT, STR, FileLayout, index, labels
 from bayes_featsel.experiments.online import online
 from bayes_featsel.experiments.runner import Executor
 from bayes_featsel.experiments.summary import claims, format_margin
+from bayes_featsel.io.schema import Var
 
 __all__ = [
     "CHOICES",
+    "LAYOUT",
     "SIZES",
     "calibrate",
     "evaluate",
@@ -77,6 +80,21 @@ CHOICES: dict[str, tuple[str, str, tuple]] = {
     "items": ("task", "items", ("stage", "next")),
     "epsilon_decay": ("q", "epsilon_decay", (0.99, 0.95)),
 }
+
+_SEARCH, _CONFIRM = ("config", "seed", "claim"), ("preset", "claim")
+#: What ``calibration.nc`` holds (:mod:`~bayes_featsel.experiments.figure_file`): along
+#: ``config``, its stage and the level of each choice it varies (``choice_<name>``).
+LAYOUT = FileLayout(
+    coords={"config": labels("config"), "seed": index("seed"), "claim": labels("claim"),
+            "preset": labels("preset"), "stage": Var(("config",), "U", itemsize=None),
+            **{f"choice_{name}": Var(("config",), "U", itemsize=None, optional=True)
+               for name in CHOICES}},
+    data_vars={"margin": Var(_SEARCH, "f"), "holds": Var(_SEARCH, "b"),
+               "confirm_margin": Var(_CONFIRM, "f"), "confirm_holds": Var(_CONFIRM, "b")},
+    attrs={"picked": STR, "picked_task_options": STR, "picked_q_options": STR, "size": STR,
+           "search_sizes": STR, "confirm_sizes": STR, "search_seeds": STR,
+           "confirm_seed": INT, "evaluations": INT, "wall_seconds": FLOAT, "choices": STR},
+)  # fmt: skip
 
 #: Sizes of the search evaluations and of the confirmation, per study size.
 SIZES: dict[str, dict[str, Any]] = {

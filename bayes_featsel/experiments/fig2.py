@@ -21,8 +21,10 @@ from bayes_featsel.experiments.common import (
     _training_options,
     training_counts,
 )
+from bayes_featsel.experiments.figure_file import INT, PROVENANCE, STR, FileLayout, index, labels
 from bayes_featsel.experiments.figures import Figure, RunContext, new_figure
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
+from bayes_featsel.io.schema import Var, attr_str
 from bayes_featsel.multitask import policy_counts, task_prior
 from bayes_featsel.pooled.model import KappaEdgeWarning, pooled_prior
 from bayes_featsel.rl import q_learning
@@ -221,5 +223,21 @@ def _measure(ds: xr.Dataset, settings: FigureSettings) -> list[str]:
             + ", ".join(f"{p} {v:,.1f}" for p, v in mean.items())]  # fmt: skip
 
 
+_DIMS = ("prior", "run", "episode")
+#: What ``fig2.nc`` holds (:mod:`~bayes_featsel.experiments.figure_file`).
+LAYOUT = FileLayout(
+    coords={"prior": labels("prior"), "run": index("run"), "episode": index("episode")},
+    data_vars={
+        "returns": Var(_DIMS, "f", {"long_name": STR}),
+        "steps": Var(_DIMS, "i"),
+        "collisions": Var(_DIMS, "i", {"long_name": STR}),
+    },
+    attrs={"figure": attr_str(choices=("fig2",)), "training_policies": INT,
+           "seed": INT, "counted_policy": STR, "counted_states": STR,
+           "task_options": STR, "q_options": STR, **PROVENANCE},
+    optional_attrs=tuple(PROVENANCE),
+)  # fmt: skip
+
 FIGURE = Figure("fig2", _run, _draw, _describe, _measure,
-                uses=("runs", "training_policies", "episodes"), banded=True)  # fmt: skip
+                uses=("runs", "training_policies", "episodes"), layout=LAYOUT,
+                banded=True)  # fmt: skip

@@ -7,8 +7,17 @@ from typing import Any
 import xarray as xr
 
 from bayes_featsel.domains import FigureSettings, get_spec
+from bayes_featsel.experiments.figure_file import (
+    INT,
+    PROVENANCE,
+    STR,
+    FileLayout,
+    index,
+    labels,
+)
 from bayes_featsel.experiments.figures import Figure, RunContext, new_figure
-from bayes_featsel.experiments.online import online, shared_run
+from bayes_featsel.experiments.online import ONLINE_ATTRS, online, shared_run
+from bayes_featsel.io.schema import Var, attr_str
 
 __all__ = ["FIGURE", "fig4", "fig4_dataset"]
 
@@ -58,4 +67,15 @@ def _measure(ds: xr.Dataset, settings: FigureSettings) -> list[str]:
     return lines
 
 
-FIGURE = Figure("fig4", _run, _draw, _describe, _measure, uses=("runs", "tasks"), banded=True)
+#: What ``fig4.nc`` holds (:mod:`~bayes_featsel.experiments.figure_file`).
+LAYOUT = FileLayout(
+    coords={"learner": labels("learner"), "run": index("run"), "task": index("task"),
+            "phase": labels("phase")},
+    data_vars={"returns": Var(("learner", "run", "task", "phase"), "f",
+                              {"long_name": STR, "episodes_per_task": INT})},
+    attrs={"figure": attr_str(choices=("fig4",)), **ONLINE_ATTRS},
+    optional_attrs=tuple(PROVENANCE),
+)  # fmt: skip
+
+FIGURE = Figure("fig4", _run, _draw, _describe, _measure, uses=("runs", "tasks"),
+                layout=LAYOUT, banded=True)  # fmt: skip

@@ -20,6 +20,7 @@ from typing import Any
 import xarray as xr
 
 from bayes_featsel.domains import FigureSettings
+from bayes_featsel.experiments.figure_file import FileLayout
 
 __all__ = ["Figure", "RunContext", "figures", "new_figure"]
 
@@ -83,6 +84,9 @@ class Figure:
         claims are not judged (``settings``: its :class:`~bayes_featsel.domains.FigureSettings`).
     uses : tuple of str
         The sizes of the scale the figure reads (recorded with it).
+    layout : FileLayout
+        What ``figN.nc`` may hold (:mod:`~bayes_featsel.experiments.figure_file`): the
+        coords, data variables and attributes of the Dataset that ``run`` returns.
     banded : bool
         The figure draws a band over runs (``--band``).
     """
@@ -93,6 +97,7 @@ class Figure:
     describe: Callable[[xr.Dataset], str]
     measure: Callable[[xr.Dataset, FigureSettings], list[str]]
     uses: tuple[str, ...]
+    layout: FileLayout
     banded: bool = False
 
 

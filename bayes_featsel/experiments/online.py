@@ -17,13 +17,21 @@ from bayes_featsel.experiments.common import (
     _sampling,
     _serial,
 )
+from bayes_featsel.experiments.figure_file import INT, PROVENANCE, STR
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
 from bayes_featsel.multitask import POLICIES, counts_and_states
 from bayes_featsel.online.loop import LEARNERS
 from bayes_featsel.selection.predictive import task_predictive
 from bayes_featsel.selection.select import select_features
 
-__all__ = ["LEARNERS", "online", "shared_run"]
+__all__ = ["LEARNERS", "ONLINE_ATTRS", "online", "shared_run"]
+
+#: The attributes of :func:`online`'s Dataset, as Figs. 4 and 5's file layouts allow them
+#: (:mod:`~bayes_featsel.experiments.figure_file`), beside ``figure`` and the provenance.
+ONLINE_ATTRS = {
+    "seed": INT, "episodes_per_task": INT, "counted_policy": STR, "counted_states": STR,
+    "selector": STR, "rule": STR, "task_options": STR, "q_options": STR, **PROVENANCE,
+}  # fmt: skip
 
 
 def _online_run(

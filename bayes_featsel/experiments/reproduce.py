@@ -56,10 +56,10 @@ def _write_text(path: Path, text: str) -> None:
     write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
-def _save_nc(ds: xr.Dataset, path: Path) -> None:
-    from bayes_featsel.io import save_dataset
+def _save_nc(ds: xr.Dataset, path: Path, key: str) -> None:
+    from bayes_featsel.experiments.figure_file import save_figure
 
-    save_dataset(ds, path)
+    save_figure(ds, path, key)
 
 
 def _save_figure(draw: Any, path: Path, size: tuple[float, float]) -> None:
@@ -188,8 +188,11 @@ def reproduce(
     policy_episodes : int, default 100
         Q-learning episodes per training task of Figs. 2–3 (``training_policy="qlearning"``).
     run_timeout : float, optional
-        Seconds the local worker processes may go without finishing a run before the call
-        stops with ``RunsLost`` (a stopped or hung worker); None waits for ever.
+        Seconds the worker processes (local, or the dask cluster's) may go without
+        finishing a run before the call stops with ``RunsLost`` (a stopped or hung
+        worker); None waits for ever.  On a dask cluster a run whose worker dies is run
+        again by dask; one whose workers die on every try stops the call with ``RunsLost``,
+        the finished runs kept.
 
     Returns
     -------
@@ -253,7 +256,7 @@ def reproduce(
         if figure.banded:
             origin["band"] = band
         ds.attrs["reproduce"] = origin
-        _save_nc(ds, out / f"{key}.nc")
+        _save_nc(ds, out / f"{key}.nc", key)
         _save_png(figure, ds, out / f"{key}.png", band)
     merged, unreadable = _figures_in(out, results)
     sens = (out / "sensitivity.md").exists()
@@ -276,7 +279,7 @@ def _calibrate(*, out: Path, executor: Any, quick: bool, progress: bool, **_: An
 
     ds = calibrate(size="quick" if quick else "default", out=out, executor=executor,
                    progress=print if progress else None)  # fmt: skip
-    _save_nc(ds, out / "calibration.nc")
+    _save_nc(ds, out / "calibration.nc", "calibration")
     _write_text(out / "calibration.md", render_calibration(ds))
     _save_figure(lambda ax: plot_calibration(ds, ax), out / "calibration.png",
                  size=(1.1 * ds.sizes["config"] + 6, 0.45 * ds.sizes["claim"] + 3))
@@ -290,7 +293,7 @@ def _sensitivity(*, out: Path, executor: Any, seed: int, runs: int | None, tasks
 
     ds = sensitivity(seeds=runs or 5, tasks=tasks or 30, seed=seed, executor=executor,
                      domain=domain)  # fmt: skip
-    _save_nc(ds, out / "sensitivity.nc")
+    _save_nc(ds, out / "sensitivity.nc", "sensitivity")
     _write_text(out / "sensitivity.md", render_sensitivity(ds))
     return {"sensitivity": ds}
 
@@ -302,7 +305,7 @@ def _figures_in(
     out: Path, fresh: dict[str, xr.Dataset]
 ) -> tuple[dict[str, xr.Dataset], dict[str, str]]:
     """Return this run's figures, and every other ``figN.nc`` in ``out`` (with read errors)."""
-    from bayes_featsel.io import load_dataset
+    from bayes_featsel.experiments.figure_file import load_figure
 
     merged: dict[str, xr.Dataset] = {}
     unreadable: dict[str, str] = {}
@@ -314,7 +317,7 @@ def _figures_in(
         if not path.exists():
             continue
         try:
-            ds = load_dataset(path)
+            ds = load_figure(path, key)
         except (OSError, ValueError, TypeError, KeyError) as err:
             unreadable[key] = f"{type(err).__name__}: {err}".splitlines()[0]
             continue

@@ -5,7 +5,10 @@ Every run is a top-level function called with keyword arguments that include its
 them and in whatever order.  With a store (:class:`~bayes_featsel.experiments.run_store.
 RunStore`) each finished run is saved as it finishes and reused by a rerun, so a dead or
 stopped worker loses no finished run: the map stops with :class:`RunsLost`, one line that
-says what was kept.
+says what was kept.  On a dask.distributed cluster, a run whose worker dies is run again on
+another worker by dask (up to the scheduler's ``distributed.scheduler.allowed-failures``
+deaths, 3 by default); a run that kills its workers more often than that, a lost scheduler
+or a timeout stops the map with :class:`RunsLost` the same way.
 """
 
 from __future__ import annotations
@@ -46,6 +49,10 @@ class RunsLost(RuntimeError):
     The message is one line: what happened, how many runs finished and where they are kept
     (the same call resumes from them), or that they are lost when the executor has no store.
     """
+
+
+class _ClusterLost(Exception):
+    """The dask route cannot finish its runs: what happened, in words (for RunsLost)."""
 
 
 @contextmanager
@@ -103,8 +110,8 @@ class Executor:
         Keep each finished run (an ``xr.Dataset``) in this folder as it finishes, and reuse
         a kept run instead of computing it again: a map that stops resumes from there.
     timeout : float, optional
-        Seconds the local processes may go without finishing a run before the map stops
-        (a stopped or hung worker); None waits for ever.
+        Seconds the workers (local processes, or a dask cluster's) may go without finishing
+        a run before the map stops (a stopped or hung worker); None waits for ever.
 
     Notes
     -----
@@ -171,7 +178,9 @@ class Executor:
         Raises
         ------
         RunsLost
-            When a local worker process dies, or none finishes a run within ``timeout``.
+            When a local worker process dies, a dask run's workers die more often than the
+            scheduler retries it, the dask scheduler is lost, or no run finishes within
+            ``timeout``.
         """
         jobs: Sequence[dict] = list(kwargs)
         results: list[Any] = [None] * len(jobs)
@@ -189,9 +198,10 @@ class Executor:
                 finished += 1
                 if self.store is not None:
                     self.store.save(fn, jobs[i], result)
-        except (BrokenProcessPool, TimeoutError) as err:
+        except (BrokenProcessPool, TimeoutError, _ClusterLost) as err:
             self._stop()
             what = ("a worker process died" if isinstance(err, BrokenProcessPool) else
+                    str(err) if isinstance(err, _ClusterLost) else
                     f"no run finished in {self.timeout:g} s (a stopped or hung worker?)")
             kept = (f"kept in {self.store.folder} (the same command resumes from them)"
                     if self.store is not None else "lost (the executor keeps no store)")
@@ -250,22 +260,53 @@ class Executor:
         self, fn: Callable, jobs: Sequence[dict], todo: list[int], desc: str
     ) -> Iterator[tuple[int, Any]]:
         try:
-            from distributed import Client, as_completed
+            from distributed import CancelledError, Client, wait
+            from distributed.comm import CommClosedError
+            from distributed.scheduler import KilledWorker
         except ImportError as err:  # pragma: no cover - depends on the install
             raise ImportError(
                 "the dask executor needs dask.distributed: pip install 'bayes_featsel[dask]'"
             ) from err
         own = not isinstance(self.scheduler, Client)
         client = Client(self.scheduler) if own else self.scheduler
+        futures: dict = {}
+        killed: list[tuple[int, int]] = []  # (run, tries) of the runs whose workers all died
         try:
             futures = {client.submit(fn, pure=False, **jobs[i]): i for i in todo}
+            pending = set(futures)
             ticks = iter(self._bar(range(len(todo)), desc))
-            for future in as_completed(futures):  # dask retries a run whose worker died
-                next(ticks, None)
-                yield futures[future], future.result()
+            while pending:  # dask runs again a run whose worker died
+                try:
+                    done, pending = wait(pending, timeout=self.timeout,
+                                         return_when="FIRST_COMPLETED")  # fmt: skip
+                except TimeoutError:  # distributed.TimeoutError is the builtin one
+                    raise TimeoutError from None
+                for future in sorted(done, key=futures.__getitem__):
+                    next(ticks, None)
+                    try:  # its result may sit on a stopped worker: the timeout bounds that too
+                        result = future.result(timeout=self.timeout)
+                    except KilledWorker as err:  # the others go on: each finished one is kept
+                        killed.append((futures[future], err.allowed_failures + 1))
+                        continue
+                    except CancelledError:
+                        raise _ClusterLost(
+                            "a run was cancelled on the dask cluster (its scheduler lost?)"
+                        ) from None
+                    yield futures[future], result
+        except CommClosedError as err:  # the connection to the scheduler
+            raise _ClusterLost(f"the dask scheduler was lost ({err})".splitlines()[0]) from None
         finally:
             if own:
                 client.close()
+            elif futures:
+                client.cancel([f for f in futures if not f.done()])
+        if killed:
+            runs = ", ".join(str(i + 1) for i, _ in sorted(killed))
+            tries = max(n for _, n in killed)
+            raise _ClusterLost(
+                f"a dask worker died on every try of run(s) {runs} of {len(jobs)} ({tries} "
+                "tries each: the scheduler's allowed-failures + 1)"
+            )
 
     def __repr__(self) -> str:
         return (

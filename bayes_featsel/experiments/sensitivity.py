@@ -19,10 +19,12 @@ import xarray as xr
 from bayes_featsel._checks import check_int
 from bayes_featsel.domains import Sensitivity, get_domain, get_spec
 from bayes_featsel.experiments.common import _domain_attrs, _sampling
+from bayes_featsel.experiments.figure_file import INT, STR, FileLayout, index, labels
 from bayes_featsel.experiments.runner import Executor, spawn_seeds
+from bayes_featsel.io.schema import Var
 from bayes_featsel.selection.select import select_features
 
-__all__ = ["CONFIGS", "render_sensitivity", "sensitivity"]
+__all__ = ["CONFIGS", "LAYOUT", "render_sensitivity", "sensitivity"]
 
 
 def _settings(domain: str | None) -> Sensitivity:
@@ -70,6 +72,17 @@ def _selection_run(
         "selected": last["selected"].sel(feature=features).values,
         "selected_bayes": np.isin(features, bayes),
     }
+
+
+_SEEDS = ("config", "seed", "feature")
+#: What ``sensitivity.nc`` holds (:mod:`~bayes_featsel.experiments.figure_file`).
+LAYOUT = FileLayout(
+    coords={"config": labels("config"), "seed": index("seed"), "feature": labels("feature")},
+    data_vars={"delta": Var(_SEEDS, "f"), "selected": Var(_SEEDS, "b"),
+               "selected_bayes": Var(_SEEDS, "b"), "omega": Var(("config", "seed"), "f")},
+    attrs={"tasks": INT, "root_seed": INT, "configs": STR, "domain": STR, "feature_set": STR},
+    optional_attrs=("domain", "feature_set"),
+)  # fmt: skip
 
 
 def sensitivity(

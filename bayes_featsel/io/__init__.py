@@ -18,9 +18,10 @@ One module per job:
 ``__all__`` is the public API; the building blocks of the file readers of
 :mod:`bayes_featsel.online`, :mod:`bayes_featsel.pooled` and :mod:`bayes_featsel.counts`
 (the header, allow-lists, bounded JSON) are used through their modules
-(``io.schema.Var``, ``io.header.split_header``, ...).  The layout of a checked file
-(selector files, run checkpoints, pooled priors, sparse counts) and what reading one checks
-are specified in ``docs/file_format.md``.
+(``io.schema.Var``, ``io.header.split_header``, ...), as are those of the kept runs and
+figure files of :mod:`bayes_featsel.experiments`.  The layout of a checked file (selector
+files, run checkpoints, pooled priors, sparse counts, kept runs, calibration evaluations,
+figure files) and what reading one checks are specified in ``docs/file_format.md``.
 """
 
 from bayes_featsel.io import atomic as atomic

@@ -453,8 +453,9 @@ def load_groups(path: PathLike) -> dict[str, xr.Dataset]:
 
     The file is read into memory first; a checked file's header is verified
     (:func:`split_header`) and its structure inspected as :func:`load_checked` does.  Data
-    are CF-decoded as xarray does by default (this reads any netCDF-4 file, e.g. the
-    figures' ``figN.nc``); the selector and checkpoint readers use :func:`load_checked`.
+    are CF-decoded as xarray does by default (this reads any netCDF-4 file); the readers of
+    the package's own files (selectors, checkpoints, figure files, ...) use
+    :func:`load_checked`.
 
     Parameters
     ----------

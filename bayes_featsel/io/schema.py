@@ -9,11 +9,12 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_int
+from bayes_featsel._checks import check_int, check_real
 from bayes_featsel.io.json import parse_json
 
 __all__ = [
     "Var",
+    "attr_float",
     "attr_int",
     "attr_json",
     "attr_str",
@@ -94,6 +95,21 @@ def attr_int(low: int | None = 0, high: int | None = None) -> Callable:
         if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
             raise TypeError(f"{where} must be an integer, got {value!r}")
         return np.int64(check_int(int(value), where, low, high))
+
+    return check
+
+
+def attr_float(low: float | None = None, high: float | None = None) -> Callable:
+    """Validator of a finite float attribute in ``[low, high]`` (kept as numpy float64).
+
+    An integer is refused: an attribute written as a float reads back as one.
+    """
+
+    def check(value: Any, where: str) -> np.float64:
+        value = scalar(value)
+        if not isinstance(value, float | np.floating) or np.dtype(type(value)).itemsize != 8:
+            raise TypeError(f"{where} must be a float64, got {value!r}")
+        return np.float64(check_real(float(value), where, low, high))
 
     return check
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import re
 import warnings
 
@@ -302,9 +301,9 @@ def test_reproduce_command_writes_results(tmp_path, capsys):
     assert code == 0
     for name in ("fig3.nc", "fig3.png", "summary.md"):
         assert (tmp_path / name).stat().st_size > 0
-    saved = xr.load_dataset(tmp_path / "fig3.nc", engine="h5netcdf")
+    saved = paper.load_figure(tmp_path / "fig3.nc", "fig3")
     assert saved["plugin"].dims == ("feature_set", "feature")
-    assert json.loads(saved.attrs["reproduce"]) == {
+    assert saved.attrs["reproduce"] == {
         "command": "reproduce fig3", "scale": "quick", "seed": 0, "preset": DEFAULT_PRESET,
         "training_policies": 2,
     }  # fmt: skip
