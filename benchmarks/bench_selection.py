@@ -26,6 +26,25 @@ against size.
 ``--first-seed`` and ``--noise`` give held-out checks on other generators of the same kind
 (the pinned case is the default noise and ``PLUGIN_BIAS_SEEDS``).
 
+``--scores`` prints instead the table of every search score (BDeu's evidence backward; BDs,
+qNML and fNML backward and stepwise) on the structural suite at its pinned sizes (20 seeds),
+the redundant-sensor cases (exact, relabelled and 95 %-agreeing copy at 2 000 and 8 000
+states) and three held-out generators (seeds 100-119: mixed cardinalities at 4 000, 8 000
+and 16 000, a noiseless XOR at 2 000, 80 % random actions at 16 000): exact recovery (a
+minimal set for the copies), the seeds whose inclusion probabilities are sharp and right,
+and each search's time over one evidence leave-one-out pass (the table of
+:func:`bayes_featsel.selection.rules.bayes`' Notes; ``--quick``: 3 seeds a case).
+
+    python benchmarks/bench_selection.py --scores
+
+``--wide`` measures the wide case (:func:`wide_policy`: 3 relevant features of 2-4 values
+and 27 distractors of 2-6 values, 5 actions, 16 000 states, ``--seeds`` seeds): exact
+recovery by ``rule="bayes"`` (the stepwise fNML search), the search alone and the BDeu
+backward search, with each one's time over one evidence leave-one-out pass of the same
+counts (median over seeds).
+
+    python benchmarks/bench_selection.py --wide
+
 Measured here (shared 2-core machine, the default run, 359 s in all): exact recovery over
 the 20 pinned seeds at 1 000 / 4 000 / 16 000 / 64 000 observations — ``mean`` 0/0/0/0,
 ``evidence`` (α⁰ 0.5 and 1) 0/0/0/0, every evidence search (backward and forward, α⁰ 0.5 and
@@ -45,7 +64,7 @@ from collections import defaultdict
 import numpy as np
 
 import bayes_featsel as bfs
-from bayes_featsel.datasets import PLUGIN_BIAS_SEEDS, STRUCTURAL
+from bayes_featsel.datasets import PLUGIN_BIAS_SEEDS, REDUNDANT, STRUCTURAL, synthetic_policy
 
 BASELINE = "mean"
 
@@ -90,6 +109,154 @@ def counts_for(case: str, n_states: int, seed: int, n_tasks: int, options: dict)
     return counts, (per_task, states), relevant
 
 
+# ------------------------------------------------------------------ every score, every case
+#: Cardinalities of the held-out mixed-cardinality generator: 3 relevant features of 2, 4
+#: and 6 values and 7 distractors of 2-10 values (``synthetic_policy``, 5 actions).
+MIXED = {"r0": 2, "r1": 4, "r2": 6, "d0": 2, "d1": 3, "d2": 4, "d3": 5, "d4": 6, "d5": 8,
+         "d6": 10}  # fmt: skip
+#: The wide case: 3 relevant features of 2-4 values, 27 distractors of 2-6 values.
+WIDE_RELEVANT = {"r0": 2, "r1": 3, "r2": 4}
+
+
+def wide_policy(n_states: int, seed: int, noise: float = 0.5):
+    """The wide case: 30 features (distractors' cardinalities drawn from the seed)."""
+    rng = np.random.default_rng(seed)
+    card = dict(WIDE_RELEVANT) | {f"d{i}": int(rng.integers(2, 7)) for i in range(27)}
+    return _relevant(synthetic_policy(
+        n_states, card, list(WIDE_RELEVANT), n_actions=5, noise=noise, ties=0.1, seed=rng
+    ))
+
+
+def _relevant(drawn, relevant=("r0", "r1", "r2")):
+    obs, opt = drawn
+    obs.attrs["relevant"] = list(relevant)
+    return obs, opt
+
+
+def suite_cases():
+    """(label, seeds, draw(seed) -> (observations, optimal)) of the score table."""
+    pinned = range(20)
+    held = range(100, 120)
+    cases = [
+        ("many_valued 2k", pinned, lambda s: STRUCTURAL["many_valued"](seed=s)),
+        ("fresh_noise 300x10", pinned, lambda s: STRUCTURAL["fresh_noise"](seed=s)),
+        ("xor 2k", pinned, lambda s: STRUCTURAL["xor"](seed=s)),
+        ("identifying 3k", pinned, lambda s: STRUCTURAL["identifying"](seed=s)),
+        ("small_effect 8k", pinned, lambda s: STRUCTURAL["small_effect"](seed=s)),
+        ("plugin_bias 16k", pinned, lambda s: STRUCTURAL["plugin_bias"](seed=s)),
+    ]
+    for name in REDUNDANT:
+        for n in (2000, 8000):
+            cases.append((f"{name} {n // 1000}k", pinned,
+                          lambda s, name=name, n=n: STRUCTURAL[name](n, seed=s)))  # fmt: skip
+    for n in (4000, 8000, 16000):
+        cases.append((f"held: mixed {n // 1000}k", held, lambda s, n=n: _relevant(synthetic_policy(
+            n, MIXED, ["r0", "r1", "r2"], n_actions=5, noise=0.5, ties=0.1, seed=s))))  # fmt: skip
+    cases.append(("held: xor pure 2k", held, lambda s: STRUCTURAL["xor"](2000, noise=0.0, seed=s)))
+    cases.append(("held: 80% random 16k", held,
+                  lambda s: STRUCTURAL["plugin_bias"](16000, noise=0.8, seed=s)))  # fmt: skip
+    return cases
+
+
+def score_methods():
+    """Label -> (score, direction) of the score table."""
+    out = {"evidence backward (BDeu)": ("evidence", "backward")}
+    for score in ("bds", "qnml", "fnml"):
+        for direction in ("backward", "stepwise"):
+            out[f"{score} {direction}"] = (score, direction)
+    return out
+
+
+def score_table(quick: bool = False) -> None:
+    """Exact recovery (a minimal set for the copies) of every score on every case."""
+    methods = score_methods()
+    cases = suite_cases()
+    hits, both, sharp, times = defaultdict(int), defaultdict(int), defaultdict(int), []
+    t_start = time.perf_counter()
+    for label, seeds, draw in cases:
+        seeds = list(seeds)[:3] if quick else list(seeds)
+        for seed in seeds:
+            obs, opt = draw(seed)
+            counts = bfs.count_actions(obs, opt, sparse=True)
+            relevant = list(obs.attrs["relevant"])
+            minimal = [list(m) for m in obs.attrs.get("minimal", [relevant])]
+            t0 = time.perf_counter()
+            bfs.feature_importance(counts, method="evidence")
+            loo = time.perf_counter() - t0
+            for name, (score, direction) in methods.items():
+                t0 = time.perf_counter()
+                path = bfs.search_features(counts, direction=direction, score=score)
+                times.append((name, (time.perf_counter() - t0) / loo))
+                got = list(path.attrs["selected"])
+                hits[name, label] += got in minimal
+                both[name, label] += set(got) == {"r0", "r0_copy", "r1"}
+                p = path["inclusion"].values
+                right = np.isin(path["feature"].values, relevant)
+                sharp[name, label] += bool((p[right] >= 0.95).all() and (p[~right] <= 0.05).all())
+        print(f"  ... {label} ({time.perf_counter() - t_start:.0f} s)", flush=True)
+    n_seeds = {label: len(list(seeds)[:3] if quick else list(seeds)) for label, seeds, _ in cases}
+    width = max(len(label) for label, _, _ in cases)
+    print("\nexact recovery (a minimal set for the copies; 'b': seeds that kept both sensors)")
+    print(f"{'case':{width}s}  " + "  ".join(f"{m:>14.14s}" for m in methods))
+    for label, _, _ in cases:
+        cells = []
+        for m in methods:
+            cell = f"{hits[m, label]}/{n_seeds[label]}"
+            if label.startswith(("exact", "relabelled", "agreeing")) and both[m, label]:
+                cell += f" b{both[m, label]}"
+            cells.append(f"{cell:>14s}")
+        print(f"{label:{width}s}  " + "  ".join(cells))
+    print("\ninclusion >= 0.95 for every relevant and <= 0.05 for every other feature, seeds")
+    for label, _, _ in cases[:6]:
+        cells = "  ".join(f"{sharp[m, label]:>11d}/{n_seeds[label]:<2d}" for m in methods)
+        print(f"{label:{width}s}  {cells}")
+    ratio = defaultdict(list)
+    for name, r in times:
+        ratio[name].append(r)
+    print("\nsearch time / one evidence leave-one-out pass (median over every case and seed):")
+    print("  " + "  ".join(f"{m}: {np.median(ratio[m]):.1f}x" for m in methods))
+    print(f"(total {time.perf_counter() - t_start:.0f} s)")
+
+
+def wide_table(n_seeds: int = 20, n_states: int = 16000) -> None:
+    """The wide case: recovery and time over one evidence leave-one-out pass, per seed."""
+    runs = {
+        "rule='bayes' (stepwise fNML)": lambda c: bfs.select_features(c, rule="bayes"),
+        "search stepwise fnml": lambda c: bfs.search_features(
+            c, direction="stepwise", score="fnml"
+        ).attrs["selected"],
+        "search backward evidence (BDeu)": lambda c: bfs.search_features(c).attrs["selected"],
+    }
+    hits, ratio, seconds = defaultdict(int), defaultdict(list), defaultdict(list)
+    t_start = time.perf_counter()
+    for seed in range(n_seeds):
+        obs, opt = wide_policy(n_states, seed)
+        counts = bfs.count_actions(obs, opt, sparse=True)
+        t0 = time.perf_counter()
+        bfs.feature_importance(counts, method="evidence")
+        loo = time.perf_counter() - t0
+        seconds["one evidence leave-one-out pass"].append(loo)
+        for name, run in runs.items():
+            t0 = time.perf_counter()
+            got = run(counts)
+            took = time.perf_counter() - t0
+            hits[name] += list(got) == list(WIDE_RELEVANT)
+            ratio[name].append(took / loo)
+            seconds[name].append(took)
+    print(
+        f"wide case: {len(WIDE_RELEVANT)} relevant of 30 features, {n_states:,} states, "
+        f"{n_seeds} seeds; exact recovery, and time as a multiple of one evidence "
+        "leave-one-out pass over the same counts (median over seeds, measured in the same run)"
+    )
+    width = max(len(n) for n in seconds)
+    print(f"  {'':{width}s}  {'recovery':>9s}  {'ratio':>7s}  {'seconds':>8s}")
+    for name in seconds:
+        rec = f"{hits[name]}/{n_seeds}" if name in runs else ""
+        r = f"{np.median(ratio[name]):6.1f}x" if name in runs else ""
+        print(f"  {name:{width}s}  {rec:>9s}  {r:>7s}  {np.median(seconds[name]):7.3f}s")
+    print(f"(total {time.perf_counter() - t_start:.0f} s)")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", default="plugin_bias", choices=list(STRUCTURAL))
@@ -99,7 +266,14 @@ def main():
     parser.add_argument("--noise", type=float, default=None, help="the generator's default")
     parser.add_argument("--tasks", type=int, default=10, help="0: no predictive search")
     parser.add_argument("--plot", default=None, help="save a recovery-vs-size figure here")
+    parser.add_argument("--scores", action="store_true", help="the score table instead")
+    parser.add_argument("--quick", action="store_true", help="3 seeds a case (--scores)")
+    parser.add_argument("--wide", action="store_true", help="the 30-feature case instead")
     args = parser.parse_args()
+    if args.scores:
+        return score_table(args.quick)
+    if args.wide:
+        return wide_table(args.seeds)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     pinned = args.case == "plugin_bias" and args.noise is None and seeds == [*PLUGIN_BIAS_SEEDS]
     options = {} if args.noise is None else {"noise": args.noise}

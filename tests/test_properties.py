@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import xarray as xr
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -129,3 +130,49 @@ def test_features_named_by_position_change_nothing(counts):
     kept = bfs.keep(by_position, [0])
     np.testing.assert_array_equal(kept.values, bfs.keep(counts, ["f0"]).values)
     assert kept.coords[0].values.tolist() == counts.coords["f0"].values.tolist()
+
+
+def _plain_twin(counts: xr.DataArray, score: str):
+    """A scorer of ``score`` that scores every set from the counts (the reference)."""
+    from bayes_featsel.selection.scores import SCORERS
+
+    options = {"prior": None, "anchor": None, "scheme": None, "states": None, "base": 2}
+    scorer = SCORERS[score](counts, **options)
+    scorer.plain = True
+    return scorer
+
+
+@settings(max_examples=40, deadline=None)
+@given(count_tensors(), st.sampled_from(["fnml", "qnml", "bds"]),
+       st.sampled_from(["backward", "forward", "stepwise"]))  # fmt: skip
+def test_the_incremental_search_equals_the_plain_one_step_by_step(counts, score, direction):
+    """Each move of a search whose moves are scored from the merged or split contexts alone
+    is, at the set it left, a best move by the set scores computed from the counts."""
+    path = bfs.search_features(counts, direction=direction, score=score)
+    plain = _plain_twin(counts, score)
+    features = feature_dims(counts)
+    rows = path["selected"].values
+    sets = [[f for f, k in zip(features, row, strict=True) if k] for row in rows]
+    for step in range(1, path.sizes["step"]):
+        before, after = sets[step - 1], sets[step]
+        if "move" in path:
+            kind = path["move"].values[step]
+        else:
+            kind = "remove" if direction == "backward" else "add"
+        if kind == "remove":
+            gains = {f: -plain.delta_remove(before, f) for f in before}
+        else:
+            gains = {f: plain.delta_add(before, f) for f in features if f not in before}
+        moved = path["moved"].values[step]
+        delta = gains[moved] if kind == "add" else -gains[moved]
+        assert path["delta"].values[step] == pytest.approx(delta, rel=1e-9, abs=1e-9)
+        assert gains[moved] >= max(gains.values()) - 1e-9
+        want = plain.set_score(after)[0]
+        assert path["score"].values[step] == pytest.approx(want, rel=1e-11, abs=1e-9)
+        if direction == "stepwise":  # a move is taken only when it helps
+            assert gains[moved] > -1e-9
+    if direction == "stepwise":  # the stop is a local optimum of the plain scores
+        stop = sets[-1]
+        for f in features:
+            gain = -plain.delta_remove(stop, f) if f in stop else plain.delta_add(stop, f)
+            assert gain <= 1e-9

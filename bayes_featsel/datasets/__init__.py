@@ -15,7 +15,9 @@ known to differ, each with its relevant set in ``observations.attrs["relevant"]`
   arbitrary function of it;
 - :func:`small_effect` — one relevant feature whose effect is small;
 - :func:`plugin_bias` — the pinned case where the plug-in bias decides (seeds
-  :data:`PLUGIN_BIAS_SEEDS`).
+  :data:`PLUGIN_BIAS_SEEDS`);
+- :func:`redundant_sensors` — two sensors that read the same cell (an exact, relabelled or
+  95 %-agreeing copy; :data:`REDUNDANT` names the three cases).
 
 :data:`STRUCTURAL` maps a name to each, and :func:`structural_counts` counts one.
 """
@@ -23,11 +25,13 @@ known to differ, each with its relevant set in ``observations.attrs["relevant"]`
 from bayes_featsel.datasets.structural import (
     PLUGIN_BIAS,
     PLUGIN_BIAS_SEEDS,
+    REDUNDANT,
     STRUCTURAL,
     fresh_noise_distractors,
     identifying_features,
     many_valued_distractors,
     plugin_bias,
+    redundant_sensors,
     small_effect,
     structural_counts,
     xor_features,
@@ -37,12 +41,14 @@ from bayes_featsel.datasets.synthetic import layered_tasks, synthetic_counts, sy
 __all__ = [
     "PLUGIN_BIAS",
     "PLUGIN_BIAS_SEEDS",
+    "REDUNDANT",
     "STRUCTURAL",
     "fresh_noise_distractors",
     "identifying_features",
     "layered_tasks",
     "many_valued_distractors",
     "plugin_bias",
+    "redundant_sensors",
     "small_effect",
     "structural_counts",
     "synthetic_counts",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -255,6 +256,80 @@ def small_effect(
     return _labelled(codes, card, optimal, ["r0", "r1", "r2"], "small_effect")
 
 
+#: The copies :func:`redundant_sensors` makes.
+COPIES: tuple[str, ...] = ("exact", "relabelled", "agreeing")
+
+
+@fill_doc(noise_ties_seed=_NOISE_TIES_SEED)
+def redundant_sensors(
+    n_states: int = 2000,
+    *,
+    copy: str = "exact",
+    agreement: float = 0.95,
+    n_actions: int = 4,
+    noise: float = 0.3,
+    ties: float = 0.1,
+    seed: SeedLike = None,
+) -> tuple[xr.DataArray, xr.DataArray]:
+    """Two sensors that read the same cell: one of them is enough.
+
+    The preferred action is a random table over ``r0`` (3 values) and ``r1`` (4 values) in
+    which both matter, uniformly random with probability ``noise``, with a tied second action
+    with probability ``ties``.  ``r0_copy`` is a second reading of ``r0``'s cell:
+
+    - ``copy="exact"``: the same code;
+    - ``copy="relabelled"``: the same partition under other labels (r0 + s mod 3, with a
+      random shift s of 1 or 2, so no value keeps its label);
+    - ``copy="agreeing"``: the same code in a share ``agreement`` of the states, another
+      value (uniformly) elsewhere: a noisy second sensor, which adds nothing once ``r0`` is
+      kept.
+
+    Irrelevant: ``d0`` (3 values), ``d1`` (5).  A minimal sufficient set is ``[r0, r1]``, or
+    for an exact or relabelled copy ``[r0_copy, r1]`` as well (the two sets have the same
+    contexts); ``observations.attrs["minimal"]`` lists them, in the features' order.  A
+    score that is not regular (BDeu, Suzuki 2017) can keep both sensors: the finer
+    contexts of the pair differ from those of one sensor only in their prior concentration.
+
+    Parameters
+    ----------
+    n_states : int, default 2000
+        Number of states (independent draws).
+    copy : {"exact", "relabelled", "agreeing"}, default "exact"
+        What ``r0_copy`` reads.
+    agreement : float, default 0.95
+        The share of states where an agreeing copy equals ``r0``.
+    n_actions : int, default 4
+        Number of actions.
+    {noise_ties_seed}
+
+    Returns
+    -------
+    observations, optimal : xr.DataArray
+        As :func:`synthetic_policy` returns them; ``attrs["relevant"]`` is ``["r0", "r1"]``,
+        ``attrs["minimal"]`` the minimal sufficient sets and ``attrs["case"]``
+        ``"<copy>_copy"``.
+    """
+    rng = check_seed(seed, "seed")
+    n_states, n_actions, noise, ties = _check_common(n_states, n_actions, noise, ties)
+    copy = check_choice(copy, "copy", COPIES)
+    agreement = check_real(agreement, "agreement", 0.0, 1.0)
+    card = {"r0": 3, "r0_copy": 3, "r1": 4, "d0": 3, "d1": 5}
+    codes = _draw_codes(rng, card, n_states)
+    if copy == "exact":
+        codes[:, 1] = codes[:, 0]
+    elif copy == "relabelled":
+        codes[:, 1] = (codes[:, 0] + rng.integers(1, 3)) % 3
+    else:
+        other = (codes[:, 0] + rng.integers(1, 3, n_states)) % 3
+        codes[:, 1] = np.where(rng.random(n_states) < agreement, codes[:, 0], other)
+    table = _table(rng, (3, 4), n_actions)
+    optimal = _optimal(table[codes[:, 0], codes[:, 2]], n_actions, noise, ties, rng)
+    obs, mask = _labelled(codes, card, optimal, ["r0", "r1"], f"{copy}_copy")
+    minimal = [["r0", "r1"]] + ([] if copy == "agreeing" else [["r0_copy", "r1"]])
+    obs.attrs["minimal"] = minimal
+    return obs, mask
+
+
 #: Feature cardinalities of :func:`plugin_bias`: 3 relevant features of 2–3 values and 7
 #: distractors of 4–5 values (10 features, 5 actions).
 PLUGIN_BIAS: dict[str, int] = {
@@ -317,7 +392,12 @@ STRUCTURAL: dict[str, Callable[..., tuple[xr.DataArray, xr.DataArray]]] = {
     "identifying": identifying_features,
     "small_effect": small_effect,
     "plugin_bias": plugin_bias,
+    "exact_copy": partial(redundant_sensors, copy="exact"),
+    "relabelled_copy": partial(redundant_sensors, copy="relabelled"),
+    "agreeing_copy": partial(redundant_sensors, copy="agreeing"),
 }
+#: The redundant-sensor cases of :data:`STRUCTURAL` (:func:`redundant_sensors`).
+REDUNDANT: tuple[str, ...] = ("exact_copy", "relabelled_copy", "agreeing_copy")
 
 
 def structural_counts(name: str, n_states: int | None = None, **kwargs: Any) -> xr.DataArray:
@@ -336,7 +416,8 @@ def structural_counts(name: str, n_states: int | None = None, **kwargs: Any) -> 
     -------
     xr.DataArray
         α (Eq. 2); ``attrs["relevant"]`` is the relevant set by construction and
-        ``attrs["case"]`` the name.
+        ``attrs["case"]`` the name (``attrs["minimal"]``: the minimal sufficient sets, for
+        the redundant-sensor cases).
     """
     from bayes_featsel.counts._count import count_actions
 
@@ -346,4 +427,6 @@ def structural_counts(name: str, n_states: int | None = None, **kwargs: Any) -> 
     obs, mask = STRUCTURAL[name](**kwargs)
     counts = count_actions(obs, mask)
     counts.attrs.update(relevant=list(obs.attrs["relevant"]), case=name)
+    if "minimal" in obs.attrs:
+        counts.attrs["minimal"] = [list(m) for m in obs.attrs["minimal"]]
     return counts

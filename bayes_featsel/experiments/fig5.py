@@ -8,8 +8,17 @@ import numpy as np
 import xarray as xr
 
 from bayes_featsel.domains import FigureSettings
+from bayes_featsel.experiments.figure_file import (
+    INT,
+    PROVENANCE,
+    STR,
+    FileLayout,
+    index,
+    labels,
+)
 from bayes_featsel.experiments.figures import Figure, RunContext, new_figure
-from bayes_featsel.experiments.online import online, shared_run
+from bayes_featsel.experiments.online import ONLINE_ATTRS, online, shared_run
+from bayes_featsel.io.schema import Var, attr_str
 
 __all__ = ["FIG5_VARIABLES", "FIGURE", "fig5", "fig5_dataset", "mean_se"]
 
@@ -106,4 +115,28 @@ def _measure(ds: xr.Dataset, settings: FigureSettings) -> list[str]:
     return lines
 
 
-FIGURE = Figure("fig5", _run, _draw, _describe, _measure, uses=("runs", "tasks"))
+_SELECTED = ("run", "task", "feature")
+_NATS = {"units": STR, "heldout_tasks": INT, "description": STR}
+#: What ``fig5.nc`` holds (:mod:`~bayes_featsel.experiments.figure_file`): the variables of
+#: :data:`FIG5_VARIABLES`, those beyond the paper's rule's optional.
+LAYOUT = FileLayout(
+    coords={"run": index("run"), "task": index("task"), "feature": labels("feature"),
+            "rule": labels("rule", optional=True),
+            "feature_set": labels("feature_set", optional=True)},
+    data_vars={
+        "selected": Var(_SELECTED, "b", {"description": STR}),
+        "n_configurations": Var(("run", "task"), "i"),
+        "selected_bayes": Var(_SELECTED, "b", {"description": STR}, optional=True),
+        "n_configurations_bayes": Var(("run", "task"), "i", optional=True),
+        "heldout_predictive": Var(("run", "rule"), "f", _NATS, optional=True),
+        "heldout_se": Var(("run", "rule"), "f", _NATS, optional=True),
+        "reference_predictive": Var(("run", "feature_set"), "f", _NATS, optional=True),
+        "reference_se": Var(("run", "feature_set"), "f", _NATS, optional=True),
+        "reference_configurations": Var(("run", "feature_set"), "i", optional=True),
+    },
+    attrs={"figure": attr_str(choices=("fig5",)), **ONLINE_ATTRS},
+    optional_attrs=tuple(PROVENANCE),
+)  # fmt: skip
+
+FIGURE = Figure("fig5", _run, _draw, _describe, _measure, uses=("runs", "tasks"),
+                layout=LAYOUT)  # fmt: skip

@@ -7,7 +7,8 @@ the paper) over ``feature``, with ``selected``, ``delta``, optional ``delta_sd``
 task ``omega`` (the threshold ω the rule returned), ``H_full``, ``n_configurations``,
 ``storage_fraction`` and the criterion of ``rule="bayes"`` (:class:`Criterion`:
 ``criterion``, ``criterion_se``, ``criterion_name``; NaN, NaN, ``"none"`` for the other
-rules).
+rules), and per task and feature the posterior inclusion probability ``inclusion`` of
+``rule="bayes"``'s search (NaN for the other rules; histories written before it have none).
 """
 
 from __future__ import annotations
@@ -34,8 +35,10 @@ __all__ = [
     "read_history",
 ]
 
-#: ``criterion_name`` values: the two scores of ``rule="bayes"``, and ``"none"`` (other rules).
-CRITERIA: tuple[str, ...] = ("predictive", "evidence", "none")
+#: ``criterion_name`` values: the scores ``rule="bayes"`` selects by (the task-level
+#: predictive, the state-level fNML; ``"evidence"``, BDeu's, in histories written before it)
+#: and ``"none"`` (other rules).
+CRITERIA: tuple[str, ...] = ("predictive", "fnml", "evidence", "none")
 
 
 class Criterion(NamedTuple):
@@ -43,10 +46,11 @@ class Criterion(NamedTuple):
 
     ``name`` is ``"predictive"`` (from the second task on: the mean over tasks of the
     leave-one-task-out log predictive of the selected set, :func:`~bayes_featsel.task_predictive`,
-    which is the search's score at its stop), ``"evidence"`` (with one task: the search's score
-    at its stop, the log evidence of the selected set relative to the full set, ≥ 0), or
-    ``"none"`` (other rules).  ``se`` is the standard error over tasks of the predictive (NaN
-    for the evidence).  Both in nats.
+    which is the search's score at its stop), ``"fnml"`` (with one task: the search's score at
+    its stop, the state-level fNML of the selected set; ``"evidence"`` in histories written
+    when the state-level score was BDeu's, the log evidence of the selected set relative to the
+    full set), or ``"none"`` (other rules).  ``se`` is the standard error over tasks of the
+    predictive (NaN for the state-level scores).  Both in nats.
     """
 
     name: str
@@ -109,7 +113,12 @@ _VAR_ATTRS: dict[str, dict[str, str]] = {
         "description": "standard error over tasks of the predictive criterion (else NaN)",
         "units": "nats",
     },
-    "criterion_name": {"description": "what criterion holds: predictive, evidence or none"},
+    "criterion_name": {"description": "what criterion holds: predictive, fnml or none"},
+    "inclusion": {
+        "description": "posterior inclusion probability of rule='bayes' (the weight of the "
+        "sets its search scored that contain the feature, over Occam's window); NaN for other "
+        "rules"
+    },
 }
 
 
@@ -153,6 +162,11 @@ def history_row(
     }
     if "delta_sd" in importance:
         data["delta_sd"] = ("feature", importance["delta_sd"].values.astype(np.float64))
+    inclusion = selection.inclusion
+    data["inclusion"] = (
+        "feature",
+        np.full(len(features), np.nan) if inclusion is None else np.asarray(inclusion, float),
+    )
     data |= {
         "omega": ((), float(selection.omega)),
         "H_full": ((), float(importance.attrs["H_full"])),
@@ -249,6 +263,7 @@ def read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str)
         "criterion": Var(("task",), "f", nats),
         "criterion_se": Var(("task",), "f", nats),
         "criterion_name": Var(("task",), "U", desc, itemsize=None),
+        "inclusion": Var(("task", "feature"), "f", desc, optional=True),
     }
     attrs = check_attrs(
         ds.attrs,
@@ -287,6 +302,20 @@ def read_history(ds: xr.Dataset, counts: xr.DataArray, n_tasks: int, where: str)
     if not np.allclose(v["storage_fraction"].values, np.array(expect) / full, rtol=1e-12, atol=0):
         raise ValueError(f"{where}: storage_fraction disagrees with n_configurations")
     _check_criterion(v, where)
+    if "inclusion" in v:
+        p = v["inclusion"].values
+        searched = v["criterion_name"].values != "none"
+        if np.isinf(p).any() or (p < 0).any() or (p > 1).any():
+            raise ValueError(f"{where}, variable 'inclusion': values must be in [0, 1] (or NaN)")
+        finite = np.isfinite(p)
+        # a row is all finite (a search's) or all NaN (no search, or a row written before)
+        mixed = finite.any(axis=1) & ~finite.all(axis=1)
+        if mixed.any() or finite[~searched].any():
+            raise ValueError(
+                f"{where}, variable 'inclusion': each task's row finite (a search's) or NaN "
+                "(written before inclusion was recorded), and NaN where criterion_name is "
+                "'none'"
+            )
     coords = {"task": v.pop("task"), "feature": v.pop("feature")}
     return xr.Dataset(v, coords=coords, attrs=attrs)
 

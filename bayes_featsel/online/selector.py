@@ -17,7 +17,7 @@ The history's rows are built in :mod:`bayes_featsel.online.history`.
 With ``rule="bayes"`` it selects by the task-level predictive of the per-task counts it
 keeps (``task_counts_``, one task per :meth:`~OnlineFeatureSelector.partial_fit` call, over
 observed contexts), from the second task on; after the first task, which has no other task
-to predict it, by the state-level evidence (:func:`bayes_featsel.selection.rules.bayes_criterion`).
+to predict it, by the state-level fNML (:func:`bayes_featsel.selection.rules.bayes_criterion`).
 
 The selector's whole state (counts, history, parameters and random state) saves to one
 netCDF file (:meth:`~OnlineFeatureSelector.save`), encoded in memory and written
@@ -88,9 +88,9 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         Selection rule of :func:`~bayes_featsel.select_features` (Algorithm 2,
         line 7): ``"mean"`` keeps Δ_f ≥ ω with the paper's ω = mean of the Δ_f; a float is
         ω itself; ``"evidence"`` keeps log BF_f > 0; ``"bayes"`` (threshold-free) is a
-        backward subset search on ``task_counts_``: by the task-level predictive (leave one
-        task out) from task 2 on, by the state-level evidence after task 1.  Its value at
-        the stop is the history's ``criterion``.
+        subset search on ``task_counts_``: by the task-level predictive (leave one task out)
+        from task 2 on, by the state-level fNML after task 1 (its score at the stop and
+        inclusion probabilities are the history's ``criterion`` and ``inclusion``).
     method : {"plugin", "posterior", "evidence"}, optional
         How Δ_f is computed (default: plug-in Eq. 5, or the evidence for that rule).
     model : {"context", "joint"}, default "context"
@@ -148,9 +148,10 @@ class OnlineFeatureSelector(ParamsMixin, SelectorMixin):
         (that over ∏ K_f of all features: 256 / 4⁹·3 ≈ 0.033 % in the paper), and what
         ``rule="bayes"`` selected by: ``criterion`` (nats; the search's score at its stop:
         the mean leave-one-task-out log predictive of the selected set, or with one task its
-        log evidence relative to the full set), ``criterion_se`` (its standard error over
-        tasks, predictive only) and ``criterion_name`` (``"predictive"``, ``"evidence"``;
-        ``"none"`` and NaN for the other rules).
+        state-level fNML), ``criterion_se`` (its standard error over tasks, predictive
+        only), ``criterion_name`` (``"predictive"``, ``"fnml"``; ``"none"``
+        and NaN for the other rules) and per feature ``inclusion``, its search's posterior
+        inclusion probabilities (NaN for the other rules).
     rng_ : np.random.Generator
         The generator of the posterior draws.
 

@@ -395,23 +395,23 @@ def pooled_prior(
     Notes
     -----
     **The default chain** is the nested sets of the backward path of
-    :func:`~bayes_featsel.search_features` on ``counts``, with the score that
-    ``select_features(rule="bayes")`` uses: the task-level predictive (leave one task out,
-    α⁰ = 0.5) when ``counts`` has a ``task`` dim of at least 2 tasks, else the state-level
-    evidence.  The path removes one feature per step, from every feature to none, so read
-    backwards it is a chain ``[[], S_{F−1}, …, S_1, S_0]`` (S_0 all features) in which each
-    level adds the feature the search found most useful given the coarser ones; the set the
-    search selects is one of its levels.  The whole path is used, not only its part up to
-    the selected set: the search judges a feature by whether it pays for its own contexts
-    in a per-context prior, and a feature that does not (thin data: the search drops it,
-    relevant or not) can still refine a pooled prior, whose thin contexts fall back to
-    their parent.  On held-out tasks (``benchmarks/bench_pooled.py``: the factory, and a
-    synthetic layered policy at several sizes) the whole path scored as well as the best of
-    the alternatives (its coarse part up to the selected set; the selected set with the
-    finer sets of the path; ``[[], selected, all]``) or better, and clearly better where the
-    selected set lacked a relevant feature.  The chain is then fitted, and the levels whose
-    κ lies at the upper edge (they add nothing: θ̄_c = θ̄_{p(c)}) are dropped and the rest
-    refitted, until none is (at least the coarsest level is kept).
+    :func:`~bayes_featsel.search_features` on ``counts``: with the score that
+    ``select_features(rule="bayes")`` uses, the task-level predictive (leave one task out, α⁰ =
+    0.5), when ``counts`` has a ``task`` dim of at least 2 tasks; else with the state-level
+    evidence (BDeu), as ``rule="bayes"`` there climbs stepwise on fNML, which gives no path from
+    every feature to none.  The path removes one feature per step, from every feature to none, so
+    read backwards it is a chain ``[[], S_{F−1}, …, S_1, S_0]`` (S_0 all features) in which each
+    level adds the feature the search found most useful given the coarser ones; the set the search
+    selects is one of its levels.  The whole path is used, not only its part up to the selected
+    set: the search judges a feature by whether it pays for its own contexts in a per-context
+    prior, and a feature that does not (thin data: the search drops it, relevant or not) can still
+    refine a pooled prior, whose thin contexts fall back to their parent.  On held-out tasks
+    (``benchmarks/bench_pooled.py``: the factory, and a synthetic layered policy at several sizes)
+    the whole path scored as well as the best of the alternatives (its coarse part up to the
+    selected set; the selected set with the finer sets of the path; ``[[], selected, all]``) or
+    better, and clearly better where the selected set lacked a relevant feature.  The chain is then
+    fitted, and the levels whose κ lies at the upper edge (they add nothing: θ̄_c = θ̄_{p(c)}) are
+    dropped and the rest refitted, until none is (at least the coarsest level is kept).
 
     An explicit ``chain=`` and ``fit=`` fit exactly that chain, and warn about an edge κ
     instead of dropping its level.
@@ -519,7 +519,8 @@ def _data_chain(sp: SparseCounts, fit: str) -> tuple[list[list[Hashable]], _Fit,
             "counts have no feature dims (only 'action'): there is no chain of feature sets "
             "to pool over"
         )
-    score = bayes_criterion(sp)
+    # a chain needs the whole backward path: the state-level score of the path is BDeu's
+    score = "predictive" if bayes_criterion(sp) == "predictive" else "evidence"
     path = search_features(sp, direction="backward", score=score)
     names = path["feature"].values.tolist()
     # the path from every feature to none, read backwards: [], one feature, ..., all

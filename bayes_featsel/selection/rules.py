@@ -22,9 +22,10 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
-from bayes_featsel.selection.search import search_features
+from bayes_featsel.selection.scores import SCORERS
+from bayes_featsel.selection.search import search_features, walk
 
-__all__ = ["RULES", "THRESHOLD", "Rule", "RuleInput", "Verdict"]
+__all__ = ["RULES", "STATE_SCORE", "THRESHOLD", "Rule", "RuleInput", "Verdict"]
 
 
 class RuleInput(NamedTuple):
@@ -59,6 +60,9 @@ class Verdict(NamedTuple):
     #: That score of the kept set, and its standard error (NaN where there is none).
     score: float = math.nan
     score_se: float = math.nan
+    #: Posterior inclusion probability of each feature over ``importance.feature``, for a
+    #: rule that searches subsets (None for the others).
+    inclusion: np.ndarray | None = None
 
 
 #: A rule: ``RuleInput -> Verdict`` (or the pair ``(keep, omega)``, a verdict without a
@@ -79,6 +83,8 @@ class Rule(NamedTuple):
     #: Whether the rule works on the counts (e.g. a subset search), not only on Δ_f: given
     #: an importance, ``select_features`` / ``apply_rule`` then need ``counts=``.
     needs_counts: bool = False
+    #: Whether the rule scores subsets and so gives inclusion probabilities.
+    searches: bool = False
 
 
 def mean(given: RuleInput) -> Verdict:
@@ -99,47 +105,116 @@ def evidence(given: RuleInput) -> Verdict:
     return Verdict(given.delta > 0, 0.0)
 
 
+#: The state-level score of ``rule="bayes"`` (the best of those measured: :func:`bayes`).
+STATE_SCORE = "fnml"
+
+
 def bayes_criterion(counts: Any) -> str:
     """The score ``rule="bayes"`` searches on: task-level with ≥ 2 tasks, else state-level."""
     sizes = getattr(counts, "sizes", {})
-    return "predictive" if sizes.get("task", 0) >= 2 else "evidence"
+    return "predictive" if sizes.get("task", 0) >= 2 else STATE_SCORE
 
 
 def bayes(given: RuleInput) -> Verdict:
-    r"""Threshold-free: a backward subset search that stops where no removal improves.
+    r"""Threshold-free: a subset search that stops where no move improves the score.
 
     With a ``task`` dim of at least two tasks, the score of a feature set is the task-level
     predictive (:func:`~bayes_featsel.task_predictive`, leave one task out: the
     mean over tasks of the mean log probability, under the other tasks' posterior-mean
     prior, that an action drawn from it is optimal).  States of one task share a layout and
-    are not independent draws, so this is the measure that counts for a new task.  Without
-    one (or with a single task) it is the state-level Dirichlet–multinomial evidence, each
-    move's log Bayes factor within the current set (α⁰ per fine cell, K_f·α⁰ per coarse;
-    BDeu-consistent).  The search starts from every feature and removes, at each step, the
-    feature whose removal raises the score most, until none does; features that matter only
-    jointly (XOR-like) stay together, which a forward search from nothing cannot see.  Its
-    path is :func:`~bayes_featsel.search_features` with the same score.  Defaults:
-    α⁰ = 0.5 per cell (``prior=``).  ω is 0, the boundary of a log Bayes factor or of a
-    score gain.  The verdict's score is the search's score at its stop (the mean predictive
-    of the kept set and its standard error; or the log evidence relative to the full set).
+    are not independent draws, so this is the measure that counts for a new task.  The search
+    is backward (:func:`~bayes_featsel.search_features`, ``direction="backward"``, its path
+    up to the stop): it starts from every feature and removes, at each step, the feature
+    whose removal raises the score most, until none does; features that matter only
+    jointly (XOR-like) stay together, which a forward search from nothing cannot see.
+    α⁰ = 0.5 per cell by default (``prior=``).
+
+    Without one (or with a single task) the score is the state-level fNML, the factorized
+    normalized maximum likelihood of the actions given the set's contexts
+    (:mod:`bayes_featsel.selection.scores`; no equivalent sample size, so ``prior=`` goes
+    to the importance only), searched stepwise (``direction="stepwise"``): hill climbs from
+    the empty and the full set with additions and removals, the better local optimum
+    selected.  A backward search alone is blind when nearly every context of the full set
+    holds one state (every removal then changes a regular score by nothing), a forward one
+    cannot see XOR; the climbs cover both.  ω is 0, the boundary of a log Bayes factor or
+    of a score gain.  The verdict's score is the search's score at its stop (the mean
+    predictive of the kept set and its standard error, or the kept set's fNML, nats), and
+    its inclusion the features' posterior inclusion probabilities
+    (:func:`~bayes_featsel.selection.search.inclusion`).
+
+    Notes
+    -----
+    The state-level score was chosen by ``python benchmarks/bench_selection.py --scores``
+    (shared 2-core machine, 161 s): exact recovery of the relevant set (for the copies, of a
+    minimal set; ``b``: seeds that kept both sensors) over 20 seeds (0–19; held-out
+    generators 100–119) at each case's size, by each score and search.  BDeu is the
+    ``"evidence"`` of the backward search this rule used before; BDs at its default
+    equivalent sample size Σα⁰ = 0.5·|A|.  The last row is each search's time over one
+    evidence leave-one-out pass (``feature_importance(counts, method="evidence")``) of the
+    same counts, the median over every case and seed.
+
+    =====================  ========  =====  =====  =====  =====  =====  =====
+    case                   BDeu      BDs           qNML          fNML
+    ---------------------  --------  ------------  ------------  ------------
+    search                 backward  back   step   back   step   back   step
+    =====================  ========  =====  =====  =====  =====  =====  =====
+    many_valued 2k         20        20     20     20     20     20     20
+    fresh_noise 300×10     20        20     20     20     20     20     20
+    xor 2k                 20        20     20     20     20     20     20
+    identifying 3k         20        20     20     20     20     20     20
+    small_effect 8k        20        20     20     20     20     20     20
+    plugin_bias 16k        20        0      20     0      20     0      20
+    exact copy 2k          8 (b12)   20     20     20     20     20     20
+    exact copy 8k          18 (b2)   20     20     20     20     20     20
+    relabelled copy 2k     10 (b10)  20     20     20     20     20     20
+    relabelled copy 8k     19 (b1)   20     20     20     20     20     20
+    95 % copy 2k           20        20     20     20     20     20     20
+    95 % copy 8k           20        20     20     20     20     20     20
+    held: mixed K 4k       20        0      0      0      8      19     20
+    held: mixed K 8k       20        0      4      2      20     20     20
+    held: mixed K 16k      20        0      20     0      20     20     20
+    held: XOR, no noise    20        20     20     20     20     20     20
+    held: 80 % random 16k  20        0      20     0      0      20     20
+    time / one LOO pass    4.3       2.7    1.6    1.9    2.4    1.5    2.2
+    =====================  ========  =====  =====  =====  =====  =====  =====
+
+    Every regular score drops an exact or relabelled copy (BDs and fNML score the pair as
+    one sensor exactly, qNML charges for the copy's unobserved contexts), and every score
+    drops the 95 % copy.  The backward search alone fails wherever the full set's contexts
+    are nearly all singletons (``plugin_bias``, 1.15·10⁶ contexts for 16 000 states); BDs
+    needs a larger equivalent sample size on mixed cardinalities (4 000 states: 0 of 5
+    seeds at 1 and 10, 4 of 5 at 50); qNML keeps distractors when 80 % of the actions are
+    random.  fNML searched stepwise recovers every case, and its inclusion probabilities
+    are ≥ 0.95 for every relevant feature and ≤ 0.05 for every other in 20 of 20 seeds of
+    each of the first six cases.  On 30 features (3 relevant of 2–4 values, 27 distractors
+    of 2–6), 16 000 states (``bench_selection.py --wide``) it recovers the relevant set in
+    20 of 20 seeds, in 1.9 times one evidence leave-one-out pass (median; 0.67 s), where the
+    BDeu backward search recovers 12 of 20 in 25.8 times (9.1 s).
     """
     criterion = bayes_criterion(given.counts)
-    path = search_features(
-        given.counts, direction="backward", score=criterion, prior=given.options.get("prior")
-    )
+    if criterion == "predictive":
+        # the path to its stop: the steps past it would not change the selection
+        scorer = SCORERS[criterion](
+            given.counts, prior=given.options.get("prior"), anchor=None, scheme=None,
+            states=None, base=2,
+        )  # fmt: skip
+        path = walk(scorer, "backward", to_stop=True)
+    else:
+        path = search_features(given.counts, direction="stepwise", score=criterion)
     kept = set(path.attrs["selected"])
     features = given.importance["feature"].values.tolist()
     at_stop = path.isel(step=path.attrs["stop"])
     se = float(at_stop["score_se"]) if "score_se" in at_stop else math.nan
     keep = np.array([f in kept for f in features], dtype=bool)
-    return Verdict(keep, 0.0, criterion, float(at_stop["score"]), se)
+    inclusion = path["inclusion"].sel(feature=features).values
+    return Verdict(keep, 0.0, criterion, float(at_stop["score"]), se, inclusion)
 
 
 #: Rule name → its record; ``rule=`` offers them in this order, and a float besides.
 RULES: dict[str, Rule] = {
     "mean": Rule(mean),
     "evidence": Rule(evidence, method="evidence", reason="keeps log Bayes factors > 0"),
-    "bayes": Rule(bayes, default_method="evidence", needs_counts=True),
+    "bayes": Rule(bayes, default_method="evidence", needs_counts=True, searches=True),
 }
 
 #: The rule of a float ω.

@@ -1,4 +1,4 @@
-r"""Greedy search over feature subsets: backward elimination and forward selection.
+r"""Greedy search over feature subsets: backward, forward, and stepwise with restarts.
 
 The paper's Algorithm 2 judges each feature alone, against the full set.  A search judges a
 feature within the set it would leave or join, one step at a time, so features that matter
@@ -6,72 +6,68 @@ only together (a backward search keeps both) and distractors whose apparent impo
 small-sample bias of the full set (a backward search removes them one by one, the remaining
 contexts filling up) are handled where the one-shot rule fails.
 
-Each step moves the feature whose move is best by the score, and the whole path is returned.
-The score of moving f, ``delta``, is always the importance of f in the larger of the two sets
-(the set before a backward step, after a forward step), so ``delta > 0`` says f helps:
+Each step moves the feature whose move is best by the score.  The score of moving f,
+``delta``, is always the importance of f in the larger of the two sets (the set before a
+backward step, after a forward step), so ``delta > 0`` says f helps.  The scores are those of
+:mod:`bayes_featsel.selection.scores`: ``"plugin"``, ``"posterior"`` (Δ_f within the set, no
+stopping point: the path is the result), ``"evidence"`` (the BDeu-consistent log Bayes
+factor of each move, α⁰ anchored per move or at the counts' full set), ``"predictive"``
+(the mean task-level log predictive, counts with a ``task`` dim) and the scores of every set
+on its own, ``"bds"``, ``"qnml"`` and ``"fnml"``.
 
-``"plugin"``, ``"posterior"``
-    Δ_f within the set: :func:`~bayes_featsel.feature_importance` on
-    ``keep(counts, set)``.  Always ≥ 0 (a conditional mutual information), so they have no
-    stopping point: the path is the result, and the caller chooses (``score`` is H(A|Φ) of
-    the set, in bits unless ``base=`` says otherwise).
-``"evidence"``
-    the natural-log Bayes factor of the set with f against the set without it
-    (Dirichlet–multinomial, BDeu-consistent: the coarse contexts get K_f times the fine
-    contexts' α⁰ per cell).  Where the α⁰ per cell is anchored is ``anchor``:
-
-    - ``"move"`` (default): each move compares its two sets with α⁰ per cell on the larger
-      and K_f·α⁰ on the smaller, exactly
-      ``feature_importance(keep(counts, larger), method="evidence")``: a backward search stops
-      at the first set in which ``select_features(rule="evidence")`` keeps every feature;
-    - ``"counts"``: one log evidence per set, α⁰·∏_{f∉S} K_f per cell of a set S (α⁰ on the
-      counts' full set; the total prior mass ``α⁰·|A|·∏_f K_f`` is the same for every set).
-      Its equivalent sample size grows with every feature the counts hold (1.4·10⁶
-      pseudo-counts for 10 features of 2–5 values and 5 actions), so with less data than that
-      the prior dominates the small sets: their contexts are smoothed towards uniform, and
-      splitting them by a distractor relieves the smoothing, so the search keeps distractors
-      (``benchmarks/bench_selection.py`` shows it).
-``"predictive"``
-    the change in the mean task-level log predictive (:func:`~bayes_featsel.task_predictive`,
-    counts with a ``task`` dim): what a new task's agent gains from f.
-
-The evidence and the predictive have a natural stopping point: the first step at which the
-best move does not improve the score (``delta > 0`` for a removal: a removal that leaves the
-score unchanged is taken, the smaller set winning a tie; ``delta ≤ 0`` for an addition).
-It is ``attrs["stop"]`` (the step whose set is selected) and the ``stopped`` variable marks the
-steps past it; the path goes on to the end so that the caller sees the scores there.
+``direction="backward"`` and ``"forward"`` walk from every feature to none, or from none to
+every feature; the evidence-like scores stop at the first step at which the best move does
+not improve the score (``delta > 0`` for a removal: a removal that leaves the score unchanged
+is taken, the smaller set winning a tie; ``delta ≤ 0`` for an addition).  That step is
+``attrs["stop"]``, ``stopped`` marks the steps past it, and the path goes on to the end so
+that the caller sees the scores there.  With the anchor ``"counts"`` (one log evidence per
+set, α⁰·∏_{f∉S} K_f per cell of a set S) the equivalent sample size grows with every feature
+the counts hold, so with less data than that the prior dominates the small sets and the
+search keeps distractors (``benchmarks/bench_selection.py`` shows it).
 
 A greedy forward search from the empty set cannot see features that matter only jointly
-(XOR: each alone says nothing of the action, so adding either one lowers the evidence, and the
-search stops at the empty set; its path then adds one and the other with a large gain, past the
-stopping point).  A backward search starts from the full set, where removing either one loses
-the joint effect, and keeps both.
+(XOR: each alone says nothing of the action, so adding either one lowers the evidence); a
+backward search from the full set, where removing either one loses the joint effect, keeps
+both.  But with many features every context of the full set holds one state, every removal
+changes a regular score by nothing, and a backward search is blind until enough features
+are gone (30 features, 16 000 states: nearly every context a singleton).
+
+``direction="stepwise"`` (scores of every set on its own) is a hill climb with restarts, from
+the empty set and from the full set.  Each step takes the best move of the climb's own kind
+(additions from the empty set, removals from the full set) while it raises the score (a
+removal that leaves it unchanged is taken); when none does, the best move of the other kind
+if it raises the score (a floating search: a feature added early may leave, one removed
+early may come back); the climb stops when neither does, at a local optimum under single
+additions and removals.  The better of the two stops (the smaller set on a tie) is selected,
+and the path is its climb; the other's stop is in the attrs.  Moves that tie exactly (no
+context merges: every removal from a full set of singleton contexts) go to the removal of
+the feature whose marginal score gain, alone against no feature, is smallest (the addition
+of the one whose gain is largest); then to the first in the counts' order.
+
+Every stopping score also gives each feature a posterior inclusion probability
+(:func:`inclusion`): the weighted share of the sets the search scored that contain it, over
+Occam's window of those sets.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_alpha0_kind, check_choice
-from bayes_featsel._kernels import tables
-from bayes_featsel._validate import MAX_TOTAL_COUNT, check_prior
-from bayes_featsel.counts._count import checked, keep
-from bayes_featsel.counts._sparse import SparseCounts, as_sparse
-from bayes_featsel.counts._table import check_prior_use, prior_attr, units
-from bayes_featsel.entropy import conditional_entropy
-from bayes_featsel.selection.importance import feature_importance
-from bayes_featsel.selection.methods import METHODS, default_prior
-from bayes_featsel.selection.predictive import PredictiveProblem
+from bayes_featsel._checks import check_choice
+from bayes_featsel.counts._sparse import SparseCounts
+from bayes_featsel.selection.scores import ANCHORS, SCORERS, SCORES, _Scorer
 
-__all__ = ["ANCHORS", "DIRECTIONS", "SCORES", "search_features"]
+__all__ = ["ANCHORS", "DIRECTIONS", "OCCAM_ODDS", "SCORES", "inclusion", "search_features"]
 
 #: Search directions.
-DIRECTIONS: tuple[str, ...] = ("backward", "forward")
-#: Where the evidence's α⁰ per cell is anchored (module docstring).
-ANCHORS: tuple[str, ...] = ("move", "counts")
+DIRECTIONS: tuple[str, ...] = ("backward", "forward", "stepwise")
+#: Occam's window: a set whose weight is below the best one's by more than these odds is
+#: left out of the inclusion probabilities (Madigan & Raftery 1994).
+OCCAM_ODDS: float = 20.0
 
 
 def search_features(
@@ -85,22 +81,26 @@ def search_features(
     task_states: Any = None,
     base: float = 2,
 ) -> xr.Dataset:
-    r"""Backward elimination or forward selection of features; the path over ``step``.
+    r"""Backward elimination, forward selection or a stepwise climb; the path over ``step``.
 
     Parameters
     ----------
     counts : xr.DataArray or SparseCounts
         Count tensor α, dense or sparse (a ``task`` dim is summed out, except for
         ``score="predictive"``, which needs one).
-    direction : {"backward", "forward"}, default "backward"
-        Start from every feature and remove one per step, or from none and add one.
-    score : {"plugin", "posterior", "evidence", "predictive"}, default "evidence"
-        What a move is judged by (module docstring).
+    direction : {"backward", "forward", "stepwise"}, default "backward"
+        Start from every feature and remove one per step, from none and add one, or climb
+        from both ends with additions and removals (scores of every set on its own:
+        ``"bds"``, ``"qnml"``, ``"fnml"``, ``"predictive"``; module docstring).
+    score : {"plugin", "posterior", "evidence", "predictive", "bds", "qnml", "fnml"}
+        What a move is judged by (:mod:`bayes_featsel.selection.scores`), default
+        ``"evidence"``.
     prior : float, array_like or object, optional
-        α⁰: none for ``"plugin"`` (passing one is an error), else 0.5 per cell by default
-        (> 0 for the evidence and the predictive); a prior object (``table(observations)``)
-        for the predictive is refused, as it cannot be refitted for each set, and a θ table
-        or a count tensor (two dims or more) is a ``TypeError``.
+        α⁰: none for ``"plugin"``, ``"qnml"`` and ``"fnml"`` (passing one is an error), else
+        0.5 per cell by default (> 0 for the evidence, BDs, whose equivalent sample size is
+        Σα⁰, and the predictive); a prior object (``table(observations)``) for the predictive
+        is refused, as it cannot be refitted for each set, and a θ table or a count tensor
+        (two dims or more) is a ``TypeError``.
     anchor : {"move", "counts"}, optional
         Where the evidence's α⁰ per cell is anchored (default ``"move"``); evidence only.
     scheme : {"loo", "sequential"}, optional
@@ -110,22 +110,24 @@ def search_features(
         Per-task states for an exact predictive with ties (as in
         :func:`~bayes_featsel.task_predictive`); predictive only.
     base : float, default 2
-        Logarithm base of the plug-in and posterior entropies (the evidence and the
-        predictive are in nats).
+        Logarithm base of the plug-in and posterior entropies (the other scores are in
+        nats).
 
     Returns
     -------
     xr.Dataset
-        Dims ``step`` (0: the starting set; one move per step after it, until no feature
-        is left to move) and ``feature`` (the counts' features).  Variables:
+        Dims ``step`` (0: the starting set; one move per step after it) and ``feature``
+        (the counts' features).  Variables:
 
-        - ``moved`` (``step``, object): the feature that left (backward) or joined
-          (forward); NaN at step 0 (xarray stores a missing object as NaN);
+        - ``moved`` (``step``, object): the feature that left or joined; NaN at step 0
+          (xarray stores a missing object as NaN);
+        - ``move`` (``step``, object; stepwise only): ``"add"`` or ``"remove"``;
         - ``delta`` (``step``): the moved feature's score in the larger of the two sets (Δ_f,
-          log BF, or predictive gain); ``delta > 0`` says it helps;
+          log Bayes factor, or predictive gain); ``delta > 0`` says it helps;
         - ``score`` (``step``): the set's score after the step: H(A|Φ) for plugin and
           posterior, the log evidence relative to the starting set (the sum of the moves'
-          log Bayes factors) for the evidence, the mean task predictive for the predictive;
+          log Bayes factors) for the evidence, the set's own log score for BDs, qNML and
+          fNML, the mean task predictive for the predictive;
         - ``runner_up`` and ``gap`` (``step``): the second-best move and how far behind the
           chosen one it was, in ``delta`` (≥ 0); NaN at step 0 and with a single candidate;
         - ``delta_sd`` (``step``): the posterior sd of Δ_f (``"posterior"``, when
@@ -133,19 +135,27 @@ def search_features(
         - ``delta_se``, ``score_se`` (``step``): standard errors over tasks of the paired
           per-task gain and of the mean score (``"predictive"``);
         - ``selected`` (``step``, ``feature``): the set after each step;
-        - ``stopped`` (``step``): True past the stopping point (evidence and predictive).
+        - ``stopped`` (``step``): True past the stopping point (stopping scores);
+        - ``inclusion`` (``feature``): the posterior inclusion probability of each feature
+          (:func:`inclusion`; stopping scores).
 
         attrs: ``score``, ``direction``, ``prior``, ``units``; ``anchor`` (evidence),
-        ``scheme`` and ``ties`` (predictive); ``stop`` (the step whose set is selected) and
-        ``selected`` (that set) for the evidence and the predictive.
+        ``scheme`` and ``ties`` (predictive), ``equivalent_sample_size`` (BDs); ``stop``
+        (the step whose set is selected) and ``selected`` (that set) for the stopping
+        scores, with ``visited`` (sets scored) and ``window`` (sets in Occam's window);
+        stepwise: ``start`` (``"empty"`` or ``"full"``, where the selected climb began) and
+        ``selected_from_empty``, ``score_from_empty``, ``selected_from_full``,
+        ``score_from_full`` (both climbs' stops).
 
     Raises
     ------
     ValueError
         For an unknown direction, score, anchor or scheme; options given to a score that
         takes none (``anchor`` outside the evidence, ``scheme``/``task_states`` outside the
-        predictive); a predictive without a ``task`` dim or with fewer than 2 tasks; a prior
-        the score refuses (any prior for ``"plugin"``, where it would have no effect).
+        predictive); ``"stepwise"`` with a score that is not one of every set; a predictive
+        without a ``task`` dim or with fewer than 2 tasks; a prior the score refuses (any
+        prior for ``"plugin"``, ``"qnml"``, ``"fnml"``); counts that are not integers for
+        ``"qnml"`` and ``"fnml"``.
     TypeError
         For counts of the wrong kind, or a ``prior`` that is not α⁰.
 
@@ -161,28 +171,45 @@ def search_features(
     ['x', 'z']
     >>> path["moved"].values[1:].tolist()
     ['y', 'w', 'x', 'z']
+    >>> bfs.search_features(counts, direction="stepwise", score="fnml").attrs["selected"]
+    ['x', 'z']
     """
     direction = check_choice(direction, "direction", DIRECTIONS)
-    score = check_choice(score, "score", tuple(SCORERS))
+    score = check_choice(score, "score", SCORES)
     if anchor is not None and score != "evidence":
         raise ValueError(f"anchor: only score='evidence' has an anchor, not score={score!r}")
     if (scheme is not None or task_states is not None) and score != "predictive":
         raise ValueError(
             f"scheme, task_states: only score='predictive' takes them, not score={score!r}"
         )
+    if direction == "stepwise" and not SCORERS[score].absolute:
+        absolute = [name for name, s in SCORERS.items() if s.absolute]
+        raise ValueError(
+            f"direction='stepwise' compares the stops of two climbs, so it needs a score of "
+            f"every set on its own ({absolute}), not score={score!r}, whose set scores are "
+            "relative to a path"
+        )
     scorer = SCORERS[score](
         counts, prior=prior, anchor=anchor, scheme=scheme, states=task_states, base=base
     )
-    return _walk(scorer, direction)
+    if direction == "stepwise":
+        return stepwise(scorer)
+    return walk(scorer, direction)
 
 
 # ------------------------------------------------------------------------------ the walk
-def _walk(scorer: _Scorer, direction: str) -> xr.Dataset:
+def walk(scorer: _Scorer, direction: str, *, to_stop: bool = False) -> xr.Dataset:
+    """The backward or forward path of ``scorer`` (:func:`search_features`).
+
+    The path goes to the end, or with ``to_stop`` (a stopping score) ends at its stop: the
+    moves from there are not scored, nor are their sets among the visited ones.
+    """
     features = scorer.features
     backward = direction == "backward"
     current = list(features) if backward else []
     value, value_se = scorer.set_score(current)
     rows = [_row(None, None, np.nan, np.nan, np.nan, value, value_se, current)]
+    visited = {frozenset(current): scorer.log_weight(value)}
     while current if backward else len(current) < len(features):
         if backward:
             candidates = list(current)
@@ -192,10 +219,16 @@ def _walk(scorer: _Scorer, direction: str) -> xr.Dataset:
             pairs = [scorer.importance(_ordered(features, [*current, f]), [f]) for f in candidates]
             delta = np.array([d[0] for d, _ in pairs])
             unc = np.array([u[0] for _, u in pairs])
+        for f, d in zip(candidates, delta, strict=True):
+            moved = {*current} - {f} if backward else {*current, f}
+            after = value + (-d if backward else d)
+            visited.setdefault(frozenset(moved), scorer.log_weight(after))
         # backward removes the least useful feature, forward adds the most useful; ties go
         # to the first in the counts' order (a stable sort)
         order = np.argsort(delta if backward else -delta, kind="stable")
         best = int(order[0])
+        if to_stop and scorer.stops and not (delta[best] <= 0 if backward else delta[best] > 0):
+            break  # the stop: the best move does not improve the score
         moved = candidates[best]
         runner, gap = None, np.nan
         if len(order) > 1:
@@ -207,12 +240,93 @@ def _walk(scorer: _Scorer, direction: str) -> xr.Dataset:
             current = _ordered(features, [*current, moved])
         change = -delta[best] if backward else delta[best]
         value, value_se = scorer.set_score(current, previous=rows[-1]["score"], change=change)
+        visited[frozenset(current)] = scorer.log_weight(value)
         rows.append(_row(moved, runner, delta[best], gap, unc[best], value, value_se, current))
-    return _dataset(scorer, direction, rows)
+    return _dataset(scorer, direction, rows, visited)
 
 
-def _row(moved, runner, delta, gap, unc, score, score_se, selected) -> dict[str, Any]:
-    return {
+def stepwise(scorer: _Scorer) -> xr.Dataset:
+    """Hill climbs from the empty and the full set; the better stop (:func:`search_features`)."""
+    features = scorer.features
+    visited: dict[frozenset, float] = {}
+    marginal = {f: scorer.delta_add([], f) for f in features}
+    climbs = {start: _climb(scorer, begin, marginal, visited, primary)
+              for start, begin, primary in (("empty", [], "add"),
+                                            ("full", list(features), "remove"))}  # fmt: skip
+    # the better stop; on a tie the smaller set, then the climb from the empty set
+    start = max(
+        climbs, key=lambda s: (climbs[s][-1]["score"], -len(climbs[s][-1]["selected"]),
+                               s == "empty"),
+    )  # fmt: skip
+    out = _dataset(scorer, "stepwise", climbs[start], visited)
+    out.attrs["start"] = start
+    for name, rows in climbs.items():
+        out.attrs[f"selected_from_{name}"] = list(rows[-1]["selected"])
+        out.attrs[f"score_from_{name}"] = float(rows[-1]["score"])
+    return out
+
+
+def _climb(
+    scorer: _Scorer, current: list, marginal: dict, visited: dict[frozenset, float], primary: str
+) -> list[dict[str, Any]]:
+    """One hill climb from ``current``, to a local optimum under additions and removals.
+
+    Moves of the ``primary`` kind while one helps; when none does, the other kind's best if
+    it helps; the climb stops when neither does.
+    """
+    features = scorer.features
+    value, value_se = scorer.set_score(current)
+    visited[frozenset(current)] = scorer.log_weight(value)
+    rows = [_row(None, None, np.nan, np.nan, np.nan, value, value_se, current, move=None)]
+    other = "remove" if primary == "add" else "add"
+    while True:
+        for kind in (primary, other):
+            moves = _moves(scorer, current, value, marginal, visited, kind)
+            # a removal that leaves the score unchanged is taken (the smaller set wins a tie)
+            if moves and (-moves[0][0] > 0 or (kind == "remove" and moves[0][0] == 0)):
+                break
+        else:
+            return rows
+        best = moves[0]
+        f, delta = best[3], best[4]
+        runner, gap = None, np.nan
+        if len(moves) > 1:
+            runner, gap = moves[1][3], abs(moves[1][0] - best[0])
+        if kind == "remove":
+            current = [g for g in current if g != f]
+        else:
+            current = _ordered(features, [*current, f])
+        value, value_se = scorer.set_score(current)
+        visited[frozenset(current)] = scorer.log_weight(value)
+        rows.append(_row(f, runner, delta, gap, np.nan, value, value_se, current, move=kind))
+
+
+def _moves(
+    scorer: _Scorer, current: list, value: float, marginal: dict, visited: dict, kind: str
+) -> list[tuple]:
+    """The moves of one kind from ``current``, best first: (-gain, tie, position, f, delta).
+
+    Exact ties go to the removal of the feature of least marginal gain, or the addition of
+    the one of most, then to the first in the counts' order.
+    """
+    out = []
+    for position, f in enumerate(scorer.features):
+        if (f in current) != (kind == "remove"):
+            continue
+        if kind == "remove":
+            delta = scorer.delta_remove(current, f)
+            gain, tie, after = -delta, marginal[f], frozenset(current) - {f}
+        else:
+            delta = scorer.delta_add(current, f)
+            gain, tie, after = delta, -marginal[f], frozenset(current) | {f}
+        visited.setdefault(after, scorer.log_weight(value + gain))
+        out.append((-gain, tie, position, f, delta))
+    out.sort(key=lambda m: m[:3])
+    return out
+
+
+def _row(moved, runner, delta, gap, unc, score, score_se, selected, move=False) -> dict[str, Any]:
+    out = {
         "moved": moved,
         "runner_up": runner,
         "delta": float(delta),
@@ -222,13 +336,66 @@ def _row(moved, runner, delta, gap, unc, score, score_se, selected) -> dict[str,
         "score_se": float(score_se),
         "selected": list(selected),
     }
+    if move is not False:
+        out["move"] = move
+    return out
 
 
 def _ordered(features: list, subset: list) -> list:
     return [f for f in features if f in subset]
 
 
-def _dataset(scorer: _Scorer, direction: str, rows: list[dict]) -> xr.Dataset:
+# ---------------------------------------------------------------------------- inclusion
+def inclusion(
+    visited: dict[frozenset, float], features: list, *, odds: float = OCCAM_ODDS
+) -> tuple[np.ndarray, int]:
+    r"""Posterior inclusion probabilities over Occam's window of the sets a search scored.
+
+    Each scored set S has a log weight L(S): its log evidence (the evidence's log marginal
+    likelihood relative to the starting set, a visited neighbour's being its parent's plus
+    the move's log Bayes factor; the log marginal likelihood of BDs; the log NML
+    probability of qNML and fNML; for the predictive the mean task score times the scored
+    states, :meth:`~bayes_featsel.selection.scores._Predictive.log_weight`), a uniform prior
+    over sets.  Occam's window (Madigan & Raftery 1994) keeps the sets within ``odds`` of the
+    best, L(S) ≥ max L − ln(odds), less those that hold a kept strict subset of higher
+    weight (the data favour the simpler set, so the larger one is discarded).  The weights
+    exp(L) are normalised over the window, and a feature's inclusion is the weight of the
+    window's sets that contain it.
+
+    Parameters
+    ----------
+    visited : dict
+        frozenset of features → L (nats).
+    features : list
+        The features, in the order of the output.
+    odds : float, default :data:`OCCAM_ODDS`
+        The window's odds against the best set.
+
+    Returns
+    -------
+    (probabilities, n_window)
+        float64 ``(len(features),)`` and the number of sets in the window.
+    """
+    sets = [s for s, v in visited.items() if np.isfinite(v)]
+    if not sets:
+        return np.full(len(features), np.nan), 0
+    weight = np.array([visited[s] for s in sets])
+    top = weight.max()
+    kept = [i for i in range(len(sets)) if weight[i] >= top - math.log(odds)]
+    window = [
+        i for i in kept
+        if not any(sets[j] < sets[i] and weight[j] > weight[i] for j in kept)
+    ]  # fmt: skip
+    w = np.exp(weight[window] - top)
+    w /= w.sum()
+    member = np.array([[f in sets[i] for f in features] for i in window], dtype=np.float64)
+    return w @ member.reshape(len(window), len(features)), len(window)
+
+
+# ------------------------------------------------------------------------------ the path
+def _dataset(
+    scorer: _Scorer, direction: str, rows: list[dict], visited: dict[frozenset, float]
+) -> xr.Dataset:
     features = scorer.features
     steps = np.arange(len(rows))
 
@@ -244,6 +411,8 @@ def _dataset(scorer: _Scorer, direction: str, rows: list[dict]) -> xr.Dataset:
         "gap": ("step", column("gap")),
         "selected": (("step", "feature"), selected.reshape(len(rows), len(features))),
     }
+    if "move" in rows[0]:
+        data["move"] = ("step", column("move", object))
     if scorer.uncertainty is not None:
         data[scorer.uncertainty] = ("step", column("unc"))
     if scorer.has_score_se:
@@ -257,220 +426,25 @@ def _dataset(scorer: _Scorer, direction: str, rows: list[dict]) -> xr.Dataset:
         **scorer.attrs,
     }
     if scorer.stops:
-        delta = column("delta")
-        # a removal that leaves the score as it was is taken (on a tie the smaller set wins)
-        improves = delta[1:] <= 0 if direction == "backward" else delta[1:] > 0
-        fails = np.flatnonzero(~improves)
-        stop = int(fails[0]) if fails.size else len(rows) - 1
+        if direction == "stepwise":  # a climb ends at its stop
+            stop = len(rows) - 1
+        else:
+            delta = column("delta")
+            # a removal that leaves the score as it was is taken (on a tie the smaller set wins)
+            improves = delta[1:] <= 0 if direction == "backward" else delta[1:] > 0
+            fails = np.flatnonzero(~improves)
+            stop = int(fails[0]) if fails.size else len(rows) - 1
         out["stopped"] = ("step", steps > stop)
         attrs["stop"] = stop
         attrs["selected"] = list(rows[stop]["selected"])
+        probability, n_window = inclusion(visited, list(features))
+        out["inclusion"] = ("feature", probability)
+        out["inclusion"].attrs = {
+            "description": "posterior inclusion probability: the weight of the sets in "
+            "Occam's window that contain the feature",
+            "odds": OCCAM_ODDS,
+        }
+        attrs["visited"] = len(visited)
+        attrs["window"] = n_window
     out.attrs = attrs
     return out
-
-
-# ------------------------------------------------------------------------------ scorers
-class _Scorer:
-    """One score of a search: the importance of moves and the score of a set."""
-
-    name = ""
-    stops = False
-    uncertainty: str | None = None
-    has_score_se = False
-
-    def __init__(self, counts, *, prior, anchor, scheme, states, base):
-        self.attrs: dict[str, Any] = {}
-
-    def importance(self, larger: list, moving: list) -> tuple[np.ndarray, np.ndarray]:
-        """``delta`` of each feature of ``moving`` within ``larger`` (and its uncertainty)."""
-        raise NotImplementedError
-
-    def set_score(self, subset: list, previous: float | None = None, change: float = 0.0):
-        """The score of ``subset`` (and its standard error, NaN where it has none)."""
-        raise NotImplementedError
-
-
-class _Importance(_Scorer):
-    """Δ_f of :func:`feature_importance` on ``keep(counts, set)``: plug-in or posterior."""
-
-    method = "plugin"
-
-    def __init__(self, counts, *, prior, anchor, scheme, states, base):
-        super().__init__(
-            counts, prior=prior, anchor=anchor, scheme=scheme, states=states, base=base
-        )
-        counts = checked(counts)
-        if "task" in counts.dims:
-            counts = counts.sum("task")
-        self.counts = counts
-        self.features = [d for d in counts.dims if d not in ("task", "action")]
-        self.prior, self.base = prior, base
-        default = default_prior(self.method)
-        check_prior_use(prior, self.method, "score='posterior'", default=default)
-        self.units = units(base)
-        self.prior_attr = "none" if default is None else _prior_record(prior, default)
-
-    def importance(self, larger, moving):
-        imp = feature_importance(
-            keep(self.counts, larger), method=self.method, prior=self.prior, base=self.base
-        )
-        names = imp["feature"].values.tolist()
-        sel = imp.isel(feature=[names.index(f) for f in moving])
-        sd = sel["delta_sd"].values if "delta_sd" in sel else np.full(len(moving), np.nan)
-        return sel["delta"].values.astype(np.float64), sd.astype(np.float64)
-
-    def set_score(self, subset, previous=None, change=0.0):
-        h = conditional_entropy(
-            keep(self.counts, subset), method=self.method, prior=self.prior, base=self.base
-        )
-        return float(h), np.nan
-
-
-class _Plugin(_Importance):
-    name = "plugin"
-    method = "plugin"
-
-
-class _Posterior(_Importance):
-    name = "posterior"
-    method = "posterior"
-    uncertainty = "delta_sd"
-
-
-class _Evidence(_Scorer):
-    """Dirichlet–multinomial log evidence of the actions given a set (BDeu-consistent)."""
-
-    name = "evidence"
-    stops = True
-
-    def __init__(self, counts, *, prior, anchor, scheme, states, base):
-        super().__init__(
-            counts, prior=prior, anchor=anchor, scheme=scheme, states=states, base=base
-        )
-        self.anchor = check_choice("move" if anchor is None else anchor, "anchor", ANCHORS)
-        sparse = as_sparse(counts)
-        if "task" in sparse.dims:
-            sparse = sparse.sum("task")
-        self.counts = sparse
-        self.features = list(sparse.features)
-        self.k = dict(zip(self.features, sparse.cardinalities, strict=True))
-        actions = sparse.coords["action"]
-        dummy = xr.DataArray(np.zeros(len(actions)), dims=["action"], coords={"action": actions})
-        evidence = METHODS["evidence", "context"]  # the importance's evidence: its α⁰
-        a0 = evidence.default_prior if prior is None else prior
-        self.a0 = check_prior(a0, dummy, positive=evidence.positive_prior)
-        if self.anchor == "counts":
-            mass = float(self.a0.sum()) * float(np.prod([float(k) for k in self.k.values()]))
-            if not mass < MAX_TOTAL_COUNT:
-                raise ValueError(
-                    f"anchor='counts': the prior mass α⁰·|A|·∏K_f = {mass:.6g} is not below "
-                    "MAX_TOTAL_COUNT = 2**53; use anchor='move' or fewer features"
-                )
-        if float(sparse.rows.sum()) <= 0:
-            raise ValueError("counts: total mass is zero, so the evidence is undefined")
-        self.units = "nats (log evidence)"
-        self.prior_attr = prior_attr(self.a0)
-        self.attrs = {"anchor": self.anchor}
-        self._rows: dict[frozenset, np.ndarray] = {}
-
-    def _table(self, subset) -> np.ndarray:
-        key = frozenset(subset)
-        if key not in self._rows:
-            drop = [f for f in self.features if f not in key]
-            self._rows[key] = (self.counts.sum(drop) if drop else self.counts).rows
-        return self._rows[key]
-
-    def _log_evidence(self, subset, scale: float) -> float:
-        return tables.log_evidence(self._table(subset), self.a0 * scale)
-
-    def _scale(self, subset) -> float:
-        """α⁰ per cell of ``subset`` under ``anchor="counts"``: ∏ K_f of the other features."""
-        return float(np.prod([float(self.k[f]) for f in self.features if f not in subset]))
-
-    def importance(self, larger, moving):
-        out = []
-        for f in moving:
-            smaller = [g for g in larger if g != f]
-            if self.anchor == "move":
-                fine, coarse = 1.0, float(self.k[f])
-            else:
-                fine, coarse = self._scale(larger), self._scale(smaller)
-            out.append(self._log_evidence(larger, fine) - self._log_evidence(smaller, coarse))
-        return np.array(out), np.full(len(moving), np.nan)
-
-    def set_score(self, subset, previous=None, change=0.0):
-        return (0.0 if previous is None else previous + change), np.nan
-
-
-class _Predictive(_Scorer):
-    """Mean task-level log predictive (:func:`task_predictive`) of a set."""
-
-    name = "predictive"
-    stops = True
-    uncertainty = "delta_se"
-    has_score_se = True
-
-    def __init__(self, counts, *, prior, anchor, scheme, states, base):
-        super().__init__(
-            counts, prior=prior, anchor=anchor, scheme=scheme, states=states, base=base
-        )
-        scheme = check_choice("loo" if scheme is None else scheme, "scheme", ("loo", "sequential"))
-        if hasattr(prior, "table"):
-            raise ValueError(
-                "prior: a search scores many feature sets, and a prior object fits one; pass "
-                "α⁰ (a number or pseudo-counts over 'action')"
-            )
-        check_alpha0_kind(prior, "prior")
-        self.problem = PredictiveProblem(counts, prior=prior, scheme=scheme, states=states)
-        self.features = list(self.problem.features)
-        self.units = "nats"
-        self.prior_attr = prior_attr(self.problem.a0)
-        self.attrs = {
-            "scheme": scheme,
-            "ties": "exact (states given)" if states is not None else "count-only",
-        }
-        self._scores: dict[frozenset, np.ndarray] = {}
-
-    def _per_task(self, subset) -> np.ndarray:
-        key = frozenset(subset)
-        if key not in self._scores:
-            sums, n = self.problem.log_predictive(self.problem.feature_index(list(subset)))
-            with np.errstate(invalid="ignore", divide="ignore"):
-                self._scores[key] = np.where(n > 0, sums / np.where(n > 0, n, 1.0), np.nan)
-        return self._scores[key]
-
-    def importance(self, larger, moving):
-        big = self._per_task(larger)
-        delta, se = [], []
-        for f in moving:
-            diff = big - self._per_task([g for g in larger if g != f])
-            diff = diff[np.isfinite(diff)]
-            delta.append(float(diff.mean()) if diff.size else np.nan)
-            se.append(float(diff.std(ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else np.nan)
-        return np.array(delta), np.array(se)
-
-    def set_score(self, subset, previous=None, change=0.0):
-        score = self._per_task(subset)
-        finite = score[np.isfinite(score)]
-        mean = float(finite.mean()) if finite.size else np.nan
-        se = float(finite.std(ddof=1) / np.sqrt(finite.size)) if finite.size > 1 else np.nan
-        return mean, se
-
-
-#: Score name → its scorer (a new score is one class and one line here).
-SCORERS: dict[str, type[_Scorer]] = {
-    "plugin": _Plugin,
-    "posterior": _Posterior,
-    "evidence": _Evidence,
-    "predictive": _Predictive,
-}
-#: Scores of :func:`search_features`.
-SCORES: tuple[str, ...] = tuple(SCORERS)
-
-
-def _prior_record(prior: Any, default: float) -> Any:
-    if prior is None:
-        return default
-    if np.ndim(prior) == 0 and not isinstance(prior, xr.DataArray):
-        return float(prior)
-    return np.asarray(prior, dtype=np.float64).tolist()

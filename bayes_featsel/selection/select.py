@@ -10,10 +10,17 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
-from bayes_featsel._checks import check_choice, refuse_unused
+from bayes_featsel._checks import check_alpha0_kind, check_choice, refuse_unused
 from bayes_featsel.counts import SparseCounts
 from bayes_featsel.selection.importance import _method_names, feature_importance
-from bayes_featsel.selection.rules import RULES, THRESHOLD, Rule, RuleInput, Verdict
+from bayes_featsel.selection.rules import (
+    RULES,
+    THRESHOLD,
+    Rule,
+    RuleInput,
+    Verdict,
+    bayes_criterion,
+)
 
 
 class Selection(NamedTuple):
@@ -32,6 +39,11 @@ class Selection(NamedTuple):
     #: That score of the kept set and its standard error (NaN where there is none).
     score: float = math.nan
     score_se: float = math.nan
+    #: Posterior inclusion probability of each feature over ``importance.feature``, for a
+    #: rule that searches subsets (``"bayes"``); None for the others.
+    inclusion: np.ndarray | None = None
+    #: Every feature of ``importance.feature`` (the order of ``support`` and ``inclusion``).
+    feature_names: tuple[Hashable, ...] = ()
 
 
 def select_features(
@@ -40,8 +52,9 @@ def select_features(
     *,
     rule: str | float = "mean",
     method: str | None = None,
+    return_inclusion: bool = False,
     **kwargs: Any,
-) -> list[Hashable]:
+) -> list[Hashable] | tuple[list[Hashable], xr.DataArray]:
     r"""Select features by their importance Δ_f (Algorithm 2, line 7).
 
     Every rule works from the counts or from an importance already computed: pass the
@@ -57,32 +70,82 @@ def select_features(
     rule : {"mean", "evidence", "bayes"} or float
         ``"mean"``: the paper's automatic threshold ω = mean Δ_f, keep Δ_f ≥ ω;
         a float: that ω; ``"evidence"``: keep log BF_f > 0 (forces ``method="evidence"``),
-        judging each feature alone; ``"bayes"``: threshold-free, a backward subset search
-        that stops where no removal improves the score — the task-level predictive
-        (:func:`~bayes_featsel.task_predictive`, leave one task out) when the
-        counts have a ``task`` dim of ≥ 2 tasks, else the state-level evidence; its path is
+        judging each feature alone; ``"bayes"``: threshold-free, a subset search that stops
+        where no move improves the score — backward on the task-level predictive
+        (:func:`~bayes_featsel.task_predictive`, leave one task out) when the counts have a
+        ``task`` dim of ≥ 2 tasks, else stepwise on the state-level fNML; its path is
         :func:`~bayes_featsel.search_features` with that score (see
         :func:`bayes_featsel.selection.rules.bayes`).
     method : str, optional
         Importance method (default ``"plugin"``, or ``"evidence"`` for the evidence and
         bayes rules).  Given an importance, it must be the importance's method or None.
+    return_inclusion : bool, default False
+        Also return each feature's posterior inclusion probability, from the subsets the
+        rule's search scored (``rule="bayes"`` only: the other rules score no subsets, and
+        asking them is a ``ValueError``).
     **kwargs
         Passed to :func:`feature_importance` (``prior``, ``model``, ...); ``prior`` also to
-        the search of ``rule="bayes"``.  A prior with the plug-in method (the default of
-        ``"mean"`` and a float rule) is a ``ValueError``, a θ table a ``TypeError``.  Given
+        the task-level search of ``rule="bayes"`` (the state-level fNML takes none).  A
+        prior with the plug-in method (the default of ``"mean"`` and a float rule) is a
+        ``ValueError``, a θ table a ``TypeError``.  Given
         an importance: ``counts=`` (the counts it came from) and ``prior`` (for the search
         of ``"bayes"``) only.
 
     Returns
     -------
-    list
-        The kept features φ̃*, in the order of the counts' dims.
+    list, or (list, xr.DataArray)
+        The kept features φ̃*, in the order of the counts' dims; with ``return_inclusion``
+        also their inclusion probabilities, a DataArray over ``feature`` (every feature).
+
+    Raises
+    ------
+    ValueError
+        For an unknown rule or method, a rule that needs another method, ``return_inclusion``
+        with a rule that searches no subsets, and what the importance or the search refuses.
+    TypeError
+        For a rule of the wrong kind, or options an importance given as ``counts`` cannot
+        use.
     """
+    if not isinstance(return_inclusion, bool | np.bool_):
+        raise TypeError(f"return_inclusion must be True or False, got {return_inclusion!r}")
     if isinstance(counts, xr.Dataset):
-        return _from_importance(counts, rule, method, kwargs).features
-    rule, method = resolve_rule(rule, method)
-    importance = feature_importance(counts, method=method, **kwargs)
-    return apply_rule(importance, rule, counts=counts, options=kwargs).features
+        given = counts
+        if return_inclusion:
+            _check_searches(resolve_rule(rule, given.attrs.get("method"))[0])
+        selection = _from_importance(given, rule, method, kwargs)
+    else:
+        rule, method = resolve_rule(rule, method)
+        if return_inclusion:
+            _check_searches(rule)
+        importance = feature_importance(counts, method=method, **kwargs)
+        selection = apply_rule(importance, rule, counts=counts, options=kwargs)
+    if not return_inclusion:
+        return selection.features
+    return selection.features, inclusion_of(selection)
+
+
+def _check_searches(rule: str | float) -> None:
+    if not _rule_entry(rule).searches:
+        searching = [name for name, entry in RULES.items() if entry.searches]
+        raise ValueError(
+            f"return_inclusion: rule={rule!r} judges each feature alone and scores no "
+            f"subsets, so it has no inclusion probabilities; use rule={searching[0]!r}"
+        )
+
+
+def inclusion_of(selection: Selection) -> xr.DataArray:
+    """The inclusion probabilities of a searching rule's selection, over ``feature``."""
+    return xr.DataArray(
+        np.asarray(selection.inclusion, dtype=np.float64),
+        dims=["feature"],
+        coords={"feature": list(selection.feature_names)},
+        name="inclusion",
+        attrs={
+            "description": "posterior inclusion probability: the weight, over Occam's window "
+            "of the feature sets the search scored, of those that contain the feature",
+            "criterion": selection.criterion,
+        },
+    )
 
 
 def _from_importance(
@@ -106,6 +169,14 @@ def _from_importance(
         why = f"rule={resolved!r} works on Δ_f alone"
         refuse_unused(counts, "counts", why, "pass the importance only")
         refuse_unused(options.get("prior"), "prior", why, "its prior is in the importance")
+    elif resolved == "bayes" and counts is not None and bayes_criterion(counts) != "predictive":
+        check_alpha0_kind(options.get("prior"), "prior")  # a θ table: the kind's TypeError
+        refuse_unused(
+            options.get("prior"), "prior",
+            f"rule='bayes' searches these counts (no task dim of 2 or more tasks) by "
+            f"score={bayes_criterion(counts)!r}, which has no equivalent sample size",
+            "pass prior=None (the importance's prior is in the importance)",
+        )  # fmt: skip
     return apply_rule(importance, rule, counts=counts, options=options)
 
 
@@ -196,6 +267,7 @@ def apply_rule(
     keep = np.asarray(verdict.keep, dtype=bool)
     features = importance["feature"].values.tolist()
     kept = [f for f, k in zip(features, keep, strict=True) if k]
+    inclusion = None if verdict.inclusion is None else np.asarray(verdict.inclusion, float)
     return Selection(
         kept,
         keep,
@@ -203,6 +275,8 @@ def apply_rule(
         verdict.criterion,
         float(verdict.score),
         float(verdict.score_se),
+        inclusion,
+        tuple(features),
     )
 
 

@@ -761,10 +761,10 @@ def test_loading_refuses_other_formats_and_versions():
 
 
 # ------------------------------------------------------------------ rule="bayes"
-def test_bayes_rule_evidence_after_task_1_then_the_task_level_predictive(tasks, card):
+def test_bayes_rule_fnml_after_task_1_then_the_task_level_predictive(tasks, card):
     """The selector keeps each task's counts and selects as select_features(rule="bayes")
-    on them: by the state-level evidence with one task, by the predictive from task 2 on;
-    the history's criterion is the search's score at its stop."""
+    on them: by the state-level fNML with one task, by the predictive from task 2 on; the
+    history's criterion is the search's score at its stop, its inclusion the search's."""
     data = tasks(4, n_states=300)
     sel = OnlineFeatureSelector(rule="bayes", prior=0.7)
     plain = None
@@ -777,10 +777,14 @@ def test_bayes_rule_evidence_after_task_1_then_the_task_level_predictive(tasks, 
         assert sel.selected_ == expect == bfs.select_features(sel.task_counts_, rule="bayes",
                                                               prior=0.7)  # fmt: skip
         row = sel.history_.sel(task=t)
-        name = "evidence" if t == 1 else "predictive"
+        name = "fnml" if t == 1 else "predictive"
         assert str(row["criterion_name"].values) == name
-        path = bfs.search_features(plain, score=name, prior=0.7)
+        if t == 1:
+            path = bfs.search_features(plain, direction="stepwise", score=name)
+        else:
+            path = bfs.search_features(plain, score=name, prior=0.7)
         assert path.attrs["selected"] == sel.selected_
+        np.testing.assert_array_equal(row["inclusion"].values, path["inclusion"].values)
         assert float(row["criterion"]) == pytest.approx(
             float(path["score"].isel(step=path.attrs["stop"])), rel=1e-12, abs=1e-12
         )
@@ -819,6 +823,7 @@ def test_other_rules_keep_task_counts_without_a_criterion(tasks):
         assert np.isnan(sel.history_["criterion"].values).all()
         assert np.isnan(sel.history_["criterion_se"].values).all()
         assert (sel.history_["criterion_name"].values == "none").all()
+        assert np.isnan(sel.history_["inclusion"].values).all()
 
 
 def test_bayes_selector_round_trip_and_checkpoint(tmp_path, tasks):
@@ -844,8 +849,9 @@ def test_bayes_selector_round_trip_and_checkpoint(tmp_path, tasks):
     assert resumed.selector.task_counts_ == straight.selector.task_counts_
     xr.testing.assert_identical(resumed.selector.history_, straight.selector.history_)
     assert list(resumed.selector.history_["criterion_name"].values) == [
-        "evidence", "predictive", "predictive"
+        "fnml", "predictive", "predictive"
     ]  # fmt: skip
+    assert np.isfinite(resumed.selector.history_["inclusion"].values).all()
 
 
 def test_bayes_with_task_counts_fails_cleanly(tasks):
@@ -871,3 +877,34 @@ def test_a_run_records_the_wall_form_it_draws_its_tasks_with(tmp_path):
     xr.testing.assert_identical(run.results, named.results)
     walls = {**SMALL, "task_options": {**SMALL["task_options"], "segment_length": (1, 1)}}
     assert "preset" not in run_online(1, seed=2, **walls).settings["task_options"]
+
+
+def test_the_history_inclusion_is_checked_and_optional(tasks):
+    data = tasks(2, n_states=300)
+    sel = OnlineFeatureSelector(rule="bayes")
+    for obs, opt in data:
+        sel.partial_fit(obs, opt)
+    groups = sel.to_groups()
+    key = next(k for k in groups if k.endswith("/history"))
+    # a history written before inclusion was recorded loads without it
+    old = {**groups, key: groups[key].drop_vars("inclusion")}
+    back = OnlineFeatureSelector.from_groups(old)
+    assert "inclusion" not in back.history_ and back.selected_ == sel.selected_
+    obs, opt = tasks(3, n_states=300)[2]
+    back.partial_fit(obs, opt)  # a new row brings it, NaN on the rows before
+    assert np.isnan(back.history_["inclusion"].values[:2]).all()
+    assert np.isfinite(back.history_["inclusion"].values[2]).all()
+    again = OnlineFeatureSelector.from_groups(back.to_groups())  # and it reads back
+    xr.testing.assert_identical(again.history_, back.history_)
+    for bad, match in ((1.5, r"in \[0, 1\]"), (np.nan, "each task's row finite")):
+        edited = groups[key].copy(deep=True)
+        edited["inclusion"].values[0, 0] = bad
+        with pytest.raises(ValueError, match=match):
+            OnlineFeatureSelector.from_groups({**groups, key: edited})
+    plain = OnlineFeatureSelector()  # no search: its inclusion must be NaN
+    plain.partial_fit(*data[0])
+    groups = plain.to_groups()
+    edited = groups[key].copy(deep=True)
+    edited["inclusion"].values[:] = 0.5
+    with pytest.raises(ValueError, match="NaN where criterion_name is 'none'"):
+        OnlineFeatureSelector.from_groups({**groups, key: edited})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -11,6 +12,7 @@ import xarray as xr
 import bayes_featsel as bfs
 from bayes_featsel.datasets import (
     PLUGIN_BIAS,
+    REDUNDANT,
     STRUCTURAL,
     fresh_noise_distractors,
     plugin_bias,
@@ -188,12 +190,23 @@ def test_xor_forward_cannot_see_it_backward_finds_it():
     assert backward.attrs["selected"] == ["x", "y"]
 
 
-@pytest.mark.parametrize("name", [n for n in STRUCTURAL if n != "plugin_bias"])
+@pytest.mark.parametrize(
+    "name", [n for n in STRUCTURAL if n != "plugin_bias" and n not in REDUNDANT]
+)
 @pytest.mark.parametrize("seed", [0, 1])
 def test_backward_evidence_recovers_every_structural_case(name, seed):
     counts = structural_counts(name, seed=seed)
     path = search_features(counts)
     assert path.attrs["selected"] == counts.attrs["relevant"], name
+
+
+@pytest.mark.parametrize("name", list(STRUCTURAL))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_stepwise_fnml_recovers_every_structural_case(name, seed):
+    counts = structural_counts(name, seed=seed)
+    path = search_features(counts, direction="stepwise", score="fnml")
+    minimal = counts.attrs.get("minimal", [counts.attrs["relevant"]])
+    assert path.attrs["selected"] in minimal, name
 
 
 def test_where_the_paper_rule_fails_the_search_does_not():
@@ -222,6 +235,8 @@ def test_generators_say_what_is_relevant():
         assert set(obs.attrs["relevant"]) <= set(obs["feature"].values.tolist()), name
         assert opt.shape[0] == obs.shape[0] and opt.values.any(axis=1).all(), name
         assert obs.attrs["case"] in (name, "fresh_noise")
+        if name in REDUNDANT:
+            assert all(set(m) <= set(obs["feature"].values.tolist()) for m in obs.attrs["minimal"])
     obs, _ = xor_features(50_000, noise=0.0, seed=0)
     counts = bfs.count_actions(*xor_features(50_000, noise=0.0, seed=0))
     for f in ("x", "y"):  # alone: the same action distribution under either value
@@ -315,3 +330,74 @@ def test_bad_input(counts):
     empty = xr.zeros_like(counts)
     with pytest.raises(ValueError, match="total mass is zero"):
         search_features(empty)
+
+
+def occam_loop(visited, features, odds=20.0):
+    """Occam's window (Madigan & Raftery 1994) and the inclusion weights, in plain loops."""
+    best = max(visited.values())
+    window = {}
+    for s, v in visited.items():
+        if v < best - math.log(odds):
+            continue  # too far below the best
+        simpler = [t for t, w in visited.items() if t < s and w > v and w >= best - math.log(odds)]
+        if simpler:
+            continue  # a kept subset is better: the data favour the simpler set
+        window[s] = v
+    total = sum(math.exp(v - best) for v in window.values())
+    return [sum(math.exp(v - best) for s, v in window.items() if f in s) / total for f in features]
+
+
+def test_inclusion_is_occams_window_in_plain_loops():
+    from bayes_featsel.selection.search import inclusion
+
+    features = ["a", "b", "c", "d"]
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        sets = {frozenset(f for f in features if rng.random() < 0.5) for _ in range(12)}
+        visited = {s: float(rng.normal(0, 3)) for s in sets}
+        got, n_window = inclusion(visited, features)
+        np.testing.assert_allclose(got, occam_loop(visited, features), rtol=1e-12, atol=1e-15)
+        assert 1 <= n_window <= len(visited)
+    # known answers: two equal sets share; a set whose subset is better is out of the window
+    tie = {frozenset("ab"): 0.0, frozenset("ac"): 0.0, frozenset("abc"): -1.0, frozenset(): -50}
+    got, n_window = inclusion(tie, ["a", "b", "c"])
+    np.testing.assert_allclose(got, [1.0, 0.5, 0.5]) and n_window == 2
+    near = {frozenset("a"): 0.0, frozenset(): -math.log(3)}  # odds 3: inside the window
+    np.testing.assert_allclose(inclusion(near, ["a"])[0], [0.75])
+    far = {frozenset("a"): 0.0, frozenset(): -math.log(30)}  # odds 30: outside
+    np.testing.assert_allclose(inclusion(far, ["a"])[0], [1.0])
+
+
+def test_a_walks_inclusion_weighs_the_sets_it_scored(counts):
+    from bayes_featsel.selection.search import inclusion
+
+    features = list(counts.dims[:-1])
+    path = search_features(counts, direction="backward", score="fnml")
+
+    def fnml(subset):  # the set's own score, from a search on its counts alone
+        return float(search_features(bfs.keep(counts, subset), score="fnml")["score"][0])
+
+    visited = {}
+    for row in path["selected"].values:  # every step's set and the sets one removal away
+        kept = [f for f, k in zip(features, row, strict=True) if k]
+        visited[frozenset(kept)] = fnml(kept)
+        for f in kept:
+            rest = [g for g in kept if g != f]
+            visited[frozenset(rest)] = fnml(rest)
+    assert path.attrs["visited"] == len(visited)
+    got = path["inclusion"].values
+    np.testing.assert_allclose(got, inclusion(visited, features)[0], atol=1e-9)
+    np.testing.assert_allclose(got, occam_loop(visited, features), atol=1e-9)
+    assert path["inclusion"].sel(feature=["x", "z"]).values.tolist() == [1.0, 1.0]
+    # the stepwise climbs score 14 of the 16 sets here; the two left are far outside the window
+    step = search_features(counts, direction="stepwise", score="fnml")
+    every = {
+        frozenset(s): fnml(list(s)) for r in range(5) for s in itertools.combinations(features, r)
+    }
+    assert step.attrs["visited"] == 14
+    np.testing.assert_allclose(step["inclusion"].values, occam_loop(every, features), atol=1e-9)
+    # the predictive weighs a set by its mean task score times the scored states
+    dense, states = make_task_counts()
+    pred = search_features(dense, score="predictive", task_states=states)
+    assert pred["inclusion"].sel(feature=["x", "z"]).values.tolist() == [1.0, 1.0]
+    assert "inclusion" not in search_features(counts, score="plugin")

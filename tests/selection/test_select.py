@@ -135,7 +135,9 @@ def test_selection_bad_input(card):
         bfs.feature_importance(counts, method="plugin", prior=0.5)
     with pytest.raises(ValueError, match="prior must be >= 0"):
         bfs.feature_importance(counts, method="posterior", prior=-0.1)
-    with pytest.raises(ValueError, match="only method='posterior' has posterior draws"):
+    with pytest.raises(
+        ValueError, match="only method='posterior' or 'hierarchical' has posterior draws"
+    ):
         bfs.feature_importance(counts, draws=10)
     with pytest.raises(ValueError, match="has no posterior model"):
         bfs.feature_importance(counts, method="evidence", model="joint")
@@ -261,7 +263,9 @@ def test_a_new_method_is_one_function_and_one_line(monkeypatch, card):
     np.testing.assert_allclose(half["delta"].values, plug["delta"].values * np.log(2) / 2)
     np.testing.assert_allclose(half["delta_sd"].values, 0.01)
     assert half.attrs["method"] == "half" and half.attrs["units"] == "nats"
-    with pytest.raises(ValueError, match="only method='posterior' or 'half' has posterior"):
+    with pytest.raises(
+        ValueError, match="only method='posterior' or 'hierarchical' or 'half' has posterior"
+    ):
         bfs.feature_importance(counts, method="half", draws=10)
     drawn = bfs.feature_importance(counts, method="half", model="joint", draws=20, seed=1)
     assert drawn["delta_draws"].shape == (1, 20, len(card))
@@ -278,19 +282,20 @@ def test_rule_bayes_recovers_every_structural_case(name):
     # decides: the threshold-free rule keeps exactly the relevant set in each
     counts = datasets.structural_counts(name, seed=1)
     kept = bfs.select_features(counts, rule="bayes")
-    assert sorted(kept) == sorted(counts.attrs["relevant"]), (name, kept)
+    minimal = counts.attrs.get("minimal", [counts.attrs["relevant"]])  # a copy: either sensor
+    assert kept in minimal, (name, kept)
 
 
-def test_rule_bayes_is_the_backward_search_and_task_level_with_tasks():
-    from bayes_featsel.selection.rules import bayes_criterion
+def test_rule_bayes_is_the_stepwise_fnml_search_and_task_level_with_tasks():
+    from bayes_featsel.selection.rules import STATE_SCORE, bayes_criterion
     from bayes_featsel.selection.search import search_features
 
     counts = datasets.structural_counts("plugin_bias", 4000, seed=2)
-    path = search_features(counts, direction="backward", score="evidence")
+    path = search_features(counts, direction="stepwise", score="fnml")
     assert bfs.select_features(counts, rule="bayes") == [
         f for f in counts.dims if f in path.attrs["selected"]
     ]
-    assert bayes_criterion(counts) == "evidence"
+    assert bayes_criterion(counts) == STATE_SCORE == "fnml"
     # per-task counts: the task-level predictive decides (a single task falls back)
     obs, opt = datasets.plugin_bias(4000, seed=3)
     tasks = np.arange(4000) % 5
@@ -299,7 +304,7 @@ def test_rule_bayes_is_the_backward_search_and_task_level_with_tasks():
         rows = tasks == t
         per_task = bfs.count_actions(obs[rows], opt[rows], counts=per_task, task=t)
     assert bayes_criterion(per_task) == "predictive"
-    assert bayes_criterion(per_task.isel(task=[0])) == "evidence"
+    assert bayes_criterion(per_task.isel(task=[0])) == "fnml"
     predictive = search_features(per_task, direction="backward", score="predictive")
     assert bfs.select_features(per_task, rule="bayes") == [
         f for f in per_task.dims if f in predictive.attrs["selected"]
@@ -341,16 +346,15 @@ def test_the_bayes_rule_returns_the_score_it_selected_by(card):
     direct = bfs.task_predictive(per_task, out.features)  # the kept set's own score
     assert out.score == pytest.approx(float(direct["mean"]), rel=1e-12)
     assert out.score_se == pytest.approx(float(direct["se"]), rel=1e-12)
-    one = per_task.sum("task")  # one task: the state-level evidence, relative to all features
+    one = per_task.sum("task")  # one task: the state-level fNML of the kept set
     out = select.apply_rule(bfs.feature_importance(one, method="evidence"), "bayes", counts=one)
-    assert out.criterion == "evidence" and np.isnan(out.score_se)
-    path = bfs.search_features(one, direction="backward", score="evidence")
+    assert out.criterion == "fnml" and np.isnan(out.score_se)
+    path = bfs.search_features(one, direction="stepwise", score="fnml")
     assert out.features == path.attrs["selected"]
-    # the search's score at its stop: the log evidence relative to the full set, the sum of
-    # the removed features' gains (≥ 0: the search removes a feature only when it gains)
-    stop = path.attrs["stop"]
-    gains = np.diff(path["score"].values[: stop + 1])
-    assert out.score == pytest.approx(float(gains.sum()), abs=1e-9) and out.score >= 0.0
+    # the search's score at its stop: the kept set's own fNML, above the full set's and none's
+    alone = bfs.search_features(bfs.keep(one, out.features), score="fnml")
+    assert out.score == pytest.approx(float(alone["score"][0]), rel=1e-12)
+    assert out.score >= max(path.attrs["score_from_empty"], path.attrs["score_from_full"])
     for rule in ("mean", 0.1):
         plain = select.apply_rule(bfs.feature_importance(one), rule)
         assert plain.criterion == "none" and np.isnan(plain.score)
@@ -371,3 +375,38 @@ def test_the_default_prior_of_a_method_is_its_registry_entry(monkeypatch, card):
     assert bfs.feature_importance(counts, method="bare").attrs["prior"] == "none"
     with pytest.raises(ValueError, match=r"prior: method='bare' uses no prior"):
         bfs.feature_importance(counts, method="bare", prior=0.5)
+
+
+def test_return_inclusion_gives_the_searchs_probabilities_and_only_for_a_search(card):
+    counts = datasets.structural_counts("xor", seed=3)
+    kept, inclusion = bfs.select_features(counts, rule="bayes", return_inclusion=True)
+    path = bfs.search_features(counts, direction="stepwise", score="fnml")
+    assert kept == path.attrs["selected"] == ["x", "y"]
+    assert inclusion.dims == ("feature",) and inclusion["feature"].values.tolist() == [
+        "x", "y", "d0", "d1"
+    ]  # fmt: skip
+    np.testing.assert_array_equal(inclusion.values, path["inclusion"].values)
+    assert inclusion.attrs["criterion"] == "fnml"
+    imp = bfs.feature_importance(counts, method="evidence")
+    again = bfs.select_features(imp, rule="bayes", counts=counts, return_inclusion=True)
+    assert again[0] == kept and np.array_equal(again[1].values, inclusion.values)
+    # task-level: from the predictive scores of the sets the backward search scored
+    tasks = [synthetic_counts(300, card, ["x", "z"], seed=s) for s in range(3)]
+    per_task = xr.concat(tasks, dim="task")
+    kept, inclusion = bfs.select_features(per_task, rule="bayes", return_inclusion=True)
+    predictive = bfs.search_features(per_task, score="predictive")
+    np.testing.assert_array_equal(inclusion.values, predictive["inclusion"].values)
+    assert inclusion.attrs["criterion"] == "predictive"
+    assert inclusion.sel(feature=kept).min() > inclusion.drop_sel(feature=kept).max()
+    for rule in ("mean", "evidence", 0.1):
+        with pytest.raises(ValueError, match="return_inclusion: rule=.* scores no subsets"):
+            bfs.select_features(counts, rule=rule, return_inclusion=True)
+    with pytest.raises(ValueError, match="return_inclusion: rule='mean'"):
+        bfs.select_features(bfs.feature_importance(counts), return_inclusion=True)
+    with pytest.raises(TypeError, match="return_inclusion must be True or False"):
+        bfs.select_features(counts, rule="bayes", return_inclusion="yes")
+    # the state-level fNML has no equivalent sample size: a prior for its search is refused
+    with pytest.raises(ValueError, match="prior: rule='bayes' searches these counts"):
+        bfs.select_features(imp, rule="bayes", counts=counts, prior=0.5)
+    with pytest.raises(ValueError, match="not integers"):
+        bfs.select_features(counts * 0.5, rule="bayes")
