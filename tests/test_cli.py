@@ -139,7 +139,7 @@ def test_demo_without_draws_prints_no_interval(capsys):
 
 def test_reproduce_on_another_domain_names_it_and_judges_no_paper_claim(tmp_path, capsys):
     from bayes_featsel.domains import keydoor
-    from bayes_featsel.io import load_dataset
+    from bayes_featsel.experiments import load_figure
 
     small = ["--runs", "2", "--tasks", "4", "--training-policies", "10", "--episodes", "10",
              "--workers", "1", "--no-progress", "--out", str(tmp_path)]  # fmt: skip
@@ -149,14 +149,14 @@ def test_reproduce_on_another_domain_names_it_and_judges_no_paper_claim(tmp_path
     assert "| claim of the paper |" not in summary and "Not judged" in summary
     assert "reproduce all --domain keydoor" in summary
     for key in ("fig2", "fig3", "fig4", "fig5"):
-        ds = load_dataset(tmp_path / f"{key}.nc")
+        ds = load_figure(tmp_path / f"{key}.nc", key)
         assert (ds.attrs["domain"], ds.attrs["feature_set"]) == ("keydoor", "all")
-    fig3 = load_dataset(tmp_path / "fig3.nc")
+    fig3 = load_figure(tmp_path / "fig3.nc", "fig3")
     assert fig3["feature"].values.tolist() == list(keydoor.FEATURES)
     assert fig3["feature_set"].values.tolist() == ["here", "cross", "local", "all"]
-    fig2 = load_dataset(tmp_path / "fig2.nc")
+    fig2 = load_figure(tmp_path / "fig2.nc", "fig2")
     assert fig2["prior"].values.tolist() == ["uniform", "here", "cross", "local", "all"]
-    fig5 = load_dataset(tmp_path / "fig5.nc")
+    fig5 = load_figure(tmp_path / "fig5.nc", "fig5")
     assert fig5["feature_set"].values.tolist() == ["cross", "local", "all"]
     # a factory figure in the same folder is judged; the keydoor figures beside it are not
     factory = ["--training-policies", "10", "--workers", "1", "--no-progress",
@@ -167,19 +167,19 @@ def test_reproduce_on_another_domain_names_it_and_judges_no_paper_claim(tmp_path
     assert "| Fig. 3: the diagonal cells are relatively unimportant" in summary
     assert "Fig. 2: φ2 and φ3" not in summary and "Fig. 5: online selection" not in summary
     assert "Measured on the keydoor domain" in summary
-    assert "domain" not in load_dataset(tmp_path / "fig3.nc").attrs  # the factory's, as before
+    assert "domain" not in load_figure(tmp_path / "fig3.nc", "fig3").attrs  # the factory's
     capsys.readouterr()
 
 
 def test_reproduce_phi5x5_runs_figs_2_and_3_over_the_26_features(tmp_path, capsys):
     from bayes_featsel.domains.factory import FEATURES_5X5, OUTER_RING
-    from bayes_featsel.io import load_dataset
+    from bayes_featsel.experiments import load_figure
 
     args = ["--training-policies", "10", "--runs", "1", "--episodes", "5", "--workers", "1",
             "--no-progress", "--feature-set", "phi5x5", "--out", str(tmp_path)]  # fmt: skip
     assert main(["reproduce", "fig2", *args]) == 0
     assert main(["reproduce", "fig3", *args]) == 0
-    fig3 = load_dataset(tmp_path / "fig3.nc")
+    fig3 = load_figure(tmp_path / "fig3.nc", "fig3")
     assert fig3["feature"].values.tolist() == list(FEATURES_5X5)
     assert fig3["feature_set"].values.tolist()[-1] == "phi5x5"
     assert (fig3.attrs["domain"], fig3.attrs["feature_set"]) == ("factory", "phi5x5")

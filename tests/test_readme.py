@@ -25,9 +25,18 @@ assert bfs.select_features(counts, rule="evidence") == ["north", "east"]
 plug = bfs.feature_importance(counts)["delta"]
 assert abs(float(plug.sel(feature="noise")) - 0.44) < 0.005
 assert float(plug.sel(feature="noise")) >= float(plug.mean())      # ω = mean Δ_f keeps it
-assert (imp["delta_draws"] > 0).all()                               # a band, not a test
-assert str(imp["delta"].idxmax().values) == "noise"
-assert abs(float(imp["delta"].sel(feature="noise")) - 0.70) < 0.005
+assert (imp["delta_draws"] >= 0).all()                   # a conditional MI in every draw
+d, sd = imp["delta"], imp["delta_sd"]
+assert abs(float(d.sel(feature="north")) - 0.27) < 0.01 and abs(float(sd[0]) - 0.01) < 0.006
+assert abs(float(d.sel(feature="east")) - 0.26) < 0.01
+for f in ("here", "items", "noise"):                    # shrunk: 0.003 ± 0.003, HDI from 0
+    assert abs(float(d.sel(feature=f)) - 0.003) < 0.0015
+    assert float(imp["delta_hdi"].sel(feature=f, hdi="lower")) < 0.001
+assert float(imp["log_kappa"].sel(feature="north")) < -1.5
+assert float(imp["log_kappa"].sel(feature=["here", "items", "noise"]).min()) > 6.0
+old = bfs.feature_importance(counts, method="posterior")["delta"]   # model (b)
+assert str(old.idxmax().values) == "noise"
+assert abs(float(old.sel(feature="noise")) - 0.70) < 0.005
 """,
     "bfs.collect_counts(": """
 assert counts.sizes["task"] == 4
@@ -35,7 +44,8 @@ assert bfs.select_features(counts, rule="bayes") == ["row", "col", "passenger", 
 """,
     'structural_counts("plugin_bias"': """
 assert bfs.select_features(counts) == ["d1", "d3", "d5", "d6"]
-assert bfs.select_features(counts, rule="bayes") == ["r0", "r1", "r2"]
+assert bfs.select_features(counts, rule="bayes") == ["r0", "r1", "r2"] == kept
+assert inclusion.sel(feature=kept).min() == 1 and inclusion.drop_sel(feature=kept).max() == 0
 assert path.attrs["selected"] == ["r0", "r1", "r2"] and path.attrs["stop"] == 7
 """,
     "bfs.pooled_prior(": """

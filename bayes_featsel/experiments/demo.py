@@ -15,10 +15,10 @@ DEMO_FEATURES = {"north": 4, "east": 4, "here": 4, "items": 3, "noise": 12}
 
 
 def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
-    """Rank the demo features by Δ_f (plug-in, posterior mean ± sd with HDI, log BF).
+    """Rank the demo features by Δ_f (plug-in, hierarchical posterior ± sd with HDI, log BF).
 
-    The rows are ordered by the log Bayes factor (the posterior of Δ_f is a band, not a
-    ranking: on thin counts its mean follows K_f).
+    The rows are ordered by the hierarchical posterior mean (model (c),
+    ``feature_importance(method="hierarchical")``: κ_f integrated out).
 
     Parameters
     ----------
@@ -41,7 +41,7 @@ def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
         n_states, DEMO_FEATURES, ["north", "east"], n_actions=6, noise=0.15, ties=0.1, seed=rng
     )
     plug = feature_importance(counts)
-    post = feature_importance(counts, method="posterior", draws=draws, seed=rng)
+    post = feature_importance(counts, method="hierarchical", draws=draws, seed=rng)
     ev = feature_importance(counts, method="evidence")
     lines = [
         f"Synthetic counts: {n_states} states, features {dict(DEMO_FEATURES)}; "
@@ -50,7 +50,7 @@ def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
         f"{'feature':>8} {'plug-in Δ':>10} {'posterior Δ':>12} {'sd':>7} "
         f"{'94% HDI':>17} {'log BF':>9}",
     ]
-    order = np.argsort(-ev["delta"].values)
+    order = np.argsort(-post["delta"].values, kind="stable")
     for j in order:
         f = post.feature.values[j]
         if "delta_hdi" in post:
@@ -69,7 +69,7 @@ def run_demo(n_states: int = 800, draws: int = 500, seed: int = 0) -> str:
         f"Algorithm 2, ω = mean plug-in Δ_f:  {select_features(counts)}",
         f"Bayes factor rule (log BF > 0):     {select_features(counts, rule='evidence')}",
         f"rule='bayes' (evidence search):     {select_features(counts, rule='bayes')}",
-        "The posterior Δ_f (model (b)) is ≥ 0 in every draw: a band, not a test; on thin",
-        "counts its mean is mostly the prior's and grows with K_f.",
+        "The posterior Δ_f is the hierarchical one (model (c)): each fine context shrinks",
+        "toward its coarse one with a learned strength κ_f, integrated out; ≥ 0 in every draw.",
     ]
     return "\n".join(lines)

@@ -11,7 +11,16 @@ from bayes_featsel._checks import check_int
 from bayes_featsel.counts._count import keep
 from bayes_featsel.domains import FigureSettings, get_domain
 from bayes_featsel.experiments.common import _counted, _domain_attrs, training_counts
+from bayes_featsel.experiments.figure_file import (
+    FLOAT,
+    INT,
+    PROVENANCE,
+    STR,
+    FileLayout,
+    labels,
+)
 from bayes_featsel.experiments.figures import Figure, RunContext, new_figure
+from bayes_featsel.io.schema import Var, attr_str
 from bayes_featsel.selection.importance import feature_importance
 from bayes_featsel.selection.select import apply_rule
 
@@ -98,7 +107,7 @@ def fig3(
         "figure": "fig3",
         "training_policies": training_policies,
         "seed": -1 if seed is None else seed,
-        "prior": prior,
+        "prior": float(prior),
         "counted_policy": _counted(policy, policy_episodes),
         "counted_states": states,
         "task_options": repr(task_options),
@@ -150,4 +159,23 @@ def _measure(ds: xr.Dataset, settings: FigureSettings) -> list[str]:
     ]
 
 
-FIGURE = Figure("fig3", _run, _draw, _describe, _measure, uses=("training_policies",))
+_DIMS = ("feature_set", "feature")
+_DELTA = {"long_name": STR, "units": STR}
+#: What ``fig3.nc`` holds (:mod:`~bayes_featsel.experiments.figure_file`).
+LAYOUT = FileLayout(
+    coords={"feature_set": labels("feature_set"), "feature": labels("feature")},
+    data_vars={
+        "plugin": Var(_DIMS, "f", _DELTA),
+        "posterior": Var(_DIMS, "f", _DELTA),
+        "posterior_sd": Var(_DIMS, "f", _DELTA),
+        "member": Var(_DIMS, "b"),
+        "selected": Var(_DIMS, "b"),
+    },
+    attrs={"figure": attr_str(choices=("fig3",)), "training_policies": INT, "seed": INT,
+           "prior": FLOAT, "counted_policy": STR, "counted_states": STR, "task_options": STR,
+           "n_observed_contexts": INT, **PROVENANCE},
+    optional_attrs=tuple(PROVENANCE),
+)  # fmt: skip
+
+FIGURE = Figure("fig3", _run, _draw, _describe, _measure, uses=("training_policies",),
+                layout=LAYOUT)  # fmt: skip

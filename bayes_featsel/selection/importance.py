@@ -85,6 +85,10 @@ def feature_importance(
     hdi_prob: float = 0.94,
     seed: int | np.random.Generator | None = None,
     base: float = 2,
+    kappa_scale: float | None = None,
+    kappa_grid: tuple[float, float, int] | None = None,
+    fit: str | None = None,
+    given: Any = None,
 ) -> xr.Dataset:
     r"""Leave-one-out importance Δ_f of every feature (Algorithm 2, lines 1–6).
 
@@ -95,8 +99,9 @@ def feature_importance(
         dense or sparse.  The context table of validated counts
         (``bayes_featsel.counts._table.ContextTable``, as the online selector keeps it while
         its counts grow) is used as it is, neither validated nor reduced again.
-    method : {"plugin", "posterior", "evidence"}
-        See the module docstring.
+    method : {"plugin", "posterior", "evidence", "hierarchical"}
+        See the module docstring.  ``"hierarchical"`` is the recommended ranking with
+        uncertainty (model (c), :mod:`bayes_featsel.selection.hierarchical`).
     model : {"context", "joint"}
         Posterior model for ``method="posterior"``.
     prior : float or array_like, optional
@@ -112,6 +117,22 @@ def feature_importance(
         Randomness for the draws.
     base : float, default 2
         Logarithm base of the entropies (the evidence is always in nats).
+    kappa_scale : float, optional
+        ``method="hierarchical"`` only: the scale s of the hyperprior κ_f/(κ_f + s) ~
+        U(0, 1) (default: the number of actions).
+    kappa_grid : (float, float, int), optional
+        ``method="hierarchical"`` only: the quadrature grid of log κ_f, as the lowest and
+        highest offsets from log s and a number of points (default (−15, 15, 61)).
+    fit : {"quadrature", "nuts"}, optional
+        ``method="hierarchical"`` only: integrate κ_f by quadrature (default; deterministic)
+        or sample model (c) with pymc's NUTS (a cross-check; ``draws`` of them, 1000 if 0).
+    given : list or "bayes", optional
+        ``method="hierarchical"`` only: condition each Δ_f on these features instead of on
+        all the others (a feature in the list on the rest of it): ``"bayes"`` is the set
+        that ``select_features(counts, rule="bayes")`` keeps.  With many features and thin
+        data every coarse context of all the others holds one fine context, and the
+        leave-one-out from the full set has nothing to compare (see the Notes of
+        :mod:`bayes_featsel.selection.hierarchical`).
 
     Returns
     -------
@@ -122,7 +143,12 @@ def feature_importance(
         - ``delta_sd``: posterior sd (closed form for model ``"context"``, from the draws for
           the joint model; absent where neither is available);
         - ``delta_hdi`` (``feature``, ``hdi``) and ``delta_draws`` (``chain``, ``draw``,
-          ``feature``), when ``draws > 0``.  Under model ``"context"`` each feature's draws
+          ``feature``), when ``draws > 0``;
+        - ``log_kappa``, ``log_kappa_sd`` and ``log_kappa_hdi`` (``feature``, ``hdi``), for
+          ``method="hierarchical"``: the posterior of each feature's log κ_f (natural log),
+          and ``delta_mcse``: the Monte Carlo standard error of ``delta`` (about 5 % of its
+          sd; the quadrature in κ_f is deterministic, the moments of I_c given κ_f are
+          averages over a fixed-seed Monte Carlo).  Under model ``"context"`` each feature's draws
           come from its own partition of the counts: compare two features by their own
           posteriors, not draw by draw.
 
@@ -134,8 +160,33 @@ def feature_importance(
         ``prior``, ``units``.
     """
     checked = _check_options(method, model, draws, hdi_prob, base)
+    if isinstance(given, str) and given == "bayes" and method == "hierarchical":
+        from bayes_featsel.selection.select import select_features
+
+        given = select_features(
+            counts.counts if isinstance(counts, ContextTable) else counts, rule="bayes"
+        )
+    given = {"kappa_scale": kappa_scale, "kappa_grid": kappa_grid, "fit": fit, "given": given}
     reduced = counts if isinstance(counts, ContextTable) else as_table(counts)
-    return _estimate(reduced, method, model, prior, seed, base, *checked)
+    options = _method_options(checked[0], method, given, len(reduced.actions))
+    options.update(draws=checked[1], hdi_prob=checked[2], seed=seed)
+    return _estimate(reduced, method, model, prior, seed, base, *checked, options)
+
+
+def _method_options(
+    entry: Method, method: str, given: dict[str, Any], n_actions: int
+) -> dict[str, Any]:
+    """The method's own options, checked; an option the method does not take is an error."""
+    for name, value in given.items():
+        if value is not None and name not in entry.options:
+            takers = [n for (n, _), e in METHODS.items() if name in e.options]
+            raise ValueError(
+                f"{name}: only method={' or '.join(map(repr, takers))} takes it, not "
+                f"{method!r} (it would have no effect)"
+            )
+    if entry.check_options is None:
+        return {}
+    return entry.check_options({k: given[k] for k in entry.options}, n_actions)
 
 
 def _check_options(
@@ -174,6 +225,7 @@ def _estimate(
     n_draws: int,
     hdi_prob: float,
     ln_base: float,
+    options: dict[str, Any] | None = None,
 ) -> xr.Dataset:
     """Δ_f of every feature from the table, as :func:`feature_importance` returns it."""
     counts, fdims, table = reduced.counts, reduced.features, reduced.table
@@ -182,18 +234,27 @@ def _estimate(
         prior, counts, method, table, default=entry.default_prior, positive=entry.positive_prior
     )
     shape = counts.shape[:-1]
-    tabled = Tables(counts, fdims, table, coarse_tables(table, fdims), a0, shape, reduced.sparse)
+    tabled = Tables(
+        counts, fdims, table, coarse_tables(table, fdims), a0, shape, reduced.sparse,
+        options=options or {},
+    )  # fmt: skip
     est = entry.estimate(tabled)
 
     data: dict[str, Any] = {"delta": ("feature", est.delta / ln_base)}
     if est.sd is not None:
         data["delta_sd"] = ("feature", est.sd / ln_base)
+    for name, (dims, values) in (est.extra or {}).items():
+        # a Monte Carlo error is in Δ's units; log κ is not an entropy
+        data[name] = (dims, values / ln_base if name == "delta_mcse" else values)
     if n_draws:
         draws_delta = entry.draws(tabled, n_draws, seed) / ln_base
         if est.sd is None:  # no closed form: the sd of the draws
             data["delta_sd"] = ("feature", draws_delta.std(axis=0, ddof=1))
         data["delta_draws"] = (("chain", "draw", "feature"), draws_delta[None])
-    out = xr.Dataset(data, coords={"feature": list(fdims)})
+    coords: dict[str, Any] = {"feature": list(fdims)}
+    if any("hdi" in np.atleast_1d(dims) for dims, _ in data.values()):
+        coords["hdi"] = ["lower", "higher"]
+    out = xr.Dataset(data, coords=coords)
     if n_draws:
         out = out.assign_coords(chain=[0], draw=np.arange(n_draws))
         out["delta_hdi"] = _hdi(out["delta_draws"], hdi_prob)
@@ -204,6 +265,11 @@ def _estimate(
         "prior": prior_attr(a0),
         "units": entry.units or units(base),
     }
+    for name in entry.options:  # the method's own options, as used
+        value = (options or {})[name]
+        if name == "given":  # netCDF attrs hold no None
+            value = "all others" if value is None else [str(f) for f in value]
+        out.attrs[name] = list(value) if isinstance(value, tuple) else value
     return out
 
 

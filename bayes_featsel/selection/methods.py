@@ -28,6 +28,7 @@ from bayes_featsel._rng import make_seeds
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.counts._table import (
     DEFAULT_PRIOR,
+    ContextTable,
     check_joint_draws,
     require_joint_mass,
     require_mass,
@@ -70,6 +71,8 @@ class Tables:
     shape: tuple[int, ...]
     sparse: bool = False
     cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    #: The method's own options (:attr:`Method.options`), checked, by name.
+    options: dict[str, Any] = field(default_factory=dict)
 
 
 class Estimate(NamedTuple):
@@ -82,6 +85,9 @@ class Estimate(NamedTuple):
     sd: np.ndarray | None
     #: ``attrs["H_full"]``: H(A|Φ) of the full set (the fine log evidence for the evidence).
     full: float
+    #: Further variables of the result, name → (dims, values), not scaled by ``base``
+    #: (the hierarchical method's posterior of log κ_f).
+    extra: dict[str, tuple[Any, np.ndarray]] | None = None
 
 
 #: Draws of Δ_f of a posterior method: ``(tables, n_draws, seed) -> (n_draws, F)`` in nats,
@@ -102,6 +108,10 @@ class Method(NamedTuple):
     default_prior: float | None = DEFAULT_PRIOR
     #: Whether the method needs α⁰ > 0 (a log evidence of zero pseudo-counts is undefined).
     positive_prior: bool = False
+    #: The method's own options of ``feature_importance`` (``kappa_scale``, ...) and the
+    #: function that checks them: ``(options, n_actions) -> checked``; () and None: none.
+    options: tuple[str, ...] = ()
+    check_options: Callable[[dict[str, Any], int], dict[str, Any]] | None = None
 
 
 # ----------------------------------------------------------------------------- estimates
@@ -190,6 +200,65 @@ def joint_draws(t: Tables, n_draws: int, seed: Any) -> np.ndarray:
     return h[:, 1:] - h[:, :1]
 
 
+def hierarchical(t: Tables) -> Estimate:
+    """Model (c): θ_cv ~ Dir(α⁰ + κ_f θ_c), κ_f integrated on a grid (or by NUTS).
+
+    See :mod:`bayes_featsel.selection.hierarchical`.  ``extra`` holds the posterior of
+    log κ_f: mean, sd and HDI (at ``options["hdi_prob"]``).
+    """
+    from bayes_featsel.selection import hierarchical as hier
+
+    if not t.features:
+        raise ValueError(
+            "counts: method='hierarchical' needs at least one feature dim to leave out "
+            "(the counts have only 'action')"
+        )
+    require_mass(t.table, "the per-context weights n_i/N")
+    full, _ = tables.context_posterior(t.table.rows, t.a0)
+    if t.options["fit"] == "nuts":
+        return hier.nuts_estimate(t)
+    n_total = float(t.table.rows.sum())
+    scale, grid = t.options["kappa_scale"], t.options["kappa_grid"]
+    if t.options["given"] is None:  # Algorithm 2: each feature given all the others
+        posts = [
+            hier.fit_kappa(t.table, j, t.a0, scale=scale, grid=grid)
+            for j in range(len(t.features))
+        ]
+    else:
+        context = ContextTable(dict.fromkeys(t.features), [], t.table)
+        posts = []
+        for f, others in zip(
+            t.features, hier.conditioning_sets(t.features, t.options["given"]), strict=True
+        ):
+            sub = context.keep([*others, f])
+            j = list(sub.labels).index(f)
+            posts.append(hier.fit_kappa(sub.table, j, t.a0, scale=scale, grid=grid))
+    t.cache["kappa"] = posts
+    moments = np.array([hier.hierarchical_moments(p, t.a0, n_total) for p in posts])
+    kappa = np.array([[p.mean, p.sd, *p.hdi(t.options["hdi_prob"])] for p in posts])
+    extra = hier.kappa_variables(kappa)
+    extra["delta_mcse"] = ("feature", moments[:, 2])  # scaled to base by the caller
+    return Estimate(moments[:, 0], np.sqrt(moments[:, 1]), full, extra)
+
+
+def hierarchical_draws(t: Tables, n_draws: int, seed: Any) -> np.ndarray:
+    """Draws of Δ_f under :func:`hierarchical`: joint draws of (κ_f, θ_c, θ_cv)."""
+    from bayes_featsel.selection import hierarchical as hier
+
+    if t.options["fit"] == "nuts":
+        return t.cache["nuts_draws"]
+    rng, _ = make_seeds(seed, n_draws)
+    n_total = float(t.table.rows.sum())
+    posts = t.cache["kappa"]
+    return np.stack([hier.hierarchical_draws(p, t.a0, n_total, n_draws, rng) for p in posts], 1)
+
+
+def _check_hierarchical(options: dict[str, Any], n_actions: int) -> dict[str, Any]:
+    from bayes_featsel.selection import hierarchical as hier
+
+    return hier.check_options(options, n_actions)
+
+
 #: ``(method, model)`` → its functions.  The plug-in and the evidence have no posterior
 #: model: they are registered under the default ``"context"``, which their results record.
 #: ``method=`` offers the methods in the order of their first line here.
@@ -199,6 +268,12 @@ METHODS: dict[tuple[str, str], Method] = {
     ("posterior", "joint"): Method(posterior_joint, draws=joint_draws),
     ("evidence", "context"): Method(
         evidence, units="nats (log Bayes factor)", positive_prior=True
+    ),
+    ("hierarchical", "context"): Method(
+        hierarchical,
+        draws=hierarchical_draws,
+        options=("kappa_scale", "kappa_grid", "fit", "given"),
+        check_options=_check_hierarchical,
     ),
 }
 
