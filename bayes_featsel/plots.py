@@ -459,7 +459,9 @@ def plot_fig4(
     return ax
 
 
-def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
+def plot_fig5(
+    ds: xr.Dataset, ax: Any = None, *, rule: str | None = None, inclusion: bool = False
+):
     """Figure 5: share of runs selecting each feature after each task (a heatmap).
 
     Parameters
@@ -473,6 +475,10 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
         ``"bayes"`` draws ``selected_bayes`` (the threshold-free rule on the same runs'
         per-task counts); None (default) draws ``selected``, the selector's own rule (the
         paper's ω = mean).  Draw both on two axes to compare; the title names the rule.
+    inclusion : bool, default False
+        Draw instead ``inclusion_bayes``, ``rule="bayes"``'s posterior inclusion
+        probability of each feature after each task, averaged over runs (``rule`` must
+        then be None or ``"bayes"``).
 
     Returns
     -------
@@ -480,6 +486,10 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
     """
     import seaborn as sns
 
+    if not isinstance(inclusion, bool | np.bool_):
+        raise TypeError(f"inclusion must be True or False, got {inclusion!r}")
+    if inclusion:
+        return _plot_fig5_inclusion(ds, ax, rule)
     own = _fig5_rule(ds)
     if rule is None or rule == own:
         selected, rule = ds["selected"], own
@@ -496,6 +506,24 @@ def plot_fig5(ds: xr.Dataset, ax: Any = None, *, rule: str | None = None):
     ax.set_ylabel("feature")
     title = "Features selected during online feature selection"
     ax.set_title(title if rule is None else f"{title}, rule={rule!r}")
+    return ax
+
+
+def _plot_fig5_inclusion(ds: xr.Dataset, ax: Any, rule: str | None) -> Any:
+    """Fig. 5's inclusion panel: the mean over runs of ``inclusion_bayes``."""
+    import seaborn as sns
+
+    if rule not in (None, "bayes"):
+        raise ValueError(f"rule: inclusion probabilities are rule='bayes''s, got {rule!r}")
+    if "inclusion_bayes" not in ds:
+        raise ValueError("inclusion: this Dataset has no 'inclusion_bayes' (an earlier run)")
+    ax = _axes(ax, (7.5, 3.8))
+    mean = ds["inclusion_bayes"].mean("run").transpose("feature", "task")
+    label = "posterior inclusion probability (mean over runs)"
+    sns.heatmap(mean.to_pandas(), ax=ax, vmin=0, vmax=1, cmap="gray", cbar_kws={"label": label})
+    ax.set_xlabel("task (the selection after it)")
+    ax.set_ylabel("feature")
+    ax.set_title("Posterior inclusion probability, rule='bayes'")
     return ax
 
 

@@ -19,6 +19,7 @@ from bayes_featsel.experiments.figure_file import (
 from bayes_featsel.experiments.figures import Figure, RunContext, new_figure
 from bayes_featsel.experiments.online import ONLINE_ATTRS, online, shared_run
 from bayes_featsel.io.schema import Var, attr_str
+from bayes_featsel.selection.search import inclusion_orders
 
 __all__ = ["FIG5_VARIABLES", "FIGURE", "fig5", "fig5_dataset", "mean_se"]
 
@@ -26,7 +27,7 @@ __all__ = ["FIG5_VARIABLES", "FIGURE", "fig5", "fig5_dataset", "mean_se"]
 #: The variables of Figure 5's Dataset (those that :func:`online` computed).
 FIG5_VARIABLES: tuple[str, ...] = (
     "selected", "n_configurations", "selected_bayes", "n_configurations_bayes",
-    "heldout_predictive", "heldout_se",
+    "inclusion_bayes", "heldout_predictive", "heldout_se",
     "reference_predictive", "reference_se", "reference_configurations",
 )  # fmt: skip
 
@@ -59,9 +60,12 @@ def _draw(ds: xr.Dataset, band: str) -> Any:
         fig, (ax,) = new_figure()
         plot_fig5(ds, ax)
         return fig
-    fig, axes = new_figure(2)  # the paper's rule and "bayes"
+    panels = 3 if "inclusion_bayes" in ds else 2
+    fig, axes = new_figure(panels)  # the paper's rule, "bayes" and its inclusion
     plot_fig5(ds, axes[0])
     plot_fig5(ds, axes[1], rule="bayes")
+    if panels == 3:
+        plot_fig5(ds, axes[2], inclusion=True)
     return fig
 
 
@@ -69,6 +73,10 @@ def _panels(ds: xr.Dataset) -> str:
     """The rules of fig5.png's panels, in words."""
     rule = str(ds.attrs.get("rule", "mean"))
     own = f"rule={rule!r}" + (", the paper's ω = mean Δ_f" if rule == "mean" else "")
+    if "selected_bayes" in ds and "inclusion_bayes" in ds:
+        return (f"the selector's own rule ({own}) on the left, rule='bayes' in the middle "
+                "and, on the right, rule='bayes''s posterior inclusion probability (mean "
+                "over runs, same scale)")  # fmt: skip
     if "selected_bayes" in ds:
         return f"the selector's own rule ({own}) on the left and rule='bayes' on the right"
     return f"the selector's own rule ({own})"
@@ -112,7 +120,23 @@ def _measure(ds: xr.Dataset, settings: FigureSettings) -> list[str]:
             sub = ds.sel(feature_set=name)
             score = mean_se(sub["reference_predictive"].values)
             lines.append(f"| {name} (fixed) | — | — | {score} |")
+    if "inclusion_bayes" in ds:
+        lines += _inclusion_lines(ds, features)
     return lines
+
+
+def _inclusion_lines(ds: xr.Dataset, features: list[str]) -> list[str]:
+    """rule='bayes''s inclusion after the last task, and whether it orders the selection."""
+    last = ds["inclusion_bayes"].isel(task=-1).sel(feature=features)
+    kept = (ds["selected_bayes"] if "selected_bayes" in ds else ds["selected"]).isel(task=-1)
+    kept = kept.sel(feature=features).values
+    ordered = int(inclusion_orders(last.values, kept).sum())
+    mean = last.mean("run").to_series()
+    return ["", f"rule='bayes''s posterior inclusion probability after task "
+            f"{int(ds['task'][-1])} (mean over runs): "
+            + ", ".join(f"{f} {v:.2f}" for f, v in mean.items())
+            + f". Every kept feature's is above every dropped one's in {ordered} of "
+            f"{ds.sizes['run']} runs."]  # fmt: skip
 
 
 _SELECTED = ("run", "task", "feature")
@@ -128,6 +152,7 @@ LAYOUT = FileLayout(
         "n_configurations": Var(("run", "task"), "i"),
         "selected_bayes": Var(_SELECTED, "b", {"description": STR}, optional=True),
         "n_configurations_bayes": Var(("run", "task"), "i", optional=True),
+        "inclusion_bayes": Var(_SELECTED, "f", {"description": STR}, optional=True),
         "heldout_predictive": Var(("run", "rule"), "f", _NATS, optional=True),
         "heldout_se": Var(("run", "rule"), "f", _NATS, optional=True),
         "reference_predictive": Var(("run", "feature_set"), "f", _NATS, optional=True),

@@ -124,6 +124,6 @@ def new_figure(panels: int = 1) -> tuple[Any, list[Any]]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    size = (7.5, 4.5) if panels == 1 else (15, 4.5)
+    size = (7.5, 4.5) if panels == 1 else (15, 4.5) if panels == 2 else (7.5 * panels, 4.5)
     fig, axes = plt.subplots(1, panels, figsize=size, layout="constrained", squeeze=False)
     return fig, list(axes[0])

@@ -57,12 +57,17 @@ def _online_run(
     rule, prior = selector.get("rule", "mean"), selector.get("prior")
     rules = [str(rule)] + ([] if rule == "bayes" else ["bayes"])
     bayes: list[np.ndarray] = []
+    inclusion: list[np.ndarray] = []
 
     def select_bayes(run: Any) -> None:
         # what OnlineFeatureSelector(rule="bayes") fed the same tasks selects: the rule on
         # the same per-task counts (tests/test_online.py checks the two agree)
-        kept = select_features(run.selector.task_counts_, rule="bayes", prior=prior)
-        bayes.append(np.isin(run.selector.history_["feature"].values, kept))
+        kept, p = select_features(
+            run.selector.task_counts_, rule="bayes", prior=prior, return_inclusion=True
+        )
+        names = run.selector.history_["feature"].values
+        bayes.append(np.isin(names, kept))
+        inclusion.append(p.sel(feature=names).values)
 
     run = run_online(
         tasks, seed=seed, selector=OnlineFeatureSelector(**selector), learners=LEARNERS,
@@ -80,11 +85,16 @@ def _online_run(
         }
     )
     if rule != "bayes":
-        per_task = np.array(bayes)[:, _feature_order(history, features)]
+        order = _feature_order(history, features)
+        per_task = np.array(bayes)[:, order]
         out["selected_bayes"] = out["selected"].copy(data=per_task)
         out["n_configurations_bayes"] = out["n_configurations"].copy(
             data=np.where(out["selected_bayes"].values, sizes, 1).prod(axis=-1)
         )
+        included = np.array(inclusion, dtype=np.float64)[:, order]
+    else:  # the selector's own rule: its history records the inclusion
+        included = history["inclusion"].sel(feature=features).values.astype(np.float64)
+    out["inclusion_bayes"] = out["selected"].copy(data=included).astype(np.float64)
     if heldout:
         chosen = [out["selected"]] + ([out["selected_bayes"]] if rule != "bayes" else [])
         final = xr.concat(chosen, dim="rule").isel(task=-1).assign_coords(rule=rules)
@@ -171,13 +181,14 @@ def online(
 
     Beside the selector's rule (the paper's ω = mean by default), each run records what
     ``rule="bayes"`` selects after each task from the same tasks' per-task counts (the
-    threshold-free search on the task-level predictive, the state-level evidence after
-    task 1): exactly what an ``OnlineFeatureSelector(rule="bayes")`` fed the same policies
-    selects.  The learners' priors come from the selector's rule only.  At the end, each
-    rule's final selection, and the fixed sets of :data:`REFERENCE_SETS`, are scored by
-    their held-out-task predictive: the mean log probability that an action drawn from the
-    prior of all the run's tasks (α⁰ = the selector's ``prior``, default 0.5) is optimal
-    in ``heldout`` fresh tasks.
+    threshold-free search on the task-level predictive, the state-level fNML after task 1)
+    and each feature's posterior inclusion probability from the sets that search scored
+    (:func:`~bayes_featsel.selection.search.inclusion`): exactly what an
+    ``OnlineFeatureSelector(rule="bayes")`` fed the same policies selects.  The learners'
+    priors come from the selector's rule only.  At the end, each rule's final selection, and
+    the fixed sets of :data:`REFERENCE_SETS`, are scored by their held-out-task predictive:
+    the mean log probability that an action drawn from the prior of all the run's tasks (α⁰
+    = the selector's ``prior``, default 0.5) is optimal in ``heldout`` fresh tasks.
 
     Parameters
     ----------
@@ -213,7 +224,9 @@ def online(
         ``feature``) after each task by the selector's rule; ``n_configurations`` (``run``,
         ``task``): ∏K_f of the kept features; ``selected_bayes`` and
         ``n_configurations_bayes``: the same for ``rule="bayes"`` on the same per-task counts
-        (absent when the selector's rule is ``"bayes"``).  With ``heldout``:
+        (absent when the selector's rule is ``"bayes"``); ``inclusion_bayes`` (``run``,
+        ``task``, ``feature``): ``rule="bayes"``'s inclusion probabilities after each task.
+        With ``heldout``:
         ``heldout_predictive`` and ``heldout_se`` (``rule``, ``run``; nats; ``rule`` is the
         selector's rule, then ``"bayes"``): the mean over the fresh tasks of each final
         selection's held-out log predictive, and its standard error over them;
@@ -239,7 +252,7 @@ def online(
     results = (executor or _serial()).map(_online_run, jobs, desc="online runs")
     ds = _concat_runs(results)
     ds["returns"] = ds["returns"].transpose("learner", "run", "task", "phase")
-    for name in ("selected", "selected_bayes"):
+    for name in ("selected", "selected_bayes", "inclusion_bayes"):
         if name in ds:
             ds[name] = ds[name].transpose("run", "task", "feature")
     for name in ("n_configurations", "n_configurations_bayes"):
@@ -255,6 +268,10 @@ def online(
             "description": "feature kept after each task by rule='bayes' on the same "
             "per-task counts"
         }
+    ds["inclusion_bayes"].attrs = {
+        "description": "posterior inclusion probability of each feature after each task, "
+        "from the sets rule='bayes' scored on the same per-task counts (Occam's window)"
+    }
     if heldout:
         for name in ("heldout_predictive", "heldout_se", "reference_predictive", "reference_se"):
             ds[name].attrs = {"units": "nats", "heldout_tasks": heldout}

@@ -61,7 +61,10 @@ from bayes_featsel._checks import check_choice
 from bayes_featsel.counts._sparse import SparseCounts
 from bayes_featsel.selection.scores import ANCHORS, SCORERS, SCORES, _Scorer
 
-__all__ = ["ANCHORS", "DIRECTIONS", "OCCAM_ODDS", "SCORES", "inclusion", "search_features"]
+__all__ = [
+    "ANCHORS", "DIRECTIONS", "OCCAM_ODDS", "SCORES", "inclusion", "inclusion_orders",
+    "search_features",
+]  # fmt: skip
 
 #: Search directions.
 DIRECTIONS: tuple[str, ...] = ("backward", "forward", "stepwise")
@@ -390,6 +393,44 @@ def inclusion(
     w /= w.sum()
     member = np.array([[f in sets[i] for f in features] for i in window], dtype=np.float64)
     return w @ member.reshape(len(window), len(features)), len(window)
+
+
+def inclusion_orders(probabilities: Any, kept: Any) -> np.ndarray:
+    """Whether every kept feature's inclusion probability is above every dropped one's.
+
+    Parameters
+    ----------
+    probabilities : array_like
+        Inclusion probabilities, ``(..., feature)``.
+    kept : array_like of bool
+        The selection, the same shape.
+
+    Returns
+    -------
+    np.ndarray of bool
+        One per leading index (a scalar for 1-D input): True where the smallest kept
+        probability is strictly above the largest dropped one, or where every feature, or
+        none, is kept.
+
+    Raises
+    ------
+    ValueError
+        For shapes that differ, or a NaN probability.
+    """
+    p = np.asarray(probabilities, dtype=np.float64)
+    k = np.asarray(kept)
+    if p.shape != k.shape or p.ndim == 0:
+        raise ValueError(
+            f"probabilities and kept must have one shape (..., feature), got {p.shape} and "
+            f"{k.shape}"
+        )
+    if k.dtype != np.bool_:
+        raise TypeError(f"kept must be boolean, got dtype {k.dtype}")
+    if np.isnan(p).any():
+        raise ValueError("probabilities: NaN (a rule without a search has no inclusion)")
+    low = np.where(k, p, np.inf).min(axis=-1)
+    high = np.where(k, -np.inf, p).max(axis=-1)
+    return low > high
 
 
 # ------------------------------------------------------------------------------ the path

@@ -19,6 +19,7 @@ from bayes_featsel.domains import factory, get_domain
 from bayes_featsel.domains.factory import DEFAULT_PRESET
 from bayes_featsel.domains.factory import claims as factory_claims
 from bayes_featsel.experiments import summary
+from bayes_featsel.experiments.figures import figures as registered_figures
 from bayes_featsel.experiments.reproduce import resolve_settings
 from bayes_featsel.experiments.runner import Executor, make_executor, spawn_seeds
 from bayes_featsel.experiments.sensitivity import render_sensitivity, sensitivity
@@ -216,7 +217,7 @@ def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
 
     ds = online_serial
     run_seed = spawn_seeds(ONLINE["seed"], ONLINE["runs"])[0]
-    seen = []
+    seen, included = [], []
     bayes = OnlineFeatureSelector(rule="bayes")
     original = OnlineFeatureSelector.partial_fit
 
@@ -228,6 +229,7 @@ def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
     def bayes_fit(observations, optimal):
         original(bayes, observations, optimal)
         seen.append(bayes.support_.copy())
+        included.append(bayes.history_["inclusion"].isel(task=-1).values.copy())
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(OnlineFeatureSelector, "partial_fit", spy)
@@ -238,6 +240,10 @@ def test_fig5_bayes_row_is_the_bayes_selector_on_the_same_tasks(online_serial):
     order = [list(factory.FEATURES).index(f) for f in run.selector.history_["feature"].values]
     got = ds["selected_bayes"].isel(run=0).values[:, order]
     np.testing.assert_array_equal(got, np.array(seen))
+    # its inclusion probabilities are the selector's history's, task by task
+    inclusion = ds["inclusion_bayes"].isel(run=0).values[:, order]
+    np.testing.assert_array_equal(inclusion, np.array(included))
+    assert ((inclusion >= 0) & (inclusion <= 1)).all()
     paper_rule = ds["selected"].isel(run=0).values[:, order]
     np.testing.assert_array_equal(paper_rule, run.selector.history_["selected"].values)
     # the held-out predictive of the final selections, on fresh tasks of a spawned stream
@@ -272,6 +278,28 @@ def test_fig5_without_heldout_and_with_the_bayes_rule():
     assert "not computed" in text and "minus the paper's rule" not in text
     assert "rule='bayes'" in plots.plot_fig5(ds, rule="bayes").get_title()
     plt.close("all")
+    # a selector of rule="bayes" records its inclusion in the history: Fig. 5 keeps it
+    ds = paper.online(**{**ONLINE, "runs": 1, "tasks": 2, "heldout": 0,
+                         "selector": {"rule": "bayes"}})  # fmt: skip
+    p = ds["inclusion_bayes"].values
+    assert ds["inclusion_bayes"].dims == ("run", "task", "feature")
+    assert np.isfinite(p).all() and ((p >= 0) & (p <= 1)).all()
+
+
+def test_fig5_inclusion_line_says_whether_it_orders_the_selection():
+    """The summary's inclusion line: the mean after the last task, and the runs in which
+    every kept feature's inclusion is above every dropped one's (counted here by hand)."""
+    nsew = np.isin(factory.FEATURES, factory.FEATURE_SETS["phi2"])
+    ds = _fig5(np.broadcast_to(nsew, (2, 3, 10)).copy())
+    ds["selected_bayes"] = ds["selected"].copy()
+    p = np.where(nsew, 0.9, 0.2)
+    p = np.broadcast_to(p, (2, 3, 10)).copy()
+    p[1, -1, factory.FEATURES.index("Items")] = 0.95  # run 1: a dropped feature above a kept
+    ds["inclusion_bayes"] = ds["selected"].copy(data=p)
+    lines = registered_figures()["fig5"].measure(ds, get_domain())
+    text = "\n".join(lines)
+    assert "in 1 of 2 runs" in text
+    assert "PosUM 0.90" in text and "Items 0.57" in text  # (0.2 + 0.95) / 2, rounded
 
 
 def test_plots_render(fig2_serial, online_serial):
@@ -283,8 +311,15 @@ def test_plots_render(fig2_serial, online_serial):
         plots.plot_fig4(online_serial),
         plots.plot_fig5(online_serial),
         plots.plot_fig5(online_serial, rule="bayes"),
+        plots.plot_fig5(online_serial, inclusion=True),
     ]
-    assert "bayes" in axes[-1].get_title()
+    assert "bayes" in axes[-2].get_title() and "inclusion" in axes[-1].get_title()
+    with pytest.raises(ValueError, match="inclusion probabilities are rule='bayes''s"):
+        plots.plot_fig5(online_serial, rule="mean", inclusion=True)
+    with pytest.raises(ValueError, match="no 'inclusion_bayes'"):
+        plots.plot_fig5(online_serial.drop_vars("inclusion_bayes"), inclusion=True)
+    with pytest.raises(TypeError, match="inclusion must be True or False"):
+        plots.plot_fig5(online_serial, inclusion="yes")
     with pytest.raises(ValueError, match="not one of the rules drawn here"):
         plots.plot_fig5(online_serial, rule="evidence")
     for ax in axes:
@@ -463,6 +498,16 @@ def test_summary_has_a_row_per_rule(online_serial):
     mean = float(f5["heldout_predictive"].sel(rule="bayes").mean())
     assert f"{mean:.3f} ±" in table
     assert "`bayes` minus the paper's rule" in table
+    # the inclusion line: the mean over runs, and the runs it orders (counted here by hand)
+    p = f5["inclusion_bayes"].isel(task=-1).sel(feature=list(factory.FEATURES)).values
+    kept = f5["selected_bayes"].isel(task=-1).sel(feature=list(factory.FEATURES)).values
+    ordered = sum(
+        all(p[r, i] > p[r, j] for i in np.flatnonzero(k) for j in np.flatnonzero(~k))
+        for r, k in enumerate(kept)
+    )  # fmt: skip
+    runs = f5.sizes["run"]
+    assert f"than every feature it drops in {ordered} of {runs} runs." in table
+    assert f"PosUL {p[:, 0].mean():.2f}" in table
 
 
 def test_sensitivity_table():
@@ -607,4 +652,4 @@ def test_summary_explains_every_figure_in_one_sentence(online_serial):
         assert sentence.endswith(".") and not re.search(r"\. [A-Z]", sentence), sentence
     assert "[fig2.png]" not in figures  # only the figures in the summary
     fig5_line = next(ln for ln in figures.splitlines() if ln.startswith("- [fig5.png]"))
-    assert "rule='bayes' on the right" in fig5_line
+    assert "rule='bayes' in the middle" in fig5_line and "inclusion" in fig5_line

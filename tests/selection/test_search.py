@@ -21,7 +21,7 @@ from bayes_featsel.datasets import (
     synthetic_policy,
     xor_features,
 )
-from bayes_featsel.selection.search import search_features
+from bayes_featsel.selection.search import inclusion_orders, search_features
 
 
 @pytest.fixture(scope="module")
@@ -401,3 +401,26 @@ def test_a_walks_inclusion_weighs_the_sets_it_scored(counts):
     pred = search_features(dense, score="predictive", task_states=states)
     assert pred["inclusion"].sel(feature=["x", "z"]).values.tolist() == [1.0, 1.0]
     assert "inclusion" not in search_features(counts, score="plugin")
+
+
+def test_inclusion_orders_against_pairwise_comparisons():
+    """Whether every kept feature's inclusion is above every dropped one's, checked against
+    all the (kept, dropped) pairs on random data, ties and the all/none edge cases."""
+    rng = np.random.default_rng(3)
+    p = rng.choice([0.0, 0.25, 0.5, 0.75, 1.0], size=(200, 5))
+    kept = rng.random((200, 5)) < 0.5
+    expected = [
+        all(p[r, i] > p[r, j] for i in np.flatnonzero(k) for j in np.flatnonzero(~k))
+        for r, k in enumerate(kept)
+    ]  # fmt: skip
+    np.testing.assert_array_equal(inclusion_orders(p, kept), expected)
+    assert 0 < sum(expected) < 200  # both outcomes occur
+    assert inclusion_orders([0.2, 0.9], [False, False])
+    assert inclusion_orders([0.2, 0.9], [True, True])
+    assert not inclusion_orders([0.5, 0.5], [True, False])  # a tie does not order
+    with pytest.raises(ValueError, match="one shape"):
+        inclusion_orders([0.1, 0.2], [True])
+    with pytest.raises(TypeError, match="kept must be boolean"):
+        inclusion_orders([0.1, 0.2], [1, 0])
+    with pytest.raises(ValueError, match="NaN"):
+        inclusion_orders([np.nan, 0.2], [True, False])

@@ -429,6 +429,21 @@ def rule_lines(ds: xr.Dataset) -> list[str]:
             f"{_mean_se(diff.values)} nats; `bayes` at least as good in {better} of {runs} "
             "runs.",
         ]
+    if "inclusion_bayes" in ds:
+        last = ds["inclusion_bayes"].isel(task=-1).sel(feature=list(FEATURES))
+        kept = rows[-1][1].isel(task=-1).sel(feature=list(FEATURES)).values
+        p = last.values  # selection.search.inclusion_orders, which this floor cannot import
+        low, high = np.where(kept, p, np.inf).min(-1), np.where(kept, -np.inf, p).max(-1)
+        ordered = int((low > high).sum())
+        mean = last.mean("run")
+        lines += [
+            "",
+            "`bayes`'s posterior inclusion probability of each feature (Occam's window over "
+            "the sets its search scored), mean over runs: "
+            + ", ".join(f"{f} {float(mean.sel(feature=f)):.2f}" for f in FEATURES)
+            + f". Every feature it keeps has a higher inclusion than every feature it drops "
+            f"in {ordered} of {runs} runs.",
+        ]
     return lines
 
 
