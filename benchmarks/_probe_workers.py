@@ -204,9 +204,14 @@ def _start_cluster(work: Path) -> dict:
     scheduler = subprocess.Popen([dask, "scheduler", "--scheduler-file", str(info), "--port",
                                   "0", "--no-dashboard"], **common)  # fmt: skip
     end = time.monotonic() + 60
-    while not info.exists() and time.monotonic() < end:
-        time.sleep(0.1)
-    address = json.loads(info.read_text(encoding="utf-8"))["address"]
+    while True:  # the scheduler creates its file before it writes it: wait for it whole
+        try:
+            address = json.loads(info.read_text(encoding="utf-8"))["address"]
+            break
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            if scheduler.poll() is not None or time.monotonic() > end:
+                raise RuntimeError(f"no dask scheduler address in {info}") from None
+            time.sleep(0.1)
     worker = subprocess.Popen([dask, "worker", address, "--nworkers", "2", "--nthreads", "1",
                                "--no-dashboard"], **common)  # fmt: skip
     return {"address": address, "scheduler": scheduler, "worker": worker}

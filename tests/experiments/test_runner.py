@@ -183,7 +183,6 @@ def cluster(tmp_path_factory):
     """A real ``dask scheduler`` and one ``dask worker`` process (two worker processes, each
     restarted by the worker's nanny when it dies); this module is importable on them."""
     pytest.importorskip("distributed")
-    import json
     import shutil
     import subprocess
     import sys
@@ -205,10 +204,7 @@ def cluster(tmp_path_factory):
     )
     worker = None
     try:
-        deadline = time.monotonic() + 60
-        while not info.exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        address = json.loads(info.read_text(encoding="utf-8"))["address"]
+        address = _scheduler_address(info, scheduler, timeout=60)
         worker = subprocess.Popen(
             [dask, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
             **common,
@@ -219,6 +215,63 @@ def cluster(tmp_path_factory):
             if process is not None:
                 process.terminate()
                 process.wait(timeout=60)
+
+
+def _scheduler_address(info: Path, scheduler, *, timeout: float) -> str:
+    """The address in the scheduler's file, once it is there *and* whole: the scheduler
+    creates the file before it writes it, so an empty or partial file is waited on."""
+    import json
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return json.loads(info.read_text(encoding="utf-8"))["address"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            if scheduler.poll() is not None:
+                raise RuntimeError(f"dask scheduler exited ({scheduler.returncode})") from None
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no scheduler address in {info} after {timeout} s") from None
+            time.sleep(0.2)
+
+
+def test_the_scheduler_address_waits_for_a_whole_file(tmp_path):
+    """A file that exists but is empty, then partial, is waited on; a dead scheduler or
+    the deadline ends the wait with an error."""
+    import threading
+
+    class Alive:
+        returncode = None
+
+        def poll(self):
+            return None
+
+    info = tmp_path / "scheduler.json"
+    info.write_text("", encoding="utf-8")
+
+    def write_later():
+        time.sleep(0.3)
+        info.write_text('{"addr', encoding="utf-8")
+        time.sleep(0.3)
+        info.write_text('{"address": "tcp://127.0.0.1:1"}', encoding="utf-8")
+
+    thread = threading.Thread(target=write_later)
+    thread.start()
+    try:
+        assert _scheduler_address(info, Alive(), timeout=10) == "tcp://127.0.0.1:1"
+    finally:
+        thread.join()
+
+    class Dead(Alive):
+        returncode = 1
+
+        def poll(self):
+            return 1
+
+    info.write_text("", encoding="utf-8")
+    with pytest.raises(RuntimeError, match="scheduler exited"):
+        _scheduler_address(info, Dead(), timeout=10)
+    with pytest.raises(TimeoutError, match="no scheduler address"):
+        _scheduler_address(info, Alive(), timeout=0.3)
 
 
 def test_the_cluster_route_writes_the_local_run_s_bytes(cluster, tmp_path):
