@@ -322,47 +322,75 @@ def _denominator(rows, lo, hi, b0sum, kappa):
 
 
 @njit(cache=True)
-def _sample_exact(fwd, term, total, degrees, logc, alpha_c, logk, cum, k_out, logth):
-    """One θ_c from its exact posterior mixture Σ_k π_k Dir(α_c + k), as log θ."""
+def _exact_tables(fwd, term, total, degrees, logc, alpha_c, logk, cum0, tab, tab_acc):
+    """The tables that :func:`_draw_exact` samples θ_c's exact posterior mixture from.
+
+    θ_c | κ, data ~ Σ_k π_k Dir(α_c + k) (:func:`_forward`).  A draw picks the total degree
+    K = Σ_a k_a from ``cum0`` (total+1: the running sum of the weights exp(term[K]); the
+    returned value is its last), then each action's k_a backward through the convolution
+    from ``tab[a, s, ·]`` (the running sum of the weights of k_a = k given s left to share
+    among the first a+1 actions; ``tab_acc[a, s]`` its last).  The tables do not depend on
+    the draw, so they are built once per (context, κ).
+    """
     n_act = logc.shape[0]
     top = -np.inf
     for s in range(total + 1):
         if term[s] > top:
             top = term[s]
-    acc = 0.0
+    acc0 = 0.0
     for s in range(total + 1):
-        acc += math.exp(term[s] - top)
-        cum[s] = acc
-    u = np.random.random() * acc
+        acc0 += math.exp(term[s] - top)
+        cum0[s] = acc0
+    cumdeg = 0
+    for a in range(n_act - 1):
+        cumdeg += degrees[a]
+    for a in range(n_act - 1, 0, -1):
+        lrise = np.empty(degrees[a] + 1)
+        for k in range(degrees[a] + 1):
+            lrise[k] = _lrise(alpha_c[a], k)
+        for s_left in range(total + 1):
+            k_lo = max(0, s_left - cumdeg)
+            n_opt = min(degrees[a], s_left)
+            top = -np.inf
+            for k in range(k_lo, n_opt + 1):
+                w = fwd[a - 1, s_left - k] + logc[a, k] + k * logk + lrise[k]
+                tab[a, s_left, k] = w
+                if w > top:
+                    top = w
+            acc = 0.0
+            for k in range(k_lo, n_opt + 1):
+                acc += math.exp(tab[a, s_left, k] - top)
+                tab[a, s_left, k] = acc
+            tab_acc[a, s_left] = acc
+        cumdeg -= degrees[a - 1]
+    return acc0
+
+
+@njit(cache=True)
+def _draw_exact(cum0, acc0, total, degrees, tab, tab_acc, alpha_c, k_out, post, logth):
+    """One θ_c from its exact mixture Σ_k π_k Dir(α_c + k), as log θ (:func:`_exact_tables`).
+
+    ``post`` is a buffer of one entry per action.
+    """
+    n_act = alpha_c.shape[0]
+    u = np.random.random() * acc0
     s_left = 0
-    while s_left < total and cum[s_left] < u:
+    while s_left < total and cum0[s_left] < u:
         s_left += 1
     cumdeg = 0
     for a in range(n_act - 1):
         cumdeg += degrees[a]
-    for a in range(n_act - 1, 0, -1):  # backward through the convolution
-        # fwd[a − 1] holds totals up to the first a actions' degrees
+    for a in range(n_act - 1, 0, -1):
         k_lo = max(0, s_left - cumdeg)
         n_opt = min(degrees[a], s_left)
-        top = -np.inf
-        for k in range(k_lo, n_opt + 1):
-            w = fwd[a - 1, s_left - k] + logc[a, k] + k * logk + _lrise(alpha_c[a], k)
-            cum[k] = w
-            if w > top:
-                top = w
-        acc = 0.0
-        for k in range(k_lo, n_opt + 1):
-            acc += math.exp(cum[k] - top)
-            cum[k] = acc
-        u = np.random.random() * acc
+        u = np.random.random() * tab_acc[a, s_left]
         k = k_lo
-        while k < n_opt and cum[k] < u:
+        while k < n_opt and tab[a, s_left, k] < u:
             k += 1
         k_out[a] = k
         s_left -= k
         cumdeg -= degrees[a - 1]
     k_out[0] = s_left
-    post = np.empty(n_act)
     for a in range(n_act):
         post[a] = alpha_c[a] + k_out[a]
     _log_dirichlet_draw(post, logth)
@@ -789,6 +817,7 @@ def _mutual(rows, lo, hi, a0, kappa, logth, beta, lth, mix):
             nc += rows[v, a]
     for a in range(n_act):
         mix[a] = 0.0
+        beta[a] = a0[a] + kappa * math.exp(logth[a])  # α⁰ + κθ_c, once for every child
     hsum = 0.0
     for v in range(lo, hi):
         # θ_cv ~ Dir(α⁰ + κθ_c + n_cv) by normalised gammas: n_cv ≥ 1 somewhere, so the
@@ -797,7 +826,7 @@ def _mutual(rows, lo, hi, a0, kappa, logth, beta, lth, mix):
         total = 0.0
         for a in range(n_act):
             nv += rows[v, a]
-            g = np.random.gamma(a0[a] + kappa * math.exp(logth[a]) + rows[v, a])
+            g = np.random.gamma(beta[a] + rows[v, a])
             lth[a] = g
             total += g
         pv = nv / nc
@@ -852,10 +881,16 @@ def _group_draws(rows, lo, hi, a0, logk, n, out, offset):
         _exact_setup(rows, lo, hi, a0, logc, degrees, alpha_c)
         _forward(logc, alpha_c, logk, degrees, fwd, term)
         total = 0
+        width = 1
         for a in range(n_act):
             total += degrees[a]
+            width = max(width, degrees[a] + 1)
+        tab = np.empty((n_act, total + 1, width))
+        tab_acc = np.empty((n_act, total + 1))
+        acc0 = _exact_tables(fwd, term, total, degrees, logc, alpha_c, logk, cum, tab, tab_acc)
+        post = np.empty(n_act)
         for i in range(n):
-            _sample_exact(fwd, term, total, degrees, logc, alpha_c, logk, cum, k_out, logth)
+            _draw_exact(cum, acc0, total, degrees, tab, tab_acc, alpha_c, k_out, post, logth)
             out[offset + i] = _mutual(rows, lo, hi, a0, kappa, logth, beta, lth, mix)
     else:  # sampling–importance–resampling from the IS draws
         samples = np.empty((IS_SAMPLES, n_act))
@@ -908,31 +943,44 @@ def context_moments(rows, starts, a0, log_kappa, n_samples, seeds):
     return mean, var
 
 
-@njit(cache=True)
+#: The fixed blocks of contexts that :func:`context_draws` sums separately (in parallel),
+#: then in order: the draws do not depend on the number of threads.
+DRAW_BLOCKS = 64
+
+
+@njit(cache=True, parallel=True)
 def context_draws(rows, starts, a0, log_kappa, draw_order, kstart, seed):
     """Σ_c n_c I_c per draw (nats; divide by N): joint draws of (κ, θ_c, θ_cv).
 
     Draw d sits at grid point k where d is in ``draw_order[kstart[k]:kstart[k+1]]``; each
-    context draws θ_c and its children once per draw.
+    context draws θ_c and its children once per draw, from its own stream (seeded by
+    ``seed`` and its index), so the contexts run in parallel: context g adds into block
+    g mod :data:`DRAW_BLOCKS`, and the blocks are summed in order.
     """
-    np.random.seed(seed)
     n_groups = starts.shape[0] - 1
     n_k = log_kappa.shape[0]
     n_draws = draw_order.shape[0]
     n_act = rows.shape[1]
+    blocks = max(1, min(DRAW_BLOCKS, n_groups))
+    acc = np.zeros((blocks, n_draws))
+    for b in prange(blocks):
+        buf = np.empty(n_draws)
+        for g in range(b, n_groups, blocks):
+            lo, hi = starts[g], starts[g + 1]
+            nc = 0.0
+            for v in range(lo, hi):
+                for a in range(n_act):
+                    nc += rows[v, a]
+            _seed(seed, g)
+            for k in range(n_k):
+                r = kstart[k + 1] - kstart[k]
+                if r == 0:
+                    continue
+                _group_draws(rows, lo, hi, a0, log_kappa[k], r, buf, 0)
+                for i in range(r):
+                    acc[b, draw_order[kstart[k] + i]] += nc * buf[i]
     out = np.zeros(n_draws)
-    buf = np.empty(n_draws)
-    for g in range(n_groups):
-        lo, hi = starts[g], starts[g + 1]
-        nc = 0.0
-        for v in range(lo, hi):
-            for a in range(n_act):
-                nc += rows[v, a]
-        for k in range(n_k):
-            r = kstart[k + 1] - kstart[k]
-            if r == 0:
-                continue
-            _group_draws(rows, lo, hi, a0, log_kappa[k], r, buf, 0)
-            for i in range(r):
-                out[draw_order[kstart[k] + i]] += nc * buf[i]
+    for b in range(blocks):
+        for d in range(n_draws):
+            out[d] += acc[b, d]
     return out

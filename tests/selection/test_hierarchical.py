@@ -7,6 +7,7 @@ README's example (which features matter).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 import xarray as xr
@@ -340,3 +341,22 @@ def test_counts_without_a_feature_are_refused():
     counts = xr.DataArray(np.array([3.0, 1.0]), dims=["action"])
     with pytest.raises(ValueError, match="at least one feature"):
         bfs.feature_importance(counts, method="hierarchical")
+
+
+@pytest.mark.skipif(
+    numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least two numba threads to compare"
+)
+def test_draws_do_not_depend_on_threads(readme):
+    """The contexts draw in parallel, each from its own stream, summed in fixed blocks: one
+    thread and two give the same bytes."""
+    counts, _ = readme
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = bfs.feature_importance(counts, method="hierarchical", draws=300, seed=4)
+        numba.set_num_threads(2)
+        two = bfs.feature_importance(counts, method="hierarchical", draws=300, seed=4)
+    finally:
+        numba.set_num_threads(before)
+    assert one["delta_draws"].values.tobytes() == two["delta_draws"].values.tobytes()
+    assert (one["delta_draws"] >= 0).all()
