@@ -332,8 +332,9 @@ def test_bad_input(counts):
         search_features(empty)
 
 
-def occam_loop(visited, features, odds=20.0):
-    """Occam's window (Madigan & Raftery 1994) and the inclusion weights, in plain loops."""
+def occam_loop(visited, features, odds=20.0, *, with_window=False):
+    """Occam's window (Madigan & Raftery 1994) and the inclusion weights, in plain loops
+    (``with_window``: also the number of sets in the window)."""
     best = max(visited.values())
     window = {}
     for s, v in visited.items():
@@ -344,7 +345,8 @@ def occam_loop(visited, features, odds=20.0):
             continue  # a kept subset is better: the data favour the simpler set
         window[s] = v
     total = sum(math.exp(v - best) for v in window.values())
-    return [sum(math.exp(v - best) for s, v in window.items() if f in s) / total for f in features]
+    p = [sum(math.exp(v - best) for s, v in window.items() if f in s) / total for f in features]
+    return (p, len(window)) if with_window else p
 
 
 def test_inclusion_is_occams_window_in_plain_loops():
@@ -356,8 +358,9 @@ def test_inclusion_is_occams_window_in_plain_loops():
         sets = {frozenset(f for f in features if rng.random() < 0.5) for _ in range(12)}
         visited = {s: float(rng.normal(0, 3)) for s in sets}
         got, n_window = inclusion(visited, features)
-        np.testing.assert_allclose(got, occam_loop(visited, features), rtol=1e-12, atol=1e-15)
-        assert 1 <= n_window <= len(visited)
+        want, window = occam_loop(visited, features, with_window=True)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+        assert n_window == window
     # known answers: two equal sets share; a set whose subset is better is out of the window
     tie = {frozenset("ab"): 0.0, frozenset("ac"): 0.0, frozenset("abc"): -1.0, frozenset(): -50}
     got, n_window = inclusion(tie, ["a", "b", "c"])
