@@ -193,10 +193,7 @@ def load(path: io.PathLike) -> SparseCounts:
     path = io.check_path(path)
     checked = io.load_checked(path, {FORMAT: FORMAT_VERSION}, headerless=_HEADERLESS)
     with io.netcdf.invalid_file(path):
-        other = sorted(k for k in checked.groups if k != "/")
-        if other:
-            raise ValueError(f"group(s) {other} are not allowed in a SparseCounts file")
-        ds = checked.groups["/"]
+        ds = checked.root("a SparseCounts file")
         where = "the root group"
         task_at = f"{where}, attribute 'task_dim'"
         task_dim = schema.attr_int(0, 1)(ds.attrs.get("task_dim", 0), task_at)

@@ -244,10 +244,7 @@ def read_evaluation(path: io.PathLike, record: Mapping[str, Any]) -> xr.Dataset:
     path = io.check_path(path)
     checked = io.load_checked(path, {FORMAT: FORMAT_VERSION})
     with io.netcdf.invalid_file(path):
-        extra = sorted(k for k in checked.groups if k != "/")
-        if extra:
-            raise ValueError(f"group(s) {extra} are not allowed")
-        root = checked.groups["/"]
+        root = checked.root("a calibration evaluation file")
         attrs = schema.check_attrs(
             root.attrs,
             {

@@ -237,10 +237,7 @@ def load_figure(path: io.PathLike, key: str | None = None) -> xr.Dataset:
     path = io.check_path(path)
     checked = io.load_checked(path, {FORMAT: FORMAT_VERSION}, headerless=_HEADERLESS)
     with io.netcdf.invalid_file(path):
-        other = sorted(k for k in checked.groups if k != "/")
-        if other:
-            raise ValueError(f"group(s) {other} are not allowed in a figure file")
-        ds = checked.groups["/"]
+        ds = checked.root("a figure file")
         where = "the root group"
         own = {k: ds.attrs.get(k) for k in _FILE_ATTRS}
         schema.attr_str(choices=(FORMAT,))(own["format"], f"{where}, attribute 'format'")

@@ -501,6 +501,17 @@ class CheckedFile:
     header: Header
     groups: dict[str, xr.Dataset]
 
+    def root(self, kind: str) -> xr.Dataset:
+        """The root group of a file that holds no other: a ``ValueError`` naming the others.
+
+        ``kind`` is what the file is, for the message ("a figure file", ...); call inside
+        :func:`invalid_file`, which names the file.
+        """
+        other = sorted(k for k in self.groups if k != "/")
+        if other:
+            raise ValueError(f"group(s) {other} are not allowed in {kind}")
+        return self.groups["/"]
+
 
 #: What a file without the header is, in the message refusing it (the selector's formats).
 _HEADERLESS = "an HDF5 file of format_version 1, or a plain netCDF file"
